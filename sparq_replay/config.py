@@ -1,0 +1,223 @@
+"""Configuration as frozen dataclasses, filled from the TOML campaign files in ``collect/``.
+
+Every field has a docstring and a default of its own type. :func:`load_campaign` reads a TOML file, rejects
+unknown keys and ill-typed values with a one-line :class:`ConfigError`, and the CLI overrides single fields with
+:func:`dataclasses.replace`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration value or file is unusable; the message names it in one line."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The cube-picking task."""
+
+    max_attempts: int = 5
+    """Pick attempts per episode before truncation (the paper's budget arithmetic implies 5)."""
+    shaping_scale: float = 2.0
+    """kappa in Phi(s) = -kappa * distance (1/m); 0 gives the sparse success reward only."""
+    phase_steps: int = 30
+    """Physics steps (1/240 s each) for each simulated phase of an attempt: descent, closing, lift."""
+
+
+@dataclass(frozen=True)
+class OracleConfig:
+    """The scripted oracle and the teacher model around it; the default is the perfect oracle."""
+
+    noise_std: float = 0.0
+    """Standard deviation of Gaussian answer noise, in normalised action units (1.0 = half the workspace)."""
+    mistake_rate: float = 0.0
+    """Probability that an answer is a wrong one: a uniformly random action instead."""
+    abstain_rate: float = 0.0
+    """Probability that the teacher gives no answer; the query is still spent, the learner's action runs."""
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """stable-baselines3 SAC and the effective reward r_eff = r + lambda * f - c * q (Eq. 1)."""
+
+    learning_rate: float = 3e-4
+    """Adam step size for actor, critics and temperature."""
+    buffer_size: int = 100_000
+    """Replay buffer capacity (transitions)."""
+    learning_starts: int = 200
+    """Environment steps with uniformly random proposals before the first gradient step."""
+    batch_size: int = 256
+    """Minibatch size per gradient step."""
+    tau: float = 0.005
+    """Polyak coefficient of the target critics."""
+    gamma: float = 0.9
+    """Discount factor; also the gamma of the potential-based shaping."""
+    train_freq: int = 1
+    """Environment steps between updates."""
+    gradient_steps: int = 1
+    """Gradient steps per update."""
+    net_arch: tuple[int, ...] = (256, 256)
+    """Hidden layer sizes of actor and critics."""
+    lambda_f: float = 1.0
+    """lambda in Eq. 1: weight of the oracle's feedback f."""
+    query_cost: float = 0.05
+    """c in Eq. 1: cost charged on every queried step (the paper's 0.05)."""
+    shadow_proposals: bool = True
+    """On a queried step, also store the learner's own rejected proposal with reward lambda * f_proposal."""
+
+
+@dataclass(frozen=True)
+class QueryConfig:
+    """The query policies' parameters; the budget is a hard cap for every policy."""
+
+    budget_pct: float = 100.0
+    """Hard budget B as a percentage of the run's steps: B = floor(budget_pct / 100 * steps)."""
+    random_p: float = 0.25
+    """Query probability of the ``random`` policy."""
+    patience: int = 10
+    """SPARQ's P: query when the progress proxy has not improved for this many steps."""
+    worsen_eps: float = 0.05
+    """SPARQ's epsilon_worsen: query when Delta J_t < -worsen_eps."""
+    cooldown: int = 3
+    """SPARQ's C: steps after a query during which no query is made."""
+    progress: str = "return"
+    """SPARQ's progress proxy: 'return' (mean episodic return) or 'dist' (negative mean grasp distance)."""
+    window: int = 10
+    """Episodes ('return') or steps ('dist') averaged by the progress proxy."""
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Periodic deterministic evaluation on a fixed held-out set of cube positions."""
+
+    every: int = 1000
+    """Steps between evaluations (one more runs at the end)."""
+    episodes: int = 50
+    """Held-out cubes per evaluation."""
+    seed: int = 10_000
+    """Seed of the held-out set: the same for every run, apart from every training seed."""
+
+
+@dataclass(frozen=True)
+class LogConfig:
+    """How the Parquet log is written."""
+
+    chunk_steps: int = 1000
+    """Steps per flushed chunk (also the checkpoint interval): a crash loses at most this many."""
+    row_group_rows: int = 100_000
+    """Rows per row group after compaction (DuckDB is slow on groups under ~5,000 rows)."""
+
+
+@dataclass(frozen=True)
+class CampaignConfig:
+    """One collection campaign: policies x seeds, each one run of ``steps`` steps."""
+
+    name: str = "default"
+    """Campaign name, recorded in every manifest."""
+    steps: int = 5000
+    """Environment steps (pick attempts) per run."""
+    policies: tuple[str, ...] = ("no_oracle",)
+    """Query policies, one run each (names from the registry or module:Class)."""
+    seeds: tuple[int, ...] = (0,)
+    """Seeds, one run each per policy."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """The task."""
+    oracle: OracleConfig = field(default_factory=OracleConfig)
+    """The oracle and teacher model."""
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
+    """SAC and the effective reward."""
+    query: QueryConfig = field(default_factory=QueryConfig)
+    """Query policy parameters."""
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    """Held-out evaluation."""
+    log: LogConfig = field(default_factory=LogConfig)
+    """Log layout."""
+
+    def validate(self) -> CampaignConfig:
+        """Check value ranges; raises :class:`ConfigError` naming the first bad value."""
+        checks = [
+            (self.steps > 0, f"steps must be > 0, got {self.steps}"),
+            (0.0 <= self.query.budget_pct <= 100.0, f"budget must be in [0, 100] %, got {self.query.budget_pct}"),
+            (0.0 <= self.query.random_p <= 1.0, f"random_p must be in [0, 1], got {self.query.random_p}"),
+            (self.query.patience >= 1, f"patience must be >= 1, got {self.query.patience}"),
+            (self.query.cooldown >= 0, f"cooldown must be >= 0, got {self.query.cooldown}"),
+            (self.query.window >= 1, f"window must be >= 1, got {self.query.window}"),
+            (self.query.progress in ("return", "dist"), f"progress must be 'return' or 'dist', got {self.query.progress!r}"),
+            (self.env.max_attempts >= 1, f"max_attempts must be >= 1, got {self.env.max_attempts}"),
+            (self.env.phase_steps >= 5, f"phase_steps must be >= 5, got {self.env.phase_steps}"),
+            (self.eval.every > 0 and self.eval.episodes > 0, "eval.every and eval.episodes must be > 0"),
+            (self.log.chunk_steps > 0, f"log.chunk_steps must be > 0, got {self.log.chunk_steps}"),
+            (len(self.policies) > 0 and len(self.seeds) > 0, "at least one policy and one seed are needed"),
+        ]
+        for rate in ("noise_std", "mistake_rate", "abstain_rate"):
+            value = getattr(self.oracle, rate)
+            checks.append((value >= 0.0 and (rate == "noise_std" or value <= 1.0), f"oracle.{rate} out of range: {value}"))
+        for ok, message in checks:
+            if not ok:
+                raise ConfigError(message)
+        return self
+
+
+def _coerce(tp: Any, value: Any, where: str) -> Any:
+    """Check ``value`` against the annotation ``tp`` (TOML gives lists for tuples, ints for floats)."""
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where} must be a table, got {value!r}")
+        return from_dict(tp, value, where)
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{where} must be a list, got {value!r}")
+        (item,) = {a for a in typing.get_args(tp) if a is not Ellipsis}
+        return tuple(_coerce(item, v, f"{where}[{i}]") for i, v in enumerate(value))
+    if origin in (typing.Union, types.UnionType):
+        for option in typing.get_args(tp):
+            try:
+                return _coerce(option, value, where)
+            except ConfigError:
+                continue
+        raise ConfigError(f"{where} has the wrong type: {value!r}")
+    if tp is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if tp in (int, float) and isinstance(value, bool):
+        raise ConfigError(f"{where} must be a number, got {value!r}")
+    if isinstance(tp, type) and not isinstance(value, tp):
+        raise ConfigError(f"{where} must be of type {tp.__name__}, got {value!r}")
+    return value
+
+
+def from_dict(cls: type, data: dict[str, Any], where: str = "config") -> Any:
+    """Build dataclass ``cls`` from a plain dict, rejecting unknown keys and ill-typed values."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(names))})")
+    return cls(**{k: _coerce(hints[k], v, f"{where}.{k}") for k, v in data.items()})
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a config dataclass (tuples become lists)."""
+    return dataclasses.asdict(config)
+
+
+def load_campaign(path: Path) -> CampaignConfig:
+    """Read a campaign TOML file; every problem is one :class:`ConfigError` naming the file."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError as err:
+        raise ConfigError(f"config file not found: {path}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"malformed TOML in {path}: {err}") from err
+    try:
+        return from_dict(CampaignConfig, data, Path(path).name).validate()
+    except TypeError as err:
+        raise ConfigError(f"{path}: {err}") from err

@@ -1,0 +1,139 @@
+"""The gymnasium env joining the UR5 gripper and the cube task: one step is one pick attempt at (x, y).
+
+Observation: the cube's (x, y), normalised onto [-1, 1]^2 by the workspace map of :mod:`sparq_replay.sim.task`.
+Action: the tool-centre-point target (x, y) in [-1, 1]^2, mapped onto the same workspace.
+An episode places a new cube and lasts until a success (terminated) or ``max_attempts`` attempts (truncated).
+The cube of episode k is :func:`~sparq_replay.sim.task.spawn_position` (seed, k): whatever the learner does,
+two runs with one seed see the same cubes in the same order.
+
+:meth:`PickCubeEnv.branch` simulates an action from the current state and puts the world back exactly: that is
+how the oracle's answer is tried at every step without disturbing the trajectory.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sparq_replay.config import EnvConfig
+from sparq_replay.sim.bullet import ASSETS, Simulator
+from sparq_replay.sim.robot import UR5Gripper
+from sparq_replay.sim.task import Z_ABOVE, Z_GRASP, CubeTask, spawn_position, to_normalised, to_world
+
+
+@dataclass(frozen=True)
+class AttemptOutcome:
+    """The result of one pick attempt, executed or counterfactual."""
+
+    obs: np.ndarray
+    """Next observation (normalised cube x, y)."""
+    reward: float
+    """Environment reward r (success plus shaping)."""
+    success: bool
+    """The cube ended lifted and held (physics decides)."""
+    dist: float
+    """Horizontal distance tool centre point -> cube centre when the fingers closed (m)."""
+    terminated: bool
+    """Success ends the episode."""
+    truncated: bool
+    """The last allowed attempt failed."""
+    aim: tuple[float, float]
+    """Where the tool centre point closed (m): the next state's aim point."""
+
+
+class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
+    """UR5 cube picking in PyBullet (DIRECT mode, one simulator per env)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, config: EnvConfig | None = None, gamma: float = 0.9, seed: int = 0, stream: int = 0) -> None:
+        self.config = config or EnvConfig()
+        self.gamma = gamma
+        self.seed_value = seed
+        self.stream = stream
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.sim = Simulator()
+        self.sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
+        self.robot = UR5Gripper(self.sim)
+        self.task = CubeTask(self.sim)
+        home = self.robot.tcp_position()
+        self.home = (home[0], home[1])
+        self.episode = -1
+        """Index of the current episode (-1 before the first reset)."""
+        self.attempt = 0
+        """Attempts made in the current episode."""
+        self._aim = self.home
+        # Every episode starts from this snapshot (contact caches included), so an episode's outcome depends
+        # on its cube and actions only, never on what earlier episodes left behind.
+        self._pristine = self.sim.save_state()
+
+    # -- gymnasium API -------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        """Start the next episode (or episode ``options['episode']``; a cube at ``options['cube_xy']``)."""
+        super().reset(seed=seed)
+        options = options or {}
+        if seed is not None:
+            self.seed_value = seed
+            self.episode = -1
+        self.episode = int(options.get("episode", self.episode + 1))
+        x, y = options.get("cube_xy") or spawn_position(self.seed_value, self.episode, self.stream)
+        self.sim.restore_state(self._pristine)
+        self.task.place(x, y)
+        self.attempt = 0
+        self._aim = self.home
+        return self._observe(), {"episode": self.episode}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Execute one pick attempt at ``action``."""
+        out = self._attempt(action)
+        self.attempt += 1
+        self._aim = out.aim
+        info = {"dist": out.dist, "success": out.success, "episode": self.episode, "attempt": self.attempt - 1}
+        return out.obs, out.reward, out.terminated, out.truncated, info
+
+    def close(self) -> None:
+        self.sim.close()
+
+    # -- counterfactual branch -----------------------------------------------------------------------------
+    def branch(self, action: np.ndarray) -> AttemptOutcome:
+        """Simulate ``action`` from the current state, then restore the world exactly; nothing is committed."""
+        state = self.sim.save_state()
+        try:
+            return self._attempt(action)
+        finally:
+            self.sim.restore_state(state)
+            self.sim.discard_state(state)
+
+    def cube_xy(self) -> tuple[float, float]:
+        """Ground truth: the cube's (x, y) in metres (the oracle's privileged access)."""
+        x, y, _ = self.task.position()
+        return (x, y)
+
+    # -- internals -----------------------------------------------------------------------------------------
+    def _observe(self) -> np.ndarray:
+        return to_normalised(*self.cube_xy())
+
+    def _attempt(self, action: np.ndarray) -> AttemptOutcome:
+        before = self.cube_xy()
+        x, y = to_world(action)
+        grasp = self.robot.pick(x, y, Z_GRASP, Z_ABOVE, self.config.phase_steps)
+        aim = (grasp.tcp_at_grasp[0], grasp.tcp_at_grasp[1])
+        success = self.task.lifted_and_held(self.robot.body, self.robot.finger_links)
+        if not success:
+            self.robot.command_fingers(0.045)
+            self.task.settle()
+        after = self.cube_xy()
+        kappa = self.config.shaping_scale
+        phi_now = self.task.potential(self._aim, before, kappa)
+        phi_next = 0.0 if success else self.task.potential(aim, after, kappa)
+        reward = float(success) + self.gamma * phi_next - phi_now
+        truncated = (not success) and self.attempt + 1 >= self.config.max_attempts
+        return AttemptOutcome(
+            obs=to_normalised(*after), reward=reward, success=success, dist=math.dist(aim, before),
+            terminated=success, truncated=truncated, aim=aim,
+        )
