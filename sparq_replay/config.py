@@ -26,7 +26,7 @@ class EnvConfig:
 
     max_attempts: int = 5
     """Pick attempts per episode before truncation (the paper's budget arithmetic implies 5)."""
-    shaping_scale: float = 2.0
+    shaping_scale: float = 10.0
     """kappa in Phi(s) = -kappa * distance (1/m); 0 gives the sparse success reward only."""
     phase_steps: int = 30
     """Physics steps (1/240 s each) for each simulated phase of an attempt: descent, closing, lift."""
@@ -64,14 +64,17 @@ class LearnerConfig:
     """Environment steps between updates."""
     gradient_steps: int = 1
     """Gradient steps per update."""
-    net_arch: tuple[int, ...] = (256, 256)
-    """Hidden layer sizes of actor and critics."""
-    lambda_f: float = 1.0
-    """lambda in Eq. 1: weight of the oracle's feedback f."""
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden layer sizes of actor and critics (64x64: the map is 2-D to 2-D; 256x256 costs 3x per update)."""
+    ent_coef: str = "auto_0.1"
+    """SAC's entropy coefficient: 'auto_<init>' tunes it from <init>; SB3's default init 1.0 drowns the
+    shaped reward's action signal here for thousands of steps."""
+    lambda_f: float = 10.0
+    """lambda in Eq. 1: weight of the oracle's corrective feedback f in [-1, 0]."""
     query_cost: float = 0.05
     """c in Eq. 1: cost charged on every queried step (the paper's 0.05)."""
     shadow_proposals: bool = True
-    """On a queried step, also store the learner's own rejected proposal with reward lambda * f_proposal."""
+    """On a queried step, also store the learner's own corrected proposal with reward r - c + lambda * f."""
 
 
 @dataclass(frozen=True)

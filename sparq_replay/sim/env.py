@@ -86,14 +86,14 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.task.place(x, y)
         self.attempt = 0
         self._aim = self.home
-        return self._observe(), {"episode": self.episode}
+        return self._observe(), {"episode_index": self.episode}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Execute one pick attempt at ``action``."""
         out = self._attempt(action)
         self.attempt += 1
         self._aim = out.aim
-        info = {"dist": out.dist, "success": out.success, "episode": self.episode, "attempt": self.attempt - 1}
+        info = {"dist": out.dist, "success": out.success, "episode_index": self.episode, "attempt": self.attempt - 1}
         return out.obs, out.reward, out.terminated, out.truncated, info
 
     def close(self) -> None:

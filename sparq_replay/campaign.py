@@ -1,0 +1,81 @@
+"""A campaign: every (policy, seed) run of a config, in this process or in parallel worker processes.
+
+Progress is one rich bar per run (steps/s, success so far, queries used). With ``jobs > 1`` each run is a
+separate process with one torch thread (faster here than two threads in one process); the workers report
+progress through a queue.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from sparq_replay.collect import Progress as StepProgress
+from sparq_replay.collect import collect_run, prepare_run_dir, run_id_for
+from sparq_replay.config import CampaignConfig
+from sparq_replay.log.manifest import Manifest
+
+
+def _bar(console: Console) -> Progress:
+    return Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]:>6.1f} steps/s"), TextColumn("success {task.fields[success]:.2f}"),
+        TextColumn("queries {task.fields[queries]}"), TimeElapsedColumn(), console=console, transient=False,
+    )
+
+
+def _update(bar: Progress, tasks: dict[str, Any], p: StepProgress) -> None:
+    task = tasks[p.run_id]
+    elapsed = bar.tasks[task].elapsed or 1e-9
+    bar.update(task, completed=p.steps_done, success=p.successes / max(p.episodes, 1), queries=p.queries,
+               rate=(p.steps_done - bar.tasks[task].fields["start"]) / elapsed)
+
+
+def _worker(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool, force: bool,
+            q: Any) -> Manifest:
+    every = max(1, config.steps // 200)
+
+    def report(p: StepProgress) -> None:
+        if p.steps_done % every == 0 or p.steps_done == p.steps_target:
+            q.put(p)
+
+    return collect_run(out, config, policy, seed, resume=resume, force=force, on_progress=report)
+
+
+def run_campaign(config: CampaignConfig, out: Path, resume: bool = False, force: bool = False, jobs: int = 1,
+                 console: Console | None = None) -> list[Manifest]:
+    """Collect every (policy, seed) run; existing folders are checked before anything starts."""
+    console = console or Console(stderr=True)
+    pairs = [(p, s) for p in config.policies for s in config.seeds]
+    if not force:
+        for p, s in pairs:  # fail on the first unusable folder before spending any compute
+            prepare_run_dir(out, run_id_for(config.name, p, s), resume, force=False)
+    results: list[Manifest] = []
+    with _bar(console) as bar:
+        tasks = {run_id_for(config.name, p, s): bar.add_task(run_id_for(config.name, p, s), total=config.steps,
+                                                              rate=0.0, success=0.0, queries=0, start=0)
+                 for p, s in pairs}
+        if jobs == 1:
+            for p, s in pairs:
+                results.append(collect_run(out, config, p, s, resume=resume, force=force,
+                                           on_progress=lambda pr: _update(bar, tasks, pr)))
+            return results
+        ctx = mp.get_context("spawn")
+        with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            q = manager.Queue()
+            futures = [pool.submit(_worker, out, config, p, s, resume, force, q) for p, s in pairs]
+            while not all(f.done() for f in futures):
+                try:
+                    _update(bar, tasks, q.get(timeout=0.5))
+                except queue.Empty:
+                    pass
+            while not q.empty():
+                _update(bar, tasks, q.get())
+            results = [f.result() for f in futures]
+    return results

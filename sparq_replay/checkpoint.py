@@ -1,0 +1,88 @@
+"""Checkpoints of an online run: SB3 model, replay buffer, gate, oracle and every RNG state.
+
+A checkpoint is a folder written whole under a temp name and swapped in by rename, so ``checkpoint/`` is
+always either the previous complete checkpoint or the new one. Checkpoints are taken at episode boundaries,
+right after a chunk is flushed: resuming from one re-creates exactly the process state at that step.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import random
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from sparq_replay.log.atomic import _fsync_dir
+
+CHECKPOINT = "checkpoint"
+
+
+@dataclass
+class SessionState:
+    """Everything beyond SB3's own files that a resumed run needs."""
+
+    steps_done: int
+    next_episode: int
+    wall_offset: float
+    extra: dict[str, Any]
+    rng: dict[str, Any]
+
+
+def capture_rng(model: Any) -> dict[str, Any]:
+    """The global RNGs SB3 draws from (torch for the actor, numpy for buffer sampling) and the action space's."""
+    return {
+        "torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
+        "action_space": model.action_space.np_random.bit_generator.state,
+    }
+
+
+def restore_rng(model: Any, state: dict[str, Any]) -> None:
+    """Undo the reseeding that ``SAC.load`` does, back to the checkpoint's RNG states."""
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+    model.action_space.np_random.bit_generator.state = state["action_space"]
+
+
+def save(run_dir: Path, model: Any, state: SessionState) -> None:
+    """Write a checkpoint folder atomically (write aside, then swap by rename)."""
+    run_dir = Path(run_dir)
+    staging = run_dir / f".{CHECKPOINT}.new"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    model.save(staging / "model.zip")
+    model.save_replay_buffer(staging / "replay_buffer.pkl")
+    with open(staging / "session.pkl", "wb") as fh:
+        pickle.dump(state, fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    final = run_dir / CHECKPOINT
+    retired = run_dir / f".{CHECKPOINT}.old"
+    shutil.rmtree(retired, ignore_errors=True)
+    if final.exists():
+        final.rename(retired)
+    staging.rename(final)
+    _fsync_dir(run_dir)
+    shutil.rmtree(retired, ignore_errors=True)
+
+
+def recover(run_dir: Path) -> Path | None:
+    """The checkpoint folder to resume from, repairing a swap that a crash cut short; None if there is none."""
+    run_dir = Path(run_dir)
+    final, retired = run_dir / CHECKPOINT, run_dir / f".{CHECKPOINT}.old"
+    if not final.exists() and retired.exists():
+        retired.rename(final)
+    shutil.rmtree(run_dir / f".{CHECKPOINT}.new", ignore_errors=True)
+    return final if (final / "session.pkl").exists() else None
+
+
+def load_state(folder: Path) -> SessionState:
+    """The session state of a checkpoint folder."""
+    with open(Path(folder) / "session.pkl", "rb") as fh:
+        return pickle.load(fh)

@@ -1,0 +1,288 @@
+"""The online loop: env + SAC + query gate + the oracle's branch at every step -> a dense Parquet log.
+
+At every step the learner proposes, the oracle answers (always, whether or not the gate asks), the gate
+decides, the executed action runs in the env, and the *other* action (the oracle's answer when the learner's
+proposal ran, the proposal when the oracle's answer ran) is simulated from the same saved state and undone.
+Both branches land in the ``steps`` table, so a replay can evaluate any other query policy from this one log.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from sparq_replay import checkpoint
+from sparq_replay.config import CampaignConfig, to_dict
+from sparq_replay.evaluate import Evaluator
+from sparq_replay.learner import GatedSAC, correction_feedback, effective_reward, sac_kwargs, shadow_reward
+from sparq_replay.log.manifest import Manifest
+from sparq_replay.log.writer import RunWriter
+from sparq_replay.oracle import GroundTruth, build_oracle
+from sparq_replay.querying import QueryGate, make_policy
+from sparq_replay.querying.gate import budget_queries
+from sparq_replay.querying.progress import ProgressTracker
+from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv
+
+
+class RunExistsError(ValueError):
+    """The run directory exists and neither --resume nor --force was given (or it cannot be resumed)."""
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What the progress display shows after each step."""
+
+    run_id: str
+    steps_done: int
+    steps_target: int
+    successes: int
+    episodes: int
+    queries: int
+
+
+def run_id_for(campaign: str, policy: str, seed: int) -> str:
+    """A run's folder name: campaign, policy and seed (the rows carry them as columns too)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{campaign}-{policy}-s{seed}")
+
+
+def _branch_row(prefix: str, action: np.ndarray | None, out: AttemptOutcome | None) -> dict[str, Any]:
+    nan = math.nan
+    if out is None or action is None:
+        return {f"{prefix}_ax": nan, f"{prefix}_ay": nan, f"{prefix}_reward": nan, f"{prefix}_success": None,
+                f"{prefix}_dist": nan, f"{prefix}_terminated": None, f"{prefix}_truncated": None,
+                f"{prefix}_next_obs_x": nan, f"{prefix}_next_obs_y": nan}
+    return {f"{prefix}_ax": float(action[0]), f"{prefix}_ay": float(action[1]), f"{prefix}_reward": out.reward,
+            f"{prefix}_success": out.success, f"{prefix}_dist": out.dist, f"{prefix}_terminated": out.terminated,
+            f"{prefix}_truncated": out.truncated, f"{prefix}_next_obs_x": float(out.obs[0]),
+            f"{prefix}_next_obs_y": float(out.obs[1])}
+
+
+class OnlineSession:
+    """One online run: implements SB3's step hook, writes the log, evaluates and checkpoints."""
+
+    def __init__(self, run_dir: Path, config: CampaignConfig, policy: str, seed: int,
+                 on_progress: Callable[[Progress], None] | None = None) -> None:
+        self.run_dir, self.config, self.policy_name, self.seed = Path(run_dir), config, policy, seed
+        self.run_id = self.run_dir.name
+        self.on_progress = on_progress
+        lc = config.learner
+        self.env = PickCubeEnv(config.env, gamma=lc.gamma, seed=seed)
+        self.env.reset(seed=seed)
+        self.vec_env = DummyVecEnv([lambda: self.env])
+        self.oracle = build_oracle(config.oracle, seed)
+        policy_obj = make_policy(policy, config.query)
+        rng_gate = np.random.default_rng(np.random.SeedSequence([seed, 11]))
+        self.gate = QueryGate(policy_obj, budget_queries(config.query.budget_pct, config.steps), config.steps,
+                              ProgressTracker(config.query.progress, config.query.window), rng_gate)
+        self.evaluator = Evaluator(config.env, config.eval, lc.gamma)
+        self.writer = RunWriter(self.run_dir, config.log.row_group_rows)
+        self.manifest = Manifest(run_id=self.run_id, policy=policy, seed=seed, steps_target=config.steps,
+                                 config=to_dict(config), budget=self.gate.budget)
+        self.model = GatedSAC("MlpPolicy", self.vec_env, seed=seed, verbose=0, device="cpu", **sac_kwargs(lc))
+        self.chunk_first = 0
+        self.wall_offset = 0.0
+        self.episode_acc = self._new_episode_acc()
+        self.successes = 0
+        self._pending: dict[str, Any] = {}
+        self._checkpoint_due = False
+
+    # -- lifecycle -----------------------------------------------------------------------------------------
+    def resume(self) -> None:
+        """Continue from the last checkpoint (or from scratch if none was written), dropping later rows."""
+        old = Manifest.load(self.run_dir)
+        self.manifest.created = old.created
+        folder = checkpoint.recover(self.run_dir)
+        if folder is None:
+            self.writer.truncate_from(0)
+            return
+        state = checkpoint.load_state(folder)
+        self.writer.truncate_from(state.steps_done)
+        self.model = GatedSAC.load(folder / "model.zip", env=self.vec_env, device="cpu")
+        self.model.load_replay_buffer(folder / "replay_buffer.pkl")
+        checkpoint.restore_rng(self.model, state.rng)
+        self.gate, self.oracle = state.extra["gate"], state.extra["oracle"]
+        self.successes, self.episode_acc = state.extra["successes"], state.extra["episode_acc"]
+        self.env.reset(options={"episode": state.next_episode})
+        self.chunk_first, self.wall_offset = state.steps_done, state.wall_offset
+
+    def run(self) -> Manifest:
+        """Train to ``steps`` steps, logging densely; marks the run complete, or interrupted on Ctrl-C."""
+        torch.set_num_threads(1)
+        self.model.hook = self
+        self._t0 = time.perf_counter() - self.wall_offset
+        self.manifest.status = "running"
+        self._save_manifest()
+        remaining = self.config.steps - self.model.num_timesteps
+        try:
+            if remaining > 0:
+                self.model.learn(total_timesteps=remaining, reset_num_timesteps=self.model.num_timesteps == 0,
+                                 progress_bar=False)
+            self._evaluate()
+            self.writer.flush(self.chunk_first)
+            self.writer.compact()
+            shutil.rmtree(self.run_dir / checkpoint.CHECKPOINT, ignore_errors=True)
+            self.manifest.status = "complete"
+        except BaseException:
+            self.writer.flush(self.chunk_first)
+            self.manifest.status = "interrupted"
+            raise
+        finally:
+            self.manifest.steps_done = self.writer.rows_written["steps"]
+            self._save_manifest()
+            self.evaluator.close()
+            self.env.close()
+        return self.manifest
+
+    # -- the step hook (called by GatedSAC) ----------------------------------------------------------------
+    def before_step(self) -> None:
+        steps_done = self.model.num_timesteps
+        if steps_done > 0 and steps_done % self.config.eval.every == 0:
+            self._evaluate()
+        if self._checkpoint_due:
+            self._flush_and_checkpoint(steps_done)
+            self._checkpoint_due = False
+
+    def choose(self, obs: np.ndarray, proposal: np.ndarray, from_policy: bool) -> np.ndarray:
+        step = self.model.num_timesteps
+        proposal = np.asarray(proposal, dtype=np.float32)
+        diag = self.model.diagnostics(obs, proposal)
+        truth = GroundTruth(self.env.cube_xy())
+        answer = self.oracle.answer(truth)
+        ctx = self.gate.context(step, self.env.episode, self.env.attempt, obs, proposal, diag)
+        decision = self.gate.decide(ctx)
+        oracle_exec = decision.query and answer is not None
+        executed = answer if oracle_exec else proposal
+        other = proposal if oracle_exec else answer
+        other_out = self.env.branch(other) if other is not None else None
+        self._pending = dict(step=step, ctx=ctx, decision=decision, answer=answer, proposal=proposal,
+                             oracle_exec=oracle_exec, other_out=other_out, truth=truth,
+                             source="policy" if from_policy else "uniform", executed=executed)
+        return executed
+
+    def store(self, reward: float, done: bool, infos: dict[str, Any],
+              next_obs: np.ndarray) -> tuple[float, list[tuple[np.ndarray, float]]]:
+        p = self._pending
+        ctx, decision, lc = p["ctx"], p["decision"], self.config.learner
+        terminated = bool(infos["success"])
+        truncated = done and not terminated
+        executed_out = AttemptOutcome(obs=next_obs, reward=reward, success=terminated, dist=float(infos["dist"]),
+                                      terminated=terminated, truncated=truncated, aim=(math.nan, math.nan))
+        learner_out, oracle_out = (p["other_out"], executed_out) if p["oracle_exec"] else (executed_out, p["other_out"])
+        r_eff = effective_reward(reward, decision.query, lc)
+        f = correction_feedback(p["proposal"], p["answer"]) if p["oracle_exec"] else 0.0
+        r_shadow = shadow_reward(reward, f, lc) if p["oracle_exec"] and lc.shadow_proposals else math.nan
+        shadows = [] if math.isnan(r_shadow) else [(p["proposal"], r_shadow)]
+        self.gate.observe(reward, float(infos["dist"]), done)
+        stats = self.gate.tracker.stats()
+        row = {
+            "run_id": self.run_id, "policy": self.policy_name, "seed": self.seed, "step": ctx.step,
+            "episode": ctx.episode, "t": ctx.t, "obs_x": ctx.obs[0], "obs_y": ctx.obs[1],
+            "cube_x": p["truth"].cube_xy[0], "cube_y": p["truth"].cube_xy[1], "proposal_source": p["source"],
+            **_branch_row("learner", p["proposal"], learner_out),
+            "oracle_abstained": p["answer"] is None,
+            **_branch_row("oracle", p["answer"], oracle_out),
+            "queried": decision.query, "executed": "oracle" if p["oracle_exec"] else "learner",
+            "gate_reason": decision.reason, "f": f, "reward_eff": r_eff, "reward_shadow": r_shadow, "budget_remaining": self.gate.remaining, "cooldown": decision.cooldown,
+            "progress_j": ctx.progress.j, "progress_delta_j": ctx.progress.delta_j,
+            "progress_best_j": ctx.progress.best_j,
+            "steps_since_improvement": ctx.progress.steps_since_improvement,
+            "q_min": ctx.diagnostics.q_min, "q_gap": ctx.diagnostics.q_gap, "log_prob": ctx.diagnostics.log_prob,
+            "ent_coef": ctx.diagnostics.ent_coef, "wall_time": time.perf_counter() - self._t0,
+        }
+        self.writer.add("steps", row)
+        self._episode_step(row, done, terminated)
+        steps_done = ctx.step + 1
+        # Checkpoint at the next step's start, once this step's gradient updates have run.
+        self._checkpoint_due = done and self.writer.pending() >= self.config.log.chunk_steps
+        if self.on_progress:
+            self.on_progress(Progress(self.run_id, steps_done, self.config.steps, self.successes,
+                                      stats.episodes_done, self.gate.queries_used))
+        return r_eff, shadows
+
+    # -- internals -----------------------------------------------------------------------------------------
+    @staticmethod
+    def _new_episode_acc() -> dict[str, Any]:
+        return {"start": None, "length": 0, "ret": 0.0, "ret_eff": 0.0, "queries": 0}
+
+    def _episode_step(self, row: dict[str, Any], done: bool, success: bool) -> None:
+        acc = self.episode_acc
+        if acc["start"] is None:
+            acc["start"] = row["step"]
+        acc["length"] += 1
+        executed = "oracle" if row["executed"] == "oracle" else "learner"
+        acc["ret"] += row[f"{executed}_reward"]
+        acc["ret_eff"] += row["reward_eff"]
+        acc["queries"] += int(row["queried"])
+        if not done:
+            return
+        self.successes += int(success)
+        self.writer.add("episodes", {
+            "run_id": self.run_id, "policy": self.policy_name, "seed": self.seed, "episode": row["episode"],
+            "start_step": acc["start"], "length": acc["length"], "success": success, "return_env": acc["ret"],
+            "return_eff": acc["ret_eff"], "queries": acc["queries"], "final_dist": row[f"{executed}_dist"],
+            "cube_x": row["cube_x"], "cube_y": row["cube_y"],
+        })
+        self.episode_acc = self._new_episode_acc()
+
+    def _evaluate(self) -> None:
+        result = self.evaluator.evaluate(lambda o: self.model.predict(o, deterministic=True)[0])
+        self.writer.add("evals", {"run_id": self.run_id, "policy": self.policy_name, "seed": self.seed,
+                                  "step": self.model.num_timesteps, **asdict(result)})
+
+    def _flush_and_checkpoint(self, steps_done: int) -> None:
+        self.writer.flush(self.chunk_first)
+        self.chunk_first = steps_done
+        state = checkpoint.SessionState(
+            steps_done=steps_done, next_episode=self.env.episode, wall_offset=time.perf_counter() - self._t0,
+            extra={"gate": self.gate, "oracle": self.oracle, "successes": self.successes,
+                   "episode_acc": self.episode_acc},
+            rng=checkpoint.capture_rng(self.model),
+        )
+        checkpoint.save(self.run_dir, self.model, state)
+        self.manifest.steps_done = steps_done
+        self._save_manifest()
+
+    def _save_manifest(self) -> None:
+        self.manifest.rows = dict(self.writer.rows_written)
+        self.manifest.save(self.run_dir)
+
+
+def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[Path, bool]:
+    """The run folder, checked against --resume/--force; returns (folder, resuming)."""
+    run_dir = Path(out) / run_id
+    if not run_dir.exists():
+        return run_dir, False
+    if force:
+        shutil.rmtree(run_dir)
+        return run_dir, False
+    if not resume:
+        raise RunExistsError(f"run directory {run_dir} exists; pass --resume to continue it or --force to replace it")
+    manifest = Manifest.load(run_dir)
+    if not manifest.is_resumable():
+        raise RunExistsError(f"run {run_dir} is {manifest.status}; nothing to resume (--force replaces it)")
+    return run_dir, True
+
+
+def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool = False,
+                force: bool = False, on_progress: Callable[[Progress], None] | None = None) -> Manifest:
+    """Collect one run (policy, seed) under ``out``; the library entry point behind ``sparq-replay collect``."""
+    run_dir, resuming = prepare_run_dir(out, run_id_for(config.name, policy, seed), resume, force)
+    if resuming:
+        old = Manifest.load(run_dir)
+        if old.steps_target != config.steps or old.policy != policy:
+            raise RunExistsError(f"run {run_dir} was started with policy {old.policy!r} for {old.steps_target} "
+                                 f"steps; resume it with the same settings")
+    session = OnlineSession(run_dir, config, policy, seed, on_progress)
+    if resuming:
+        session.resume()
+    return session.run()

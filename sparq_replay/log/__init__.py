@@ -1,0 +1,1 @@
+"""The Parquet log: schemas, atomic chunk writer and compaction, manifest, validated reader."""

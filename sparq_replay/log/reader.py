@@ -1,0 +1,67 @@
+"""Reading a run back: the manifest checked, each table as one pyarrow table with the schema of code."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from sparq_replay.log.manifest import Manifest, ManifestError
+from sparq_replay.log.schema import TABLES
+
+
+class LogError(ValueError):
+    """A log cannot be read as a sparq-replay run; the message names the problem in one line."""
+
+
+@dataclass(frozen=True)
+class RunLog:
+    """One run directory with its validated manifest."""
+
+    path: Path
+    manifest: Manifest
+
+    def files(self, table: str) -> list[Path]:
+        """The Parquet files holding ``table``, in step order."""
+        return sorted((self.path / table).glob("*.parquet"))
+
+    def read(self, table: str) -> pa.Table:
+        """All rows of ``table``, checked against the schema of code."""
+        schema = TABLES[table]
+        files = self.files(table)
+        if not files:
+            return schema.empty_table()
+        try:
+            parts = [pq.read_table(f) for f in files]
+        except (OSError, pa.ArrowInvalid) as err:
+            raise LogError(f"corrupt Parquet in {self.path / table}: {err}") from err
+        for f, part in zip(files, parts):
+            if not part.schema.equals(schema, check_metadata=False):
+                raise LogError(f"{f} does not match the {table} schema of version {self.manifest.schema_version}")
+        return pa.concat_tables(parts).cast(schema)
+
+
+def open_run(path: Path, require_complete: bool = False) -> RunLog:
+    """Open a run directory, checking its manifest (and, if asked, that it is complete)."""
+    path = Path(path)
+    try:
+        manifest = Manifest.load(path)
+    except ManifestError as err:
+        raise LogError(str(err)) from err
+    if require_complete and manifest.status != "complete":
+        raise LogError(f"run {path} is {manifest.status}, not complete")
+    return RunLog(path, manifest)
+
+
+def list_runs(root: Path) -> list[RunLog]:
+    """Every readable run under ``root``, oldest first; unreadable folders are skipped."""
+    runs = []
+    for child in sorted(Path(root).glob("*")):
+        if (child / "manifest.json").exists():
+            try:
+                runs.append(open_run(child))
+            except LogError:
+                continue
+    return sorted(runs, key=lambda r: r.manifest.created)

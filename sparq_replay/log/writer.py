@@ -1,0 +1,97 @@
+"""Chunked, crash-safe writing of a run's tables, and compaction when the run completes.
+
+Rows are buffered in memory and flushed as one Parquet file per table per chunk
+(``<table>/chunk-<first step>.parquet``), each written atomically: a crash loses at most the unflushed chunk
+and never leaves a half-written file. On completion, :meth:`RunWriter.compact` rewrites each table's chunks
+into ``<table>/part-0000.parquet`` with large row groups (DuckDB reads row groups under ~5,000 rows 5-10x
+slower), swapping directories so that a reader never sees a chunk and its compacted copy together.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from sparq_replay.log.atomic import _fsync_dir, write_parquet
+from sparq_replay.log.schema import TABLES
+
+CHUNK_GLOB = "chunk-*.parquet"
+
+
+def chunk_name(first_step: int) -> str:
+    """File name of the chunk that starts at ``first_step``."""
+    return f"chunk-{first_step:012d}.parquet"
+
+
+def chunk_start(path: Path) -> int:
+    """The first step of a chunk file, from its name (the rows carry their own step column too)."""
+    return int(path.stem.split("-")[1])
+
+
+class RunWriter:
+    """Buffers the rows of every table of one run and flushes them chunk by chunk."""
+
+    def __init__(self, run_dir: Path, row_group_rows: int = 100_000) -> None:
+        self.run_dir = Path(run_dir)
+        self.row_group_rows = row_group_rows
+        self.buffers: dict[str, list[dict[str, Any]]] = {name: [] for name in TABLES}
+        self.rows_written: dict[str, int] = {name: self._count(name) for name in TABLES}
+        for name in TABLES:
+            (self.run_dir / name).mkdir(parents=True, exist_ok=True)
+
+    def add(self, table: str, row: dict[str, Any]) -> None:
+        """Buffer one row of ``table``."""
+        self.buffers[table].append(row)
+
+    def pending(self, table: str = "steps") -> int:
+        """Rows buffered and not yet flushed."""
+        return len(self.buffers[table])
+
+    def flush(self, chunk_first_step: int) -> None:
+        """Write every buffered row as the chunk starting at ``chunk_first_step`` (atomic per file)."""
+        for name, rows in self.buffers.items():
+            if not rows:
+                continue
+            table = pa.Table.from_pylist(rows, schema=TABLES[name])
+            write_parquet(self.run_dir / name / chunk_name(chunk_first_step), table, self.row_group_rows)
+            self.rows_written[name] += len(rows)
+            rows.clear()
+
+    def truncate_from(self, step: int) -> None:
+        """Delete every chunk that starts at or after ``step`` (rows past the checkpoint a resume restarts from)."""
+        for name in TABLES:
+            for path in sorted((self.run_dir / name).glob(CHUNK_GLOB)):
+                if chunk_start(path) >= step:
+                    path.unlink()
+            self.rows_written[name] = self._count(name)
+
+    def compact(self) -> None:
+        """Merge each table's chunks into one file with large row groups; a no-op for an empty table."""
+        for name, schema in TABLES.items():
+            folder = self.run_dir / name
+            chunks = sorted(folder.glob(CHUNK_GLOB))
+            if not chunks:
+                continue
+            merged = pa.concat_tables([pq.read_table(p, schema=schema) for p in chunks])
+            staging = self.run_dir / f".{name}.compact"
+            shutil.rmtree(staging, ignore_errors=True)
+            staging.mkdir()
+            for old in folder.glob("part-*.parquet"):  # earlier compactions (none in a normal run)
+                merged = pa.concat_tables([pq.read_table(old, schema=schema), merged])
+            write_parquet(staging / "part-0000.parquet", merged, self.row_group_rows)
+            retired = self.run_dir / f".{name}.retired"
+            shutil.rmtree(retired, ignore_errors=True)
+            folder.rename(retired)
+            staging.rename(folder)
+            _fsync_dir(self.run_dir)
+            shutil.rmtree(retired)
+
+    def _count(self, name: str) -> int:
+        folder = self.run_dir / name
+        if not folder.exists():
+            return 0
+        return sum(pq.ParquetFile(p).metadata.num_rows for p in folder.glob("*.parquet"))

@@ -1,0 +1,58 @@
+"""The one registry of query policies: the CLI's choices come from it; ``module:Class`` loads a user's own."""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+from collections.abc import Callable
+
+from sparq_replay.config import QueryConfig
+from sparq_replay.querying.base import QueryPolicy
+from sparq_replay.querying.policies import Always, NoOracle, RandomQuery, Sparq
+
+REGISTRY: dict[str, Callable[[QueryConfig], QueryPolicy]] = {
+    "no_oracle": NoOracle,
+    "random": RandomQuery,
+    "always": Always,
+    "sparq": Sparq,
+}
+
+
+class PolicyLoadError(ValueError):
+    """A policy name is unknown, or a ``module:Class`` does not load or does not implement the Protocol."""
+
+
+def policy_names() -> list[str]:
+    """The registered names, in registry order."""
+    return list(REGISTRY)
+
+
+def resolve(name: str) -> Callable[[QueryConfig], QueryPolicy]:
+    """The factory for a registered name or a ``module:Class`` path."""
+    if name in REGISTRY:
+        return REGISTRY[name]
+    if ":" not in name:
+        raise PolicyLoadError(f"unknown query policy {name!r} (known: {', '.join(REGISTRY)}, or module:Class)")
+    module_name, _, attr = name.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as err:  # any import failure is the user's module failing to load
+        raise PolicyLoadError(f"cannot import {module_name!r} for policy {name!r}: {err}") from err
+    cls = getattr(module, attr, None)
+    if cls is None:
+        raise PolicyLoadError(f"module {module_name!r} has no {attr!r}")
+    if not inspect.isclass(cls) or not all(callable(getattr(cls, m, None)) for m in ("reset", "decide")):
+        raise PolicyLoadError(f"{name!r} does not implement the QueryPolicy protocol (reset(rng), decide(ctx))")
+    return cls
+
+
+def make_policy(name: str, config: QueryConfig) -> QueryPolicy:
+    """Build a fresh policy object; every run gets its own."""
+    factory = resolve(name)
+    try:
+        policy = factory(config)
+    except TypeError as err:
+        raise PolicyLoadError(f"policy {name!r} must take a QueryConfig: {err}") from err
+    if not isinstance(policy, QueryPolicy):
+        raise PolicyLoadError(f"{name!r} does not implement the QueryPolicy protocol")
+    return policy
