@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, Task, TextColumn, TimeElapsedColumn
+from rich.text import Text
 
 from sparq_replay.collect import Progress as StepProgress
 from sparq_replay.collect import collect_run, prepare_run_dir, run_id_for
@@ -22,19 +23,23 @@ from sparq_replay.config import CampaignConfig
 from sparq_replay.log.manifest import Manifest
 
 
+class RateColumn(ProgressColumn):
+    """Steps per second, from rich's own speed estimate."""
+
+    def render(self, task: Task) -> Text:
+        return Text(f"{task.speed or 0.0:6.1f} steps/s")
+
+
 def _bar(console: Console) -> Progress:
     return Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-        TextColumn("{task.fields[rate]:>6.1f} steps/s"), TextColumn("success {task.fields[success]:.2f}"),
+        RateColumn(), TextColumn("success {task.fields[success]:.2f}"),
         TextColumn("queries {task.fields[queries]}"), TimeElapsedColumn(), console=console, transient=False,
     )
 
 
 def _update(bar: Progress, tasks: dict[str, Any], p: StepProgress) -> None:
-    task = tasks[p.run_id]
-    elapsed = bar.tasks[task].elapsed or 1e-9
-    bar.update(task, completed=p.steps_done, success=p.successes / max(p.episodes, 1), queries=p.queries,
-               rate=(p.steps_done - bar.tasks[task].fields["start"]) / elapsed)
+    bar.update(tasks[p.run_id], completed=p.steps_done, success=p.successes / max(p.episodes, 1), queries=p.queries)
 
 
 def _worker(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool, force: bool,
@@ -59,7 +64,7 @@ def run_campaign(config: CampaignConfig, out: Path, resume: bool = False, force:
     results: list[Manifest] = []
     with _bar(console) as bar:
         tasks = {run_id_for(config.name, p, s): bar.add_task(run_id_for(config.name, p, s), total=config.steps,
-                                                              rate=0.0, success=0.0, queries=0, start=0)
+                                                              success=0.0, queries=0)
                  for p, s in pairs}
         if jobs == 1:
             for p, s in pairs:

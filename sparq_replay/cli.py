@@ -23,8 +23,16 @@ from sparq_replay.querying.registry import PolicyLoadError, resolve
 
 app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable under any query policy and budget.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
-console = Console()
-err_console = Console(stderr=True)
+
+
+def out_console() -> Console:
+    """Standard output (made per call, so the terminal width is read when the command runs)."""
+    return Console()
+
+
+def err_console() -> Console:
+    """Standard error: progress bars and errors."""
+    return Console(stderr=True)
 
 EXPECTED_ERRORS: tuple[type[Exception], ...] = (ConfigError, LogError, ManifestError, PolicyLoadError, ValueError)
 
@@ -34,7 +42,7 @@ OutOption = Annotated[Path, typer.Option("--out", help="Folder holding one sub-f
 
 def fail(message: str) -> NoReturn:
     """Print a one-line error and exit with code 2."""
-    err_console.print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
+    err_console().print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
     raise typer.Exit(2)
 
 
@@ -105,16 +113,16 @@ def collect(
     campaign = guarded(lambda: build_campaign(config, policy, steps, str(seed) if seed is not None else seeds, budget))
     try:
         manifests = guarded(lambda: run_campaign(campaign, out, resume=resume, force=force, jobs=jobs,
-                                                 console=err_console))
+                                                 console=err_console()))
     except KeyboardInterrupt:
-        err_console.print("interrupted: unfinished runs are marked 'interrupted'; continue them with --resume")
+        err_console().print("interrupted: unfinished runs are marked 'interrupted'; continue them with --resume")
         raise typer.Exit(130) from None
     table = Table(title="collected runs")
     for col in ("run", "status", "steps", "train success", "held-out success", "queries"):
         table.add_column(col)
     for m in manifests:
         table.add_row(*_run_cells(out / m.run_id))
-    console.print(table)
+    out_console().print(table)
 
 
 def _run_cells(run_dir: Path) -> list[str]:
@@ -138,7 +146,7 @@ def runs(out: OutOption = Path("runs")) -> None:
         table.add_column(col)
     for run in found:
         table.add_row(*_run_cells(run.path))
-    console.print(table if found else f"no runs in {out}")
+    out_console().print(table if found else f"no runs in {out}")
 
 
 def main() -> None:

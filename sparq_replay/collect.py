@@ -107,7 +107,8 @@ class OnlineSession:
             return
         state = checkpoint.load_state(folder)
         self.writer.truncate_from(state.steps_done)
-        self.model = GatedSAC.load(folder / "model.zip", env=self.vec_env, device="cpu")
+        # force_reset=False keeps the saved _last_obs: SB3 would otherwise reset the env and skip an episode.
+        self.model = GatedSAC.load(folder / "model.zip", env=self.vec_env, device="cpu", force_reset=False)
         self.model.load_replay_buffer(folder / "replay_buffer.pkl")
         checkpoint.restore_rng(self.model, state.rng)
         self.gate, self.oracle = state.extra["gate"], state.extra["oracle"]
@@ -192,7 +193,8 @@ class OnlineSession:
             "oracle_abstained": p["answer"] is None,
             **_branch_row("oracle", p["answer"], oracle_out),
             "queried": decision.query, "executed": "oracle" if p["oracle_exec"] else "learner",
-            "gate_reason": decision.reason, "f": f, "reward_eff": r_eff, "reward_shadow": r_shadow, "budget_remaining": self.gate.remaining, "cooldown": decision.cooldown,
+            "gate_reason": decision.reason, "f": f, "reward_eff": r_eff, "reward_shadow": r_shadow,
+            "budget_remaining": self.gate.remaining, "cooldown": decision.cooldown,
             "progress_j": ctx.progress.j, "progress_delta_j": ctx.progress.delta_j,
             "progress_best_j": ctx.progress.best_j,
             "steps_since_improvement": ctx.progress.steps_since_improvement,

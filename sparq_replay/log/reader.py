@@ -37,7 +37,7 @@ class RunLog:
             parts = [pq.read_table(f) for f in files]
         except (OSError, pa.ArrowInvalid) as err:
             raise LogError(f"corrupt Parquet in {self.path / table}: {err}") from err
-        for f, part in zip(files, parts):
+        for f, part in zip(files, parts, strict=True):
             if not part.schema.equals(schema, check_metadata=False):
                 raise LogError(f"{f} does not match the {table} schema of version {self.manifest.schema_version}")
         return pa.concat_tables(parts).cast(schema)

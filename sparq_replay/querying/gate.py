@@ -16,7 +16,7 @@ from sparq_replay.querying.progress import ProgressTracker
 
 def budget_queries(budget_pct: float, total_steps: int) -> int:
     """B = floor(b / 100 * N)."""
-    return int(math.floor(budget_pct / 100.0 * total_steps + 1e-9))
+    return math.floor(budget_pct / 100.0 * total_steps + 1e-9)
 
 
 class QueryGate:

@@ -8,14 +8,13 @@ the same numbers bit for bit: the counterfactual oracle branch stands on that.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
-from collections.abc import Iterator
 from importlib import resources
 from pathlib import Path
 
-import pybullet
+from sparq_replay.sim._quiet import quiet_fds
+
+with quiet_fds(2):  # pybullet prints its build time on stderr at import
+    import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
 ASSETS = Path(str(resources.files("sparq_replay.sim") / "assets"))
@@ -26,25 +25,11 @@ TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 20
 
 
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence C-level writes to stdout (pybullet's connection banner) without touching Python's."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    with open(os.devnull, "wb") as devnull:
-        os.dup2(devnull.fileno(), 1)
-    try:
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-
-
 class Simulator:
     """A PyBullet server in DIRECT mode with named bodies and in-memory state snapshots."""
 
     def __init__(self) -> None:
-        with _quiet_stdout():  # pybullet prints "argv[0]=" on every DIRECT connection
+        with quiet_fds(1):  # pybullet prints "argv[0]=" on every DIRECT connection
             self.client = BulletClient(connection_mode=pybullet.DIRECT)
         self.client.resetSimulation()
         self.client.setPhysicsEngineParameter(

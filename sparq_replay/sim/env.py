@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -48,7 +48,7 @@ class AttemptOutcome:
 class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
     """UR5 cube picking in PyBullet (DIRECT mode, one simulator per env)."""
 
-    metadata = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
 
     def __init__(self, config: EnvConfig | None = None, gamma: float = 0.9, seed: int = 0, stream: int = 0) -> None:
         self.config = config or EnvConfig()

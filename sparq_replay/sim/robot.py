@@ -123,7 +123,7 @@ class UR5Gripper:
         sol = c.calculateInverseKinematics(
             self.body, self.tcp, position, DOWN,
             lowerLimits=self._lower, upperLimits=self._upper,
-            jointRanges=[u - lo for lo, u in zip(self._lower, self._upper)], restPoses=list(REST_POSE),
+            jointRanges=[u - lo for lo, u in zip(self._lower, self._upper, strict=True)], restPoses=list(REST_POSE),
             maxNumIterations=100, residualThreshold=1e-5,
         )
         index = {j: i for i, j in enumerate(self._movable)}
@@ -132,7 +132,7 @@ class UR5Gripper:
     def reset(self, arm_angles: tuple[float, ...] | list[float], finger: float = FINGER_OPEN) -> None:
         """Place the arm kinematically (no dynamics) with the fingers at ``finger``, all at rest."""
         c = self.sim.client
-        for j, q in zip(self.arm, arm_angles):
+        for j, q in zip(self.arm, arm_angles, strict=True):
             c.resetJointState(self.body, j, q, 0.0)
         for j in self.fingers:
             c.resetJointState(self.body, j, finger, 0.0)
@@ -142,7 +142,7 @@ class UR5Gripper:
     def command_arm(self, arm_angles: list[float] | tuple[float, ...], max_velocity: float = 2.0) -> None:
         """Set position targets for the arm joints (the motors act as the simulation steps)."""
         c = self.sim.client
-        for j, q in zip(self.arm, arm_angles):
+        for j, q in zip(self.arm, arm_angles, strict=True):
             c.setJointMotorControl2(self.body, j, pybullet.POSITION_CONTROL, targetPosition=q,
                                     force=ARM_FORCE, maxVelocity=max_velocity)
 

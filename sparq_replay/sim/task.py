@@ -15,6 +15,7 @@ the first attempt of an episode), ``c(s)`` the cube's (x, y), ``kappa`` = ``shap
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
 from sparq_replay.sim.bullet import ASSETS, Simulator

@@ -1,0 +1,11 @@
+-- The counterfactual gain of asking, per run and per 10 % of training:
+-- how much better the oracle's branch did than the learner's, in reward and in success.
+SELECT run_id, policy, seed,
+       ntile(10) OVER (PARTITION BY run_id ORDER BY step) AS decile,
+       avg(oracle_reward - learner_reward)                       AS reward_gain,
+       avg(oracle_success::INT - learner_success::INT)           AS success_gain,
+       count(*) FILTER (WHERE queried)                           AS queries
+FROM steps
+WHERE NOT oracle_abstained
+GROUP BY ALL
+ORDER BY run_id, decile;

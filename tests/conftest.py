@@ -1,0 +1,51 @@
+"""Shared fixtures: one tiny real log, collected once per test session and read by many tests."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+from sparq_replay.config import CampaignConfig, load_campaign
+
+DATA = Path(__file__).parent / "data"
+TINY_TOML = DATA / "tiny.toml"
+
+
+def tiny_config(**changes: object) -> CampaignConfig:
+    """The tiny campaign of ``tests/data/tiny.toml``, with field overrides."""
+    return dataclasses.replace(load_campaign(TINY_TOML), **changes)
+
+
+def console_script() -> list[str]:
+    """The installed ``sparq-replay`` console script beside this interpreter."""
+    script = Path(sys.executable).with_name("sparq-replay")
+    assert script.exists(), f"console script missing: {script}"
+    return [str(script)]
+
+
+def rows_of(table: object) -> list[tuple]:
+    """Rows with NaN made comparable (Arrow's ``equals`` holds NaN != NaN)."""
+    import math
+
+    def norm(v: object) -> object:
+        return "NaN" if isinstance(v, float) and math.isnan(v) else v
+
+    return [tuple(norm(v) for v in row.values()) for row in table.to_pylist()]  # type: ignore[attr-defined]
+
+
+def script_env() -> dict[str, str]:
+    return {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A complete `random` run of 240 steps (budget 30 %, p = 0.5, so the budget cap binds)."""
+    from sparq_replay.collect import collect_run
+
+    out = tmp_path_factory.mktemp("runs")
+    manifest = collect_run(out, tiny_config(), "random", 0)
+    return out / manifest.run_id

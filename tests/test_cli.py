@@ -1,0 +1,103 @@
+"""The CLI: help for every command, every bad input as a one-line error with exit 2, nothing overwritten."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import pytest
+from typer.testing import CliRunner
+
+from sparq_replay.cli import app
+
+from .conftest import TINY_TOML, console_script, script_env
+
+runner = CliRunner()
+
+
+def command_names() -> list[str]:
+    import typer.main
+
+    group = typer.main.get_command(app)
+    return list(group.commands)  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("name", command_names())
+def test_every_command_has_help(name):
+    result = runner.invoke(app, [name, "--help"])
+    assert result.exit_code == 0
+    group = __import__("typer").main.get_command(app)
+    assert group.commands[name].help, f"{name} has no help text"  # type: ignore[attr-defined]
+
+
+def _one_line_error(result, fragment: str) -> None:
+    assert result.exit_code == 2, result.output
+    text = result.output.strip()
+    assert "Traceback" not in text
+    assert fragment in text, text
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["--policy", "nope"], "unknown query policy"),
+    (["--policy", "random,random"], "duplicate"),
+    (["--budget", "150"], "budget must be in [0, 100]"),
+    (["--budget", "-1"], "budget must be in [0, 100]"),
+    (["--steps", "0"], "steps must be > 0"),
+    (["--steps", "-5"], "steps must be > 0"),
+    (["--seeds", "1,x"], "--seeds"),
+    (["--policy", "no_such_mod:Cls"], "cannot import"),
+    (["--seed", "1", "--seeds", "1,2"], "not both"),
+])
+def test_bad_collect_options(tmp_path, args, fragment):
+    result = runner.invoke(app, ["collect", "--out", str(tmp_path), *args])
+    _one_line_error(result, fragment)
+    assert not any(tmp_path.iterdir())
+
+
+def test_malformed_toml(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("steps = [unclosed\n")
+    _one_line_error(runner.invoke(app, ["collect", "--config", str(bad), "--out", str(tmp_path / "o")]),
+                    "malformed TOML")
+    bad.write_text("stepz = 5\n")
+    _one_line_error(runner.invoke(app, ["collect", "--config", str(bad), "--out", str(tmp_path / "o")]),
+                    "unknown key 'stepz'")
+    bad.write_text("steps = 'many'\n")
+    _one_line_error(runner.invoke(app, ["collect", "--config", str(bad), "--out", str(tmp_path / "o")]),
+                    "steps must be of type int")
+    _one_line_error(runner.invoke(app, ["collect", "--config", str(tmp_path / "missing.toml")]), "not found")
+
+
+def test_existing_run_is_not_overwritten(tiny_run):
+    before = (tiny_run / "manifest.json").read_text()
+    result = runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--out", str(tiny_run.parent)])
+    _one_line_error(result, "exists; pass --resume")
+    result = runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--out", str(tiny_run.parent), "--resume"])
+    _one_line_error(result, "nothing to resume")
+    assert (tiny_run / "manifest.json").read_text() == before
+
+
+def test_other_schema_version_is_refused_on_resume(tmp_path, tiny_run):
+    run_dir = tmp_path / tiny_run.name
+    run_dir.mkdir()
+    data = json.loads((tiny_run / "manifest.json").read_text())
+    data.update(schema_version=999, status="interrupted")
+    (run_dir / "manifest.json").write_text(json.dumps(data))
+    result = runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--out", str(tmp_path), "--resume"])
+    _one_line_error(result, "schema version 999")
+    assert json.loads((run_dir / "manifest.json").read_text())["schema_version"] == 999
+
+
+def test_runs_lists_the_tiny_run(tiny_run):
+    result = runner.invoke(app, ["runs", "--out", str(tiny_run.parent)], env={"COLUMNS": "200"})
+    assert result.exit_code == 0
+    assert "tiny-random-s0" in result.output and "complete" in result.output
+
+
+def test_runs_on_missing_folder(tmp_path):
+    _one_line_error(runner.invoke(app, ["runs", "--out", str(tmp_path / "none")]), "no runs folder")
+
+
+def test_console_script_runs():
+    done = subprocess.run([*console_script(), "--help"], capture_output=True, text=True, env=script_env())
+    assert done.returncode == 0 and "collect" in done.stdout

@@ -1,0 +1,89 @@
+"""The online loop end to end: determinism, a SIGKILL mid-run, --resume to the exact step count."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import duckdb
+import pyarrow.compute as pc
+import pytest
+
+from sparq_replay.collect import collect_run
+from sparq_replay.log.manifest import Manifest
+from sparq_replay.log.reader import open_run
+
+from .conftest import TINY_TOML, console_script, rows_of, script_env, tiny_config
+
+
+def _steps_without_wall_time(run_dir: Path):
+    table = open_run(run_dir).read("steps")
+    return rows_of(table.drop_columns(["wall_time"]).sort_by("step"))
+
+
+def test_same_seed_gives_the_same_log(tmp_path, tiny_run):
+    """The one determinism test: an independent second run of the fixture's seed, compared value for value."""
+    manifest = collect_run(tmp_path, tiny_config(), "random", 0)
+    again = _steps_without_wall_time(tmp_path / manifest.run_id)
+    assert again == _steps_without_wall_time(tiny_run)
+    assert rows_of(open_run(tmp_path / manifest.run_id).read("evals")) == rows_of(open_run(tiny_run).read("evals"))
+
+
+def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, tiny_run):
+    cmd = [*console_script(), "collect", "--config", str(TINY_TOML), "--out", str(tmp_path)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=script_env())
+    run_dir = tmp_path / "tiny-random-s0"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        chunks = list((run_dir / "steps").glob("chunk-*.parquet")) if run_dir.exists() else []
+        if len(chunks) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert Manifest.load(run_dir).status == "running"  # killed: never had the chance to say otherwise
+    con = duckdb.connect()
+    n, distinct, lo = con.execute(
+        f"SELECT count(*), count(DISTINCT step), min(step) FROM '{run_dir}/steps/*.parquet'").fetchone()
+    assert n >= 120 and n == distinct and lo == 0
+    assert n < 240, "the run finished before it could be killed; the test proves nothing"
+
+    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=script_env(), timeout=300)
+    assert done.returncode == 0, done.stderr
+    m = Manifest.load(run_dir)
+    assert m.status == "complete" and m.steps_done == 240
+    steps = open_run(run_dir).read("steps")
+    assert sorted(steps.column("step").to_pylist()) == list(range(240))
+    # Resumed from a checkpoint, the run is the uninterrupted one: every RNG and the replay buffer came back.
+    assert _steps_without_wall_time(run_dir) == _steps_without_wall_time(tiny_run)
+    assert pc.sum(open_run(run_dir).read("episodes").column("length")).as_py() <= 240
+
+
+def test_ctrl_c_marks_the_run_interrupted_and_resume_finishes(tmp_path):
+    cmd = [*console_script(), "collect", "--config", str(TINY_TOML), "--out", str(tmp_path), "--steps", "200"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=script_env())
+    run_dir = tmp_path / "tiny-random-s0"
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((run_dir / "steps").glob("chunk-*.parquet")):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert Manifest.load(run_dir).status == "interrupted"
+    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=script_env(), timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert sorted(open_run(run_dir).read("steps").column("step").to_pylist()) == list(range(200))
+
+
+@pytest.mark.slow
+def test_always_learns_at_quick_scale(tmp_path):
+    """The issue's bar: `always` at 5,000 steps reaches >= 95 % held-out success (about 4 minutes)."""
+    from sparq_replay.config import load_campaign
+
+    cfg = load_campaign(Path(__file__).resolve().parents[1] / "collect" / "quick.toml")
+    manifest = collect_run(tmp_path, cfg, "always", 0)
+    evals = open_run(tmp_path / manifest.run_id).read("evals").to_pylist()
+    assert evals[-1]["success_rate"] >= 0.95
