@@ -19,7 +19,8 @@ from rich.table import Table
 from sparq_replay.config import CampaignConfig, ConfigError, load_campaign
 from sparq_replay.log.manifest import ManifestError
 from sparq_replay.log.reader import LogError
-from sparq_replay.querying.registry import PolicyLoadError, resolve
+from sparq_replay.querying.registry import PolicyLoadError, is_causal, resolve
+from sparq_replay.replay.frontier import DEFAULT_POLICIES, FrontierError
 
 app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable under any query policy and budget.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
@@ -34,7 +35,8 @@ def err_console() -> Console:
     """Standard error: progress bars and errors."""
     return Console(stderr=True)
 
-EXPECTED_ERRORS: tuple[type[Exception], ...] = (ConfigError, LogError, ManifestError, PolicyLoadError, ValueError)
+EXPECTED_ERRORS: tuple[type[Exception], ...] = (ConfigError, FrontierError, LogError, ManifestError, PolicyLoadError,
+                                                ValueError)
 
 # -- shared options (defined once) ------------------------------------------------------------------------
 OutOption = Annotated[Path, typer.Option("--out", help="Folder holding one sub-folder per run.")]
@@ -84,6 +86,8 @@ def build_campaign(config: Path | None, policy: str | None, steps: int | None, s
     campaign = dataclasses.replace(campaign, **changes).validate()
     for name in campaign.policies:
         resolve(name)
+        if not is_causal(name):
+            raise PolicyLoadError(f"policy {name!r} needs the whole log (it is not causal): use it with frontier")
     return campaign
 
 
@@ -147,6 +151,71 @@ def runs(out: OutOption = Path("runs")) -> None:
     for run in found:
         table.add_row(*_run_cells(run.path))
     out_console().print(table if found else f"no runs in {out}")
+
+
+@app.command()
+def frontier(
+    budgets: Annotated[str, typer.Option("--budgets", help="Budgets in % of the log's steps, comma-separated, "
+                                         "each in (0, 100].")] = "5,10,20",
+    log: Annotated[Path | None, typer.Option("--log", help="Run folder to replay (default: the newest complete "
+                                             "no_oracle run under --runs).")] = None,
+    runs_root: Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")] = Path("runs"),
+    policy: Annotated[str, typer.Option("--policy", "-p", help="Policies, comma-separated (registry names or "
+                                        "module:Class).")] = ",".join(DEFAULT_POLICIES),
+    seeds: Annotated[int, typer.Option("--seeds", help="Seeds per (policy, budget); CIs are over these.")] = 3,
+    out: Annotated[Path | None, typer.Option("--out", help="Results folder (default results/frontier-<log run>).")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Cells in parallel (default: the number of cores).")] = 0,
+    curve_points: Annotated[int, typer.Option("--curve-points", help="Evaluations per cell (the last is final).")] = 4,
+    eval_episodes: Annotated[int, typer.Option("--eval-episodes", help="Held-out cubes per evaluation.")] = 50,
+    sparq_tuning: Annotated[str, typer.Option("--sparq-tuning", help="'rate': cooldown C = round(100/b) - 1 so "
+                                              "SPARQ's rate tracks b (the paper's rule); 'fixed': the log's C.")] = "rate",
+    force: Annotated[bool, typer.Option("--force", help="Reuse --out even if it holds other settings.")] = False,
+) -> None:
+    """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
+    import os
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from sparq_replay.charts import frontier_chart, save_chart
+    from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier, validate_budgets
+    from sparq_replay.replay.runner import LocalRunner
+    from sparq_replay.replay.stream import default_log, load_replay_log
+    from sparq_replay.tables import frontier_tables
+
+    budget_values = guarded(lambda: validate_budgets(parse_list(budgets, float, "--budgets")))
+    policies = parse_list(policy, str, "--policy")
+    guarded(lambda: [resolve(p) for p in policies])
+    if seeds < 1:
+        fail(f"--seeds must be >= 1, got {seeds}")
+    if sparq_tuning not in ("rate", "fixed"):
+        fail(f"--sparq-tuning must be 'rate' or 'fixed', got {sparq_tuning!r}")
+    if curve_points < 1 or eval_episodes < 1:
+        fail("--curve-points and --eval-episodes must be >= 1")
+    log_dir = guarded(lambda: log if log is not None else default_log(runs_root))
+    replay_log = guarded(lambda: load_replay_log(log_dir))
+    first = replay_log.run.manifest.seed
+    plan = FrontierPlan(str(Path(log_dir).resolve()), budget_values, policies, tuple(first + k for k in range(seeds)),
+                        curve_points, eval_episodes, sparq_tuning)
+    folder = out or Path("results") / f"frontier-{replay_log.run.manifest.run_id}"
+    store = guarded(lambda: FrontierStore(folder, plan, replay_log, force=force))
+    runner = LocalRunner(jobs or os.cpu_count() or 1)
+    console = err_console()
+    with Progress(TextColumn("frontier cells"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[last]}"),
+                  TimeElapsedColumn(), console=console) as bar:
+        task = bar.add_task("cells", total=len(plan.cells()), last="")
+
+        def progress(done: int, total: int, spec: object) -> None:
+            bar.update(task, completed=done, last=getattr(spec, "cell_id", "") or "")
+
+        try:
+            _, summary = guarded(lambda: run_frontier(store, runner, progress))
+        except KeyboardInterrupt:
+            console.print(f"interrupted: finished cells are kept in {folder}; run the same command to resume")
+            raise typer.Exit(130) from None
+    paths = save_chart(frontier_chart(summary), folder / "frontier")
+    out_console().print(frontier_tables(summary))
+    out_console().print(f"results: {folder}/ (frontier, summary, queries, curves .parquet); chart: "
+                        + ", ".join(str(p) for p in paths))
 
 
 def main() -> None:

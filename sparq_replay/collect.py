@@ -31,6 +31,7 @@ from sparq_replay.oracle import GroundTruth, build_oracle
 from sparq_replay.querying import QueryGate, make_policy
 from sparq_replay.querying.gate import budget_queries
 from sparq_replay.querying.progress import ProgressTracker
+from sparq_replay.querying.registry import PolicyLoadError, is_causal
 from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv
 
 
@@ -278,6 +279,8 @@ def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[
 def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool = False,
                 force: bool = False, on_progress: Callable[[Progress], None] | None = None) -> Manifest:
     """Collect one run (policy, seed) under ``out``; the library entry point behind ``sparq-replay collect``."""
+    if not is_causal(policy):
+        raise PolicyLoadError(f"policy {policy!r} needs the whole log (it is not causal): use it in replay only")
     run_dir, resuming = prepare_run_dir(out, run_id_for(config.name, policy, seed), resume, force)
     if resuming:
         old = Manifest.load(run_dir)

@@ -8,6 +8,7 @@ from collections.abc import Callable
 
 from sparq_replay.config import QueryConfig
 from sparq_replay.querying.base import QueryPolicy
+from sparq_replay.querying.offline import Hindsight, Uncertainty
 from sparq_replay.querying.policies import Always, NoOracle, RandomQuery, Sparq
 
 REGISTRY: dict[str, Callable[[QueryConfig], QueryPolicy]] = {
@@ -15,6 +16,8 @@ REGISTRY: dict[str, Callable[[QueryConfig], QueryPolicy]] = {
     "random": RandomQuery,
     "always": Always,
     "sparq": Sparq,
+    "uncertainty": Uncertainty,
+    "hindsight": Hindsight,
 }
 
 
@@ -44,6 +47,11 @@ def resolve(name: str) -> Callable[[QueryConfig], QueryPolicy]:
     if not inspect.isclass(cls) or not all(callable(getattr(cls, m, None)) for m in ("reset", "decide")):
         raise PolicyLoadError(f"{name!r} does not implement the QueryPolicy protocol (reset(rng), decide(ctx))")
     return cls
+
+
+def is_causal(name: str) -> bool:
+    """Whether a policy decides from the past only (``causal = False`` marks an offline upper bound)."""
+    return bool(getattr(resolve(name), "causal", True))
 
 
 def make_policy(name: str, config: QueryConfig) -> QueryPolicy:

@@ -1,0 +1,93 @@
+"""Benchmark (not a test): env attempts/s, and dense-logged collect vs plain SB3 ``SAC.learn`` on the same env.
+
+Both trainings run in this one process, one after the other, at the same number of steps and the same SAC
+settings, with one torch thread. The dense run's time is the wall time of its last logged step (its final
+held-out evaluation is left out; periodic evaluations are switched off). Prints the ratio
+dense / plain (target >= 0.85) and where the dense run's time goes.
+
+    python benchmarks/bench_collect.py [--steps 1500]
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import dataclasses
+import pstats
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from stable_baselines3 import SAC
+
+from sparq_replay.collect import collect_run
+from sparq_replay.config import CampaignConfig, EvalConfig
+from sparq_replay.learner import sac_kwargs
+from sparq_replay.log.reader import open_run
+from sparq_replay.sim.env import PickCubeEnv
+
+
+def env_rate(n: int = 200) -> float:
+    env = PickCubeEnv(seed=0)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 2))
+        if term or trunc:
+            env.reset()
+    rate = n / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
+def plain_rate(config: CampaignConfig) -> float:
+    env = PickCubeEnv(config.env, gamma=config.learner.gamma, seed=0)
+    model = SAC("MlpPolicy", env, seed=0, verbose=0, device="cpu", **sac_kwargs(config.learner))
+    t0 = time.perf_counter()
+    model.learn(config.steps)
+    rate = config.steps / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
+def dense_rate(config: CampaignConfig, policy: str, profile: bool) -> tuple[float, pstats.Stats | None]:
+    with tempfile.TemporaryDirectory() as tmp:
+        prof = cProfile.Profile() if profile else None
+        if prof:
+            prof.enable()
+        manifest = collect_run(Path(tmp), config, policy, 0)
+        if prof:
+            prof.disable()
+        wall = open_run(Path(tmp) / manifest.run_id).read("steps").column("wall_time").to_pylist()[-1]
+    return config.steps / wall, (pstats.Stats(prof) if prof else None)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=1500)
+    parser.add_argument("--policy", default="no_oracle")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    config = dataclasses.replace(CampaignConfig(), steps=args.steps, eval=EvalConfig(every=10**9, episodes=1))
+    attempts = env_rate()
+    plain = plain_rate(config)
+    dense, stats = dense_rate(config, args.policy, profile=True)
+    print(f"env alone:                 {attempts:7.1f} pick attempts/s")
+    print(f"plain SB3 SAC.learn:       {plain:7.1f} steps/s  ({args.steps} steps)")
+    print(f"collect, dense logging:    {dense:7.1f} steps/s  ({args.steps} steps, policy {args.policy})")
+    print(f"ratio dense / plain:       {dense / plain:7.3f}  (target >= 0.85)")
+    if stats:
+        print("\nwhere the dense run's time goes (cumulative s):")
+        stats.sort_stats("cumulative")
+        for name in ("_attempt", "branch", "train", "diagnostics", "flush", "checkpoint"):
+            hits = [(v[3], k) for k, v in stats.stats.items() if k[2] == name]  # type: ignore[attr-defined]
+            if hits:
+                total, key = max(hits)
+                print(f"  {name:12s} {total:7.2f}  ({Path(key[0]).name})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,65 @@
+"""Policies for the replay engine: a non-causal upper bound and a critic-uncertainty gate.
+
+``hindsight`` looks at the whole log, so it cannot run online; it says so through ``causal = False`` and the
+engine marks it as not achievable online wherever it is shown. ``uncertainty`` is causal and would run
+online too.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import ClassVar
+
+import numpy as np
+
+from sparq_replay.config import QueryConfig
+from sparq_replay.querying.base import Decision, StepContext
+
+
+class Hindsight:
+    """Queries the B steps with the largest logged counterfactual gain (oracle-branch minus learner-branch
+    reward); ties go to the earlier step. An upper bound on placement, not achievable online."""
+
+    causal: ClassVar[bool] = False
+
+    def __init__(self, config: QueryConfig | None = None) -> None:
+        self.config = config or QueryConfig()
+        self.chosen: set[int] = set()
+
+    def prepare(self, gain: np.ndarray, budget: int) -> None:
+        """Pick the steps from the whole log's per-step gain (NaN where the oracle abstained)."""
+        g = np.where(np.isnan(gain), -np.inf, gain)
+        order = np.lexsort((np.arange(len(g)), -g))  # largest gain first, then earliest step
+        self.chosen = {int(i) for i in order[:budget] if np.isfinite(g[i])}
+
+    def reset(self, rng: np.random.Generator) -> None:
+        pass
+
+    def decide(self, ctx: StepContext) -> Decision:
+        hit = ctx.step in self.chosen
+        return Decision(hit, "hindsight" if hit else "")
+
+
+class Uncertainty:
+    """ThriftyDAgger-style: query when the critics disagree, |Q1 - Q2| of the learner's proposal above a
+    threshold; the threshold is the running (1 - b/100) quantile of the disagreements seen so far (last
+    ``HISTORY`` steps), so the query rate tracks the budget b."""
+
+    HISTORY: ClassVar[int] = 1000
+    MIN_HISTORY: ClassVar[int] = 50
+
+    def __init__(self, config: QueryConfig | None = None) -> None:
+        self.config = config or QueryConfig()
+        self.rate = min(1.0, max(0.0, self.config.budget_pct / 100.0))
+        self.history: deque[float] = deque(maxlen=self.HISTORY)
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.history.clear()
+
+    def decide(self, ctx: StepContext) -> Decision:
+        gap = ctx.diagnostics.q_gap
+        ready = len(self.history) >= self.MIN_HISTORY
+        threshold = float(np.quantile(np.asarray(self.history), 1.0 - self.rate)) if ready else np.inf
+        self.history.append(gap)
+        hit = ready and self.rate > 0 and gap > threshold
+        return Decision(hit, "uncertain" if hit else "")

@@ -1,0 +1,177 @@
+"""The frontier: the grid of cells over policies x budgets x seeds, resumable, with statistics and the front.
+
+Layout of a results folder::
+
+    frontier.json            what was asked: the log, budgets, policies, seeds, settings
+    cells/<cell>.<table>.parquet   each finished cell's rows, written atomically (frontier row last)
+    frontier.parquet         one row per cell          queries.parquet   the chosen steps of every cell
+    curves.parquet           evaluation curve per cell summary.parquet   per (policy, budget): mean and CI
+    frontier.html/.png/.svg  the chart
+
+A cell whose ``frontier`` file exists is finished and is never recomputed: an interrupted frontier resumes
+where it stopped and ends with the same tables.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from sparq_replay.log.atomic import write_json, write_parquet
+from sparq_replay.log.manifest import now
+from sparq_replay.replay.cell import CellResult, CellSpec
+from sparq_replay.replay.runner import CellRunner
+from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
+from sparq_replay.replay.stats import MIN_SEEDS_FOR_CI, mean_ci, pareto_mask
+from sparq_replay.replay.stream import ReplayLog
+
+DEFAULT_POLICIES = ("no_oracle", "random", "always", "sparq", "uncertainty", "hindsight")
+BUDGET_FREE = ("no_oracle",)
+
+
+class FrontierError(ValueError):
+    """A frontier cannot be planned or resumed as asked."""
+
+
+@dataclass(frozen=True)
+class FrontierPlan:
+    """What a frontier computes."""
+
+    log: str
+    budgets: tuple[float, ...]
+    policies: tuple[str, ...]
+    seeds: tuple[int, ...]
+    curve_points: int = 4
+    eval_episodes: int = 50
+    sparq_tuning: str = "rate"
+
+    def cells(self) -> list[CellSpec]:
+        """Every cell; a budget-free policy (``no_oracle``) gets one cell per seed, at budget 0."""
+        out = []
+        for policy in self.policies:
+            budgets = (0.0,) if policy in BUDGET_FREE else self.budgets
+            for b in budgets:
+                for s in self.seeds:
+                    out.append(CellSpec(policy, b, s, self.log, self.curve_points, self.eval_episodes,
+                                        self.sparq_tuning))
+        return out
+
+    def settings(self) -> dict[str, Any]:
+        d = asdict(self)
+        d.pop("log")
+        return d
+
+
+def validate_budgets(budgets: tuple[float, ...]) -> tuple[float, ...]:
+    """Budgets must be numbers in (0, 100], without duplicates."""
+    if not budgets:
+        raise FrontierError("give at least one budget")
+    for b in budgets:
+        if not 0 < b <= 100:
+            raise FrontierError(f"budget {b:g} is outside (0, 100] %")
+    if len(set(budgets)) != len(budgets):
+        raise FrontierError(f"duplicate budgets in {','.join(f'{b:g}' for b in budgets)}")
+    return budgets
+
+
+class FrontierStore:
+    """The results folder: plan record, finished cells, assembled tables."""
+
+    def __init__(self, folder: Path, plan: FrontierPlan, log: ReplayLog, force: bool = False) -> None:
+        self.folder = Path(folder)
+        self.plan = plan
+        record = {"log": plan.log, "log_run_id": log.run.manifest.run_id, **plan.settings()}
+        meta = self.folder / "frontier.json"
+        if meta.exists() and not force:
+            old = json.loads(meta.read_text())
+            old_cmp = {k: old.get(k) for k in record}
+            new_cmp = json.loads(json.dumps(record))
+            if old_cmp["log_run_id"] != new_cmp["log_run_id"] or old_cmp["curve_points"] != new_cmp["curve_points"] \
+                    or old_cmp["eval_episodes"] != new_cmp["eval_episodes"] \
+                    or old_cmp["sparq_tuning"] != new_cmp["sparq_tuning"]:
+                raise FrontierError(f"{self.folder} holds a frontier of other settings (log "
+                                    f"{old.get('log_run_id')}); use another --out or --force")
+        (self.folder / "cells").mkdir(parents=True, exist_ok=True)
+        write_json(meta, {**record, "updated": now()})
+
+    def _path(self, spec: CellSpec, table: str) -> Path:
+        return self.folder / "cells" / f"{spec.cell_id}.{table}.parquet"
+
+    def finished(self, spec: CellSpec) -> bool:
+        return self._path(spec, "frontier").exists()
+
+    def save_cell(self, spec: CellSpec, result: CellResult) -> None:
+        """Write a cell atomically, its frontier row last (its presence marks the cell finished)."""
+        key = {"policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed}
+        queries = [{**key, "step": s} for s in result.queries]
+        write_parquet(self._path(spec, "queries"), pa.Table.from_pylist(queries, schema=QUERIES))
+        write_parquet(self._path(spec, "curves"), pa.Table.from_pylist(result.curve, schema=CURVES))
+        write_parquet(self._path(spec, "frontier"), pa.Table.from_pylist([result.row], schema=FRONTIER))
+
+    def load(self, table: str) -> pa.Table:
+        schema = RESULT_TABLES[table]
+        parts = [pq.read_table(self._path(spec, table), schema=schema) for spec in self.plan.cells()
+                 if self.finished(spec)]
+        return pa.concat_tables(parts) if parts else schema.empty_table()
+
+    def assemble(self) -> tuple[pa.Table, pa.Table]:
+        """Write frontier/queries/curves/summary tables of all finished planned cells; returns (frontier, summary)."""
+        frontier = self.load("frontier")
+        for name in ("queries", "curves"):
+            write_parquet(self.folder / f"{name}.parquet", self.load(name))
+        write_parquet(self.folder / "frontier.parquet", frontier)
+        summary = summarise(frontier)
+        write_parquet(self.folder / "summary.parquet", summary)
+        return frontier, summary
+
+
+SUMMARY_METRICS = ("success_rate", "budget_pct_steps", "budget_pct_episode", "cost_adj_return",
+                   "queries_per_success", "final_dist_median", "final_dist_mad")
+
+
+def summarise(frontier: pa.Table) -> pa.Table:
+    """Per (policy, budget): mean and 95 % bootstrap CI over seeds of each metric, and the Pareto front."""
+    rows = frontier.to_pylist()
+    groups: dict[tuple[str, float], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["policy"], r["budget_pct"]), []).append(r)
+    out = []
+    for (policy, budget), cells in sorted(groups.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        s: dict[str, Any] = {"policy": policy, "budget_pct": budget, "causal": cells[0]["causal"],
+                             "seeds": len(cells), "ci_reliable": len(cells) >= MIN_SEEDS_FOR_CI}
+        for m in SUMMARY_METRICS:
+            mean, lo, hi = mean_ci([c[m] for c in cells])
+            s[m], s[f"{m}_ci_low"], s[f"{m}_ci_high"] = mean, lo, hi
+        out.append(s)
+    causal = [s for s in out if s["causal"]]
+    mask = pareto_mask([s["budget_pct_steps"] for s in causal], [s["success_rate"] for s in causal])
+    front = {(s["policy"], s["budget_pct"]) for s, m in zip(causal, mask, strict=True) if m}
+    for s in out:
+        s["pareto"] = (s["policy"], s["budget_pct"]) in front
+    return pa.Table.from_pylist(out)
+
+
+def run_frontier(store: FrontierStore, runner: CellRunner,
+                 on_progress: Callable[[int, int, CellSpec | None], None] | None = None) -> tuple[pa.Table, pa.Table]:
+    """Run every unfinished cell of the plan, saving each as it finishes; then assemble the tables."""
+    cells = store.plan.cells()
+    todo = [c for c in cells if not store.finished(c)]
+    done = len(cells) - len(todo)
+    if on_progress:
+        on_progress(done, len(cells), None)
+
+    def finished(spec: CellSpec, result: CellResult) -> None:
+        nonlocal done
+        store.save_cell(spec, result)
+        done += 1
+        if on_progress:
+            on_progress(done, len(cells), spec)
+
+    runner.run(todo, finished)
+    return store.assemble()

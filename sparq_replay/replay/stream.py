@@ -1,0 +1,107 @@
+"""A dense log as a replayable stream: columnar arrays of both branches of every logged step.
+
+Replay semantics (``docs/replay.md``): walk the logged steps in order; when the query policy asks, the step
+contributes the oracle branch's transition, otherwise the learner branch's. Each transition is a real
+simulated one from the logged state; consecutive transitions need not chain (after a counterfactual success
+the log goes on with the logged cube), which an off-policy learner does not require.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sparq_replay.config import CampaignConfig, from_dict
+from sparq_replay.log.reader import LogError, RunLog, list_runs, open_run
+
+
+@dataclass(frozen=True)
+class Branch:
+    """One branch's transition at every logged step."""
+
+    action: np.ndarray
+    reward: np.ndarray
+    success: np.ndarray
+    dist: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    next_obs: np.ndarray
+
+
+@dataclass(frozen=True)
+class ReplayLog:
+    """Everything the replay needs from one complete run, as numpy arrays indexed by step."""
+
+    run: RunLog
+    config: CampaignConfig
+    obs: np.ndarray
+    episode: np.ndarray
+    t: np.ndarray
+    abstained: np.ndarray
+    learner: Branch
+    oracle: Branch
+
+    @property
+    def steps(self) -> int:
+        return len(self.obs)
+
+    @property
+    def episodes(self) -> int:
+        """Logged episodes (the last one may be cut by the end of the run)."""
+        return len(np.unique(self.episode))
+
+    def gain(self) -> np.ndarray:
+        """Logged counterfactual gain per step: oracle-branch minus learner-branch reward (NaN if abstained)."""
+        return np.where(self.abstained, np.nan, self.oracle.reward - self.learner.reward)
+
+    def episode_over(self) -> np.ndarray:
+        """True at the last logged step of each episode."""
+        over = np.ones(self.steps, dtype=bool)
+        over[:-1] = self.episode[1:] != self.episode[:-1]
+        return over
+
+
+def _branch(table: dict[str, np.ndarray], prefix: str) -> Branch:
+    col = lambda name: table[f"{prefix}_{name}"]  # noqa: E731
+    return Branch(
+        action=np.stack([col("ax"), col("ay")], axis=1).astype(np.float32),
+        reward=col("reward").astype(np.float64), success=col("success").astype(bool),
+        dist=col("dist").astype(np.float64), terminated=col("terminated").astype(bool),
+        truncated=col("truncated").astype(bool),
+        next_obs=np.stack([col("next_obs_x"), col("next_obs_y")], axis=1).astype(np.float32),
+    )
+
+
+def load_replay_log(path: Path) -> ReplayLog:
+    """Open and validate a complete run and load its steps as arrays; :class:`LogError` on any problem."""
+    run = open_run(path, require_complete=True)
+    try:
+        config = from_dict(CampaignConfig, run.manifest.config, "manifest config")
+    except (ValueError, TypeError) as err:
+        raise LogError(f"{path}: manifest config unreadable: {err}") from err
+    steps = run.read("steps").sort_by("step")
+    if steps.num_rows != run.manifest.steps_done or steps.num_rows == 0:
+        raise LogError(f"{path}: {steps.num_rows} step rows, manifest says {run.manifest.steps_done}")
+    cols = {name: steps.column(name).to_numpy(zero_copy_only=False) for name in steps.column_names}
+    if not np.array_equal(cols["step"], np.arange(steps.num_rows)):
+        raise LogError(f"{path}: steps are not 0..{steps.num_rows - 1} without gaps")
+    for name in ("oracle_success", "oracle_terminated", "oracle_truncated"):  # null where the teacher abstained
+        cols[name] = np.where(cols["oracle_abstained"], False, cols[name]).astype(bool)
+    return ReplayLog(
+        run=run, config=config, obs=np.stack([cols["obs_x"], cols["obs_y"]], axis=1).astype(np.float32),
+        episode=cols["episode"].astype(np.int64), t=cols["t"].astype(np.int64),
+        abstained=cols["oracle_abstained"].astype(bool), learner=_branch(cols, "learner"),
+        oracle=_branch(cols, "oracle"),
+    )
+
+
+def default_log(runs_root: Path) -> Path:
+    """The newest complete ``no_oracle`` run under ``runs_root``."""
+    if not Path(runs_root).is_dir():
+        raise LogError(f"no runs folder {runs_root}; collect a log first (sparq-replay collect)")
+    found = [r for r in list_runs(runs_root) if r.manifest.status == "complete" and r.manifest.policy == "no_oracle"]
+    if not found:
+        raise LogError(f"no complete no_oracle run in {runs_root}; collect one or pass --log")
+    return found[-1].path
