@@ -49,3 +49,13 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("runs")
     manifest = collect_run(out, tiny_config(), "random", 0)
     return out / manifest.run_id
+
+
+@pytest.fixture(scope="session")
+def tiny_no_oracle_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A complete `no_oracle` run of 240 steps: the replay engine's base log in the tests."""
+    from sparq_replay.collect import collect_run
+
+    out = tmp_path_factory.mktemp("runs")
+    manifest = collect_run(out, tiny_config(), "no_oracle", 0)
+    return out / manifest.run_id
