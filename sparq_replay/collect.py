@@ -8,6 +8,7 @@ Both branches land in the ``steps`` table, so a replay can evaluate any other qu
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import shutil
@@ -260,20 +261,26 @@ class OnlineSession:
         self.manifest.save(self.run_dir)
 
 
-def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[Path, bool]:
-    """The run folder, checked against --resume/--force; returns (folder, resuming)."""
+def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[Path, str]:
+    """The run folder, checked against --resume/--force; returns (folder, 'new' | 'resume' | 'complete').
+
+    With --resume a complete run is left as it is ('complete'), so that a campaign can be re-run to fill in
+    what is missing without redoing what is done.
+    """
     run_dir = Path(out) / run_id
     if not run_dir.exists():
-        return run_dir, False
+        return run_dir, "new"
     if force:
         shutil.rmtree(run_dir)
-        return run_dir, False
+        return run_dir, "new"
     if not resume:
         raise RunExistsError(f"run directory {run_dir} exists; pass --resume to continue it or --force to replace it")
     manifest = Manifest.load(run_dir)
+    if manifest.status == "complete":
+        return run_dir, "complete"
     if not manifest.is_resumable():
-        raise RunExistsError(f"run {run_dir} is {manifest.status}; nothing to resume (--force replaces it)")
-    return run_dir, True
+        raise RunExistsError(f"run {run_dir} has status {manifest.status!r}; --force replaces it")
+    return run_dir, "resume"
 
 
 def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool = False,
@@ -281,13 +288,17 @@ def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resum
     """Collect one run (policy, seed) under ``out``; the library entry point behind ``sparq-replay collect``."""
     if not is_causal(policy):
         raise PolicyLoadError(f"policy {policy!r} needs the whole log (it is not causal): use it in replay only")
-    run_dir, resuming = prepare_run_dir(out, run_id_for(config.name, policy, seed), resume, force)
-    if resuming:
+    run_dir, mode = prepare_run_dir(out, run_id_for(config.name, policy, seed), resume, force)
+    if mode != "new":
         old = Manifest.load(run_dir)
-        if old.steps_target != config.steps or old.policy != policy:
-            raise RunExistsError(f"run {run_dir} was started with policy {old.policy!r} for {old.steps_target} "
-                                 f"steps; resume it with the same settings")
+        if old.steps_target != config.steps or old.policy != policy or old.config != json.loads(json.dumps(to_dict(config))):
+            raise RunExistsError(f"run {run_dir} was made with other settings (policy {old.policy!r}, "
+                                 f"{old.steps_target} steps); use the same config, another --out, or --force")
+        if mode == "complete":
+            if on_progress:
+                on_progress(Progress(old.run_id, old.steps_done, old.steps_target, 0, 0, 0))
+            return old
     session = OnlineSession(run_dir, config, policy, seed, on_progress)
-    if resuming:
+    if mode == "resume":
         session.resume()
     return session.run()

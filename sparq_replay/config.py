@@ -58,8 +58,10 @@ class LearnerConfig:
     """Minibatch size per gradient step."""
     tau: float = 0.005
     """Polyak coefficient of the target critics."""
-    gamma: float = 0.9
-    """Discount factor; also the gamma of the potential-based shaping."""
+    gamma: float = 0.7
+    """Discount factor; also the gamma of the potential-based shaping. With up to 5 attempts per cube, missing
+    now and succeeding next attempt costs only (1 - gamma) in value: at 0.9 that gap was too small for
+    ``no_oracle`` to hold what it learned (docs/learner.md)."""
     train_freq: int = 1
     """Environment steps between updates."""
     gradient_steps: int = 1

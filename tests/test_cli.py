@@ -73,7 +73,10 @@ def test_existing_run_is_not_overwritten(tiny_run):
     result = runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--out", str(tiny_run.parent)])
     _one_line_error(result, "exists; pass --resume")
     result = runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--out", str(tiny_run.parent), "--resume"])
-    _one_line_error(result, "nothing to resume")
+    assert result.exit_code == 0  # --resume leaves a complete run as it is
+    result = runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--out", str(tiny_run.parent), "--resume",
+                                 "--budget", "50"])
+    _one_line_error(result, "other settings")
     assert (tiny_run / "manifest.json").read_text() == before
 
 

@@ -50,7 +50,7 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
 
-    def __init__(self, config: EnvConfig | None = None, gamma: float = 0.9, seed: int = 0, stream: int = 0) -> None:
+    def __init__(self, config: EnvConfig | None = None, gamma: float = 0.7, seed: int = 0, stream: int = 0) -> None:
         self.config = config or EnvConfig()
         self.gamma = gamma
         self.seed_value = seed
