@@ -8,6 +8,8 @@ import altair as alt
 import polars as pl
 import pyarrow as pa
 
+from sparq_replay.db import connect
+
 NOT_ONLINE = "hindsight: non-causal upper bound, not achievable online"
 
 
@@ -42,3 +44,46 @@ def frontier_chart(summary: pa.Table) -> alt.LayerChart:
         title=alt.TitleParams("Success vs. budget (95 % bootstrap CI over seeds; diamonds: Pareto front)",
                               subtitle=[NOT_ONLINE + " (dashed)"]),
     )
+
+
+def learning_curves_chart(evals: pl.DataFrame) -> alt.LayerChart:
+    """Figure 2a: held-out success against timesteps per policy (mean over seeds, band = min..max)."""
+    agg = evals.group_by("policy", "step").agg(
+        pl.col("success_rate").mean().alias("success"), pl.col("success_rate").min().alias("lo"),
+        pl.col("success_rate").max().alias("hi"), pl.len().alias("seeds")).sort("policy", "step")
+    base = alt.Chart(agg).encode(x=alt.X("step:Q", title="timesteps"), color=alt.Color("policy:N"))
+    band = base.mark_area(opacity=0.18).encode(y="lo:Q", y2="hi:Q")
+    line = base.mark_line(point=True).encode(
+        y=alt.Y("success:Q", title="held-out success", scale=alt.Scale(domain=[0, 1])),
+        tooltip=["policy", "step", "success", "lo", "hi", "seeds"])
+    return alt.layer(band, line).properties(width=460, height=300, title=alt.TitleParams(
+        "(a) Learning curves", subtitle="mean over seeds; band: min to max over seeds"))
+
+
+def query_usage_chart(episodes: pl.DataFrame, bins: int = 25) -> alt.LayerChart:
+    """Figure 2b: queries per episode against timesteps per policy (mean over seeds, band = min..max)."""
+    width = max(1, int(episodes["start_step"].max() or 0) // bins + 1)
+    per_run = (episodes.with_columns((pl.col("start_step") // width * width).alias("step"))
+               .group_by("policy", "run_id", "step").agg(pl.col("queries").mean().alias("q")))
+    agg = per_run.group_by("policy", "step").agg(
+        pl.col("q").mean().alias("queries"), pl.col("q").min().alias("lo"), pl.col("q").max().alias("hi")
+    ).sort("policy", "step")
+    base = alt.Chart(agg).encode(x=alt.X("step:Q", title="timesteps"), color=alt.Color("policy:N"))
+    band = base.mark_area(opacity=0.18).encode(y="lo:Q", y2="hi:Q")
+    line = base.mark_line(point=True).encode(y=alt.Y("queries:Q", title="queries per episode"),
+                                             tooltip=["policy", "step", "queries", "lo", "hi"])
+    return alt.layer(band, line).properties(width=460, height=300, title=alt.TitleParams(
+        "(b) Queries per episode", subtitle=f"episodes binned by start step ({width} steps); band over seeds"))
+
+
+def write_paper_figures(runs: Path, out: Path) -> list[Path]:
+    """Figures 2a and 2b from the complete online runs under ``runs``, saved under ``out``."""
+    con = connect(runs)
+    complete = "run_id IN (SELECT run_id FROM runs WHERE status = 'complete')"
+    evals = con.sql(f"SELECT policy, seed, step, success_rate FROM evals WHERE {complete}").pl()
+    episodes = con.sql(f"SELECT policy, run_id, start_step, queries FROM episodes WHERE {complete}").pl()
+    if evals.height == 0 or episodes.height == 0:
+        raise ValueError(f"no complete runs with evaluations in {runs}")
+    out.mkdir(parents=True, exist_ok=True)
+    return [*save_chart(learning_curves_chart(evals), out / "figure2a"),
+            *save_chart(query_usage_chart(episodes), out / "figure2b")]

@@ -218,6 +218,84 @@ def frontier(
                         + ", ".join(str(p) for p in paths))
 
 
+RunsOption = Annotated[Path, typer.Option("--runs", help="Folder of runs (one sub-folder per run).")]
+ResultsOption = Annotated[Path, typer.Option("--results", help="Folder of frontier results folders.")]
+
+
+@app.command()
+def sql(
+    query: Annotated[str, typer.Argument(help="SQL over the views runs, steps, episodes, evals, frontier, queries, curves.")],
+    runs_root: RunsOption = Path("runs"),
+    results: ResultsOption = Path("results"),
+    fmt: Annotated[str, typer.Option("--format", "-f", help="table, csv, json or parquet.")] = "table",
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Write to this file (never overwritten).")] = None,
+) -> None:
+    """Run a DuckDB query with every view registered; print a table or write CSV, JSON or Parquet."""
+    import duckdb
+
+    from sparq_replay.db import connect
+    from sparq_replay.export import write_result
+
+    if fmt not in ("table", "csv", "json", "parquet"):
+        fail(f"--format must be table, csv, json or parquet, got {fmt!r}")
+    if fmt == "parquet" and output is None:
+        fail("--format parquet needs --output FILE")
+    if output is not None and output.exists():
+        fail(f"{output} exists; choose another --output (nothing is overwritten)")
+    con = connect(runs_root, results)
+    try:
+        rel = con.sql(query)
+        table = rel.to_arrow_table() if rel is not None else None
+    except duckdb.Error as err:
+        fail(" ".join(str(err).split()))
+    if table is None:
+        out_console().print("ok (the statement returned no rows)")
+        return
+    text = write_result(table, fmt, output)
+    if text is not None:
+        out_console().print(text) if fmt == "table" else sys.stdout.write(text)
+
+
+@app.command("table")
+def paper_table_command(
+    runs_root: RunsOption = Path("runs"),
+    results: ResultsOption = Path("results"),
+    from_frontier: Annotated[Path | None, typer.Option("--from-frontier", help="A frontier results folder: the "
+                                                       "table from its replay cells instead of online runs.")] = None,
+) -> None:
+    """The paper's Table 1 from online runs (mean and CI over seeds), beside the published numbers."""
+    from sparq_replay.db import connect
+    from sparq_replay.paper import frontier_for_table, online_runs, summarise_online
+    from sparq_replay.tables import paper_table
+
+    if from_frontier is not None:
+        summary = guarded(lambda: frontier_for_table(from_frontier))
+        out_console().print(paper_table(summary, f"Table 1 from replay cells: {from_frontier}"))
+        return
+    if not runs_root.is_dir():
+        fail(f"no runs folder {runs_root}")
+    rows = online_runs(connect(runs_root, results))
+    if not rows:
+        fail(f"no complete online runs with evaluations in {runs_root} (sparq-replay collect --policy ...)")
+    steps = sorted({r["steps"] for r in rows})
+    out_console().print(paper_table(summarise_online(rows), f"Table 1 from online runs in {runs_root} "
+                                    f"({', '.join(map(str, steps))} steps per run)"))
+
+
+@app.command()
+def plots(
+    runs_root: RunsOption = Path("runs"),
+    out: Annotated[Path, typer.Option("--out", help="Folder for figure2a/figure2b .html and .png.")] = Path("results/plots"),
+) -> None:
+    """Figure 2a (success vs timesteps) and 2b (queries per episode vs timesteps) from online runs."""
+    from sparq_replay.charts import write_paper_figures
+
+    if not runs_root.is_dir():
+        fail(f"no runs folder {runs_root}")
+    paths = guarded(lambda: write_paper_figures(runs_root, out))
+    out_console().print("wrote " + ", ".join(str(p) for p in paths))
+
+
 def main() -> None:
     """Console-script entry point."""
     app(prog_name="sparq-replay")

@@ -59,3 +59,19 @@ def tiny_no_oracle_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("runs")
     manifest = collect_run(out, tiny_config(), "no_oracle", 0)
     return out / manifest.run_id
+
+
+@pytest.fixture(scope="session")
+def tiny_frontier(tiny_no_oracle_run: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    """Every registered policy at 5 % and 20 % of the tiny no_oracle log, one seed: (results folder, store)."""
+    from sparq_replay.querying import REGISTRY
+    from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier
+    from sparq_replay.replay.runner import LocalRunner
+    from sparq_replay.replay.stream import load_replay_log
+
+    log = load_replay_log(tiny_no_oracle_run)
+    plan = FrontierPlan(str(tiny_no_oracle_run), (5.0, 20.0), tuple(REGISTRY), (0,), curve_points=1, eval_episodes=3)
+    results = tmp_path_factory.mktemp("results")
+    store = FrontierStore(results / "frontier-tiny", plan, log)
+    run_frontier(store, LocalRunner(2))
+    return results, store

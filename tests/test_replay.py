@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from sparq_replay.cli import app
 from sparq_replay.querying import REGISTRY
 from sparq_replay.replay.cell import CellSpec, run_cell, sparq_cooldown_for
-from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier, summarise
+from sparq_replay.replay.frontier import FrontierStore, run_frontier, summarise
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stats import mean_ci, pareto_mask
 from sparq_replay.replay.stream import load_replay_log
@@ -48,13 +48,10 @@ def test_same_cell_same_result(tiny_no_oracle_run):
 
 
 @pytest.fixture(scope="module")
-def small_frontier(tiny_no_oracle_run, tmp_path_factory):
-    """Every registered policy at 5 % and 20 % of the tiny log, one seed."""
-    log = load_replay_log(tiny_no_oracle_run)
-    plan = FrontierPlan(str(tiny_no_oracle_run), (5.0, 20.0), tuple(REGISTRY), (0,), **FAST)
-    store = FrontierStore(tmp_path_factory.mktemp("results"), plan, log)
-    frontier, summary = run_frontier(store, LocalRunner(2))
-    return store, frontier, summary, log
+def small_frontier(tiny_frontier, tiny_no_oracle_run):
+    """Every registered policy at 5 % and 20 % of the tiny log, one seed (the session's frontier)."""
+    _, store = tiny_frontier
+    return store, store.load("frontier"), pq.read_table(store.folder / "summary.parquet"), load_replay_log(tiny_no_oracle_run)
 
 
 def test_every_policy_stays_within_budget_in_replay(small_frontier):

@@ -10,7 +10,6 @@ learner config, seeded by the cell, learns from the stream on the online schedul
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 import time
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ from stable_baselines3.common.logger import configure
 from sparq_replay.config import QueryConfig
 from sparq_replay.evaluate import EvalResult, Evaluator
 from sparq_replay.learner import GatedSAC, correction_feedback, effective_reward, sac_kwargs, shadow_reward
+from sparq_replay.metrics import budget_metrics
 from sparq_replay.querying import QueryGate, make_policy
 from sparq_replay.querying.gate import budget_queries
 from sparq_replay.querying.progress import ProgressTracker
@@ -136,15 +136,13 @@ def run_cell(spec: CellSpec, log: ReplayLog | None = None) -> tuple[CellResult, 
     curve.append(_curve_row(spec, n, final))
     episodes = log.episodes
     nq = len(queries)
+    money = budget_metrics(stream_return, nq, stream_successes, episodes, n, cfg.env.max_attempts, lc.query_cost)
     row = {
         "policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed, "causal": is_causal(spec.policy),
         "log_run_id": log.run.manifest.run_id, "steps": n, "episodes": episodes,
         "success_rate": final.success_rate, "first_attempt_success": final.first_attempt_success,
         "final_dist_median": final.final_dist_median, "final_dist_mad": final.final_dist_mad,
-        "queries_used": nq, "budget_queries": budget, "budget_pct_steps": 100.0 * nq / n,
-        "budget_pct_episode": 100.0 * (nq / episodes) / cfg.env.max_attempts,
-        "cost_adj_return": 100.0 * (stream_return - lc.query_cost * nq) / episodes,
-        "queries_per_success": nq / stream_successes if stream_successes else math.nan,
+        "queries_used": nq, "budget_queries": budget, **dataclasses.asdict(money),
         "stream_successes": stream_successes, "query_cost": lc.query_cost,
         "sparq_cooldown": qc.cooldown if spec.policy == "sparq" else -1,
         "wall_time": time.perf_counter() - t0,

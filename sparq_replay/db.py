@@ -1,0 +1,84 @@
+"""DuckDB over everything: one function that registers the views of ``analysis/views.sql`` on a connection.
+
+Notebooks, the CLI and the tests all use :func:`connect`. The views read the Parquet files lazily, so dozens
+of runs and millions of steps are queried without loading them. A view whose files do not exist yet is
+created empty, with the schema of code, so that queries over it return no rows instead of failing.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import duckdb
+import pyarrow as pa
+
+from sparq_replay.log.schema import TABLES
+from sparq_replay.replay.schema import RESULT_TABLES
+
+VIEW_FILES = {"steps": "steps", "episodes": "episodes", "evals": "evals"}
+RESULT_FILES = {"frontier": "frontier.parquet", "queries": "queries.parquet", "curves": "curves.parquet"}
+
+
+def analysis_dir() -> Path:
+    """The SQL folder: the source tree's ``analysis/`` or, in an installed wheel, the packaged copy."""
+    source = Path(__file__).resolve().parents[1] / "analysis"
+    if (source / "views.sql").exists():
+        return source
+    return Path(str(resources.files("sparq_replay") / "analysis"))
+
+
+def read_sql(name: str) -> str:
+    """The text of ``analysis/<name>.sql``."""
+    return (analysis_dir() / f"{name}.sql").read_text()
+
+
+def _statements(sql: str) -> list[str]:
+    out, buf = [], []
+    for line in sql.splitlines():
+        if line.strip().startswith("--"):
+            continue
+        buf.append(line)
+        if line.rstrip().endswith(";"):
+            out.append("\n".join(buf))
+            buf = []
+    return [s for s in out if s.strip()]
+
+
+def _view_name(statement: str) -> str:
+    return statement.split("VIEW", 1)[1].split()[0]
+
+
+def _has_files(runs: Path, results: Path, view: str) -> bool:
+    if view == "runs":
+        return any(runs.glob("*/manifest.json"))
+    if view in VIEW_FILES:
+        return any(runs.glob(f"*/{VIEW_FILES[view]}/*.parquet"))
+    return any(results.glob(f"*/{RESULT_FILES[view]}"))
+
+
+def _empty(view: str) -> pa.Table:
+    if view == "runs":
+        return pa.table({"run_id": pa.array([], pa.string()), "policy": pa.array([], pa.string()),
+                         "seed": pa.array([], pa.int64()), "status": pa.array([], pa.string())})
+    schema = TABLES.get(view) or RESULT_TABLES[view]
+    if view in RESULT_TABLES:
+        schema = schema.append(pa.field("frontier_id", pa.string()))
+    return schema.empty_table()
+
+
+def connect(runs: Path | str = "runs", results: Path | str = "results",
+            con: duckdb.DuckDBPyConnection | None = None) -> duckdb.DuckDBPyConnection:
+    """A DuckDB connection with the views ``runs``, ``steps``, ``episodes``, ``evals``, ``frontier``,
+    ``queries`` and ``curves`` over every run under ``runs`` and every results folder under ``results``."""
+    con = con or duckdb.connect()
+    runs, results = Path(runs).resolve(), Path(results).resolve()
+    sql = read_sql("views").replace("{runs}", runs.as_posix()).replace("{results}", results.as_posix())
+    for statement in _statements(sql):
+        view = _view_name(statement)
+        if _has_files(runs, results, view):
+            con.execute(statement)
+        else:
+            con.register(f"_empty_{view}", _empty(view))
+            con.execute(f"CREATE OR REPLACE VIEW {view} AS SELECT * FROM _empty_{view}")
+    return con

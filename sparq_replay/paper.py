@@ -1,0 +1,63 @@
+"""The paper's Table 1 from online runs (or from replay cells), beside the published numbers."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import duckdb
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from sparq_replay.db import read_sql
+from sparq_replay.metrics import budget_metrics
+from sparq_replay.replay.stats import mean_ci
+
+#: Table 1 of the paper (50k steps, one seed): success, budget %, cost-adjusted return, queries/success, dist.
+PUBLISHED: dict[str, tuple[float, float, float, float, float]] = {
+    "always": (1.000, 26.6, 198.4, 1.33, 0.001),
+    "no_oracle": (0.610, 0.0, 91.1, 0.00, 0.002),
+    "random": (1.000, 12.6, 196.6, 0.63, 0.003),
+    "sparq": (1.000, 13.2, 192.4, 0.66, 0.002),
+}
+COLUMNS = ("success_rate", "budget_pct_episode", "cost_adj_return", "queries_per_success", "final_dist_median")
+
+
+def online_runs(con: duckdb.DuckDBPyConnection) -> list[dict[str, Any]]:
+    """One row per complete online run with Table 1's metrics (``analysis/table1.sql`` + :mod:`metrics`)."""
+    rel = con.execute(read_sql("table1"))
+    names = [d[0] for d in rel.description]
+    out = []
+    for values in rel.fetchall():
+        r = dict(zip(names, values, strict=True))
+        money = budget_metrics(r["total_reward"], r["queries"], r["successes"], r["episodes"], r["steps"],
+                               r["max_attempts"], r["query_cost"])
+        out.append({**r, **dataclasses.asdict(money)})
+    return out
+
+
+def summarise_online(rows: list[dict[str, Any]]) -> pa.Table:
+    """Mean and 95 % bootstrap CI over seeds, per policy."""
+    by_policy: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        by_policy.setdefault(r["policy"], []).append(r)
+    out = []
+    for policy, runs in sorted(by_policy.items()):
+        s: dict[str, Any] = {"policy": policy, "seeds": len(runs), "steps": runs[0]["steps"]}
+        for m in (*COLUMNS, "final_dist_mad", "budget_pct_steps"):
+            s[m], s[f"{m}_ci_low"], s[f"{m}_ci_high"] = mean_ci([r[m] for r in runs])
+        out.append(s)
+    return pa.Table.from_pylist(out)
+
+
+def frontier_for_table(folder: Path) -> pa.Table:
+    """A frontier's summary with one labelled row per (policy, budget), for :func:`~sparq_replay.tables.paper_table`."""
+    path = Path(folder) / "summary.parquet"
+    if not path.exists():
+        raise ValueError(f"{folder} holds no summary.parquet (run sparq-replay frontier first)")
+    rows = []
+    for r in pq.read_table(path).to_pylist():
+        label = r["policy"] if r["budget_pct"] == 0 else f"{r['policy']} @ {r['budget_pct']:g}%"
+        rows.append({**r, "label": label + ("" if r["causal"] else " (not online)")})
+    return pa.Table.from_pylist(rows)
