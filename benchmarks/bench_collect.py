@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _hotspots import print_hotspots
 from stable_baselines3 import SAC
 
 from sparq_replay.collect import collect_run
@@ -80,13 +81,8 @@ def main() -> None:
     print(f"collect, dense logging:    {dense:7.1f} steps/s  ({args.steps} steps, policy {args.policy})")
     print(f"ratio dense / plain:       {dense / plain:7.3f}  (target >= 0.85)")
     if stats:
-        print("\nwhere the dense run's time goes (cumulative s):")
-        stats.sort_stats("cumulative")
-        for name in ("_attempt", "branch", "train", "diagnostics", "flush", "checkpoint"):
-            hits = [(v[3], k) for k, v in stats.stats.items() if k[2] == name]  # type: ignore[attr-defined]
-            if hits:
-                total, key = max(hits)
-                print(f"  {name:12s} {total:7.2f}  ({Path(key[0]).name})")
+        names = ("_attempt", "branch", "train", "diagnostics", "flush", "checkpoint")
+        print_hotspots(stats, names, "where the dense run's time goes")
 
 
 if __name__ == "__main__":

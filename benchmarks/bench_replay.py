@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import torch
+from _hotspots import print_hotspots
 
 from sparq_replay.collect import collect_run
 from sparq_replay.config import CampaignConfig, EvalConfig, QueryConfig
@@ -57,14 +58,7 @@ def main() -> None:
     print(f"online run (collect, dense logging):  {online:7.1f} s")
     print(f"replay cell (retrain + evaluate):     {cell:7.1f} s")
     print(f"ratio online / cell:                  {online / cell:7.2f}  (goal >= 10)")
-    stats = pstats.Stats(prof)
-    print("\nwhere the cell's time goes (cumulative s, profiled):")
-    for name in ("train", "diagnostics", "evaluate", "add", "decide"):
-        hits = [(v[3], k) for k, v in stats.stats.items() if k[2] == name]  # type: ignore[attr-defined]
-        if hits:
-            total, key = max(hits)
-            print(f"  {name:12s} {total:7.2f}  ({Path(key[0]).name})")
-
+    print_hotspots(pstats.Stats(prof), ("train", "diagnostics", "evaluate", "add", "decide"), "where the cell's time goes")
 
 if __name__ == "__main__":
     main()
