@@ -218,6 +218,81 @@ def frontier(
                         + ", ".join(str(p) for p in paths))
 
 
+@app.command()
+def explain(
+    log: Annotated[Path | None, typer.Option("--log", help="Run folder (default: the newest complete no_oracle run "
+                                             "under --runs).")] = None,
+    runs_root: Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")] = Path("runs"),
+    frontier_dir: Annotated[Path | None, typer.Option("--frontier", help="A frontier results folder whose cells are "
+                                                      "reused (default: results/frontier-<log run> if it exists).")] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="Report folder (default results/explain-<log run>).")] = None,
+    budgets: Annotated[str | None, typer.Option("--budgets", help="The budgets to explain, % (default: the "
+                                                "frontier's, else 5,10,20).")] = None,
+    seeds: Annotated[int, typer.Option("--seeds", help="Seeds per cell.")] = 3,
+    scenarios: Annotated[str, typer.Option("--scenarios", help="Counter-scenarios to run, e.g. a,b,c,d (each "
+                                           "about 4 minutes on 2 cores); none by default.")] = "",
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Cells in parallel (default: the number of cores).")] = 0,
+    window: Annotated[int, typer.Option("--window", help="W: steps per window for the temporal measures.")] = 100,
+    grid_points: Annotated[int, typer.Option("--grid-points", help="Label counts on the log grid.")] = 7,
+    headroom_points: Annotated[int, typer.Option("--headroom-points", help="Budgets at and below n95.")] = 2,
+    eval_episodes: Annotated[int, typer.Option("--eval-episodes", help="Held-out cubes per evaluation.")] = 50,
+) -> None:
+    """Measure why Random does so well on this task, and where it stops; writes an offline HTML/Markdown report."""
+    import json
+    import os
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from sparq_replay.explain.run import SCENARIOS, ExplainOptions
+    from sparq_replay.explain.run import explain as run_explain
+    from sparq_replay.replay.frontier import validate_budgets
+    from sparq_replay.replay.runner import LocalRunner
+    from sparq_replay.replay.stream import default_log, load_replay_log
+
+    keys = tuple(k for k in scenarios.split(",") if k) if scenarios else ()
+    unknown = [k for k in keys if k not in SCENARIOS]
+    if unknown:
+        fail(f"unknown scenario {unknown[0]!r} (known: {', '.join(SCENARIOS)})")
+    if seeds < 1 or window < 1 or grid_points < 2 or headroom_points < 1 or eval_episodes < 1:
+        fail("--seeds, --window, --headroom-points and --eval-episodes must be >= 1, --grid-points >= 2")
+    log_dir = guarded(lambda: log if log is not None else default_log(runs_root))
+    replay_log = guarded(lambda: load_replay_log(log_dir))
+    run_id = replay_log.run.manifest.run_id
+    if frontier_dir is None and (Path("results") / f"frontier-{run_id}" / "frontier.json").exists():
+        frontier_dir = Path("results") / f"frontier-{run_id}"
+    if frontier_dir is not None and not (frontier_dir / "frontier.json").exists():
+        fail(f"{frontier_dir} is not a frontier results folder (no frontier.json)")
+    if budgets is not None:
+        requested = guarded(lambda: validate_budgets(parse_list(budgets, float, "--budgets")))
+    elif frontier_dir is not None:
+        requested = tuple(json.loads((frontier_dir / "frontier.json").read_text())["budgets"])
+    else:
+        requested = (5.0, 10.0, 20.0)
+    first = replay_log.run.manifest.seed
+    opts = ExplainOptions(log=Path(log_dir), out=out or Path("results") / f"explain-{run_id}", frontier=frontier_dir,
+                          seeds=tuple(first + k for k in range(seeds)), requested=requested, grid_points=grid_points,
+                          headroom_points=headroom_points, window=window, eval_episodes=eval_episodes, scenarios=keys)
+    console = err_console()
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=console) as bar:
+        tasks: dict[str, Any] = {}
+
+        def progress(label: str, done: int, total: int) -> None:
+            if label not in tasks:
+                tasks[label] = bar.add_task(label, total=total)
+            bar.update(tasks[label], completed=done, total=total)
+
+        try:
+            paths = guarded(lambda: run_explain(opts, replay_log, LocalRunner(jobs or os.cpu_count() or 1), progress))
+        except KeyboardInterrupt:
+            console.print("interrupted: finished cells are kept; run the same command to resume")
+            raise typer.Exit(130) from None
+    findings = json.loads(paths["json"].read_text())
+    for f in findings:
+        out_console().print(f"[bold]{f['title']}[/bold]\n{f['sentence']}\n", highlight=False)
+    out_console().print("report: " + ", ".join(str(p) for p in paths.values()))
+
+
 RunsOption = Annotated[Path, typer.Option("--runs", help="Folder of runs (one sub-folder per run).")]
 ResultsOption = Annotated[Path, typer.Option("--results", help="Folder of frontier results folders.")]
 

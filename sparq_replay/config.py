@@ -30,6 +30,16 @@ class EnvConfig:
     """kappa in Phi(s) = -kappa * distance (1/m); 0 gives the sparse success reward only."""
     phase_steps: int = 30
     """Physics steps (1/240 s each) for each simulated phase of an attempt: descent, closing, lift."""
+    hard_fraction: float = 0.0
+    """Counter-scenario (a): share of cubes placed in the hard strip (y in [0.11, 0.15] m), where the
+    observation reads the cube ``hard_obs_shift`` too far in y, so that aiming at what is seen misses."""
+    hard_obs_shift: float = 0.05
+    """Observation error in the hard strip (m, along y)."""
+    shift_episode: int = -1
+    """Counter-scenario (b): from this training episode on (and in every held-out evaluation), every
+    observation reads the cube ``shift_obs`` off in y, as if the camera had moved; -1 = never."""
+    shift_obs: float = 0.04
+    """Observation shift after ``shift_episode`` (m, along y)."""
 
 
 @dataclass(frozen=True)
@@ -158,6 +168,7 @@ class CampaignConfig:
             (self.query.progress in ("return", "dist"), f"progress must be 'return' or 'dist', got {self.query.progress!r}"),
             (self.env.max_attempts >= 1, f"max_attempts must be >= 1, got {self.env.max_attempts}"),
             (self.env.phase_steps >= 5, f"phase_steps must be >= 5, got {self.env.phase_steps}"),
+            (0.0 <= self.env.hard_fraction <= 1.0, f"hard_fraction must be in [0, 1], got {self.env.hard_fraction}"),
             (self.eval.every > 0 and self.eval.episodes > 0, "eval.every and eval.episodes must be > 0"),
             (self.log.chunk_steps > 0, f"log.chunk_steps must be > 0, got {self.log.chunk_steps}"),
             (len(self.policies) > 0 and len(self.seeds) > 0, "at least one policy and one seed are needed"),

@@ -57,6 +57,8 @@ class CellResult:
     row: dict[str, Any]
     queries: list[int]
     curve: list[dict[str, Any]]
+    reasons: list[str] = dataclasses.field(default_factory=list)
+    """The policy's stated reason for each query (e.g. SPARQ's 'worsening' or 'stagnation')."""
 
 
 def sparq_cooldown_for(budget_pct: float) -> int:
@@ -107,6 +109,7 @@ def run_cell(spec: CellSpec, log: ReplayLog | None = None) -> tuple[CellResult, 
     curve_at = {round(n * k / spec.curve_points) for k in range(1, spec.curve_points)}
     over = log.episode_over()
     queries: list[int] = []
+    reasons: list[str] = []
     curve: list[dict[str, Any]] = []
     stream_return, stream_successes = 0.0, 0
     for i in range(n):
@@ -118,6 +121,7 @@ def run_cell(spec: CellSpec, log: ReplayLog | None = None) -> tuple[CellResult, 
         reward = float(b.reward[i])
         if decision.query:
             queries.append(i)
+            reasons.append(decision.reason)
         if oracle_exec and lc.shadow_proposals:
             f = correction_feedback(proposal, log.oracle.action[i])
             _add(model, obs, b.next_obs[i], proposal, shadow_reward(reward, f, lc), b.terminated[i], b.truncated[i])
@@ -147,7 +151,7 @@ def run_cell(spec: CellSpec, log: ReplayLog | None = None) -> tuple[CellResult, 
         "sparq_cooldown": qc.cooldown if spec.policy == "sparq" else -1,
         "wall_time": time.perf_counter() - t0,
     }
-    return CellResult(row, queries, curve), model
+    return CellResult(row, queries, curve, reasons), model
 
 
 def _curve_row(spec: CellSpec, step: int, result: EvalResult) -> dict[str, Any]:

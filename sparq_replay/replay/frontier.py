@@ -83,22 +83,24 @@ def validate_budgets(budgets: tuple[float, ...]) -> tuple[float, ...]:
 class FrontierStore:
     """The results folder: plan record, finished cells, assembled tables."""
 
-    def __init__(self, folder: Path, plan: FrontierPlan, log: ReplayLog, force: bool = False) -> None:
+    def __init__(self, folder: Path, plan: FrontierPlan, log: ReplayLog, force: bool = False,
+                 record: bool = True) -> None:
         self.folder = Path(folder)
         self.plan = plan
-        record = {"log": plan.log, "log_run_id": log.run.manifest.run_id, **plan.settings()}
+        record_data = {"log": plan.log, "log_run_id": log.run.manifest.run_id, **plan.settings()}
         meta = self.folder / "frontier.json"
         if meta.exists() and not force:
             old = json.loads(meta.read_text())
-            old_cmp = {k: old.get(k) for k in record}
-            new_cmp = json.loads(json.dumps(record))
+            old_cmp = {k: old.get(k) for k in record_data}
+            new_cmp = json.loads(json.dumps(record_data))
             if old_cmp["log_run_id"] != new_cmp["log_run_id"] or old_cmp["curve_points"] != new_cmp["curve_points"] \
                     or old_cmp["eval_episodes"] != new_cmp["eval_episodes"] \
                     or old_cmp["sparq_tuning"] != new_cmp["sparq_tuning"]:
                 raise FrontierError(f"{self.folder} holds a frontier of other settings (log "
                                     f"{old.get('log_run_id')}); use another --out or --force")
         (self.folder / "cells").mkdir(parents=True, exist_ok=True)
-        write_json(meta, {**record, "updated": now()})
+        if record or not meta.exists():  # a guest plan (the explainer's) adds cells, not its own record
+            write_json(meta, {**record_data, "updated": now()})
 
     def _path(self, spec: CellSpec, table: str) -> Path:
         return self.folder / "cells" / f"{spec.cell_id}.{table}.parquet"
@@ -109,7 +111,8 @@ class FrontierStore:
     def save_cell(self, spec: CellSpec, result: CellResult) -> None:
         """Write a cell atomically, its frontier row last (its presence marks the cell finished)."""
         key = {"policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed}
-        queries = [{**key, "step": s} for s in result.queries]
+        reasons = result.reasons or [""] * len(result.queries)
+        queries = [{**key, "step": s, "reason": r} for s, r in zip(result.queries, reasons, strict=True)]
         write_parquet(self._path(spec, "queries"), pa.Table.from_pylist(queries, schema=QUERIES))
         write_parquet(self._path(spec, "curves"), pa.Table.from_pylist(result.curve, schema=CURVES))
         write_parquet(self._path(spec, "frontier"), pa.Table.from_pylist([result.row], schema=FRONTIER))
@@ -157,9 +160,9 @@ def summarise(frontier: pa.Table) -> pa.Table:
     return pa.Table.from_pylist(out)
 
 
-def run_frontier(store: FrontierStore, runner: CellRunner,
-                 on_progress: Callable[[int, int, CellSpec | None], None] | None = None) -> tuple[pa.Table, pa.Table]:
-    """Run every unfinished cell of the plan, saving each as it finishes; then assemble the tables."""
+def run_cells(store: FrontierStore, runner: CellRunner,
+              on_progress: Callable[[int, int, CellSpec | None], None] | None = None) -> None:
+    """Run every unfinished cell of the store's plan, saving each as it finishes."""
     cells = store.plan.cells()
     todo = [c for c in cells if not store.finished(c)]
     done = len(cells) - len(todo)
@@ -174,4 +177,10 @@ def run_frontier(store: FrontierStore, runner: CellRunner,
             on_progress(done, len(cells), spec)
 
     runner.run(todo, finished)
+
+
+def run_frontier(store: FrontierStore, runner: CellRunner,
+                 on_progress: Callable[[int, int, CellSpec | None], None] | None = None) -> tuple[pa.Table, pa.Table]:
+    """Run every unfinished cell of the plan, then assemble the tables; returns (frontier, summary)."""
+    run_cells(store, runner, on_progress)
     return store.assemble()

@@ -17,7 +17,7 @@ FRONTIER = pa.schema([
     pa.field("sparq_cooldown", _i), pa.field("wall_time", _f),
 ])
 
-QUERIES = pa.schema([*_key, pa.field("step", _i)])
+QUERIES = pa.schema([*_key, pa.field("step", _i), pa.field("reason", _s)])
 
 CURVES = pa.schema([
     *_key, pa.field("step", _i), pa.field("episodes", _i), pa.field("success_rate", _f),

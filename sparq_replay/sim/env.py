@@ -22,7 +22,7 @@ import numpy as np
 from sparq_replay.config import EnvConfig
 from sparq_replay.sim.bullet import ASSETS, Simulator
 from sparq_replay.sim.robot import UR5Gripper
-from sparq_replay.sim.task import Z_ABOVE, Z_GRASP, CubeTask, spawn_position, to_normalised, to_world
+from sparq_replay.sim.task import Z_ABOVE, Z_GRASP, CubeTask, in_hard_strip, spawn_position, to_normalised, to_world
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,8 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
             self.seed_value = seed
             self.episode = -1
         self.episode = int(options.get("episode", self.episode + 1))
-        x, y = options.get("cube_xy") or spawn_position(self.seed_value, self.episode, self.stream)
+        x, y = options.get("cube_xy") or spawn_position(self.seed_value, self.episode, self.stream,
+                                                         self.config.hard_fraction)
         self.sim.restore_state(self._pristine)
         self.task.place(x, y)
         self.attempt = 0
@@ -116,7 +117,16 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # -- internals -----------------------------------------------------------------------------------------
     def _observe(self) -> np.ndarray:
-        return to_normalised(*self.cube_xy())
+        return self._observe_at(*self.cube_xy())
+
+    def _observe_at(self, x: float, y: float) -> np.ndarray:
+        """What the learner sees of a cube at (x, y): its position, plus the counter-scenarios' errors."""
+        cfg = self.config
+        if cfg.hard_fraction > 0 and in_hard_strip(y):
+            y += cfg.hard_obs_shift
+        if cfg.shift_episode >= 0 and (self.stream != 0 or self.episode >= cfg.shift_episode):
+            y += cfg.shift_obs
+        return to_normalised(x, y)
 
     def _attempt(self, action: np.ndarray) -> AttemptOutcome:
         before = self.cube_xy()
@@ -134,6 +144,6 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         reward = float(success) + self.gamma * phi_next - phi_now
         truncated = (not success) and self.attempt + 1 >= self.config.max_attempts
         return AttemptOutcome(
-            obs=to_normalised(*after), reward=reward, success=success, dist=math.dist(aim, before),
+            obs=self._observe_at(*after), reward=reward, success=success, dist=math.dist(aim, before),
             terminated=success, truncated=truncated, aim=aim,
         )

@@ -48,13 +48,27 @@ def to_normalised(x: float, y: float) -> np.ndarray:
     return np.clip(np.array([nx, ny], dtype=np.float32), -1.0, 1.0)
 
 
-def spawn_position(seed: int, episode: int, stream: int = 0) -> tuple[float, float]:
+#: Counter-scenario (a)'s hard strip along the far edge of the spawn area (m).
+HARD_Y = (0.11, 0.15)
+
+
+def spawn_position(seed: int, episode: int, stream: int = 0, hard_fraction: float = 0.0) -> tuple[float, float]:
     """The cube's (x, y) for ``episode`` of a run seeded ``seed``: a function of (seed, episode, stream) only.
 
-    ``stream`` keeps sets apart: 0 is training, 1 the held-out evaluation set.
+    ``stream`` keeps sets apart: 0 is training, 1 the held-out evaluation set. With ``hard_fraction`` > 0 that
+    share of cubes is moved into the hard strip (the draws for the usual position come first, so a zero
+    fraction gives the usual cubes).
     """
     rng = np.random.default_rng(np.random.SeedSequence([seed, episode, stream]))
-    return (float(rng.uniform(*SPAWN_X)), float(rng.uniform(*SPAWN_Y)))
+    x, y = float(rng.uniform(*SPAWN_X)), float(rng.uniform(*SPAWN_Y))
+    if hard_fraction > 0 and rng.random() < hard_fraction:
+        y = float(rng.uniform(*HARD_Y))
+    return (x, y)
+
+
+def in_hard_strip(y: float) -> bool:
+    """Whether a cube at ``y`` lies in the hard strip."""
+    return HARD_Y[0] <= y <= HARD_Y[1]
 
 
 class CubeTask:

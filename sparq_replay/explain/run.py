@@ -1,0 +1,106 @@
+"""The explainer's pipeline: plan the cells each finding needs, reuse every finished one, compute, report.
+
+Cells live in a frontier results folder: the one given with ``--frontier`` (its finished cells are reused,
+new ones are added beside them) or ``<out>/cells``. Nothing a results folder already holds is recomputed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sparq_replay.explain.findings import (
+    label_efficiency,
+    placement_headroom,
+    query_value,
+    sparq_anatomy,
+    temporal_allocation,
+)
+from sparq_replay.explain.report import Finding, write_report
+from sparq_replay.explain.scenarios import SCENARIOS, scenario_finding
+from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_cells
+from sparq_replay.replay.runner import CellRunner
+from sparq_replay.replay.stream import ReplayLog
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class ExplainOptions:
+    """What the explainer measures and where."""
+
+    log: Path
+    out: Path
+    frontier: Path | None = None
+    seeds: tuple[int, ...] = (0, 1, 2)
+    requested: tuple[float, ...] = (5.0, 10.0, 20.0)
+    grid_points: int = 7
+    headroom_points: int = 2
+    window: int = 100
+    curve_points: int = 1
+    eval_episodes: int = 50
+    scenarios: tuple[str, ...] = ()
+    scenario_budget: float = 2.0
+
+
+def _store(opts: ExplainOptions, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...]) -> FrontierStore:
+    if opts.frontier is not None:
+        meta = json.loads((opts.frontier / "frontier.json").read_text())
+        plan = FrontierPlan(meta["log"], budgets, policies, opts.seeds, meta["curve_points"], meta["eval_episodes"],
+                            meta["sparq_tuning"])
+        return FrontierStore(opts.frontier, plan, log, record=False)
+    plan = FrontierPlan(str(Path(opts.log).resolve()), budgets, policies, opts.seeds, opts.curve_points,
+                        opts.eval_episodes)
+    return FrontierStore(opts.out / "cells", plan, log, record=False)
+
+
+def _cells(store: FrontierStore, runner: CellRunner, label: str, progress: Progress | None) -> tuple[list, list]:
+    """Run what the store lacks of its plan; return the plan's frontier rows and queries."""
+    run_cells(store, runner, lambda done, total, spec: progress(label, done, total) if progress else None)
+    return store.load("frontier").to_pylist(), store.load("queries").to_pylist()
+
+
+def label_grid(steps: int, max_pct: float, points: int) -> list[float]:
+    """Budgets (% of steps) for label counts on a log scale from 4 up to the largest requested budget."""
+    top = max(4, int(max_pct / 100 * steps))
+    labels = sorted({round(v) for v in np.geomspace(4, top, points)})
+    return [100.0 * n / steps for n in labels]
+
+
+def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner, progress: Progress | None = None) -> dict[str, Path]:
+    """Compute every finding and write the report under ``opts.out``."""
+    n = log.steps
+    grid = label_grid(n, max(opts.requested), opts.grid_points)
+    rows, _ = _cells(_store(opts, log, ("no_oracle", "random"), tuple(grid)), runner, "label efficiency", progress)
+    eff, n95_labels = label_efficiency(rows, n, grid, opts.requested)
+    anchor = 8.0 if math.isnan(n95_labels) or n95_labels < 2 else n95_labels
+    heads = sorted({max(2, round(anchor / 2 ** k)) for k in range(opts.headroom_points)})
+    head_pcts = tuple(100.0 * h / n for h in heads)
+    rows_h, _ = _cells(_store(opts, log, ("random", "hindsight", "sparq", "uncertainty"), head_pcts), runner,
+                       "placement headroom", progress)
+    low = min(opts.requested)
+    _rows_a, queries_a = _cells(_store(opts, log, ("random", "sparq", "uncertainty", "always"), (low,)), runner,
+                               "allocation", progress)
+    findings: list[Finding] = [
+        eff,
+        placement_headroom(rows_h, list(head_pcts), n),
+        query_value(log),
+        sparq_anatomy(queries_a, log, low),
+        temporal_allocation(queries_a, n, low, opts.window),
+    ]
+    if opts.scenarios:
+        findings.append(scenario_finding(opts, runner, progress))
+    preamble = (f"Log {log.run.manifest.run_id}: {n} steps, {log.episodes} episodes. Seeds per cell: "
+                f"{len(opts.seeds)} (bootstrap intervals over fewer than 5 seeds are rough). Each sentence is "
+                f"measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the held-out cubes) "
+                f"or from the log itself. 'hindsight' knows the whole log: an upper bound, not achievable online.")
+    opts.out.mkdir(parents=True, exist_ok=True)
+    return write_report(findings, opts.out, "Why does Random do so well here?", preamble)
+
+
+__all__ = ["SCENARIOS", "ExplainOptions", "explain", "label_grid"]

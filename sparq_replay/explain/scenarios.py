@@ -1,0 +1,82 @@
+"""Counter-scenarios: task variants that each break one condition behind Random's parity, run at small scale.
+
+(a) a rare hard region, (b) a shift mid-training, (c) no distance shaping, (d) a noisy teacher; each is a
+campaign config in ``collect/`` and an option of the env or oracle. For each: collect a ``no_oracle`` log,
+replay random, sparq and hindsight at a small budget, and say whether Random's parity survives.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import altair as alt
+import polars as pl
+
+from sparq_replay.collect import collect_run
+from sparq_replay.config import load_campaign
+from sparq_replay.explain.report import Finding
+from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_cells
+from sparq_replay.replay.runner import CellRunner
+from sparq_replay.replay.stats import mean_ci
+from sparq_replay.replay.stream import load_replay_log
+
+SCENARIOS = {
+    "a": ("hard region", "scenario_a_hard_region.toml"),
+    "b": ("mid-training shift", "scenario_b_shift.toml"),
+    "c": ("no shaping", "scenario_c_sparse.toml"),
+    "d": ("noisy oracle", "scenario_d_noisy_oracle.toml"),
+}
+POLICIES = ("no_oracle", "random", "sparq", "hindsight")
+#: Parity is said to survive when both gaps stay under this much held-out success.
+PARITY = 0.1
+
+
+def campaigns_dir() -> Path:
+    """The campaign configs: the source tree's ``collect/`` or, in an installed wheel, the packaged copy."""
+    source = Path(__file__).resolve().parents[2] / "collect"
+    if source.is_dir():
+        return source
+    return Path(str(resources.files("sparq_replay") / "campaigns"))
+
+
+def run_scenario(key: str, out: Path, seeds: tuple[int, ...], budget: float, runner: CellRunner,
+                 eval_episodes: int, progress: Any = None) -> dict[str, Any]:
+    """Collect (or reuse) the scenario's log and its cells; per policy, the seed-mean held-out success."""
+    name, file = SCENARIOS[key]
+    config = load_campaign(campaigns_dir() / file)
+    manifest = collect_run(out / "runs", config, "no_oracle", seeds[0], resume=True)
+    log_dir = out / "runs" / manifest.run_id
+    log = load_replay_log(log_dir)
+    plan = FrontierPlan(str(log_dir.resolve()), (budget,), POLICIES, seeds, 1, eval_episodes)
+    store = FrontierStore(out / f"cells-{key}", plan, log, record=True)
+    run_cells(store, runner, lambda d, t, s: progress(f"scenario {key}", d, t) if progress else None)
+    rows = store.load("frontier").to_pylist()
+    by = {p: {r["seed"]: r["success_rate"] for r in rows if r["policy"] == p} for p in POLICIES}
+    diff = lambda p: mean_ci([by[p][s] - by["random"][s] for s in by["random"] if s in by[p]])  # noqa: E731
+    return {"key": key, "name": name, "steps": log.steps, "budget": budget,
+            "success": {p: mean_ci(list(v.values())) for p, v in by.items()},
+            "hindsight_minus_random": diff("hindsight"), "sparq_minus_random": diff("sparq")}
+
+
+def scenario_finding(opts: Any, runner: CellRunner, progress: Any = None) -> Finding:
+    """One sentence per scenario: does Random's parity with SPARQ and hindsight survive?"""
+    results = [run_scenario(k, opts.out / "scenarios", tuple(opts.seeds[:2]), opts.scenario_budget, runner,
+                            opts.eval_episodes, progress) for k in opts.scenarios]
+    parts, rows = [], []
+    for r in results:
+        h, s = r["hindsight_minus_random"][0], r["sparq_minus_random"][0]
+        verdict = "survives" if abs(s) < PARITY and h < PARITY else "breaks"
+        parts.append(f"({r['key']}) {r['name']}: random {r['success']['random'][0]:.2f}, sparq "
+                     f"{r['success']['sparq'][0]:.2f}, hindsight {r['success']['hindsight'][0]:.2f}, no_oracle "
+                     f"{r['success']['no_oracle'][0]:.2f} -- parity {verdict} (hindsight - random {h:+.2f}, "
+                     f"sparq - random {s:+.2f})")
+        rows += [{"scenario": f"({r['key']}) {r['name']}", "policy": p, "success": v[0]}
+                 for p, v in r["success"].items()]
+    sentence = (f"At {opts.scenario_budget:g} % of each scenario's log ({results[0]['steps']} steps, "
+                f"{min(2, len(opts.seeds))} seeds): " + "; ".join(parts) + ".")
+    chart = alt.Chart(pl.DataFrame(rows)).mark_bar().encode(
+        x=alt.X("policy:N", title=None), y=alt.Y("success:Q", scale=alt.Scale(domain=[0, 1])), color="policy:N",
+        column=alt.Column("scenario:N", title=None)).properties(width=120, height=200, title="Counter-scenarios")
+    return Finding("scenarios", "6. Counter-scenarios", sentence, chart, {"results": results})

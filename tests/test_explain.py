@@ -1,0 +1,170 @@
+"""The explainer: every measure on inputs whose answer is known, the pipeline on the tiny log, the report in
+a real headless browser."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from sparq_replay.cli import app
+from sparq_replay.explain.findings import query_value, sparq_anatomy
+from sparq_replay.explain.measures import allocation, crossing, n95, uniformity_index
+from sparq_replay.replay.stream import load_replay_log
+
+runner = CliRunner()
+
+
+def test_uniformity_index_known_answers():
+    assert uniformity_index([1, 1, 1, 1]) == pytest.approx(1.0)
+    assert uniformity_index([0, 0, 5, 0, 0, 0, 0, 0, 0, 0]) == pytest.approx(0.0)  # all gain in one decile
+    assert 0.0 < uniformity_index([3, 1, 1, 1]) < 1.0
+    assert uniformity_index([-1, 0, 2, 0]) == pytest.approx(0.0)  # losses hold no value
+    assert math.isnan(uniformity_index([0, 0]))
+
+
+def test_crossing_and_n95():
+    assert crossing([0, 10, 100], [0.0, 0.5, 1.0], 0.5) == pytest.approx(10)
+    assert crossing([0, 10, 100], [0.6, 0.8, 1.0], 0.5) == 0
+    assert math.isnan(crossing([0, 10], [0.1, 0.2], 0.9))
+    x = math.expm1((math.log1p(10) + math.log1p(100)) / 2)  # halfway in log(1 + n)
+    assert crossing([0, 10, 100], [0.0, 0.5, 1.0], 0.75) == pytest.approx(x)
+    success = np.array([[0.0, 0.5, 1.0, 1.0], [0.0, 0.5, 1.0, 1.0]])
+    sat = n95([0, 4, 16, 64], success)
+    assert sat.plateau == 1.0 and 4 < sat.n95 < 16 and sat.n95_ci_low == pytest.approx(sat.n95)
+
+
+def test_allocation_sees_a_burst_and_a_smooth_stream():
+    burst = allocation(list(range(500, 520)), steps=1000, window=100)
+    assert burst.largest_burst == 20 and burst.fano > 5 and burst.longest_gap == 500
+    smooth = allocation(list(range(0, 1000, 50)), steps=1000, window=100)
+    assert smooth.largest_burst == 2 and smooth.fano == 0.0 and smooth.longest_gap == 49
+    none = allocation([], steps=300, window=100)
+    assert none.queries == 0 and none.longest_gap == 300 and math.isnan(none.fano)
+
+
+def _gain_in_first_decile(log):
+    """A copy of the log's arrays where only the first tenth of training has any counterfactual gain."""
+    import dataclasses
+
+    n = log.steps
+    early = np.arange(n) < n // 10
+    oracle = dataclasses.replace(log.oracle, success=early.copy(), reward=np.where(early, 1.0, 0.0))
+    learner = dataclasses.replace(log.learner, success=np.zeros(n, bool), reward=np.zeros(n))
+    return dataclasses.replace(log, oracle=oracle, learner=learner, abstained=np.zeros(n, bool))
+
+
+def test_query_value_on_a_log_with_all_gain_in_one_decile(tiny_no_oracle_run):
+    log = _gain_in_first_decile(load_replay_log(tiny_no_oracle_run))
+    f = query_value(log)
+    assert f.numbers["uniformity_time"] == pytest.approx(0.0)
+    assert f.numbers["by_time"][0]["success_gain"] == pytest.approx(1.0)
+    assert all(d["success_gain"] == 0 for d in f.numbers["by_time"][1:])
+
+
+def test_sparq_anatomy_counts_reasons_and_gain(tiny_no_oracle_run):
+    log = _gain_in_first_decile(load_replay_log(tiny_no_oracle_run))
+    queries = [{"policy": "sparq", "budget_pct": 5.0, "seed": 0, "step": s, "reason": r}
+               for s, r in [(1, "stagnation"), (2, "stagnation"), (3, "worsening"), (200, "stagnation")]]
+    f = sparq_anatomy(queries, log, 5.0)
+    assert f.numbers["reasons"] == {"stagnation": 3, "worsening": 1}
+    assert f.numbers["queried_gain"] == pytest.approx(0.75)  # three of four queries sit in the gainful decile
+    assert f.numbers["correlation"][0] > 0
+
+
+@pytest.fixture(scope="module")
+def report(tiny_no_oracle_run, tiny_frontier, tmp_path_factory):
+    """The whole pipeline on the tiny log, reusing the session's tiny frontier (2 seeds, a short grid)."""
+    _, store = tiny_frontier
+    out = tmp_path_factory.mktemp("explain")
+    result = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(store.folder),
+                                 "--out", str(out), "--seeds", "1", "--grid-points", "3", "--headroom-points", "1",
+                                 "--jobs", "2", "--window", "20"], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    return out, result.output
+
+
+def test_explain_writes_every_finding(report):
+    out, output = report
+    findings = json.loads((out / "findings.json").read_text())
+    assert [f["key"] for f in findings] == ["label_efficiency", "placement_headroom", "query_value",
+                                            "sparq_anatomy", "temporal_allocation"]
+    for f in findings:
+        assert f["sentence"] and (out / "figures" / f"{f['key']}.json").exists()
+        assert (out / "figures" / f"{f['key']}.png").stat().st_size > 1000
+    md = (out / "report.md").read_text()
+    assert "n95" in md and "figures/label_efficiency.png" in md
+    assert "n95 =" in output
+
+
+def test_explain_reuses_finished_cells(report, tiny_no_oracle_run, tiny_frontier):
+    out, _ = report
+    _, store = tiny_frontier
+    before = {p.name: p.stat().st_mtime_ns for p in (store.folder / "cells").glob("*.frontier.parquet")}
+    result = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(store.folder),
+                                 "--out", str(out), "--seeds", "1", "--grid-points", "3", "--headroom-points", "1",
+                                 "--jobs", "1", "--window", "20"])
+    assert result.exit_code == 0, result.output
+    after = {p.name: p.stat().st_mtime_ns for p in (store.folder / "cells").glob("*.frontier.parquet")}
+    assert after == before  # nothing recomputed, nothing added
+
+
+def test_report_renders_in_headless_chromium(report, tmp_path):
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("Chromium is not installed (Debian package 'chromium'; .ci/run installs it)")
+    out, _ = report
+    cmd = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+           "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}",
+           "--virtual-time-budget=5000", "--dump-dom", (out / "report.html").as_uri()]
+    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
+    assert dom.count("<section") == 5
+    assert dom.count("<svg") >= 5
+    # Marks drawn: every chart has paths (lines, bars, areas) with geometry.
+    assert dom.count("<path") >= 20 and 'd="M' in dom
+    assert "http://" not in dom.replace("http://www.w3.org", "")  # nothing fetched from the network
+
+
+def test_explain_bad_input(tiny_no_oracle_run, tmp_path):
+    r = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--scenarios", "z", "--out", str(tmp_path)])
+    assert r.exit_code == 2 and "unknown scenario" in r.output
+    r = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(tmp_path)])
+    assert r.exit_code == 2 and "not a frontier results folder" in r.output
+    r = runner.invoke(app, ["explain", "--runs", str(tmp_path / "none")])
+    assert r.exit_code == 2 and "no runs folder" in r.output
+
+
+def test_scenario_configs_load_and_change_one_thing():
+    from sparq_replay.config import CampaignConfig, load_campaign
+    from sparq_replay.explain.scenarios import SCENARIOS, campaigns_dir
+
+    base = CampaignConfig()
+    changed = {}
+    for key, (_, file) in SCENARIOS.items():
+        cfg = load_campaign(campaigns_dir() / file)
+        changed[key] = (cfg.env != base.env, cfg.oracle != base.oracle)
+    assert changed == {"a": (True, False), "b": (True, False), "c": (True, False), "d": (False, True)}
+
+
+def test_scenario_observations(tmp_path):
+    """(a) hard-strip cubes are seen shifted, others not; (b) after the shift episode every cube is."""
+    from sparq_replay.config import EnvConfig
+    from sparq_replay.sim.env import PickCubeEnv
+    from sparq_replay.sim.task import to_normalised
+
+    env = PickCubeEnv(EnvConfig(hard_fraction=1.0))
+    obs, _ = env.reset(seed=0)
+    x, y = env.cube_xy()
+    assert 0.11 <= y <= 0.15 and np.allclose(obs, to_normalised(x, y + 0.05))
+    env.close()
+    env = PickCubeEnv(EnvConfig(shift_episode=2, shift_obs=0.04))
+    for k in range(4):
+        obs, _ = env.reset(seed=0) if k == 0 else env.reset()
+        x, y = env.cube_xy()
+        assert np.allclose(obs, to_normalised(x, y + (0.04 if k >= 2 else 0.0)))
+    env.close()
