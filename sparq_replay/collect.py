@@ -25,7 +25,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from sparq_replay import checkpoint
 from sparq_replay.config import CampaignConfig, to_dict
 from sparq_replay.evaluate import Evaluator
-from sparq_replay.learner import GatedSAC, correction_feedback, effective_reward, sac_kwargs, shadow_reward
+from sparq_replay.learner import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.writer import RunWriter
 from sparq_replay.oracle import GroundTruth, build_oracle
@@ -181,9 +181,8 @@ class OnlineSession:
         executed_out = AttemptOutcome(obs=next_obs, reward=reward, success=terminated, dist=float(infos["dist"]),
                                       terminated=terminated, truncated=truncated, aim=(math.nan, math.nan))
         learner_out, oracle_out = (p["other_out"], executed_out) if p["oracle_exec"] else (executed_out, p["other_out"])
-        r_eff = effective_reward(reward, decision.query, lc)
-        f = correction_feedback(p["proposal"], p["answer"]) if p["oracle_exec"] else 0.0
-        r_shadow = shadow_reward(reward, f, lc) if p["oracle_exec"] and lc.shadow_proposals else math.nan
+        sr = step_rewards(reward, decision.query, p["oracle_exec"], p["proposal"], p["answer"], lc)
+        r_eff, f, r_shadow = sr.reward_eff, sr.f, sr.reward_shadow
         shadows = [] if math.isnan(r_shadow) else [(p["proposal"], r_shadow)]
         self.gate.observe(reward, float(infos["dist"]), done)
         stats = self.gate.tracker.stats()

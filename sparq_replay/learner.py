@@ -35,6 +35,7 @@ almost identical proposal). Crediting the proposal with the executed outcome rem
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -62,6 +63,24 @@ def effective_reward(reward: float, queried: bool, config: LearnerConfig) -> flo
 def shadow_reward(reward: float, f: float, config: LearnerConfig) -> float:
     """Reward stored with the learner's corrected proposal: r - c + lambda * f (Eq. 1 with q = 1)."""
     return reward - config.query_cost + config.lambda_f * f
+
+
+@dataclass(frozen=True)
+class StepRewards:
+    """What one step stores, by Eq. 1: the executed transition's reward, f, and the shadow's reward."""
+
+    reward_eff: float
+    f: float
+    reward_shadow: float
+    """NaN when no shadow transition is stored."""
+
+
+def step_rewards(reward: float, queried: bool, oracle_executed: bool, proposal: np.ndarray,
+                 answer: np.ndarray | None, config: LearnerConfig) -> StepRewards:
+    """The one place Eq. 1 is applied to a step, online (collect) and offline (replay) alike."""
+    f = correction_feedback(proposal, answer) if oracle_executed and answer is not None else 0.0
+    shadow = shadow_reward(reward, f, config) if oracle_executed and config.shadow_proposals else math.nan
+    return StepRewards(effective_reward(reward, queried, config), f, shadow)
 
 
 class StepHook(Protocol):

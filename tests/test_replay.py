@@ -207,3 +207,21 @@ def test_frontier_bad_logs(tiny_no_oracle_run, tmp_path):
     (corrupt / "steps" / "part-0000.parquet").write_bytes(b"not parquet")
     result = runner.invoke(app, ["frontier", "--log", str(corrupt), "--out", str(tmp_path / "o2")])
     assert result.exit_code == 2 and "corrupt" in result.output, result.output
+
+
+@pytest.mark.slow
+def test_replay_of_itself_lands_inside_the_run_to_run_spread(tmp_path):
+    """Quick scale (about 8 minutes): replaying no_oracle on its own log with the run's seed ends inside the
+    spread of independent online no_oracle runs (seeds 0-2), widened by a binomial margin for 50 cubes."""
+    from sparq_replay.collect import collect_run
+    from sparq_replay.config import load_campaign
+    from sparq_replay.log.reader import open_run
+
+    cfg = load_campaign(__import__("pathlib").Path(__file__).resolve().parents[1] / "collect" / "quick.toml")
+    finals = []
+    for seed in (0, 1, 2):
+        m = collect_run(tmp_path, cfg, "no_oracle", seed)
+        finals.append(open_run(tmp_path / m.run_id).read("evals").to_pylist()[-1]["success_rate"])
+    res, _ = run_cell(CellSpec("no_oracle", 0.0, 0, str(tmp_path / "quick-no_oracle-s0"), curve_points=1))
+    margin = 2 * math.sqrt(0.25 / 50)
+    assert min(finals) - margin <= res.row["success_rate"] <= max(finals) + margin

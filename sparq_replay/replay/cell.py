@@ -10,6 +10,7 @@ learner config, seeded by the cell, learns from the stream on the online schedul
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import time
 from dataclasses import dataclass
@@ -23,7 +24,7 @@ from stable_baselines3.common.logger import configure
 
 from sparq_replay.config import QueryConfig
 from sparq_replay.evaluate import EvalResult, Evaluator
-from sparq_replay.learner import GatedSAC, correction_feedback, effective_reward, sac_kwargs, shadow_reward
+from sparq_replay.learner import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.metrics import budget_metrics
 from sparq_replay.querying import QueryGate, make_policy
 from sparq_replay.querying.gate import budget_queries
@@ -122,11 +123,10 @@ def run_cell(spec: CellSpec, log: ReplayLog | None = None) -> tuple[CellResult, 
         if decision.query:
             queries.append(i)
             reasons.append(decision.reason)
-        if oracle_exec and lc.shadow_proposals:
-            f = correction_feedback(proposal, log.oracle.action[i])
-            _add(model, obs, b.next_obs[i], proposal, shadow_reward(reward, f, lc), b.terminated[i], b.truncated[i])
-        _add(model, obs, b.next_obs[i], b.action[i], effective_reward(reward, decision.query, lc),
-             b.terminated[i], b.truncated[i])
+        sr = step_rewards(reward, decision.query, oracle_exec, proposal, log.oracle.action[i], lc)
+        if not math.isnan(sr.reward_shadow):  # the shadow first, as SB3 stores it online
+            _add(model, obs, b.next_obs[i], proposal, sr.reward_shadow, b.terminated[i], b.truncated[i])
+        _add(model, obs, b.next_obs[i], b.action[i], sr.reward_eff, b.terminated[i], b.truncated[i])
         gate.observe(reward, float(b.dist[i]), bool(over[i]))
         stream_return += reward
         stream_successes += int(b.success[i])
