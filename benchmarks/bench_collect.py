@@ -75,7 +75,9 @@ def main() -> None:
     config = dataclasses.replace(CampaignConfig(), steps=args.steps, eval=EvalConfig(every=10**9, episodes=1))
     attempts = env_rate()
     plain = plain_rate(config)
-    dense, stats = dense_rate(config, args.policy, profile=True)
+    dense, _ = dense_rate(config, args.policy, profile=False)
+    # The breakdown comes from a second, profiled run: cProfile's overhead must not touch the ratio.
+    _, stats = dense_rate(dataclasses.replace(config, steps=min(500, args.steps)), args.policy, profile=True)
     print(f"env alone:                 {attempts:7.1f} pick attempts/s")
     print(f"plain SB3 SAC.learn:       {plain:7.1f} steps/s  ({args.steps} steps)")
     print(f"collect, dense logging:    {dense:7.1f} steps/s  ({args.steps} steps, policy {args.policy})")

@@ -48,12 +48,13 @@ def main() -> None:
         log = load_replay_log(Path(tmp) / log_manifest.run_id)
         spec = CellSpec(args.policy, args.budget, 0, str(Path(tmp) / log_manifest.run_id), curve_points=1,
                         eval_episodes=args.eval_episodes)
-        prof = cProfile.Profile()
         t0 = time.perf_counter()
+        run_cell(spec, log)
+        cell = time.perf_counter() - t0
+        prof = cProfile.Profile()  # a second, profiled run for the breakdown only
         prof.enable()
         run_cell(spec, log)
         prof.disable()
-        cell = time.perf_counter() - t0
     print(f"steps: {args.steps}, policy {args.policy}, budget {args.budget:g} %")
     print(f"online run (collect, dense logging):  {online:7.1f} s")
     print(f"replay cell (retrain + evaluate):     {cell:7.1f} s")

@@ -43,6 +43,8 @@ class AttemptOutcome:
     """The last allowed attempt failed."""
     aim: tuple[float, float]
     """Where the tool centre point closed (m): the next state's aim point."""
+    cube_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """The cube's resting pose (x, y, yaw) after the attempt: the next state's cube."""
 
 
 class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -68,8 +70,12 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.attempt = 0
         """Attempts made in the current episode."""
         self._aim = self.home
-        # Every episode starts from this snapshot (contact caches included), so an episode's outcome depends
-        # on its cube and actions only, never on what earlier episodes left behind.
+        self._cube_pose = (0.5, 0.0, 0.0)
+        """The committed cube pose (x, y, yaw): at rest on the table between attempts."""
+        # Every attempt starts from this snapshot (contact caches included) with the cube set at its committed
+        # pose, so the state between attempts is (cube pose, aim point, attempt index): an attempt's outcome
+        # depends on that state and its action only. Restoring is cheap; taking a snapshot per step is not
+        # (2.7 ms, a third of an attempt), so a branch needs no snapshot at all.
         self._pristine = self.sim.save_state()
 
     # -- gymnasium API -------------------------------------------------------------------------------------
@@ -83,8 +89,8 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.episode = int(options.get("episode", self.episode + 1))
         x, y = options.get("cube_xy") or spawn_position(self.seed_value, self.episode, self.stream,
                                                          self.config.hard_fraction)
-        self.sim.restore_state(self._pristine)
-        self.task.place(x, y)
+        self._cube_pose = (float(x), float(y), 0.0)
+        self._begin_attempt()
         self.attempt = 0
         self._aim = self.home
         return self._observe(), {"episode_index": self.episode}
@@ -94,6 +100,7 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         out = self._attempt(action)
         self.attempt += 1
         self._aim = out.aim
+        self._cube_pose = out.cube_pose
         info = {"dist": out.dist, "success": out.success, "episode_index": self.episode, "attempt": self.attempt - 1}
         return out.obs, out.reward, out.terminated, out.truncated, info
 
@@ -102,18 +109,13 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # -- counterfactual branch -----------------------------------------------------------------------------
     def branch(self, action: np.ndarray) -> AttemptOutcome:
-        """Simulate ``action`` from the current state, then restore the world exactly; nothing is committed."""
-        state = self.sim.save_state()
-        try:
-            return self._attempt(action)
-        finally:
-            self.sim.restore_state(state)
-            self.sim.discard_state(state)
+        """Simulate ``action`` from the current state; nothing is committed, so the next attempt (which
+        restores the snapshot and the committed cube pose) is exactly what it would have been without it."""
+        return self._attempt(action)
 
     def cube_xy(self) -> tuple[float, float]:
-        """Ground truth: the cube's (x, y) in metres (the oracle's privileged access)."""
-        x, y, _ = self.task.position()
-        return (x, y)
+        """Ground truth: the cube's committed (x, y) in metres (the oracle's privileged access)."""
+        return (self._cube_pose[0], self._cube_pose[1])
 
     # -- internals -----------------------------------------------------------------------------------------
     def _observe(self) -> np.ndarray:
@@ -128,16 +130,19 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
             y += cfg.shift_obs
         return to_normalised(x, y)
 
+    def _begin_attempt(self) -> None:
+        self.sim.restore_state(self._pristine)
+        self.task.place(*self._cube_pose)
+
     def _attempt(self, action: np.ndarray) -> AttemptOutcome:
+        self._begin_attempt()
         before = self.cube_xy()
         x, y = to_world(action)
         grasp = self.robot.pick(x, y, Z_GRASP, Z_ABOVE, self.config.phase_steps)
         aim = (grasp.tcp_at_grasp[0], grasp.tcp_at_grasp[1])
         success = self.task.lifted_and_held(self.robot.body, self.robot.finger_links)
-        if not success:
-            self.robot.command_fingers(0.045)
-            self.task.settle()
-        after = self.cube_xy()
+        pose = self.task.resting_pose()
+        after = (pose[0], pose[1])
         kappa = self.config.shaping_scale
         phi_now = self.task.potential(self._aim, before, kappa)
         phi_next = 0.0 if success else self.task.potential(aim, after, kappa)
@@ -145,5 +150,5 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         truncated = (not success) and self.attempt + 1 >= self.config.max_attempts
         return AttemptOutcome(
             obs=self._observe_at(*after), reward=reward, success=success, dist=math.dist(aim, before),
-            terminated=success, truncated=truncated, aim=aim,
+            terminated=success, truncated=truncated, aim=aim, cube_pose=pose,
         )

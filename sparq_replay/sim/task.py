@@ -85,11 +85,11 @@ class CubeTask:
         c.resetBasePositionAndOrientation(self.body, (x, y, CUBE_REST_Z), c.getQuaternionFromEuler((0.0, 0.0, yaw)))
         c.resetBaseVelocity(self.body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
-    def settle(self) -> None:
-        """Set the cube down at rest where it lies (x, y and yaw kept), so the next attempt starts clean."""
+    def resting_pose(self) -> tuple[float, float, float]:
+        """Where the cube comes to rest from here: its (x, y) and yaw (the next attempt sets it down there)."""
         (x, y, _), orn = self.sim.client.getBasePositionAndOrientation(self.body)
         yaw = self.sim.client.getEulerFromQuaternion(orn)[2]
-        self.place(x, y, yaw)
+        return (float(x), float(y), float(yaw))
 
     def position(self) -> tuple[float, float, float]:
         """The cube's centre (m)."""
