@@ -24,6 +24,16 @@ def _table(table: pa.Table) -> Table:
     return t
 
 
+def _flat(table: pa.Table) -> pa.Table:
+    """Nested columns (lists, structs, maps) as JSON text: CSV has no nesting."""
+    cols = []
+    for col in table.columns:
+        if pa.types.is_nested(col.type):
+            col = pa.array([None if v is None else json.dumps(v, default=str) for v in col.to_pylist()], pa.string())
+        cols.append(col)
+    return pa.Table.from_arrays(cols, names=table.column_names)
+
+
 def write_result(table: pa.Table, fmt: str, output: Path | None) -> object | None:
     """Render ``table`` as ``fmt``; to ``output`` if given (returns None), else returns what to print."""
     if fmt == "parquet":
@@ -41,7 +51,7 @@ def write_result(table: pa.Table, fmt: str, output: Path | None) -> object | Non
         text = buf.getvalue()
     elif fmt == "csv":
         sink = io.BytesIO()
-        pacsv.write_csv(table, sink)
+        pacsv.write_csv(_flat(table), sink)
         text = sink.getvalue().decode()
     else:
         text = json.dumps(table.to_pylist(), default=str, indent=1) + "\n"
