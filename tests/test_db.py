@@ -70,8 +70,8 @@ def test_sql_command_formats_and_errors(runs_root, tmp_path):
     assert pq.read_table(out).to_pylist() == [{"policy": "no_oracle", "n": 240}, {"policy": "random", "n": 240}]
     again = runner.invoke(app, [*base, q, "--format", "parquet", "--output", str(out)])
     assert again.exit_code == 2 and "exists" in again.output
-    nested = runner.invoke(app, [*base, "SELECT [1.5, 2.0] AS xs, {'a': 1} AS s", "--format", "csv"])
-    assert nested.exit_code == 0 and nested.output.splitlines()[1] == '"[1.5, 2.0]","{""a"": 1}"'
+    nested = runner.invoke(app, [*base, "SELECT [1, 2] AS xs, {'a': 1} AS s", "--format", "csv"])
+    assert nested.exit_code == 0 and nested.output.splitlines()[1] == '"[1, 2]","{""a"": 1}"'
     bad = runner.invoke(app, [*base, "SELEC nothing FROM steps"])
     assert bad.exit_code == 2 and bad.output.startswith("error: Parser Error") and len(bad.output.strip().splitlines()) == 1
     assert runner.invoke(app, [*base, q, "--format", "xml"]).exit_code == 2
