@@ -10,7 +10,7 @@ import pyarrow as pa
 
 from sparq_replay.db import connect
 
-NOT_ONLINE = "hindsight: non-causal upper bound, not achievable online"
+NOT_ONLINE = "hindsight: non-causal (it knows the whole log), not achievable online"
 
 
 def save_chart(chart: alt.TopLevelMixin, stem: Path) -> list[Path]:

@@ -98,7 +98,7 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner, progress: 
     preamble = (f"Log {log.run.manifest.run_id}: {n} steps, {log.episodes} episodes. Seeds per cell: "
                 f"{len(opts.seeds)} (bootstrap intervals over fewer than 5 seeds are rough). Each sentence is "
                 f"measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the held-out cubes) "
-                f"or from the log itself. 'hindsight' knows the whole log: an upper bound, not achievable online.")
+                f"or from the log itself. 'hindsight' knows the whole log: not achievable online.")
     opts.out.mkdir(parents=True, exist_ok=True)
     return write_report(findings, opts.out, "Why does Random do so well here?", preamble)
 

@@ -1,4 +1,4 @@
-"""Policies for the replay engine: a non-causal upper bound and a critic-uncertainty gate.
+"""Policies for the replay engine: a non-causal greedy placement (hindsight) and a critic-uncertainty gate.
 
 ``hindsight`` looks at the whole log, so it cannot run online; it says so through ``causal = False`` and the
 engine marks it as not achievable online wherever it is shown. ``uncertainty`` is causal and would run
@@ -18,7 +18,8 @@ from sparq_replay.querying.base import Decision, StepContext
 
 class Hindsight:
     """Queries the B steps with the largest logged counterfactual gain (oracle-branch minus learner-branch
-    reward); ties go to the earlier step. An upper bound on placement, not achievable online."""
+    reward); ties go to the earlier step. Meant as a placement ceiling, not achievable online (docs/replay.md:
+    measured, it is not a ceiling in held-out success here)."""
 
     causal: ClassVar[bool] = False
 

@@ -50,7 +50,7 @@ def resolve(name: str) -> Callable[[QueryConfig], QueryPolicy]:
 
 
 def is_causal(name: str) -> bool:
-    """Whether a policy decides from the past only (``causal = False`` marks an offline upper bound)."""
+    """Whether a policy decides from the past only (``causal = False`` marks a policy that needs the whole log)."""
     return bool(getattr(resolve(name), "causal", True))
 
 
