@@ -29,9 +29,7 @@ def frontier_chart(summary: pa.Table) -> alt.LayerChart:
         .alias("label"))
     x = alt.X("budget_pct_steps:Q", title="queries spent (% of the log's steps)")
     base = alt.Chart(df).encode(x=x, color=alt.Color("label:N", title="policy"))
-    # The band's own legend would show pale swatches: the legend comes from the lines.
-    band = base.mark_area(opacity=0.15).encode(y="success_rate_ci_low:Q", y2="success_rate_ci_high:Q",
-                                               color=alt.Color("label:N", legend=None))
+    band = base.mark_area(opacity=0.15).encode(y="success_rate_ci_low:Q", y2="success_rate_ci_high:Q")
     lines = base.mark_line(point=True).encode(
         y=alt.Y("success_rate:Q", title="held-out success (mean over seeds)", scale=alt.Scale(domain=[0, 1])),
         strokeDash=alt.condition("datum.causal", alt.value([1, 0]), alt.value([5, 4])),
@@ -41,7 +39,7 @@ def frontier_chart(summary: pa.Table) -> alt.LayerChart:
     front = alt.Chart(df.filter(pl.col("pareto"))).mark_point(shape="diamond", size=220, filled=False,
                                                                color="black", strokeWidth=2).encode(
         x=x, y="success_rate:Q", tooltip=["policy", "budget_pct", "success_rate"])
-    return alt.layer(band, lines, front).properties(
+    return alt.layer(lines, band, front).properties(
         width=560, height=340,
         title=alt.TitleParams("Success vs. budget (95 % bootstrap CI over seeds; diamonds: Pareto front)",
                               subtitle=[NOT_ONLINE + " (dashed)"]),
@@ -54,11 +52,11 @@ def learning_curves_chart(evals: pl.DataFrame) -> alt.LayerChart:
         pl.col("success_rate").mean().alias("success"), pl.col("success_rate").min().alias("lo"),
         pl.col("success_rate").max().alias("hi"), pl.len().alias("seeds")).sort("policy", "step")
     base = alt.Chart(agg).encode(x=alt.X("step:Q", title="timesteps"), color=alt.Color("policy:N"))
-    band = base.mark_area(opacity=0.18).encode(y="lo:Q", y2="hi:Q", color=alt.Color("policy:N", legend=None))
+    band = base.mark_area(opacity=0.18).encode(y="lo:Q", y2="hi:Q")
     line = base.mark_line(point=True).encode(
         y=alt.Y("success:Q", title="held-out success", scale=alt.Scale(domain=[0, 1])),
         tooltip=["policy", "step", "success", "lo", "hi", "seeds"])
-    return alt.layer(band, line).properties(width=460, height=300, title=alt.TitleParams(
+    return alt.layer(line, band).properties(width=460, height=300, title=alt.TitleParams(
         "(a) Learning curves", subtitle="mean over seeds; band: min to max over seeds"))
 
 
@@ -71,10 +69,10 @@ def query_usage_chart(episodes: pl.DataFrame, bins: int = 25) -> alt.LayerChart:
         pl.col("q").mean().alias("queries"), pl.col("q").min().alias("lo"), pl.col("q").max().alias("hi")
     ).sort("policy", "step")
     base = alt.Chart(agg).encode(x=alt.X("step:Q", title="timesteps"), color=alt.Color("policy:N"))
-    band = base.mark_area(opacity=0.18).encode(y="lo:Q", y2="hi:Q", color=alt.Color("policy:N", legend=None))
+    band = base.mark_area(opacity=0.18).encode(y="lo:Q", y2="hi:Q")
     line = base.mark_line(point=True).encode(y=alt.Y("queries:Q", title="queries per episode"),
                                              tooltip=["policy", "step", "queries", "lo", "hi"])
-    return alt.layer(band, line).properties(width=460, height=300, title=alt.TitleParams(
+    return alt.layer(line, band).properties(width=460, height=300, title=alt.TitleParams(
         "(b) Queries per episode", subtitle=f"episodes binned by start step ({width} steps); band over seeds"))
 
 
