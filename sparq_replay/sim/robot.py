@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-import numpy as np
 import pybullet
 
 from sparq_replay.sim.bullet import ASSETS, Simulator
@@ -157,11 +156,6 @@ class UR5Gripper:
         """The tool centre point (between the finger tips) in the world frame (m)."""
         state = self.sim.client.getLinkState(self.body, self.tcp, computeForwardKinematics=True)
         return tuple(float(v) for v in state[4])  # type: ignore[return-value]
-
-    def finger_opening(self) -> float:
-        """Mean finger position (m from the centre line)."""
-        c = self.sim.client
-        return float(np.mean([c.getJointState(self.body, j)[0] for j in self.fingers]))
 
     def pick(self, x: float, y: float, z_grasp: float, z_above: float, phase_steps: int) -> GraspOutcome:
         """One pick attempt at (x, y): approach above (kinematic), then descend, grasp and lift (simulated).
