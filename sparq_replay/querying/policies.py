@@ -8,30 +8,31 @@ from sparq_replay.config import QueryConfig
 from sparq_replay.querying.base import Decision, StepContext
 
 
-class NoOracle:
+class _Constant:
+    """A policy whose answer never changes: no state, no randomness."""
+
+    decision = Decision(False)
+
+    def __init__(self, config: QueryConfig | None = None) -> None:
+        self.config = config or QueryConfig()
+
+    def reset(self, rng: np.random.Generator) -> None:
+        pass
+
+    def decide(self, ctx: StepContext) -> Decision:
+        return self.decision
+
+
+class NoOracle(_Constant):
     """pi_q(s) = 0: plain RL."""
 
-    def __init__(self, config: QueryConfig | None = None) -> None:
-        self.config = config or QueryConfig()
-
-    def reset(self, rng: np.random.Generator) -> None:
-        pass
-
-    def decide(self, ctx: StepContext) -> Decision:
-        return Decision(False)
+    decision = Decision(False)
 
 
-class Always:
+class Always(_Constant):
     """pi_q(s) = 1: queries every step until the budget is spent ("immediately exhausts the budget")."""
 
-    def __init__(self, config: QueryConfig | None = None) -> None:
-        self.config = config or QueryConfig()
-
-    def reset(self, rng: np.random.Generator) -> None:
-        pass
-
-    def decide(self, ctx: StepContext) -> Decision:
-        return Decision(True, "always")
+    decision = Decision(True, "always")
 
 
 class RandomQuery:
