@@ -1,0 +1,363 @@
+"""K independent SB3 SACs trained at once: stacked parameters, one batched matrix product per layer.
+
+:class:`BatchedSAC` is stable-baselines3's ``SAC.train`` (2.9.x, ``sac/sac.py`` and ``sac/policies.py``) written
+over K members whose weights are stacked (``[K, out, in]``, as ``nn.Linear`` stores them, so each layer is one
+``torch.baddbmm``). Each member has its own replay buffer (one stacked storage, a fill count per member), its own
+minibatch indices and Gaussian noise from its own generators, its own log alpha. Each loss is the **sum over
+members of that member's mean loss**, so a member's gradient is exactly its own, and Adam is element-wise, so
+three Adams over the stacked tensors update every member exactly as its own three Adams would.
+
+Seeding mirrors an SB3 SAC built with ``seed=s``: ``set_random_seed(s)`` then the policy's initial weights drawn
+from torch's global generator; the member's noise generator continues from the global state after that, and its
+minibatch indices come from ``numpy.random.RandomState(s)``, the stream SB3's buffer samples from. A member seeded
+``s`` is therefore SB3's ``SAC(seed=s)`` fed the same transitions (``tests/test_batched.py`` checks it step by
+step, and a whole replay cell against the SB3 learner).
+
+Where SB3 does something surprising, it is kept and marked ``SB3:`` below.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.utils import set_random_seed
+from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN, SACPolicy
+from torch import Tensor
+
+from sparq_replay.config import LearnerConfig
+
+#: SquashedDiagGaussianDistribution's epsilon in the tanh correction of the log-probability.
+SQUASH_EPS = 1e-6
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
+
+
+@dataclass
+class Layer:
+    """One stacked linear layer: ``weight`` [M, out, in], ``bias`` [M, 1, out]."""
+
+    weight: Tensor
+    bias: Tensor
+
+    def __call__(self, x: Tensor, detach: bool = False) -> Tensor:
+        w, b = (self.weight.detach(), self.bias.detach()) if detach else (self.weight, self.bias)
+        if w.shape[1] == 1:
+            return _OneOutput.apply(x, w) + b
+        return torch.baddbmm(b, x, w.transpose(1, 2))
+
+
+class _OneOutput(torch.autograd.Function):
+    """x @ w.T for a one-output layer ([M, B, in] x [M, 1, in] -> [M, B, 1]), bit-equal to ``nn.Linear``.
+
+    Measured with torch 2.13 on one thread: a batched product with a dimension of size 1 (forward N = 1, or the
+    weight gradient) takes a different kernel than ``mm`` for M >= 2 and differs from it in the last bits. The
+    forward as [M, 1, in] x [M, in, B] and the weight gradient as one ``mm`` per member are bit-equal to SB3's.
+    """
+
+    @staticmethod
+    def forward(ctx: torch.autograd.function.FunctionCtx, x: Tensor, w: Tensor) -> Tensor:
+        ctx.save_for_backward(x, w)
+        return torch.bmm(w, x.transpose(1, 2)).transpose(1, 2)
+
+    @staticmethod
+    def backward(ctx: torch.autograd.function.FunctionCtx, grad: Tensor) -> tuple[Tensor | None, Tensor | None]:
+        x, w = ctx.saved_tensors  # type: ignore[attr-defined]
+        grad_x = grad * w if ctx.needs_input_grad[0] else None  # an outer product: exact in any kernel
+        grad_w = None
+        if ctx.needs_input_grad[1]:
+            grad_w = torch.stack([torch.mm(x[m].t(), grad[m]).t() for m in range(x.shape[0])])
+        return grad_x, grad_w
+
+
+def _mlp(layers: Sequence[Layer], x: Tensor, relu_last: bool, detach: bool = False) -> Tensor:
+    for j, layer in enumerate(layers):
+        x = layer(x, detach)
+        if relu_last or j < len(layers) - 1:
+            x = torch.relu(x)
+    return x
+
+
+def _stack(modules: Sequence[torch.nn.Sequential]) -> list[Layer]:
+    """Stack the Linear layers of M equally shaped SB3 MLPs into M-member layers."""
+    linears = [[m for m in seq if isinstance(m, torch.nn.Linear)] for seq in modules]
+    return [Layer(torch.stack([ls[j].weight.detach() for ls in linears]).clone().requires_grad_(True),
+                  torch.stack([ls[j].bias.detach()[None, :] for ls in linears]).clone().requires_grad_(True))
+            for j in range(len(linears[0]))]
+
+
+def _params(layers: Sequence[Layer]) -> list[Tensor]:
+    return [t for layer in layers for t in (layer.weight, layer.bias)]
+
+
+@dataclass(frozen=True)
+class TrainInfo:
+    """Per-member losses and the entropy coefficient of the last gradient step (each shape [K])."""
+
+    actor_loss: np.ndarray
+    critic_loss: np.ndarray
+    ent_coef_loss: np.ndarray
+    ent_coef: np.ndarray
+
+
+class ReplayStore:
+    """K replay buffers in one stacked storage, with SB3 ``ReplayBuffer`` semantics per member
+    (ring of ``capacity``, ``done`` masked by the timeout flag when sampled)."""
+
+    def __init__(self, k: int, capacity: int, obs_dim: int, act_dim: int, buffer_size: int) -> None:
+        if capacity > buffer_size:
+            raise ValueError(f"capacity {capacity} exceeds the buffer size {buffer_size}")
+        self.k, self.capacity, self.buffer_size = k, capacity, buffer_size
+        self.obs = torch.zeros(k, capacity, obs_dim)
+        self.next_obs = torch.zeros(k, capacity, obs_dim)
+        self.actions = torch.zeros(k, capacity, act_dim)
+        self.rewards = torch.zeros(k, capacity, 1)
+        self.dones = torch.zeros(k, capacity, 1)
+        self.timeouts = torch.zeros(k, capacity, 1)
+        self.pos = np.zeros(k, dtype=np.int64)
+        self.full = np.zeros(k, dtype=bool)
+
+    def add(self, members: np.ndarray, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray,
+            reward: np.ndarray, done: np.ndarray, timeout: np.ndarray) -> None:
+        """Append one transition to each member in ``members`` (rows of the arrays follow ``members``)."""
+        if len(members) == 0:
+            return
+        members = np.asarray(members, dtype=np.int64)
+        slot = self.pos[members]
+        if np.any(slot >= self.capacity):  # only reachable if capacity < buffer_size was planned wrongly
+            raise ValueError("replay store overflow: capacity was sized below the transitions added")
+        m, s = torch.from_numpy(members), torch.from_numpy(slot)
+        # SB3 stores float32 numpy arrays; the same float32 values are stored here.
+        self.obs[m, s] = torch.from_numpy(np.asarray(obs, dtype=np.float32).reshape(len(members), -1))
+        self.next_obs[m, s] = torch.from_numpy(np.asarray(next_obs, dtype=np.float32).reshape(len(members), -1))
+        self.actions[m, s] = torch.from_numpy(np.asarray(action, dtype=np.float32).reshape(len(members), -1))
+        self.rewards[m, s] = torch.from_numpy(np.asarray(reward, dtype=np.float32).reshape(-1, 1))
+        self.dones[m, s] = torch.from_numpy(np.asarray(done, dtype=np.float32).reshape(-1, 1))
+        self.timeouts[m, s] = torch.from_numpy(np.asarray(timeout, dtype=np.float32).reshape(-1, 1))
+        self.pos[members] += 1
+        wrapped = self.pos[members] == self.buffer_size
+        self.full[members[wrapped]] = True
+        self.pos[members[wrapped]] = 0
+
+    def upper_bounds(self) -> np.ndarray:
+        """SB3: ``buffer_size if full else pos``, per member."""
+        return np.where(self.full, self.buffer_size, self.pos)
+
+    def gather(self, idx: np.ndarray) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """(obs, actions, next_obs, dones, rewards), each [K, B, ·], for per-member indices ``idx`` [K, B]."""
+        rows = torch.arange(self.k)[:, None]
+        i = torch.from_numpy(idx)
+        dones = self.dones[rows, i] * (1 - self.timeouts[rows, i])  # SB3: only dones not due to timeouts
+        return self.obs[rows, i], self.actions[rows, i], self.next_obs[rows, i], dones, self.rewards[rows, i]
+
+
+class BatchedSAC:
+    """K SB3 SACs (MlpPolicy, ReLU, no gSDE, twin critics, shared nothing) trained in lockstep.
+
+    Args:
+        config: the learner config every member shares (the log's).
+        observation_space: the env's observation space (a flat Box).
+        action_space: the env's action space (a Box).
+        seeds: one seed per member; member k is SB3's ``SAC(seed=seeds[k])``.
+        capacity: transitions each member's buffer must hold; ``min(buffer_size, capacity)`` is allocated, which
+            changes nothing while no member adds more than that.
+    """
+
+    def __init__(self, config: LearnerConfig, observation_space: spaces.Box, action_space: spaces.Box,
+                 seeds: Sequence[int], capacity: int | None = None) -> None:
+        if not seeds:
+            raise ValueError("a batched learner needs at least one member")
+        self.config = config
+        self.k = len(seeds)
+        self.action_low = action_space.low.astype(np.float32)
+        self.action_high = action_space.high.astype(np.float32)
+        self.act_dim = int(np.prod(action_space.shape))
+        obs_dim = int(np.prod(observation_space.shape))
+        init, alpha0 = _parse_ent_coef(config.ent_coef)
+        policies, self.noise = [], []
+        self.index_rngs = [np.random.RandomState(s) for s in seeds]  # SB3 samples np.random after seeding
+        for s in seeds:
+            state = torch.get_rng_state()  # leave the caller's global generator as it was
+            set_random_seed(s)
+            policies.append(SACPolicy(observation_space, action_space, lambda _: config.learning_rate,
+                                      net_arch=list(config.net_arch)))
+            g = torch.Generator()
+            g.set_state(torch.get_rng_state())
+            self.noise.append(g)
+            torch.set_rng_state(state)
+        self.actor_body = _stack([p.actor.latent_pi for p in policies])
+        self.actor_mu = _stack([torch.nn.Sequential(p.actor.mu) for p in policies])[0]
+        self.actor_log_std = _stack([torch.nn.Sequential(p.actor.log_std) for p in policies])[0]
+        # Twin critics as one stack of 2K members: [critic 0 of every member, then critic 1 of every member].
+        self.critic = _stack([p.critic.q_networks[i] for i in (0, 1) for p in policies])
+        self.critic_target = _stack([p.critic_target.q_networks[i] for i in (0, 1) for p in policies])
+        for t in _params(self.critic_target):
+            t.requires_grad_(False)
+        self.tune_alpha = alpha0 is None
+        if self.tune_alpha:
+            # SB3: log_ent_coef = log(ones(1) * init), a float32 log.
+            self.log_ent_coef = torch.log(torch.ones(self.k, 1, 1) * init).requires_grad_(True)
+            self.ent_coef_optimizer = torch.optim.Adam([self.log_ent_coef], lr=config.learning_rate)
+        else:
+            self.ent_coef_tensor = torch.full((self.k, 1, 1), float(alpha0))
+        self.target_entropy = float(-np.prod(action_space.shape).astype(np.float32))  # SB3's "auto"
+        self.actor_params = [*_params(self.actor_body), *_params([self.actor_mu, self.actor_log_std])]
+        self.actor_optimizer = torch.optim.Adam(self.actor_params, lr=config.learning_rate)
+        self.critic_optimizer = torch.optim.Adam(_params(self.critic), lr=config.learning_rate)
+        cap = config.buffer_size if capacity is None else min(config.buffer_size, max(1, capacity))
+        self.buffer = ReplayStore(self.k, cap, obs_dim, self.act_dim, config.buffer_size)
+        self.n_updates = 0
+
+    # -- networks -------------------------------------------------------------------------------------------
+    def _dist_params(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        latent = _mlp(self.actor_body, obs, relu_last=True)
+        mean = self.actor_mu(latent)
+        log_std = torch.clamp(self.actor_log_std(latent), LOG_STD_MIN, LOG_STD_MAX)
+        return mean, log_std
+
+    def _action_log_prob(self, obs: Tensor, eps: Tensor) -> tuple[Tensor, Tensor]:
+        """SB3's ``actor.action_log_prob``: tanh-squashed reparametrised sample and its log-prob [K, B, 1]."""
+        mean, log_std = self._dist_params(obs)
+        std = torch.ones_like(mean) * log_std.exp()
+        gaussian = mean + eps * std  # torch Normal.rsample
+        log_prob = _normal_log_prob(gaussian, mean, std).sum(dim=2)
+        action = torch.tanh(gaussian)
+        log_prob = log_prob - torch.sum(torch.log(1 - action**2 + SQUASH_EPS), dim=2)
+        return action, log_prob.unsqueeze(2)
+
+    def _q(self, layers: Sequence[Layer], obs: Tensor, actions: Tensor, detach: bool = False) -> Tensor:
+        """Both critics of every member: [2, K, B, 1]."""
+        x = torch.cat([obs, actions], dim=2).repeat(2, 1, 1)
+        return _mlp(layers, x, relu_last=False, detach=detach).view(2, self.k, -1, 1)
+
+    @staticmethod
+    def _min_q(q: Tensor) -> Tensor:
+        """SB3: ``th.min(th.cat(q, dim=1), dim=1, keepdim=True)`` (ties go where SB3's go)."""
+        return torch.min(torch.cat([q[0], q[1]], dim=2), dim=2, keepdim=True)[0]
+
+    def _ent_coef(self) -> Tensor:
+        return torch.exp(self.log_ent_coef.detach()) if self.tune_alpha else self.ent_coef_tensor
+
+    def _draw_noise(self, batch_size: int) -> Tensor:
+        """One [B, act] standard-normal draw per member from its own generator (SB3 draws it the same way)."""
+        return torch.stack([torch.empty(batch_size, self.act_dim).normal_(generator=g) for g in self.noise])
+
+    def _draw_indices(self, batch_size: int) -> np.ndarray:
+        upper = self.buffer.upper_bounds()
+        if np.any(upper == 0):
+            raise ValueError("a member's replay buffer is empty")
+        return np.stack([rng.randint(0, int(u), size=batch_size) for rng, u in zip(self.index_rngs, upper, strict=True)])
+
+    # -- the algorithm --------------------------------------------------------------------------------------
+    def train(self, gradient_steps: int, batch_size: int, indices: np.ndarray | None = None,
+              noise: Tensor | None = None) -> TrainInfo:
+        """``gradient_steps`` SAC updates of every member, as ``SAC.train``.
+
+        Args:
+            gradient_steps: updates to make.
+            batch_size: minibatch size.
+            indices: optional [gradient_steps, K, B] minibatch indices (else each member's own stream).
+            noise: optional [gradient_steps, 2, K, B, act] noise (actor sample, then next-state sample).
+        """
+        info = None
+        for gradient_step in range(gradient_steps):
+            idx = indices[gradient_step] if indices is not None else self._draw_indices(batch_size)
+            obs, actions, next_obs, dones, rewards = self.buffer.gather(np.ascontiguousarray(idx))
+            eps_pi = noise[gradient_step, 0] if noise is not None else self._draw_noise(batch_size)
+            actions_pi, log_prob = self._action_log_prob(obs, eps_pi)
+
+            ent_coef_loss = torch.zeros(self.k)
+            if self.tune_alpha:
+                # SB3: the coefficient used in this step is taken before the alpha step.
+                ent_coef = torch.exp(self.log_ent_coef.detach())
+                per_member = -(self.log_ent_coef * (log_prob + self.target_entropy).detach()).mean(dim=(1, 2))
+                self.ent_coef_optimizer.zero_grad()
+                per_member.sum().backward()
+                self.ent_coef_optimizer.step()
+                ent_coef_loss = per_member.detach()
+            else:
+                ent_coef = self.ent_coef_tensor
+
+            with torch.no_grad():
+                eps_next = noise[gradient_step, 1] if noise is not None else self._draw_noise(batch_size)
+                next_actions, next_log_prob = self._action_log_prob(next_obs, eps_next)
+                next_q = self._min_q(self._q(self.critic_target, next_obs, next_actions))
+                next_q = next_q - ent_coef * next_log_prob
+                target_q = rewards + (1 - dones) * self.config.gamma * next_q
+
+            current_q = self._q(self.critic, obs, actions)
+            # SB3: 0.5 * sum(mse_loss(q_i, target)) over the two critics, each a mean over the batch.
+            mse = torch.nn.functional.mse_loss(current_q, target_q.expand(2, -1, -1, -1), reduction="none")
+            critic_loss = 0.5 * (0 + mse[0].mean(dim=(1, 2)) + mse[1].mean(dim=(1, 2)))
+            self.critic_optimizer.zero_grad()
+            critic_loss.sum().backward()
+            self.critic_optimizer.step()
+
+            # SB3: the actor is scored by the critic just updated. Its weights are detached here (SB3 computes
+            # their gradient and discards it at the next critic zero_grad), so only input gradients are made.
+            min_q_pi = self._min_q(self._q(self.critic, obs, actions_pi, detach=True))
+            actor_loss = (ent_coef * log_prob - min_q_pi).mean(dim=(1, 2))
+            self.actor_optimizer.zero_grad()
+            actor_loss.sum().backward()
+            self.actor_optimizer.step()
+
+            # SB3: the polyak update runs when the *within-call* gradient_step index is a multiple of
+            # target_update_interval (1 here), i.e. after every gradient step.
+            with torch.no_grad():
+                for p, tp in zip(_params(self.critic), _params(self.critic_target), strict=True):
+                    tp.mul_(1 - self.config.tau)
+                    torch.add(tp, p, alpha=self.config.tau, out=tp)
+            info = TrainInfo(actor_loss.detach().numpy().copy(), critic_loss.detach().numpy().copy(),
+                             ent_coef_loss.numpy().copy(), ent_coef.reshape(-1).numpy().copy())
+        self.n_updates += gradient_steps
+        assert info is not None or gradient_steps == 0
+        return info if info is not None else TrainInfo(*(np.full(self.k, np.nan) for _ in range(4)))
+
+    # -- using the members ----------------------------------------------------------------------------------
+    def predict(self, obs: np.ndarray) -> np.ndarray:
+        """Deterministic actions [K, act] for one observation per member (``obs`` [K, obs_dim]), as SB3's
+        ``predict(obs, deterministic=True)``: tanh of the mean, unscaled to the action space."""
+        with torch.no_grad():
+            mean, _ = self._dist_params(torch.as_tensor(np.asarray(obs, dtype=np.float32))[:, None, :])
+            scaled = torch.tanh(mean)[:, 0, :].numpy()
+        return self.action_low + (0.5 * (scaled + 1.0) * (self.action_high - self.action_low))
+
+    def diagnostics(self, obs: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """For every member at the same (obs, action): min Q, |Q1 - Q2|, the actor's log-prob of the action, and alpha; each [K]."""
+        o = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(1, -1)).expand(self.k, -1).contiguous()
+        a = torch.as_tensor(np.asarray(action, dtype=np.float32).reshape(1, -1)).expand(self.k, -1).contiguous()
+        with torch.no_grad():
+            q = self._q(self.critic, o[:, None, :], a[:, None, :])
+            mean, log_std = self._dist_params(o[:, None, :])
+            std = torch.ones_like(mean) * log_std.exp()
+            y = a[:, None, :].clamp(-0.999999, 0.999999)
+            f_eps = torch.finfo(y.dtype).eps
+            yc = y.clamp(min=-1.0 + f_eps, max=1.0 - f_eps)
+            gaussian = 0.5 * (yc.log1p() - (-yc).log1p())  # SB3 TanhBijector.inverse
+            log_prob = _normal_log_prob(gaussian, mean, std).sum(dim=2) - torch.sum(torch.log(1 - y**2 + SQUASH_EPS), dim=2)
+            q1, q2 = q[0, :, 0, 0], q[1, :, 0, 0]
+            alpha = self._ent_coef().reshape(-1)
+        return (torch.min(q1, q2).numpy().astype(np.float64), (q1 - q2).abs().numpy().astype(np.float64),
+                log_prob[:, 0].numpy().astype(np.float64), alpha.numpy().astype(np.float64))
+
+    def actor_state(self, member: int) -> dict[str, np.ndarray]:
+        """Member ``member``'s actor weights as numpy arrays (for evaluation in another process)."""
+        layers = [*self.actor_body, self.actor_mu, self.actor_log_std]
+        return {f"{j}.{n}": getattr(layer, n)[member].detach().numpy().copy()
+                for j, layer in enumerate(layers) for n in ("weight", "bias")}
+
+
+def _normal_log_prob(value: Tensor, loc: Tensor, scale: Tensor) -> Tensor:
+    """torch ``Normal(loc, scale).log_prob(value)``, term by term (note: log(scale), not log_std)."""
+    var = scale**2
+    return -((value - loc) ** 2) / (2 * var) - scale.log() - _LOG_SQRT_2PI
+
+
+def _parse_ent_coef(ent_coef: str | float) -> tuple[float, float | None]:
+    """(initial value, fixed alpha or None when tuned), as SB3 reads ``ent_coef``."""
+    if isinstance(ent_coef, str) and ent_coef.startswith("auto"):
+        return (float(ent_coef.split("_")[1]) if "_" in ent_coef else 1.0), None
+    return 1.0, float(ent_coef)
