@@ -29,9 +29,8 @@ from sparq_replay.learner import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.writer import RunWriter
 from sparq_replay.oracle import GroundTruth, build_oracle
-from sparq_replay.querying import QueryGate, make_policy
-from sparq_replay.querying.gate import budget_queries
-from sparq_replay.querying.progress import ProgressTracker
+from sparq_replay.querying import make_policy
+from sparq_replay.querying.gate import build_gate
 from sparq_replay.querying.registry import PolicyLoadError, is_causal
 from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv
 
@@ -83,9 +82,7 @@ class OnlineSession:
         self.vec_env = DummyVecEnv([lambda: self.env])
         self.oracle = build_oracle(config.oracle, seed)
         policy_obj = make_policy(policy, config.query)
-        rng_gate = np.random.default_rng(np.random.SeedSequence([seed, 11]))
-        self.gate = QueryGate(policy_obj, budget_queries(config.query.budget_pct, config.steps), config.steps,
-                              ProgressTracker(config.query.progress, config.query.window), rng_gate)
+        self.gate = build_gate(policy_obj, config.query, config.steps, seed)
         self.evaluator = Evaluator(config.env, config.eval, lc.gamma)
         self.writer = RunWriter(self.run_dir, config.log.row_group_rows)
         self.manifest = Manifest(run_id=self.run_id, policy=policy, seed=seed, steps_target=config.steps,

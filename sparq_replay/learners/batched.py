@@ -19,7 +19,7 @@ Where SB3 does something surprising, it is kept and marked ``SB3:`` below.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +30,7 @@ from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN, SACPolicy
 from torch import Tensor
 
 from sparq_replay.config import LearnerConfig
+from sparq_replay.querying.base import LearnerDiagnostics
 
 #: SquashedDiagGaussianDistribution's epsilon in the tanh correction of the log-probability.
 SQUASH_EPS = 1e-6
@@ -47,7 +48,7 @@ class Layer:
         w, b = (self.weight.detach(), self.bias.detach()) if detach else (self.weight, self.bias)
         if w.shape[1] == 1:
             return _OneOutput.apply(x, w) + b
-        return torch.baddbmm(b, x, w.transpose(1, 2))
+        return torch.bmm(x, w.transpose(1, 2)).add_(b)
 
 
 class _OneOutput(torch.autograd.Function):
@@ -66,18 +67,49 @@ class _OneOutput(torch.autograd.Function):
     @staticmethod
     def backward(ctx: torch.autograd.function.FunctionCtx, grad: Tensor) -> tuple[Tensor | None, Tensor | None]:
         x, w = ctx.saved_tensors  # type: ignore[attr-defined]
-        grad_x = grad * w if ctx.needs_input_grad[0] else None  # an outer product: exact in any kernel
+        grad_x = torch.bmm(grad, w) if ctx.needs_input_grad[0] else None  # an outer product: exact in any kernel
         grad_w = None
         if ctx.needs_input_grad[1]:
             grad_w = torch.stack([torch.mm(x[m].t(), grad[m]).t() for m in range(x.shape[0])])
         return grad_x, grad_w
 
 
+class _LinearReLU(torch.autograd.Function):
+    """relu(x @ w.T + b) for a stacked layer, with the backward autograd would run, fused.
+
+    The same products and the same threshold as autograd's (so the same bits), minus its two extra passes over
+    the activations: the ReLU is applied in place and its backward masks the incoming gradient in place (that
+    gradient is the fresh output of the next layer's product, used by nothing else), and the weight gradient is
+    made in its own layout, not transposed and copied.
+    """
+
+    @staticmethod
+    def forward(ctx: torch.autograd.function.FunctionCtx, x: Tensor, w: Tensor, b: Tensor) -> Tensor:
+        # bmm then an in-place bias add: the bits of addmm (which adds the bias to the finished dot product),
+        # without baddbmm's copy of the broadcast bias into the output first.
+        y = torch.bmm(x, w.transpose(1, 2)).add_(b).relu_()
+        ctx.save_for_backward(x, w, y)
+        return y
+
+    @staticmethod
+    def backward(ctx: torch.autograd.function.FunctionCtx, grad: Tensor) -> tuple[Tensor | None, ...]:
+        x, w, y = ctx.saved_tensors  # type: ignore[attr-defined]
+        if grad.is_contiguous():
+            grad = torch.ops.aten.threshold_backward.grad_input(grad, y, 0, grad_input=grad)
+        else:
+            grad = torch.ops.aten.threshold_backward(grad, y, 0)
+        need = ctx.needs_input_grad
+        return (torch.bmm(grad, w) if need[0] else None, torch.bmm(grad.transpose(1, 2), x) if need[1] else None,
+                grad.sum(1, keepdim=True) if need[2] else None)
+
+
 def _mlp(layers: Sequence[Layer], x: Tensor, relu_last: bool, detach: bool = False) -> Tensor:
     for j, layer in enumerate(layers):
-        x = layer(x, detach)
         if relu_last or j < len(layers) - 1:
-            x = torch.relu(x)
+            w, b = (layer.weight.detach(), layer.bias.detach()) if detach else (layer.weight, layer.bias)
+            x = _LinearReLU.apply(x, w, b)
+        else:
+            x = layer(x, detach)
     return x
 
 
@@ -317,16 +349,8 @@ class BatchedSAC:
         return info if info is not None else TrainInfo(*(np.full(self.k, np.nan) for _ in range(4)))
 
     # -- using the members ----------------------------------------------------------------------------------
-    def predict(self, obs: np.ndarray) -> np.ndarray:
-        """Deterministic actions [K, act] for one observation per member (``obs`` [K, obs_dim]), as SB3's
-        ``predict(obs, deterministic=True)``: tanh of the mean, unscaled to the action space."""
-        with torch.no_grad():
-            mean, _ = self._dist_params(torch.as_tensor(np.asarray(obs, dtype=np.float32))[:, None, :])
-            scaled = torch.tanh(mean)[:, 0, :].numpy()
-        return self.action_low + (0.5 * (scaled + 1.0) * (self.action_high - self.action_low))
-
-    def diagnostics(self, obs: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """For every member at the same (obs, action): min Q, |Q1 - Q2|, the actor's log-prob of the action, and alpha; each [K]."""
+    def diagnostics_arrays(self, obs: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Every member at the same (obs, action): min Q, |Q1 - Q2|, the actor's log-prob, alpha; each [K]."""
         o = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(1, -1)).expand(self.k, -1).contiguous()
         a = torch.as_tensor(np.asarray(action, dtype=np.float32).reshape(1, -1)).expand(self.k, -1).contiguous()
         with torch.no_grad():
@@ -343,11 +367,33 @@ class BatchedSAC:
         return (torch.min(q1, q2).numpy().astype(np.float64), (q1 - q2).abs().numpy().astype(np.float64),
                 log_prob[:, 0].numpy().astype(np.float64), alpha.numpy().astype(np.float64))
 
-    def actor_state(self, member: int) -> dict[str, np.ndarray]:
-        """Member ``member``'s actor weights as numpy arrays (for evaluation in another process)."""
-        layers = [*self.actor_body, self.actor_mu, self.actor_log_std]
-        return {f"{j}.{n}": getattr(layer, n)[member].detach().numpy().copy()
-                for j, layer in enumerate(layers) for n in ("weight", "bias")}
+    def diagnostics(self, obs: np.ndarray, action: np.ndarray) -> list[LearnerDiagnostics]:
+        """As SB3's (``GatedSAC.diagnostics``) for every member, from one batched critic and actor call."""
+        return [LearnerDiagnostics(*map(float, row)) for row in zip(*self.diagnostics_arrays(obs, action), strict=True)]
+
+    def add(self, members: np.ndarray, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray,
+            reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray) -> None:
+        """SB3's ``ReplayBuffer.add`` with done = terminated or truncated and the timeout flag = truncated only."""
+        terminated, truncated = np.asarray(terminated, dtype=bool), np.asarray(truncated, dtype=bool)
+        self.buffer.add(members, obs, next_obs, action, reward, terminated | truncated, truncated & ~terminated)
+
+    def actor(self, member: int) -> Callable[[np.ndarray], np.ndarray]:
+        """Member ``member``'s deterministic policy as SB3's ``predict``: ``nn.Linear`` on a copy of its weights
+        (so bit-equal to SB3's), tanh of the mean, unscaled to the action space."""
+        layers = [(layer.weight[member].detach().clone(), layer.bias[member, 0].detach().clone())
+                  for layer in self.actor_body]
+        mu = (self.actor_mu.weight[member].detach().clone(), self.actor_mu.bias[member, 0].detach().clone())
+        low, high = self.action_low, self.action_high
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                x = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(1, -1))
+                for w, b in layers:
+                    x = torch.relu(torch.nn.functional.linear(x, w, b))
+                scaled = torch.tanh(torch.nn.functional.linear(x, *mu)).numpy().reshape(-1)
+            return low + (0.5 * (scaled + 1.0) * (high - low))
+
+        return act
 
 
 def _normal_log_prob(value: Tensor, loc: Tensor, scale: Tensor) -> Tensor:

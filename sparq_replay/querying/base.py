@@ -98,3 +98,13 @@ class QueryPolicy(Protocol):
     def decide(self, ctx: StepContext) -> Decision:
         """Decide for one step. Called exactly once per step, in step order."""
         ...
+
+
+@runtime_checkable
+class NeedsLog(Protocol):
+    """A non-causal policy (``causal = False``): before the walk it is handed the whole log's per-step gain
+    (oracle-branch minus learner-branch reward, NaN where the teacher abstained) and the budget. Replay only."""
+
+    def prepare(self, gain: np.ndarray, budget: int) -> None:
+        """Called once, before the walk (and before ``reset``)."""
+        ...

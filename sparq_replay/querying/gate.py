@@ -10,8 +10,12 @@ import math
 
 import numpy as np
 
+from sparq_replay.config import QueryConfig
 from sparq_replay.querying.base import Decision, LearnerDiagnostics, QueryPolicy, StepContext
 from sparq_replay.querying.progress import ProgressTracker
+
+#: Spawn key of the gate's random stream, beside the run's seed: SeedSequence([seed, GATE_STREAM]).
+GATE_STREAM = 11
 
 
 def budget_queries(budget_pct: float, total_steps: int) -> int:
@@ -58,3 +62,11 @@ class QueryGate:
     def observe(self, reward: float, dist: float, episode_over: bool) -> None:
         """Feed the executed outcome of the step just decided."""
         self.tracker.observe(reward, dist, episode_over)
+
+
+def build_gate(policy: QueryPolicy, config: QueryConfig, total_steps: int, seed: int) -> QueryGate:
+    """The gate of one run or cell, the same online and in replay: budget B from ``config.budget_pct``, the
+    progress tracker of ``config``, and the policy's random stream from ``seed``."""
+    return QueryGate(policy, budget_queries(config.budget_pct, total_steps), total_steps,
+                     ProgressTracker(config.progress, config.window),
+                     np.random.default_rng(np.random.SeedSequence([seed, GATE_STREAM])))

@@ -22,6 +22,7 @@ class Hindsight:
     measured, it is not a ceiling in held-out success here)."""
 
     causal: ClassVar[bool] = False
+    reads_diagnostics: ClassVar[bool] = False
 
     def __init__(self, config: QueryConfig | None = None) -> None:
         self.config = config or QueryConfig()
@@ -46,6 +47,7 @@ class Uncertainty:
     threshold; the threshold is the running (1 - b/100) quantile of the disagreements seen so far (last
     ``HISTORY`` steps), so the query rate tracks the budget b."""
 
+    reads_diagnostics: ClassVar[bool] = True
     HISTORY: ClassVar[int] = 1000
     MIN_HISTORY: ClassVar[int] = 50
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from sparq_replay.config import QueryConfig
@@ -11,6 +13,7 @@ from sparq_replay.querying.base import Decision, StepContext
 class _Constant:
     """A policy whose answer never changes: no state, no randomness."""
 
+    reads_diagnostics: ClassVar[bool] = False
     decision = Decision(False)
 
     def __init__(self, config: QueryConfig | None = None) -> None:
@@ -38,6 +41,8 @@ class Always(_Constant):
 class RandomQuery:
     """pi_q(s) ~ Bernoulli(p): one uniform draw per step, whether or not budget remains."""
 
+    reads_diagnostics: ClassVar[bool] = False
+
     def __init__(self, config: QueryConfig | None = None) -> None:
         self.config = config or QueryConfig()
         self.p = self.config.random_p
@@ -54,6 +59,8 @@ class RandomQuery:
 class Sparq:
     """SPARQ, Algorithm 1: query when Delta J_t < -eps_worsen or J has not improved for P steps,
     only if the cooldown is 0 and budget remains; a query resets the cooldown to C."""
+
+    reads_diagnostics: ClassVar[bool] = False
 
     def __init__(self, config: QueryConfig | None = None) -> None:
         self.config = config or QueryConfig()

@@ -6,8 +6,10 @@ import importlib
 import inspect
 from collections.abc import Callable
 
+import numpy as np
+
 from sparq_replay.config import QueryConfig
-from sparq_replay.querying.base import QueryPolicy
+from sparq_replay.querying.base import NeedsLog, QueryPolicy
 from sparq_replay.querying.offline import Hindsight, Uncertainty
 from sparq_replay.querying.policies import Always, NoOracle, RandomQuery, Sparq
 
@@ -64,3 +66,16 @@ def make_policy(name: str, config: QueryConfig) -> QueryPolicy:
     if not isinstance(policy, QueryPolicy):
         raise PolicyLoadError(f"{name!r} does not implement the QueryPolicy protocol")
     return policy
+
+
+def reads_diagnostics(policy: QueryPolicy) -> bool:
+    """Whether a policy reads the learner's diagnostics (``reads_diagnostics = False`` says it never does; a
+    policy that does not say is assumed to read them). The replay skips the learner call for those that don't."""
+    return bool(getattr(policy, "reads_diagnostics", True))
+
+
+def prepare(policy: QueryPolicy, gain: np.ndarray, budget: int) -> None:
+    """Hand a non-causal policy the whole log's per-step gain before the walk (the :class:`NeedsLog` protocol);
+    a causal policy gets nothing."""
+    if isinstance(policy, NeedsLog):
+        policy.prepare(gain, budget)

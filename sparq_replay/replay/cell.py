@@ -13,6 +13,7 @@ import dataclasses
 import math
 import re
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -20,17 +21,16 @@ from typing import Any
 
 import numpy as np
 import torch
-from stable_baselines3.common.logger import configure
 
 from sparq_replay.config import QueryConfig
 from sparq_replay.evaluate import EvalResult, Evaluator
-from sparq_replay.learner import GatedSAC, sac_kwargs, step_rewards
+from sparq_replay.learner import step_rewards
+from sparq_replay.learners.base import UNREAD, Learner, make_learner
 from sparq_replay.metrics import budget_metrics
-from sparq_replay.querying import QueryGate, make_policy
-from sparq_replay.querying.gate import budget_queries
-from sparq_replay.querying.progress import ProgressTracker
-from sparq_replay.querying.registry import is_causal
-from sparq_replay.replay.stream import ReplayLog, load_replay_log
+from sparq_replay.querying import make_policy
+from sparq_replay.querying.gate import budget_queries, build_gate
+from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
+from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
 
 
 @dataclass(frozen=True)
@@ -82,76 +82,126 @@ def _cached_log(path: str) -> ReplayLog:
     return load_replay_log(Path(path))
 
 
-def _add(model: GatedSAC, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray, reward: float,
-         terminated: bool, truncated: bool) -> None:
-    done = terminated or truncated
-    model.replay_buffer.add(obs[None, :], next_obs[None, :], np.asarray(action, dtype=np.float32)[None, :],
-                            np.array([reward], dtype=np.float32), np.array([done]),
-                            [{"TimeLimit.truncated": truncated and not terminated}])
+class _Member:
+    """One cell's own state in a lockstep replay: its policy and gate (the same objects as ``collect``), its
+    chosen steps and its stream statistics."""
+
+    def __init__(self, spec: CellSpec, log: ReplayLog) -> None:
+        self.spec = spec
+        self.t0 = time.perf_counter()
+        n = log.steps
+        self.qc = cell_query_config(log.config.query, spec)
+        self.policy = make_policy(spec.policy, self.qc)
+        self.budget = budget_queries(self.qc.budget_pct, n)
+        prepare(self.policy, log.gain(), self.budget)
+        self.gate = build_gate(self.policy, self.qc, n, spec.seed)
+        self.reads_diagnostics = reads_diagnostics(self.policy)
+        self.curve_at = {round(n * k / spec.curve_points) for k in range(1, spec.curve_points)}
+        self.queries: list[int] = []
+        self.reasons: list[str] = []
+        self.curve: list[dict[str, Any]] = []
+        self.stream_return, self.stream_successes = 0.0, 0
 
 
-def run_cell(spec: CellSpec, log: ReplayLog | None = None) -> tuple[CellResult, GatedSAC]:
-    """Replay, retrain and evaluate one cell; returns its result and the trained model."""
+def run_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: str = "batched",
+              ) -> tuple[list[CellResult], Learner]:
+    """Replay, retrain and evaluate cells of one log in lockstep, one learner member per cell.
+
+    Every cell walks the log with its own policy, gate and context; the learner's diagnostics come from one call
+    for all members (skipped when no member's policy reads them); members are trained together on the online
+    schedule. A cell's result does not depend on which other cells share its walk (members are independent, and
+    the batched learner is bit-equal to SB3 member by member).
+    """
     torch.set_num_threads(1)
-    t0 = time.perf_counter()
-    log = log or _cached_log(spec.log)
+    if not specs:
+        raise ValueError("no cells to run")
+    logs = {s.log for s in specs}
+    if len(logs) != 1:
+        raise ValueError(f"cells of one lockstep walk must share a log, got {sorted(logs)}")
+    log = log or _cached_log(specs[0].log)
     cfg, lc, n = log.config, log.config.learner, log.steps
-    qc = cell_query_config(cfg.query, spec)
-    budget = budget_queries(spec.budget_pct, n)
-    policy = make_policy(spec.policy, qc)
-    if hasattr(policy, "prepare"):
-        policy.prepare(log.gain(), budget)
-    gate = QueryGate(policy, budget, n, ProgressTracker(qc.progress, qc.window),
-                     np.random.default_rng(np.random.SeedSequence([spec.seed, 11])))
-    evaluator = Evaluator(cfg.env, dataclasses.replace(cfg.eval, episodes=spec.eval_episodes), lc.gamma)
-    model = GatedSAC("MlpPolicy", evaluator.env, seed=spec.seed, verbose=0, device="cpu", **sac_kwargs(lc))
-    model.set_logger(configure(None, []))
-    act = lambda o: model.predict(o, deterministic=True)[0]  # noqa: E731
-    curve_at = {round(n * k / spec.curve_points) for k in range(1, spec.curve_points)}
+    members = [_Member(spec, log) for spec in specs]
+    evaluators: dict[int, Evaluator] = {}
+
+    def evaluator(episodes: int) -> Evaluator:
+        if episodes not in evaluators:
+            evaluators[episodes] = Evaluator(cfg.env, dataclasses.replace(cfg.eval, episodes=episodes), lc.gamma)
+        return evaluators[episodes]
+
+    model = make_learner(learner, lc, evaluator(specs[0].eval_episodes).env, [s.seed for s in specs], 2 * n)
     over = log.episode_over()
-    queries: list[int] = []
-    reasons: list[str] = []
-    curve: list[dict[str, Any]] = []
-    stream_return, stream_successes = 0.0, 0
+    any_reads = any(m.reads_diagnostics for m in members)
+    everyone = np.arange(len(members))
     for i in range(n):
         obs, proposal = log.obs[i], log.learner.action[i]
-        ctx = gate.context(i, int(log.episode[i]), int(log.t[i]), obs, proposal, model.diagnostics(obs, proposal))
-        decision = gate.decide(ctx)
-        oracle_exec = decision.query and not log.abstained[i]
-        b = log.oracle if oracle_exec else log.learner
-        reward = float(b.reward[i])
-        if decision.query:
-            queries.append(i)
-            reasons.append(decision.reason)
-        sr = step_rewards(reward, decision.query, oracle_exec, proposal, log.oracle.action[i], lc)
-        if not math.isnan(sr.reward_shadow):  # the shadow first, as SB3 stores it online
-            _add(model, obs, b.next_obs[i], proposal, sr.reward_shadow, b.terminated[i], b.truncated[i])
-        _add(model, obs, b.next_obs[i], b.action[i], sr.reward_eff, b.terminated[i], b.truncated[i])
-        gate.observe(reward, float(b.dist[i]), bool(over[i]))
-        stream_return += reward
-        stream_successes += int(b.success[i])
-        model.num_timesteps = i + 1
+        diags = model.diagnostics(obs, proposal) if any_reads else [UNREAD] * len(members)
+        shadow, executed = [], []
+        for k, m in enumerate(members):
+            ctx = m.gate.context(i, int(log.episode[i]), int(log.t[i]), obs, proposal,
+                                 diags[k] if m.reads_diagnostics else UNREAD)
+            decision = m.gate.decide(ctx)
+            oracle_exec = decision.query and not log.abstained[i]
+            b = log.oracle if oracle_exec else log.learner
+            reward = float(b.reward[i])
+            if decision.query:
+                m.queries.append(i)
+                m.reasons.append(decision.reason)
+            sr = step_rewards(reward, decision.query, oracle_exec, proposal, log.oracle.action[i], lc)
+            if not math.isnan(sr.reward_shadow):  # the shadow first, as SB3 stores it online
+                shadow.append((k, sr.reward_shadow, b))
+            executed.append((sr.reward_eff, b))
+            m.gate.observe(reward, float(b.dist[i]), bool(over[i]))
+            m.stream_return += reward
+            m.stream_successes += int(b.success[i])
+        if shadow:
+            ks = np.array([k for k, _, _ in shadow])
+            _add(model, ks, i, obs, np.tile(proposal, (len(ks), 1)), [r for _, r, _ in shadow], [b for _, _, b in shadow])
+        _add(model, everyone, i, obs, np.stack([b.action[i] for _, b in executed]), [r for r, _ in executed],
+             [b for _, b in executed])
         if i + 1 > lc.learning_starts and (i + 1) % lc.train_freq == 0:
             model.train(gradient_steps=lc.gradient_steps, batch_size=lc.batch_size)
-        if i + 1 in curve_at:
-            curve.append(_curve_row(spec, i + 1, evaluator.evaluate(act)))
-    final = evaluator.evaluate(act)
-    evaluator.close()
-    curve.append(_curve_row(spec, n, final))
-    episodes = log.episodes
-    nq = len(queries)
-    money = budget_metrics(stream_return, nq, stream_successes, episodes, n, cfg.env.max_attempts, lc.query_cost)
+        for k, m in enumerate(members):
+            if i + 1 in m.curve_at:
+                m.curve.append(_curve_row(m.spec, i + 1, evaluator(m.spec.eval_episodes).evaluate(model.actor(k))))
+    results = []
+    for k, m in enumerate(members):
+        final = evaluator(m.spec.eval_episodes).evaluate(model.actor(k))
+        m.curve.append(_curve_row(m.spec, n, final))
+        results.append(_result(m, log, final, time.perf_counter() - m.t0))
+    for ev in evaluators.values():
+        ev.close()
+    return results, model
+
+
+def run_cell(spec: CellSpec, log: ReplayLog | None = None, learner: str = "sb3") -> tuple[CellResult, Learner]:
+    """Replay, retrain and evaluate one cell; returns its result and the trained learner (one member)."""
+    results, model = run_cells([spec], log, learner)
+    return results[0], model
+
+
+def _add(model: Learner, members: np.ndarray, i: int, obs: np.ndarray, actions: np.ndarray, rewards: list[float],
+         branches: list[Branch]) -> None:
+    model.add(members, np.tile(obs, (len(members), 1)), np.stack([b.next_obs[i] for b in branches]), actions,
+              np.asarray(rewards, dtype=np.float64), np.array([b.terminated[i] for b in branches]),
+              np.array([b.truncated[i] for b in branches]))
+
+
+def _result(m: _Member, log: ReplayLog, final: EvalResult, wall_time: float) -> CellResult:
+    spec, cfg, lc, n = m.spec, log.config, log.config.learner, log.steps
+    nq = len(m.queries)
+    money = budget_metrics(m.stream_return, nq, m.stream_successes, log.episodes, n, cfg.env.max_attempts,
+                           lc.query_cost)
     row = {
         "policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed, "causal": is_causal(spec.policy),
-        "log_run_id": log.run.manifest.run_id, "steps": n, "episodes": episodes,
+        "log_run_id": log.run.manifest.run_id, "steps": n, "episodes": log.episodes,
         "success_rate": final.success_rate, "first_attempt_success": final.first_attempt_success,
         "final_dist_median": final.final_dist_median, "final_dist_mad": final.final_dist_mad,
-        "queries_used": nq, "budget_queries": budget, **dataclasses.asdict(money),
-        "stream_successes": stream_successes, "query_cost": lc.query_cost,
-        "sparq_cooldown": qc.cooldown if spec.policy == "sparq" else -1,
-        "wall_time": time.perf_counter() - t0,
+        "queries_used": nq, "budget_queries": m.budget, **dataclasses.asdict(money),
+        "stream_successes": m.stream_successes, "query_cost": lc.query_cost,
+        "sparq_cooldown": m.qc.cooldown if spec.policy == "sparq" else -1,
+        "wall_time": wall_time,
     }
-    return CellResult(row, queries, curve, reasons), model
+    return CellResult(row, m.queries, m.curve, m.reasons)
 
 
 def _curve_row(spec: CellSpec, step: int, result: EvalResult) -> dict[str, Any]:
