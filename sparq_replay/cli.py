@@ -17,6 +17,7 @@ from rich.console import Console
 from rich.table import Table
 
 from sparq_replay.config import CampaignConfig, ConfigError, load_campaign
+from sparq_replay.learners.base import LEARNERS
 from sparq_replay.log.manifest import ManifestError
 from sparq_replay.log.reader import LogError
 from sparq_replay.querying.registry import PolicyLoadError, is_causal, resolve
@@ -170,6 +171,9 @@ def frontier(
     sparq_tuning: Annotated[str, typer.Option("--sparq-tuning", help="'rate': cooldown C = round(100/b) - 1 so "
                                               "SPARQ's rate tracks b (the paper's rule); 'fixed': the log's C.")] = "rate",
     force: Annotated[bool, typer.Option("--force", help="Reuse --out even if it holds other settings.")] = False,
+    learner: Annotated[str, typer.Option("--learner", help="'batched': every cell's SAC trained at once in stacked "
+                                         "tensors, bit-equal to SB3's; 'sb3': one stable-baselines3 SAC per cell "
+                                         "(the reference).")] = "batched",
 ) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
     import os
@@ -189,6 +193,8 @@ def frontier(
         fail(f"--seeds must be >= 1, got {seeds}")
     if sparq_tuning not in ("rate", "fixed"):
         fail(f"--sparq-tuning must be 'rate' or 'fixed', got {sparq_tuning!r}")
+    if learner not in LEARNERS:
+        fail(f"--learner must be one of {', '.join(LEARNERS)}, got {learner!r}")
     if curve_points < 1 or eval_episodes < 1:
         fail("--curve-points and --eval-episodes must be >= 1")
     log_dir = guarded(lambda: log if log is not None else default_log(runs_root))
@@ -198,7 +204,7 @@ def frontier(
                         curve_points, eval_episodes, sparq_tuning)
     folder = out or Path("results") / f"frontier-{replay_log.run.manifest.run_id}"
     store = guarded(lambda: FrontierStore(folder, plan, replay_log, force=force))
-    runner = LocalRunner(jobs or os.cpu_count() or 1)
+    runner = LocalRunner(jobs or os.cpu_count() or 1, learner)
     console = err_console()
     with Progress(TextColumn("frontier cells"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[last]}"),
                   TimeElapsedColumn(), console=console) as bar:

@@ -28,8 +28,9 @@ def test_replaying_no_oracle_on_its_own_log_feeds_the_same_data_stream(tiny_no_o
     """Online and replayed learner see the same transitions in the same order (the replay-of-itself check;
     final success at quick scale is compared in the slow test below)."""
     log = load_replay_log(tiny_no_oracle_run)
-    _, model = run_cell(CellSpec("no_oracle", 0.0, log.run.manifest.seed, str(tiny_no_oracle_run), **FAST), log)
-    buf = model.replay_buffer
+    _, learner = run_cell(CellSpec("no_oracle", 0.0, log.run.manifest.seed, str(tiny_no_oracle_run), **FAST), log,
+                          learner="sb3")
+    buf = learner.models[0].replay_buffer  # the SB3 reference learner: one SB3 SAC per member
     n = log.steps
     assert buf.pos == n
     np.testing.assert_array_equal(buf.observations[:n, 0], log.obs)
@@ -90,7 +91,7 @@ def test_interrupted_frontier_resumes_to_the_same_tables(small_frontier, tmp_pat
 
     class StopAfterOne(LocalRunner):
         def run(self, cells, on_done):
-            on_done(cells[0], __import__("sparq_replay.replay.runner", fromlist=["_run"])._run(cells[0]))
+            on_done(cells[0], __import__("sparq_replay.replay.runner", fromlist=["_run"])._run([cells[0]], "batched")[0])
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):

@@ -35,6 +35,8 @@ from sparq_replay.querying.base import LearnerDiagnostics
 #: SquashedDiagGaussianDistribution's epsilon in the tanh correction of the log-probability.
 SQUASH_EPS = 1e-6
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
+#: SB3 SAC's target_update_interval (its default; ``sac_kwargs`` does not set it).
+TARGET_UPDATE_INTERVAL = 1
 
 
 @dataclass
@@ -284,22 +286,18 @@ class BatchedSAC:
         return np.stack([rng.randint(0, int(u), size=batch_size) for rng, u in zip(self.index_rngs, upper, strict=True)])
 
     # -- the algorithm --------------------------------------------------------------------------------------
-    def train(self, gradient_steps: int, batch_size: int, indices: np.ndarray | None = None,
-              noise: Tensor | None = None) -> TrainInfo:
-        """``gradient_steps`` SAC updates of every member, as ``SAC.train``.
+    def train(self, gradient_steps: int, batch_size: int) -> TrainInfo:
+        """``gradient_steps`` SAC updates of every member, as ``SAC.train``; the last step's losses.
 
         Args:
             gradient_steps: updates to make.
             batch_size: minibatch size.
-            indices: optional [gradient_steps, K, B] minibatch indices (else each member's own stream).
-            noise: optional [gradient_steps, 2, K, B, act] noise (actor sample, then next-state sample).
         """
         info = None
         for gradient_step in range(gradient_steps):
-            idx = indices[gradient_step] if indices is not None else self._draw_indices(batch_size)
-            obs, actions, next_obs, dones, rewards = self.buffer.gather(np.ascontiguousarray(idx))
-            eps_pi = noise[gradient_step, 0] if noise is not None else self._draw_noise(batch_size)
-            actions_pi, log_prob = self._action_log_prob(obs, eps_pi)
+            obs, actions, next_obs, dones, rewards = self.buffer.gather(self._draw_indices(batch_size))
+            # SB3 draws the actor's noise here and the next-state noise below, in that order.
+            actions_pi, log_prob = self._action_log_prob(obs, self._draw_noise(batch_size))
 
             ent_coef_loss = torch.zeros(self.k)
             if self.tune_alpha:
@@ -314,8 +312,7 @@ class BatchedSAC:
                 ent_coef = self.ent_coef_tensor
 
             with torch.no_grad():
-                eps_next = noise[gradient_step, 1] if noise is not None else self._draw_noise(batch_size)
-                next_actions, next_log_prob = self._action_log_prob(next_obs, eps_next)
+                next_actions, next_log_prob = self._action_log_prob(next_obs, self._draw_noise(batch_size))
                 next_q = self._min_q(self._q(self.critic_target, next_obs, next_actions))
                 next_q = next_q - ent_coef * next_log_prob
                 target_q = rewards + (1 - dones) * self.config.gamma * next_q
@@ -337,11 +334,12 @@ class BatchedSAC:
             self.actor_optimizer.step()
 
             # SB3: the polyak update runs when the *within-call* gradient_step index is a multiple of
-            # target_update_interval (1 here), i.e. after every gradient step.
-            with torch.no_grad():
-                for p, tp in zip(_params(self.critic), _params(self.critic_target), strict=True):
-                    tp.mul_(1 - self.config.tau)
-                    torch.add(tp, p, alpha=self.config.tau, out=tp)
+            # target_update_interval (SB3's default 1, which sac_kwargs keeps), not the global update count.
+            if gradient_step % TARGET_UPDATE_INTERVAL == 0:
+                with torch.no_grad():
+                    for p, tp in zip(_params(self.critic), _params(self.critic_target), strict=True):
+                        tp.mul_(1 - self.config.tau)
+                        torch.add(tp, p, alpha=self.config.tau, out=tp)
             info = TrainInfo(actor_loss.detach().numpy().copy(), critic_loss.detach().numpy().copy(),
                              ent_coef_loss.numpy().copy(), ent_coef.reshape(-1).numpy().copy())
         self.n_updates += gradient_steps

@@ -1,17 +1,24 @@
 """Running cells: one small interface, so a distributed engine can be plugged in without touching replay.
 
-:class:`LocalRunner` runs cells in this process (``jobs = 1``) or in a pool of worker processes, one torch
-thread each (faster here than two threads in one process).
+:class:`LocalRunner` runs cells on this machine. With the batched learner, cells that share a log walk it in
+lockstep in chunks of up to ``chunk`` members (one process per chunk, ``jobs`` at a time, one torch thread each:
+faster here than two threads in one process); with the SB3 learner, each cell is its own walk.
 """
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Protocol
 
-from sparq_replay.replay.cell import CellResult, CellSpec, run_cell
+from sparq_replay.learners.base import LEARNERS
+from sparq_replay.replay.cell import CellResult, CellSpec, run_cells
+
+#: Members per lockstep walk: past about 16 the batched update costs the same per member (benchmarks/
+#: bench_frontier.py), and smaller chunks lose less work to an interruption.
+DEFAULT_CHUNK = 32
 
 
 class CellRunner(Protocol):
@@ -22,25 +29,49 @@ class CellRunner(Protocol):
         ...
 
 
-def _run(spec: CellSpec) -> CellResult:
-    return run_cell(spec)[0]
+def _run(specs: Sequence[CellSpec], learner: str) -> list[CellResult]:
+    return run_cells(specs, learner=learner)[0]
+
+
+def plan_chunks(cells: Sequence[CellSpec], learner: str, jobs: int, chunk: int) -> list[list[CellSpec]]:
+    """Group cells into lockstep walks: one per cell for 'sb3'; for 'batched', cells of one log in a multiple of
+    ``jobs`` balanced chunks of at most ``chunk`` (so no core idles at the end while one chunk runs alone)."""
+    if learner == "sb3":
+        return [[c] for c in cells]
+    by_log: dict[str, list[CellSpec]] = {}
+    for c in cells:
+        by_log.setdefault(c.log, []).append(c)
+    out = []
+    for group in by_log.values():
+        n_chunks = jobs * math.ceil(len(group) / (jobs * chunk))
+        n_chunks = min(n_chunks, len(group))
+        size = math.ceil(len(group) / n_chunks)
+        out += [group[i:i + size] for i in range(0, len(group), size)]
+    return out
 
 
 class LocalRunner:
-    """Cells on this machine, ``jobs`` at a time."""
+    """Cells on this machine, ``jobs`` walks at a time."""
 
-    def __init__(self, jobs: int = 1) -> None:
-        self.jobs = max(1, jobs)
+    def __init__(self, jobs: int = 1, learner: str = "batched", chunk: int = DEFAULT_CHUNK) -> None:
+        if learner not in LEARNERS:
+            raise ValueError(f"unknown learner {learner!r} (known: {', '.join(LEARNERS)})")
+        if chunk < 1:
+            raise ValueError(f"chunk must be >= 1, got {chunk}")
+        self.jobs, self.learner, self.chunk = max(1, jobs), learner, chunk
 
     def run(self, cells: Sequence[CellSpec], on_done: Callable[[CellSpec, CellResult], None]) -> None:
-        if self.jobs == 1 or len(cells) <= 1:
-            for spec in cells:
-                on_done(spec, _run(spec))
+        chunks = plan_chunks(cells, self.learner, self.jobs, self.chunk)
+        if self.jobs == 1 or len(chunks) <= 1:
+            for specs in chunks:
+                for spec, result in zip(specs, _run(specs, self.learner), strict=True):
+                    on_done(spec, result)
             return
         with ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("spawn")) as pool:
-            pending = {pool.submit(_run, spec): spec for spec in cells}
+            pending = {pool.submit(_run, specs, self.learner): specs for specs in chunks}
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
-                    spec = pending.pop(future)
-                    on_done(spec, future.result())
+                    specs = pending.pop(future)
+                    for spec, result in zip(specs, future.result(), strict=True):
+                        on_done(spec, result)
