@@ -7,6 +7,7 @@ progress through a queue.
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 import queue
 from concurrent.futures import ProcessPoolExecutor
@@ -17,10 +18,30 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, Task, TextColumn, TimeElapsedColumn
 from rich.text import Text
 
-from sparq_replay.collect import Progress as StepProgress
-from sparq_replay.collect import collect_run, prepare_run_dir, run_id_for
-from sparq_replay.config import CampaignConfig
+from sparq_replay.collect import RunProgress, collect_run, prepare_run_dir, run_id_for
+from sparq_replay.config import CampaignConfig, load_campaign
 from sparq_replay.log.manifest import Manifest
+from sparq_replay.querying.registry import require_online
+
+
+def campaign_from(config: Path | None, policies: tuple[str, ...] | None = None, steps: int | None = None,
+                  seeds: tuple[int, ...] | None = None, budget: float | None = None) -> CampaignConfig:
+    """The campaign of a TOML file (or the defaults) with single fields overridden, validated, and every policy
+    resolved and able to run online."""
+    campaign = load_campaign(config) if config else CampaignConfig()
+    changes: dict[str, Any] = {}
+    if policies is not None:
+        changes["policies"] = policies
+    if steps is not None:
+        changes["steps"] = steps
+    if seeds is not None:
+        changes["seeds"] = seeds
+    if budget is not None:
+        changes["query"] = dataclasses.replace(campaign.query, budget_pct=budget)
+    campaign = dataclasses.replace(campaign, **changes).validate()
+    for name in campaign.policies:
+        require_online(name)
+    return campaign
 
 
 class RateColumn(ProgressColumn):
@@ -38,7 +59,7 @@ def _bar(console: Console) -> Progress:
     )
 
 
-def _update(bar: Progress, tasks: dict[str, Any], p: StepProgress) -> None:
+def _update(bar: Progress, tasks: dict[str, Any], p: RunProgress) -> None:
     bar.update(tasks[p.run_id], completed=p.steps_done, success=p.successes / max(p.episodes, 1), queries=p.queries)
 
 
@@ -46,7 +67,7 @@ def _worker(out: Path, config: CampaignConfig, policy: str, seed: int, resume: b
             q: Any) -> Manifest:
     every = max(1, config.steps // 200)
 
-    def report(p: StepProgress) -> None:
+    def report(p: RunProgress) -> None:
         if p.steps_done % every == 0 or p.steps_done == p.steps_target:
             q.put(p)
 

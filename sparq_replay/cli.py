@@ -6,7 +6,6 @@ stderr with exit code 2, never a traceback.
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -16,11 +15,11 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from sparq_replay.config import CampaignConfig, ConfigError, load_campaign
+from sparq_replay.config import ConfigError
 from sparq_replay.learners.base import LEARNERS
 from sparq_replay.log.manifest import ManifestError
 from sparq_replay.log.reader import LogError
-from sparq_replay.querying.registry import PolicyLoadError, is_causal, resolve
+from sparq_replay.querying.registry import PolicyLoadError, resolve
 from sparq_replay.replay.frontier import DEFAULT_POLICIES, FrontierError
 
 app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable under any query policy and budget.",
@@ -71,30 +70,9 @@ def parse_list(text: str, kind: type, what: str) -> tuple[Any, ...]:
     return values
 
 
-def build_campaign(config: Path | None, policy: str | None, steps: int | None, seeds: str | None,
-                   budget: float | None) -> CampaignConfig:
-    """The campaign from its TOML file (or the defaults) with the CLI's overrides applied and validated."""
-    campaign = load_campaign(config) if config else CampaignConfig()
-    changes: dict[str, Any] = {}
-    if policy is not None:
-        changes["policies"] = parse_list(policy, str, "--policy")
-    if steps is not None:
-        changes["steps"] = steps
-    if seeds is not None:
-        changes["seeds"] = parse_list(seeds, int, "--seeds")
-    if budget is not None:
-        changes["query"] = dataclasses.replace(campaign.query, budget_pct=budget)
-    campaign = dataclasses.replace(campaign, **changes).validate()
-    for name in campaign.policies:
-        resolve(name)
-        if not is_causal(name):
-            raise PolicyLoadError(f"policy {name!r} needs the whole log (it is not causal): use it with frontier")
-    return campaign
-
-
 @app.command()
 def collect(
-    config: Annotated[Path | None, typer.Option("--config", "-c", help="Campaign TOML (e.g. collect/quick.toml).")] = None,
+    config: Annotated[Path | None, typer.Option("--config", "-c", help="Campaign TOML (e.g. campaigns/quick.toml).")] = None,
     policy: Annotated[str | None, typer.Option("--policy", "-p", help="Query policies, comma-separated (registry "
                                                "names or module:Class).")] = None,
     steps: Annotated[int | None, typer.Option("--steps", "-n", help="Steps per run (overrides the config).")] = None,
@@ -107,7 +85,7 @@ def collect(
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Runs in parallel (one process and torch thread each).")] = 1,
 ) -> None:
     """Train SAC with a query policy, consulting the oracle at every step, and log both branches to Parquet."""
-    from sparq_replay.campaign import run_campaign
+    from sparq_replay.campaign import campaign_from, run_campaign
 
     if seed is not None and seeds is not None:
         fail("give --seed or --seeds, not both")
@@ -115,7 +93,9 @@ def collect(
         fail("give --resume or --force, not both")
     if jobs < 1:
         fail(f"--jobs must be >= 1, got {jobs}")
-    campaign = guarded(lambda: build_campaign(config, policy, steps, str(seed) if seed is not None else seeds, budget))
+    seed_list = (seed,) if seed is not None else parse_list(seeds, int, "--seeds") if seeds is not None else None
+    policies = parse_list(policy, str, "--policy") if policy is not None else None
+    campaign = guarded(lambda: campaign_from(config, policies, steps, seed_list, budget))
     try:
         manifests = guarded(lambda: run_campaign(campaign, out, resume=resume, force=force, jobs=jobs,
                                                  console=err_console()))
@@ -176,14 +156,9 @@ def frontier(
                                          "(the reference).")] = "batched",
 ) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
-    import os
-
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     from sparq_replay.charts import frontier_chart, save_chart
-    from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier, validate_budgets
-    from sparq_replay.replay.runner import LocalRunner
-    from sparq_replay.replay.stream import default_log, load_replay_log
+    from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, default_folder, run_frontier, validate_budgets
+    from sparq_replay.replay.stream import resolve_log
     from sparq_replay.tables import frontier_tables
 
     budget_values = guarded(lambda: validate_budgets(parse_list(budgets, float, "--budgets")))
@@ -197,24 +172,20 @@ def frontier(
         fail(f"--learner must be one of {', '.join(LEARNERS)}, got {learner!r}")
     if curve_points < 1 or eval_episodes < 1:
         fail("--curve-points and --eval-episodes must be >= 1")
-    log_dir = guarded(lambda: log if log is not None else default_log(runs_root))
-    replay_log = guarded(lambda: load_replay_log(log_dir))
-    first = replay_log.run.manifest.seed
-    plan = FrontierPlan(str(Path(log_dir).resolve()), budget_values, policies, tuple(first + k for k in range(seeds)),
-                        curve_points, eval_episodes, sparq_tuning)
-    folder = out or Path("results") / f"frontier-{replay_log.run.manifest.run_id}"
+    log_dir, replay_log = guarded(lambda: resolve_log(log, runs_root))
+    plan = FrontierPlan.for_log(log_dir, replay_log, budget_values, policies, seeds, curve_points=curve_points,
+                                eval_episodes=eval_episodes, sparq_tuning=sparq_tuning)
+    folder = out or default_folder(replay_log.run.manifest.run_id)
     store = guarded(lambda: FrontierStore(folder, plan, replay_log, force=force))
-    runner = LocalRunner(jobs or os.cpu_count() or 1, learner)
     console = err_console()
-    with Progress(TextColumn("frontier cells"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[last]}"),
-                  TimeElapsedColumn(), console=console) as bar:
+    with _bar(console, "frontier cells") as bar:
         task = bar.add_task("cells", total=len(plan.cells()), last="")
 
         def progress(done: int, total: int, spec: object) -> None:
             bar.update(task, completed=done, last=getattr(spec, "cell_id", "") or "")
 
         try:
-            _, summary = guarded(lambda: run_frontier(store, runner, progress))
+            _, summary = guarded(lambda: run_frontier(store, _runner(jobs, learner), progress))
         except KeyboardInterrupt:
             console.print(f"interrupted: finished cells are kept in {folder}; run the same command to resume")
             raise typer.Exit(130) from None
@@ -222,6 +193,24 @@ def frontier(
     out_console().print(frontier_tables(summary))
     out_console().print(f"results: {folder}/ (frontier, summary, queries, curves .parquet); chart: "
                         + ", ".join(str(p) for p in paths))
+
+
+def _runner(jobs: int, learner: str = "batched") -> Any:
+    """The cell runner of --jobs (0: one process per core) and --learner."""
+    import os
+
+    from sparq_replay.replay.runner import LocalRunner
+
+    return LocalRunner(jobs or os.cpu_count() or 1, learner)
+
+
+def _bar(console: Console, label: str | None = None) -> Any:
+    """The progress display of frontier and explain: a label (fixed, or each task's description), a bar,
+    done/total, the last finished item, the elapsed time."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(TextColumn(label or "{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("{task.fields[last]}"), TimeElapsedColumn(), console=console)
 
 
 @app.command()
@@ -244,16 +233,10 @@ def explain(
     eval_episodes: Annotated[int, typer.Option("--eval-episodes", help="Held-out cubes per evaluation.")] = 50,
 ) -> None:
     """Measure why Random does so well on this task, and where it stops; writes an offline HTML/Markdown report."""
-    import json
-    import os
-
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from sparq_replay.explain.run import SCENARIOS, ExplainOptions
+    from sparq_replay.explain.run import SCENARIOS, resolve_options
     from sparq_replay.explain.run import explain as run_explain
     from sparq_replay.replay.frontier import validate_budgets
-    from sparq_replay.replay.runner import LocalRunner
-    from sparq_replay.replay.stream import default_log, load_replay_log
+    from sparq_replay.replay.stream import resolve_log
 
     keys = tuple(k for k in scenarios.split(",") if k) if scenarios else ()
     unknown = [k for k in keys if k not in SCENARIOS]
@@ -261,42 +244,28 @@ def explain(
         fail(f"unknown scenario {unknown[0]!r} (known: {', '.join(SCENARIOS)})")
     if seeds < 1 or window < 1 or grid_points < 2 or headroom_points < 1 or eval_episodes < 1:
         fail("--seeds, --window, --headroom-points and --eval-episodes must be >= 1, --grid-points >= 2")
-    log_dir = guarded(lambda: log if log is not None else default_log(runs_root))
-    replay_log = guarded(lambda: load_replay_log(log_dir))
-    run_id = replay_log.run.manifest.run_id
-    if frontier_dir is None and (Path("results") / f"frontier-{run_id}" / "frontier.json").exists():
-        frontier_dir = Path("results") / f"frontier-{run_id}"
-    if frontier_dir is not None and not (frontier_dir / "frontier.json").exists():
-        fail(f"{frontier_dir} is not a frontier results folder (no frontier.json)")
-    if budgets is not None:
-        requested = guarded(lambda: validate_budgets(parse_list(budgets, float, "--budgets")))
-    elif frontier_dir is not None:
-        requested = tuple(json.loads((frontier_dir / "frontier.json").read_text())["budgets"])
-    else:
-        requested = (5.0, 10.0, 20.0)
-    first = replay_log.run.manifest.seed
-    opts = ExplainOptions(log=Path(log_dir), out=out or Path("results") / f"explain-{run_id}", frontier=frontier_dir,
-                          seeds=tuple(first + k for k in range(seeds)), requested=requested, grid_points=grid_points,
-                          headroom_points=headroom_points, window=window, eval_episodes=eval_episodes, scenarios=keys)
+    requested = guarded(lambda: validate_budgets(parse_list(budgets, float, "--budgets"))) if budgets else None
+    log_dir, replay_log = guarded(lambda: resolve_log(log, runs_root))
+    opts = guarded(lambda: resolve_options(log_dir, replay_log, frontier_dir, out, requested, seeds,
+                                           grid_points=grid_points, headroom_points=headroom_points, window=window,
+                                           eval_episodes=eval_episodes, scenarios=keys))
     console = err_console()
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=console) as bar:
+    with _bar(console) as bar:
         tasks: dict[str, Any] = {}
 
         def progress(label: str, done: int, total: int) -> None:
             if label not in tasks:
-                tasks[label] = bar.add_task(label, total=total)
+                tasks[label] = bar.add_task(label, total=total, last="")
             bar.update(tasks[label], completed=done, total=total)
 
         try:
-            paths = guarded(lambda: run_explain(opts, replay_log, LocalRunner(jobs or os.cpu_count() or 1), progress))
+            report = guarded(lambda: run_explain(opts, replay_log, _runner(jobs), progress))
         except KeyboardInterrupt:
             console.print("interrupted: finished cells are kept; run the same command to resume")
             raise typer.Exit(130) from None
-    findings = json.loads(paths["json"].read_text())
-    for f in findings:
-        out_console().print(f"[bold]{f['title']}[/bold]\n{f['sentence']}\n", highlight=False)
-    out_console().print("report: " + ", ".join(str(p) for p in paths.values()))
+    for f in report.findings:
+        out_console().print(f"[bold]{f.title}[/bold]\n{f.sentence}\n", highlight=False)
+    out_console().print("report: " + ", ".join(str(p) for p in report.paths.values()))
 
 
 RunsOption = Annotated[Path, typer.Option("--runs", help="Folder of runs (one sub-folder per run).")]

@@ -8,9 +8,7 @@ Both branches land in the ``steps`` table, so a replay can evaluate any other qu
 
 from __future__ import annotations
 
-import json
 import math
-import re
 import shutil
 import time
 from collections.abc import Callable
@@ -23,7 +21,7 @@ import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sparq_replay import checkpoint
-from sparq_replay.config import CampaignConfig, to_dict
+from sparq_replay.config import CampaignConfig, safe_name, to_dict
 from sparq_replay.evaluate import Evaluator
 from sparq_replay.learner import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.manifest import Manifest
@@ -31,7 +29,7 @@ from sparq_replay.log.writer import RunWriter
 from sparq_replay.oracle import GroundTruth, build_oracle
 from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import build_gate
-from sparq_replay.querying.registry import PolicyLoadError, is_causal
+from sparq_replay.querying.registry import require_online
 from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv
 
 
@@ -40,8 +38,8 @@ class RunExistsError(ValueError):
 
 
 @dataclass(frozen=True)
-class Progress:
-    """What the progress display shows after each step."""
+class RunProgress:
+    """What the progress display shows after each step of one run."""
 
     run_id: str
     steps_done: int
@@ -51,9 +49,28 @@ class Progress:
     queries: int
 
 
+@dataclass
+class EpisodeAccumulator:
+    """The running totals of the current episode, written as one ``episodes`` row when it ends."""
+
+    start: int | None = None
+    """First step of the episode (None before its first step)."""
+    length: int = 0
+    ret: float = 0.0
+    """Sum of the executed branch's env rewards r."""
+    ret_eff: float = 0.0
+    """Sum of r_eff."""
+    queries: int = 0
+
+    @classmethod
+    def restore(cls, saved: EpisodeAccumulator | dict[str, Any]) -> EpisodeAccumulator:
+        """From a checkpoint (checkpoints before 0.2 held a plain dict with these keys)."""
+        return saved if isinstance(saved, cls) else cls(**saved)  # type: ignore[arg-type]
+
+
 def run_id_for(campaign: str, policy: str, seed: int) -> str:
     """A run's folder name: campaign, policy and seed (the rows carry them as columns too)."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{campaign}-{policy}-s{seed}")
+    return safe_name(f"{campaign}-{policy}-s{seed}")
 
 
 def _branch_row(prefix: str, action: np.ndarray | None, out: AttemptOutcome | None) -> dict[str, Any]:
@@ -72,7 +89,7 @@ class OnlineSession:
     """One online run: implements SB3's step hook, writes the log, evaluates and checkpoints."""
 
     def __init__(self, run_dir: Path, config: CampaignConfig, policy: str, seed: int,
-                 on_progress: Callable[[Progress], None] | None = None) -> None:
+                 on_progress: Callable[[RunProgress], None] | None = None) -> None:
         self.run_dir, self.config, self.policy_name, self.seed = Path(run_dir), config, policy, seed
         self.run_id = self.run_dir.name
         self.on_progress = on_progress
@@ -90,7 +107,7 @@ class OnlineSession:
         self.model = GatedSAC("MlpPolicy", self.vec_env, seed=seed, verbose=0, device="cpu", **sac_kwargs(lc))
         self.chunk_first = 0
         self.wall_offset = 0.0
-        self.episode_acc = self._new_episode_acc()
+        self.episode_acc = EpisodeAccumulator()
         self.successes = 0
         self._pending: dict[str, Any] = {}
         self._checkpoint_due = False
@@ -111,7 +128,7 @@ class OnlineSession:
         self.model.load_replay_buffer(folder / "replay_buffer.pkl")
         checkpoint.restore_rng(self.model, state.rng)
         self.gate, self.oracle = state.extra["gate"], state.extra["oracle"]
-        self.successes, self.episode_acc = state.extra["successes"], state.extra["episode_acc"]
+        self.successes, self.episode_acc = state.extra["successes"], EpisodeAccumulator.restore(state.extra["episode_acc"])
         self.env.reset(options={"episode": state.next_episode})
         self.chunk_first, self.wall_offset = state.steps_done, state.wall_offset
 
@@ -205,34 +222,30 @@ class OnlineSession:
         # Checkpoint at the next step's start, once this step's gradient updates have run.
         self._checkpoint_due = done and self.writer.pending() >= self.config.log.chunk_steps
         if self.on_progress:
-            self.on_progress(Progress(self.run_id, steps_done, self.config.steps, self.successes,
+            self.on_progress(RunProgress(self.run_id, steps_done, self.config.steps, self.successes,
                                       stats.episodes_done, self.gate.queries_used))
         return r_eff, shadows
 
     # -- internals -----------------------------------------------------------------------------------------
-    @staticmethod
-    def _new_episode_acc() -> dict[str, Any]:
-        return {"start": None, "length": 0, "ret": 0.0, "ret_eff": 0.0, "queries": 0}
-
     def _episode_step(self, row: dict[str, Any], done: bool, success: bool) -> None:
         acc = self.episode_acc
-        if acc["start"] is None:
-            acc["start"] = row["step"]
-        acc["length"] += 1
+        if acc.start is None:
+            acc.start = row["step"]
+        acc.length += 1
         executed = "oracle" if row["executed"] == "oracle" else "learner"
-        acc["ret"] += row[f"{executed}_reward"]
-        acc["ret_eff"] += row["reward_eff"]
-        acc["queries"] += int(row["queried"])
+        acc.ret += row[f"{executed}_reward"]
+        acc.ret_eff += row["reward_eff"]
+        acc.queries += int(row["queried"])
         if not done:
             return
         self.successes += int(success)
         self.writer.add("episodes", {
             "run_id": self.run_id, "policy": self.policy_name, "seed": self.seed, "episode": row["episode"],
-            "start_step": acc["start"], "length": acc["length"], "success": success, "return_env": acc["ret"],
-            "return_eff": acc["ret_eff"], "queries": acc["queries"], "final_dist": row[f"{executed}_dist"],
+            "start_step": acc.start, "length": acc.length, "success": success, "return_env": acc.ret,
+            "return_eff": acc.ret_eff, "queries": acc.queries, "final_dist": row[f"{executed}_dist"],
             "cube_x": row["cube_x"], "cube_y": row["cube_y"],
         })
-        self.episode_acc = self._new_episode_acc()
+        self.episode_acc = EpisodeAccumulator()
 
     def _evaluate(self) -> None:
         result = self.evaluator.evaluate(lambda o: self.model.predict(o, deterministic=True)[0])
@@ -280,19 +293,18 @@ def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[
 
 
 def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool = False,
-                force: bool = False, on_progress: Callable[[Progress], None] | None = None) -> Manifest:
+                force: bool = False, on_progress: Callable[[RunProgress], None] | None = None) -> Manifest:
     """Collect one run (policy, seed) under ``out``; the library entry point behind ``sparq-replay collect``."""
-    if not is_causal(policy):
-        raise PolicyLoadError(f"policy {policy!r} needs the whole log (it is not causal): use it in replay only")
+    require_online(policy)
     run_dir, mode = prepare_run_dir(out, run_id_for(config.name, policy, seed), resume, force)
     if mode != "new":
         old = Manifest.load(run_dir)
-        if old.steps_target != config.steps or old.policy != policy or old.config != json.loads(json.dumps(to_dict(config))):
+        if old.steps_target != config.steps or old.policy != policy or old.config != to_dict(config):
             raise RunExistsError(f"run {run_dir} was made with other settings (policy {old.policy!r}, "
                                  f"{old.steps_target} steps); use the same config, another --out, or --force")
         if mode == "complete":
             if on_progress:
-                on_progress(Progress(old.run_id, old.steps_done, old.steps_target, 0, 0, 0))
+                on_progress(RunProgress(old.run_id, old.steps_done, old.steps_target, 0, 0, 0))
             return old
     session = OnlineSession(run_dir, config, policy, seed, on_progress)
     if mode == "resume":

@@ -1,4 +1,4 @@
-"""Configuration as frozen dataclasses, filled from the TOML campaign files in ``collect/``.
+"""Configuration as frozen dataclasses, filled from the TOML campaign files in ``campaigns/``.
 
 Every field has a docstring and a default of its own type. :func:`load_campaign` reads a TOML file, rejects
 unknown keys and ill-typed values with a one-line :class:`ConfigError`, and the CLI overrides single fields with
@@ -8,6 +8,7 @@ unknown keys and ill-typed values with a one-line :class:`ConfigError`, and the 
 from __future__ import annotations
 
 import dataclasses
+import re
 import tomllib
 import types
 import typing
@@ -221,8 +222,23 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config") -> Any:
 
 
 def to_dict(config: Any) -> dict[str, Any]:
-    """A JSON-ready dict of a config dataclass (tuples become lists)."""
-    return dataclasses.asdict(config)
+    """A JSON-ready dict of a config dataclass: nested dataclasses become dicts and tuples become lists
+    (``dataclasses.asdict`` keeps tuples), so it compares equal to the same config read back from JSON."""
+    return _json_ready(dataclasses.asdict(config))
+
+
+def _json_ready(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    return value
+
+
+def safe_name(text: str) -> str:
+    """A folder name from free text (run ids, cell ids): runs of anything but letters, digits, '_', '.', '-'
+    become one '_'."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)
 
 
 def load_campaign(path: Path) -> CampaignConfig:

@@ -101,3 +101,15 @@ def test_corrupt_manifest_is_refused(tmp_path):
     (tmp_path / "manifest.json").write_text("{not json")
     with pytest.raises(LogError, match="corrupt manifest"):
         open_run(tmp_path)
+
+
+def test_writer_refuses_a_row_that_does_not_match_its_schema(tmp_path, tiny_run):
+    """A misspelt or missing key is an error at the writer, not a silent null column."""
+    row = open_run(tiny_run).read("episodes").to_pylist()[0]
+    writer = RunWriter(tmp_path / "r")
+    writer.add("episodes", row)
+    with pytest.raises(ValueError, match=r"unknown \['retrun_env'\], missing \['return_env'\]"):
+        writer.add("episodes", {**{k: v for k, v in row.items() if k != "return_env"}, "retrun_env": 1.0})
+    with pytest.raises(ValueError, match=r"missing \['cube_y'\]"):
+        writer.add("episodes", {k: v for k, v in row.items() if k != "cube_y"})
+    assert writer.pending("episodes") == 1

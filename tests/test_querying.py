@@ -136,3 +136,23 @@ def test_user_policy_loads_by_module_and_class(user_module):
 def test_bad_policies_are_rejected(user_module, name):
     with pytest.raises(PolicyLoadError):
         make_policy(name, QueryConfig())
+
+
+def test_config_to_dict_is_what_json_gives_back():
+    import json
+
+    from sparq_replay.config import CampaignConfig, to_dict
+
+    d = to_dict(CampaignConfig(policies=("random", "sparq")))
+    assert d == json.loads(json.dumps(d)) and d["policies"] == ["random", "sparq"]
+    assert d["learner"]["net_arch"] == [64, 64]
+
+
+@pytest.mark.parametrize("name", list(REGISTRY))
+def test_every_policy_says_whether_it_reads_diagnostics(name):
+    """The replay skips the learner call for policies that never read diagnostics; each built-in says so."""
+    from sparq_replay.querying.registry import reads_diagnostics
+
+    policy = make_policy(name, QueryConfig())
+    assert hasattr(type(policy), "reads_diagnostics")
+    assert reads_diagnostics(policy) == (name == "uncertainty")

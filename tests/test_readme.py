@@ -17,5 +17,5 @@ def test_ci_runs_the_readme_test_command_verbatim():
 
 def test_readme_main_job_uses_a_shipped_campaign():
     readme = (ROOT / "README.md").read_text()
-    assert "collect --config collect/quick.toml" in readme
+    assert "collect --config campaigns/quick.toml" in readme
     assert (ROOT / "collect" / "quick.toml").exists() and (ROOT / "collect" / "paper.toml").exists()

@@ -226,3 +226,26 @@ def test_replay_of_itself_lands_inside_the_run_to_run_spread(tmp_path):
     res, _ = run_cell(CellSpec("no_oracle", 0.0, 0, str(tmp_path / "quick-no_oracle-s0"), curve_points=1))
     margin = 2 * math.sqrt(0.25 / 50)
     assert min(finals) - margin <= res.row["success_rate"] <= max(finals) + margin
+
+
+def test_chunks_cover_every_cell_once_and_balance_the_cores(tiny_no_oracle_run):
+    from sparq_replay.replay.runner import plan_chunks
+
+    cells = [CellSpec("random", 5.0, s, str(tiny_no_oracle_run)) for s in range(70)]
+    chunks = plan_chunks(cells, "batched", jobs=2, chunk=32)
+    assert sorted((c for ch in chunks for c in ch), key=lambda c: c.seed) == cells
+    assert len(chunks) % 2 == 0 and max(map(len, chunks)) <= 32 and max(map(len, chunks)) - min(map(len, chunks)) <= 1
+    assert plan_chunks(cells[:3], "sb3", jobs=2, chunk=32) == [[c] for c in cells[:3]]
+    assert len(plan_chunks(cells[:1], "batched", jobs=2, chunk=32)) == 1
+
+
+def test_frontier_record_is_read_in_one_place(tmp_path):
+    from sparq_replay.replay.frontier import FrontierError, read_record
+
+    with pytest.raises(FrontierError, match="not a frontier results folder"):
+        read_record(tmp_path)
+    (tmp_path / "frontier.json").write_text("{not json")
+    with pytest.raises(FrontierError, match="unreadable"):
+        read_record(tmp_path)
+    (tmp_path / "frontier.json").write_text('{"budgets": [5.0]}')
+    assert read_record(tmp_path) == {"budgets": [5.0]}

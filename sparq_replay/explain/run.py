@@ -6,11 +6,11 @@ new ones are added beside them) or ``<out>/cells``. Nothing a results folder alr
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,11 +23,21 @@ from sparq_replay.explain.findings import (
 )
 from sparq_replay.explain.report import Finding, write_report
 from sparq_replay.explain.scenarios import SCENARIOS, scenario_finding
-from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_cells
+from sparq_replay.replay.frontier import (
+    RECORD,
+    RESULTS_ROOT,
+    FrontierPlan,
+    FrontierStore,
+    default_folder,
+    read_record,
+    run_cells,
+    seeds_from,
+)
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog
 
-Progress = Callable[[str, int, int], None]
+ProgressCallback = Callable[[str, int, int], None]
+"""(label, done, total) for each group of cells."""
 
 
 @dataclass(frozen=True)
@@ -48,9 +58,28 @@ class ExplainOptions:
     scenario_budget: float = 2.0
 
 
+def default_out(run_id: str, root: Path = RESULTS_ROOT) -> Path:
+    """Where the report over run ``run_id`` goes unless told otherwise."""
+    return Path(root) / f"explain-{run_id}"
+
+
+def resolve_options(log_dir: Path, log: ReplayLog, frontier: Path | None, out: Path | None,
+                    budgets: tuple[float, ...] | None, seeds: int, **settings: Any) -> ExplainOptions:
+    """The explainer's options with every default resolved: the frontier folder (the log's default one if it
+    exists), the report folder, the budgets (the frontier's, else 5, 10, 20) and the seeds (from the log's)."""
+    run_id = log.run.manifest.run_id
+    if frontier is None and (default_folder(run_id) / RECORD).exists():
+        frontier = default_folder(run_id)
+    record = read_record(frontier) if frontier is not None else None
+    if budgets is None:
+        budgets = tuple(float(b) for b in record["budgets"]) if record else (5.0, 10.0, 20.0)
+    return ExplainOptions(log=Path(log_dir), out=out or default_out(run_id), frontier=frontier,
+                          seeds=seeds_from(log.run.manifest.seed, seeds), requested=budgets, **settings)
+
+
 def _store(opts: ExplainOptions, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...]) -> FrontierStore:
     if opts.frontier is not None:
-        meta = json.loads((opts.frontier / "frontier.json").read_text())
+        meta = read_record(opts.frontier)
         plan = FrontierPlan(meta["log"], budgets, policies, opts.seeds, meta["curve_points"], meta["eval_episodes"],
                             meta["sparq_tuning"])
         return FrontierStore(opts.frontier, plan, log, record=False)
@@ -59,7 +88,7 @@ def _store(opts: ExplainOptions, log: ReplayLog, policies: tuple[str, ...], budg
     return FrontierStore(opts.out / "cells", plan, log, record=False)
 
 
-def _cells(store: FrontierStore, runner: CellRunner, label: str, progress: Progress | None) -> tuple[list, list]:
+def _cells(store: FrontierStore, runner: CellRunner, label: str, progress: ProgressCallback | None) -> tuple[list, list]:
     """Run what the store lacks of its plan; return the plan's frontier rows and queries."""
     run_cells(store, runner, lambda done, total, spec: progress(label, done, total) if progress else None)
     return store.load("frontier").to_pylist(), store.load("queries").to_pylist()
@@ -72,7 +101,18 @@ def label_grid(steps: int, max_pct: float, points: int) -> list[float]:
     return [100.0 * n / steps for n in labels]
 
 
-def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner, progress: Progress | None = None) -> dict[str, Path]:
+@dataclass(frozen=True)
+class ExplainReport:
+    """What :func:`explain` wrote and found."""
+
+    paths: dict[str, Path]
+    """The report's files by kind (html, md, json)."""
+    findings: list[Finding]
+    """The findings, in report order."""
+
+
+def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
+            progress: ProgressCallback | None = None) -> ExplainReport:
     """Compute every finding and write the report under ``opts.out``."""
     n = log.steps
     grid = label_grid(n, max(opts.requested), opts.grid_points)
@@ -100,7 +140,7 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner, progress: 
                 f"measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the held-out cubes) "
                 f"or from the log itself. 'hindsight' knows the whole log: not achievable online.")
     opts.out.mkdir(parents=True, exist_ok=True)
-    return write_report(findings, opts.out, "Why does Random do so well here?", preamble)
+    return ExplainReport(write_report(findings, opts.out, "Why does Random do so well here?", preamble), findings)
 
 
-__all__ = ["SCENARIOS", "ExplainOptions", "explain", "label_grid"]
+__all__ = ["SCENARIOS", "ExplainOptions", "ExplainReport", "default_out", "explain", "label_grid", "resolve_options"]

@@ -1,7 +1,7 @@
 """Counter-scenarios: task variants that each break one condition behind Random's parity, run at small scale.
 
 (a) a rare hard region, (b) a shift mid-training, (c) no distance shaping, (d) a noisy teacher; each is a
-campaign config in ``collect/`` and an option of the env or oracle. For each: collect a ``no_oracle`` log,
+campaign config in ``campaigns/`` and an option of the env or oracle. For each: collect a ``no_oracle`` log,
 replay random, sparq and hindsight at a small budget, and say whether Random's parity survives.
 """
 
@@ -34,8 +34,8 @@ PARITY = 0.1
 
 
 def campaigns_dir() -> Path:
-    """The campaign configs: the source tree's ``collect/`` or, in an installed wheel, the packaged copy."""
-    source = Path(__file__).resolve().parents[2] / "collect"
+    """The campaign configs: the source tree's ``campaigns/`` or, in an installed wheel, the packaged copy."""
+    source = Path(__file__).resolve().parents[2] / "campaigns"
     if source.is_dir():
         return source
     return Path(str(resources.files("sparq_replay") / "campaigns"))

@@ -39,12 +39,18 @@ class RunWriter:
         self.run_dir = Path(run_dir)
         self.row_group_rows = row_group_rows
         self.buffers: dict[str, list[dict[str, Any]]] = {name: [] for name in TABLES}
+        self._columns = {name: set(schema.names) for name, schema in TABLES.items()}
         self.rows_written: dict[str, int] = {name: self._count(name) for name in TABLES}
         for name in TABLES:
             (self.run_dir / name).mkdir(parents=True, exist_ok=True)
 
     def add(self, table: str, row: dict[str, Any]) -> None:
-        """Buffer one row of ``table``."""
+        """Buffer one row of ``table``; a key the schema lacks, or a column the row lacks, is an error here
+        (``pa.Table.from_pylist`` would silently drop the one and fill the other with nulls)."""
+        if row.keys() != self._columns[table]:
+            extra = sorted(row.keys() - self._columns[table])
+            missing = sorted(self._columns[table] - row.keys())
+            raise ValueError(f"{table} row does not match its schema: unknown {extra}, missing {missing}")
         self.buffers[table].append(row)
 
     def pending(self, table: str = "steps") -> int:

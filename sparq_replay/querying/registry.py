@@ -56,6 +56,12 @@ def is_causal(name: str) -> bool:
     return bool(getattr(resolve(name), "causal", True))
 
 
+def require_online(name: str) -> None:
+    """A policy that can run in ``collect``: it resolves and it is causal; else :class:`PolicyLoadError`."""
+    if not is_causal(name):
+        raise PolicyLoadError(f"policy {name!r} needs the whole log (it is not causal): use it with frontier")
+
+
 def make_policy(name: str, config: QueryConfig) -> QueryPolicy:
     """Build a fresh policy object; every run gets its own."""
     factory = resolve(name)

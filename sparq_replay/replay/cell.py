@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -22,7 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from sparq_replay.config import QueryConfig
+from sparq_replay.config import QueryConfig, safe_name
 from sparq_replay.evaluate import EvalResult, Evaluator
 from sparq_replay.learner import step_rewards
 from sparq_replay.learners.base import UNREAD, Learner, make_learner
@@ -48,7 +47,7 @@ class CellSpec:
     @property
     def cell_id(self) -> str:
         """Stable folder name of the cell."""
-        return re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{self.policy}-b{self.budget_pct:g}-s{self.seed}")
+        return safe_name(f"{self.policy}-b{self.budget_pct:g}-s{self.seed}")
 
 
 @dataclass(frozen=True)

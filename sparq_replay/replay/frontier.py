@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from sparq_replay.config import to_dict
 from sparq_replay.log.atomic import write_json, write_parquet
 from sparq_replay.log.manifest import now
 from sparq_replay.replay.cell import CellResult, CellSpec
@@ -33,6 +34,9 @@ from sparq_replay.replay.stream import ReplayLog
 
 DEFAULT_POLICIES = ("no_oracle", "random", "always", "sparq", "uncertainty", "hindsight")
 BUDGET_FREE = ("no_oracle",)
+RECORD = "frontier.json"
+"""A results folder's record of what was asked (read only by :func:`read_record`)."""
+RESULTS_ROOT = Path("results")
 
 
 class FrontierError(ValueError):
@@ -63,9 +67,39 @@ class FrontierPlan:
         return out
 
     def settings(self) -> dict[str, Any]:
-        d = asdict(self)
+        d = to_dict(self)
         d.pop("log")
         return d
+
+    @classmethod
+    def for_log(cls, log_dir: Path, log: ReplayLog, budgets: tuple[float, ...], policies: tuple[str, ...], seeds: int,
+                **settings: Any) -> FrontierPlan:
+        """The plan over a log with ``seeds`` seeds per cell: s0, s0 + 1, ... from the log's own seed s0."""
+        return cls(str(Path(log_dir).resolve()), budgets, policies, seeds_from(log.run.manifest.seed, seeds), **settings)
+
+
+def seeds_from(first: int, count: int) -> tuple[int, ...]:
+    """``count`` consecutive seeds from ``first``."""
+    return tuple(first + k for k in range(count))
+
+
+def default_folder(run_id: str, root: Path = RESULTS_ROOT) -> Path:
+    """Where a frontier over run ``run_id`` goes unless told otherwise."""
+    return Path(root) / f"frontier-{run_id}"
+
+
+def read_record(folder: Path) -> dict[str, Any]:
+    """The ``frontier.json`` of a results folder; :class:`FrontierError` if there is none or it is unreadable."""
+    meta = Path(folder) / RECORD
+    if not meta.is_file():
+        raise FrontierError(f"{folder} is not a frontier results folder (no {RECORD})")
+    try:
+        record = json.loads(meta.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise FrontierError(f"{meta} is unreadable: {err}") from err
+    if not isinstance(record, dict):
+        raise FrontierError(f"{meta} is not a JSON object")
+    return record
 
 
 def validate_budgets(budgets: tuple[float, ...]) -> tuple[float, ...]:
@@ -88,14 +122,10 @@ class FrontierStore:
         self.folder = Path(folder)
         self.plan = plan
         record_data = {"log": plan.log, "log_run_id": log.run.manifest.run_id, **plan.settings()}
-        meta = self.folder / "frontier.json"
+        meta = self.folder / RECORD
         if meta.exists() and not force:
-            old = json.loads(meta.read_text())
-            old_cmp = {k: old.get(k) for k in record_data}
-            new_cmp = json.loads(json.dumps(record_data))
-            if old_cmp["log_run_id"] != new_cmp["log_run_id"] or old_cmp["curve_points"] != new_cmp["curve_points"] \
-                    or old_cmp["eval_episodes"] != new_cmp["eval_episodes"] \
-                    or old_cmp["sparq_tuning"] != new_cmp["sparq_tuning"]:
+            old = read_record(self.folder)
+            if any(old.get(k) != record_data[k] for k in ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning")):
                 raise FrontierError(f"{self.folder} holds a frontier of other settings (log "
                                     f"{old.get('log_run_id')}); use another --out or --force")
         (self.folder / "cells").mkdir(parents=True, exist_ok=True)

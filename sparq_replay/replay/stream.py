@@ -97,6 +97,12 @@ def load_replay_log(path: Path) -> ReplayLog:
     )
 
 
+def resolve_log(log: Path | None, runs_root: Path) -> tuple[Path, ReplayLog]:
+    """The run folder to replay (``log``, or the default under ``runs_root``) and its loaded stream."""
+    path = Path(log) if log is not None else default_log(runs_root)
+    return path, load_replay_log(path)
+
+
 def default_log(runs_root: Path) -> Path:
     """The newest complete ``no_oracle`` run under ``runs_root``."""
     if not Path(runs_root).is_dir():
