@@ -94,16 +94,39 @@ def _rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def part_memory() -> None:
+def _memory_child(k: int, steps: int, sb3: bool) -> tuple[float, float]:
+    """In a fresh process: (peak RSS before, after) building and training one learner for a ``steps``-step log."""
+    torch.set_num_threads(1)
     config = LearnerConfig()
     space = spaces.Box(-1, 1, (2,), np.float32)
     before = _rss_mib()
-    b = BatchedSAC(config, space, space, list(range(64)), capacity=2 * 50_000)
-    _fill(b, np.random.default_rng(0))
-    b.train(5, config.batch_size)
-    print(f"peak RSS growth, K = 64 batched learner for a 50,000-step log (buffers of {b.buffer.capacity:,}): "
-          f"{_rss_mib() - before:.0f} MiB ({b.buffer.obs.element_size() * 9 * b.buffer.capacity * 64 / 2**20:.0f} "
-          "MiB of it replay storage)")
+    if sb3:
+        env = PickCubeEnv(EnvConfig(), gamma=config.gamma, seed=0)
+        before = _rss_mib()
+        model = GatedSAC("MlpPolicy", env, seed=0, verbose=0, device="cpu", **sac_kwargs(config))
+        model.set_logger(configure(None, []))
+        for _ in range(FILL):
+            model.replay_buffer.add(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1),
+                                    np.array([False]), [{}])
+        model.train(gradient_steps=5, batch_size=config.batch_size)
+    else:
+        b = BatchedSAC(config, space, space, list(range(k)), capacity=2 * steps)
+        _fill(b, np.random.default_rng(0))
+        b.train(5, config.batch_size)
+    return before, _rss_mib()
+
+
+def part_memory(k: int = 64, steps: int = 50_000) -> None:
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+        b0, b1 = pool.submit(_memory_child, k, steps, False).result()
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+        s0, s1 = pool.submit(_memory_child, 1, steps, True).result()
+    storage = 4 * 9 * min(LearnerConfig().buffer_size, 2 * steps) * k / 2**20
+    print(f"peak RSS, K = {k} batched learner for a {steps:,}-step log: +{b1 - b0:.0f} MiB over the bare process "
+          f"({b1:.0f} MiB in all; replay storage {storage:.0f} MiB); one SB3 SAC (100,000 buffer): +{s1 - s0:.0f} MiB")
 
 
 def part_grid(log: Path, seeds: int, jobs: int, check_seeds: int, eval_episodes: int) -> None:

@@ -143,7 +143,7 @@ def frontier(
     runs_root: Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")] = Path("runs"),
     policy: Annotated[str, typer.Option("--policy", "-p", help="Policies, comma-separated (registry names or "
                                         "module:Class).")] = ",".join(DEFAULT_POLICIES),
-    seeds: Annotated[int, typer.Option("--seeds", help="Seeds per (policy, budget); CIs are over these.")] = 3,
+    seeds: Annotated[int, typer.Option("--seeds", help="Seeds per (policy, budget); CIs are over these.")] = 10,
     out: Annotated[Path | None, typer.Option("--out", help="Results folder (default results/frontier-<log run>).")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Cells in parallel (default: the number of cores).")] = 0,
     curve_points: Annotated[int, typer.Option("--curve-points", help="Evaluations per cell (the last is final).")] = 4,
