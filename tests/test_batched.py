@@ -35,7 +35,8 @@ def _transitions(log):
 def _sb3_params(model: SAC) -> list[torch.Tensor]:
     actor = [p for _, p in sorted(model.actor.named_parameters())]
     critics = [p for q in (model.critic, model.critic_target) for _, p in sorted(q.named_parameters())]
-    return [*actor, *critics, model.log_ent_coef]
+    alpha = model.log_ent_coef if model.log_ent_coef is not None else model.ent_coef_tensor.reshape(1)
+    return [*actor, *critics, alpha]
 
 
 def _member_params(b: BatchedSAC, k: int) -> list[torch.Tensor]:
@@ -49,7 +50,8 @@ def _member_params(b: BatchedSAC, k: int) -> list[torch.Tensor]:
         for c in (0, 1):
             for j in range(len(stack)):
                 out += [stack[j].bias[c * b.k + k].reshape(-1), stack[j].weight[c * b.k + k]]
-    return [*out, b.log_ent_coef[k].reshape(1)]
+    alpha = b.log_ent_coef if b.tune_alpha else b.ent_coef_tensor
+    return [*out, alpha[k].reshape(1)]
 
 
 def _sb3_run(config: LearnerConfig, env, seed: int, data, steps: int):
@@ -62,7 +64,8 @@ def _sb3_run(config: LearnerConfig, env, seed: int, data, steps: int):
     for _ in range(steps):
         model.train(gradient_steps=1, batch_size=config.batch_size)
         v = model.logger.name_to_value
-        losses.append((v["train/actor_loss"], v["train/critic_loss"], v["train/ent_coef_loss"], v["train/ent_coef"]))
+        losses.append((v["train/actor_loss"], v["train/critic_loss"], v.get("train/ent_coef_loss", 0.0),
+                       v["train/ent_coef"]))
         params.append([p.detach().clone() for p in _sb3_params(model)])
     return params, losses
 
@@ -90,11 +93,12 @@ def setting(tiny_no_oracle_run):
     env.close()
 
 
-@pytest.mark.parametrize("buffer_size", [100_000, 300], ids=["buffer", "ring-wraps"])
-def test_one_member_is_sb3_bit_for_bit(setting, buffer_size):
+@pytest.mark.parametrize(("buffer_size", "ent_coef"), [(100_000, None), (300, None), (100_000, "0.05")],
+                         ids=["log-config", "ring-wraps", "fixed-alpha"])
+def test_one_member_is_sb3_bit_for_bit(setting, buffer_size, ent_coef):
     """K = 1: after every one of 200 gradient steps, every parameter and every loss is exactly SB3's."""
     config, env, data = setting
-    config = dataclasses.replace(config, buffer_size=buffer_size)
+    config = dataclasses.replace(config, buffer_size=buffer_size, ent_coef=ent_coef or config.ent_coef)
     ref_params, ref_losses = _sb3_run(config, env, 5, data, STEPS)
     params, losses = _batched_run(config, env, [5], data, STEPS)
     for step in range(STEPS):

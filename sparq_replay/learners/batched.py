@@ -19,6 +19,7 @@ Where SB3 does something surprising, it is kept and marked ``SB3:`` below.
 from __future__ import annotations
 
 import math
+import random
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -214,14 +215,16 @@ class BatchedSAC:
         policies, self.noise = [], []
         self.index_rngs = [np.random.RandomState(s) for s in seeds]  # SB3 samples np.random after seeding
         for s in seeds:
-            state = torch.get_rng_state()  # leave the caller's global generator as it was
+            saved = (random.getstate(), np.random.get_state(), torch.get_rng_state())  # the caller's, restored
             set_random_seed(s)
             policies.append(SACPolicy(observation_space, action_space, lambda _: config.learning_rate,
                                       net_arch=list(config.net_arch)))
             g = torch.Generator()
             g.set_state(torch.get_rng_state())
             self.noise.append(g)
-            torch.set_rng_state(state)
+            random.setstate(saved[0])
+            np.random.set_state(saved[1])
+            torch.set_rng_state(saved[2])
         self.actor_body = _stack([p.actor.latent_pi for p in policies])
         self.actor_mu = _stack([torch.nn.Sequential(p.actor.mu) for p in policies])[0]
         self.actor_log_std = _stack([torch.nn.Sequential(p.actor.log_std) for p in policies])[0]
