@@ -18,4 +18,4 @@ def test_ci_runs_the_readme_test_command_verbatim():
 def test_readme_main_job_uses_a_shipped_campaign():
     readme = (ROOT / "README.md").read_text()
     assert "collect --config campaigns/quick.toml" in readme
-    assert (ROOT / "collect" / "quick.toml").exists() and (ROOT / "collect" / "paper.toml").exists()
+    assert (ROOT / "campaigns" / "quick.toml").exists() and (ROOT / "campaigns" / "paper.toml").exists()

@@ -43,10 +43,13 @@ def plan_chunks(cells: Sequence[CellSpec], learner: str, jobs: int, chunk: int) 
         by_log.setdefault(c.log, []).append(c)
     out = []
     for group in by_log.values():
-        n_chunks = jobs * math.ceil(len(group) / (jobs * chunk))
-        n_chunks = min(n_chunks, len(group))
-        size = math.ceil(len(group) / n_chunks)
-        out += [group[i:i + size] for i in range(0, len(group), size)]
+        n_chunks = min(jobs * math.ceil(len(group) / (jobs * chunk)), len(group))
+        base, extra = divmod(len(group), n_chunks)  # sizes differ by at most one
+        start = 0
+        for i in range(n_chunks):
+            size = base + (1 if i < extra else 0)
+            out.append(group[start:start + size])
+            start += size
     return out
 
 
