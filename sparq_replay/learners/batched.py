@@ -241,12 +241,12 @@ class BatchedSAC:
         else:
             self.ent_coef_tensor = torch.full((self.k, 1, 1), float(alpha0))
         self.target_entropy = float(-np.prod(action_space.shape).astype(np.float32))  # SB3's "auto"
-        self.actor_params = [*_params(self.actor_body), *_params([self.actor_mu, self.actor_log_std])]
-        self.actor_optimizer = torch.optim.Adam(self.actor_params, lr=config.learning_rate)
+        self.actor_optimizer = torch.optim.Adam([*_params(self.actor_body), *_params([self.actor_mu, self.actor_log_std])],
+                                                lr=config.learning_rate)
         self.critic_optimizer = torch.optim.Adam(_params(self.critic), lr=config.learning_rate)
+        self._polyak_pairs = list(zip(_params(self.critic), _params(self.critic_target), strict=True))
         cap = config.buffer_size if capacity is None else min(config.buffer_size, max(1, capacity))
         self.buffer = ReplayStore(self.k, cap, obs_dim, self.act_dim, config.buffer_size)
-        self.n_updates = 0
 
     # -- networks -------------------------------------------------------------------------------------------
     def _dist_params(self, obs: Tensor) -> tuple[Tensor, Tensor]:
@@ -296,7 +296,7 @@ class BatchedSAC:
             gradient_steps: updates to make.
             batch_size: minibatch size.
         """
-        info = None
+        last: tuple[Tensor, ...] | None = None
         for gradient_step in range(gradient_steps):
             obs, actions, next_obs, dones, rewards = self.buffer.gather(self._draw_indices(batch_size))
             # SB3 draws the actor's noise here and the next-state noise below, in that order.
@@ -340,14 +340,13 @@ class BatchedSAC:
             # target_update_interval (SB3's default 1, which sac_kwargs keeps), not the global update count.
             if gradient_step % TARGET_UPDATE_INTERVAL == 0:
                 with torch.no_grad():
-                    for p, tp in zip(_params(self.critic), _params(self.critic_target), strict=True):
+                    for p, tp in self._polyak_pairs:
                         tp.mul_(1 - self.config.tau)
                         torch.add(tp, p, alpha=self.config.tau, out=tp)
-            info = TrainInfo(actor_loss.detach().numpy().copy(), critic_loss.detach().numpy().copy(),
-                             ent_coef_loss.numpy().copy(), ent_coef.reshape(-1).numpy().copy())
-        self.n_updates += gradient_steps
-        assert info is not None or gradient_steps == 0
-        return info if info is not None else TrainInfo(*(np.full(self.k, np.nan) for _ in range(4)))
+            last = (actor_loss, critic_loss, ent_coef_loss, ent_coef)
+        if last is None:
+            return TrainInfo(*(np.full(self.k, np.nan) for _ in range(4)))
+        return TrainInfo(*(t.detach().reshape(-1).numpy().copy() for t in last))
 
     # -- using the members ----------------------------------------------------------------------------------
     def diagnostics_arrays(self, obs: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, ...]:

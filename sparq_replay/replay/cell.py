@@ -85,14 +85,13 @@ class _Member:
     """One cell's own state in a lockstep replay: its policy and gate (the same objects as ``collect``), its
     chosen steps and its stream statistics."""
 
-    def __init__(self, spec: CellSpec, log: ReplayLog) -> None:
+    def __init__(self, spec: CellSpec, log: ReplayLog, gain: np.ndarray) -> None:
         self.spec = spec
-        self.t0 = time.perf_counter()
         n = log.steps
         self.qc = cell_query_config(log.config.query, spec)
         self.policy = make_policy(spec.policy, self.qc)
         self.budget = budget_queries(self.qc.budget_pct, n)
-        prepare(self.policy, log.gain(), self.budget)
+        prepare(self.policy, gain, self.budget)
         self.gate = build_gate(self.policy, self.qc, n, spec.seed)
         self.reads_diagnostics = reads_diagnostics(self.policy)
         self.curve_at = {round(n * k / spec.curve_points) for k in range(1, spec.curve_points)}
@@ -112,6 +111,7 @@ def run_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: 
     the batched learner is bit-equal to SB3 member by member).
     """
     torch.set_num_threads(1)
+    t0 = time.perf_counter()
     if not specs:
         raise ValueError("no cells to run")
     logs = {s.log for s in specs}
@@ -119,7 +119,8 @@ def run_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: 
         raise ValueError(f"cells of one lockstep walk must share a log, got {sorted(logs)}")
     log = log or _cached_log(specs[0].log)
     cfg, lc, n = log.config, log.config.learner, log.steps
-    members = [_Member(spec, log) for spec in specs]
+    gain = log.gain()
+    members = [_Member(spec, log, gain) for spec in specs]
     evaluators: dict[int, Evaluator] = {}
 
     def evaluator(episodes: int) -> Evaluator:
@@ -162,14 +163,14 @@ def run_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: 
         for k, m in enumerate(members):
             if i + 1 in m.curve_at:
                 m.curve.append(_curve_row(m.spec, i + 1, evaluator(m.spec.eval_episodes).evaluate(model.actor(k))))
-    results = []
+    finals = []
     for k, m in enumerate(members):
-        final = evaluator(m.spec.eval_episodes).evaluate(model.actor(k))
-        m.curve.append(_curve_row(m.spec, n, final))
-        results.append(_result(m, log, final, time.perf_counter() - m.t0))
+        finals.append(evaluator(m.spec.eval_episodes).evaluate(model.actor(k)))
+        m.curve.append(_curve_row(m.spec, n, finals[-1]))
     for ev in evaluators.values():
         ev.close()
-    return results, model
+    share = (time.perf_counter() - t0) / len(members)  # a walk's cells share its time
+    return [_result(m, log, final, share) for m, final in zip(members, finals, strict=True)], model
 
 
 def run_cell(spec: CellSpec, log: ReplayLog | None = None, learner: str = "sb3") -> tuple[CellResult, Learner]:
