@@ -34,6 +34,7 @@ def main() -> None:
     parser.add_argument("--policy", default="random")
     parser.add_argument("--budget", type=float, default=10.0)
     parser.add_argument("--eval-episodes", type=int, default=50)
+    parser.add_argument("--learner", default="batched", choices=["batched", "sb3"])
     args = parser.parse_args()
     torch.set_num_threads(1)
     base = dataclasses.replace(CampaignConfig(), steps=args.steps,
@@ -49,13 +50,13 @@ def main() -> None:
         spec = CellSpec(args.policy, args.budget, 0, str(Path(tmp) / log_manifest.run_id), curve_points=1,
                         eval_episodes=args.eval_episodes)
         t0 = time.perf_counter()
-        run_cell(spec, log)
+        run_cell(spec, log, args.learner)
         cell = time.perf_counter() - t0
         prof = cProfile.Profile()  # a second, profiled run for the breakdown only
         prof.enable()
-        run_cell(spec, log)
+        run_cell(spec, log, args.learner)
         prof.disable()
-    print(f"steps: {args.steps}, policy {args.policy}, budget {args.budget:g} %")
+    print(f"steps: {args.steps}, policy {args.policy}, budget {args.budget:g} %, learner {args.learner} (one cell)")
     print(f"online run (collect, dense logging):  {online:7.1f} s")
     print(f"replay cell (retrain + evaluate):     {cell:7.1f} s")
     print(f"ratio online / cell:                  {online / cell:7.2f}  (goal >= 10)")
