@@ -22,12 +22,16 @@ from sparq_replay.collect import RunProgress, collect_run, prepare_run_dir, run_
 from sparq_replay.config import CampaignConfig, load_campaign
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.querying.registry import require_online
+from sparq_replay.querying.tuning import query_config_for
 
 
 def campaign_from(config: Path | None, policies: tuple[str, ...] | None = None, steps: int | None = None,
-                  seeds: tuple[int, ...] | None = None, budget: float | None = None) -> CampaignConfig:
+                  seeds: tuple[int, ...] | None = None, budget: float | None = None, sparq_tuning: str = "rate",
+                  cube_seed: int | None = None) -> CampaignConfig:
     """The campaign of a TOML file (or the defaults) with single fields overridden, validated, and every policy
-    resolved and able to run online."""
+    resolved and able to run online. A ``budget`` sets the policy at that budget exactly as a replay cell at it
+    (:func:`~sparq_replay.querying.tuning.query_config_for`: random's p = b / 100, SPARQ's C by ``sparq_tuning``);
+    without one, the campaign's own query table applies."""
     campaign = load_campaign(config) if config else CampaignConfig()
     changes: dict[str, Any] = {}
     if policies is not None:
@@ -37,7 +41,9 @@ def campaign_from(config: Path | None, policies: tuple[str, ...] | None = None, 
     if seeds is not None:
         changes["seeds"] = seeds
     if budget is not None:
-        changes["query"] = dataclasses.replace(campaign.query, budget_pct=budget)
+        changes["query"] = query_config_for(campaign.query, budget, sparq_tuning)
+    if cube_seed is not None:
+        changes["cube_seed"] = cube_seed
     campaign = dataclasses.replace(campaign, **changes).validate()
     for name in campaign.policies:
         require_online(name)

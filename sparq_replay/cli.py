@@ -20,6 +20,7 @@ from sparq_replay.learners.base import LEARNERS
 from sparq_replay.log.manifest import ManifestError
 from sparq_replay.log.reader import LogError
 from sparq_replay.querying.registry import PolicyLoadError, resolve
+from sparq_replay.querying.tuning import SPARQ_TUNINGS
 from sparq_replay.replay.frontier import DEFAULT_POLICIES, FrontierError
 
 app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable under any query policy and budget.",
@@ -78,7 +79,13 @@ def collect(
     steps: Annotated[int | None, typer.Option("--steps", "-n", help="Steps per run (overrides the config).")] = None,
     seed: Annotated[int | None, typer.Option("--seed", help="One seed (shorthand for --seeds S).")] = None,
     seeds: Annotated[str | None, typer.Option("--seeds", help="Seeds, comma-separated: one run per policy and seed.")] = None,
-    budget: Annotated[float | None, typer.Option("--budget", "-b", help="Hard query budget, % of steps, in [0, 100].")] = None,
+    budget: Annotated[float | None, typer.Option("--budget", "-b", help="Hard query budget, % of steps, in [0, 100]; "
+                                                 "sets the policy at that budget as the frontier's cell at it "
+                                                 "(random p = b/100, SPARQ's C by --sparq-tuning).")] = None,
+    sparq_tuning: Annotated[str, typer.Option("--sparq-tuning", help="With --budget: 'rate' (C = round(100/b) - 1, "
+                                              "the paper's rule) or 'fixed' (the config's C).")] = "rate",
+    cube_seed: Annotated[int | None, typer.Option("--cube-seed", help="Seed of the cube sequence for every run "
+                                                  "(default: each run's own seed).")] = None,
     out: OutOption = Path("runs"),
     resume: Annotated[bool, typer.Option("--resume", help="Continue interrupted runs from their last checkpoint.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Replace existing run folders.")] = False,
@@ -95,7 +102,9 @@ def collect(
         fail(f"--jobs must be >= 1, got {jobs}")
     seed_list = (seed,) if seed is not None else parse_list(seeds, int, "--seeds") if seeds is not None else None
     policies = parse_list(policy, str, "--policy") if policy is not None else None
-    campaign = guarded(lambda: campaign_from(config, policies, steps, seed_list, budget))
+    if sparq_tuning not in SPARQ_TUNINGS:
+        fail(f"--sparq-tuning must be one of {', '.join(SPARQ_TUNINGS)}, got {sparq_tuning!r}")
+    campaign = guarded(lambda: campaign_from(config, policies, steps, seed_list, budget, sparq_tuning, cube_seed))
     try:
         manifests = guarded(lambda: run_campaign(campaign, out, resume=resume, force=force, jobs=jobs,
                                                  console=err_console()))
@@ -166,8 +175,8 @@ def frontier(
     guarded(lambda: [resolve(p) for p in policies])
     if seeds < 1:
         fail(f"--seeds must be >= 1, got {seeds}")
-    if sparq_tuning not in ("rate", "fixed"):
-        fail(f"--sparq-tuning must be 'rate' or 'fixed', got {sparq_tuning!r}")
+    if sparq_tuning not in SPARQ_TUNINGS:
+        fail(f"--sparq-tuning must be one of {', '.join(SPARQ_TUNINGS)}, got {sparq_tuning!r}")
     if learner not in LEARNERS:
         fail(f"--learner must be one of {', '.join(LEARNERS)}, got {learner!r}")
     if curve_points < 1 or eval_episodes < 1:

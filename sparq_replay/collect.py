@@ -25,12 +25,13 @@ from sparq_replay.config import CampaignConfig, safe_name, to_dict
 from sparq_replay.evaluate import Evaluator
 from sparq_replay.learner import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.manifest import Manifest
+from sparq_replay.log.schema import SCHEMA_VERSION
 from sparq_replay.log.writer import RunWriter
 from sparq_replay.oracle import GroundTruth, build_oracle
 from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import build_gate
 from sparq_replay.querying.registry import require_online
-from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv
+from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv, as_executed
 
 
 class RunExistsError(ValueError):
@@ -68,6 +69,11 @@ class EpisodeAccumulator:
         return saved if isinstance(saved, cls) else cls(**saved)  # type: ignore[arg-type]
 
 
+def cube_seed_of(config: CampaignConfig, seed: int) -> int:
+    """The cube sequence a run of learner seed ``seed`` sees: the campaign's ``cube_seed``, else ``seed``."""
+    return seed if config.cube_seed < 0 else config.cube_seed
+
+
 def run_id_for(campaign: str, policy: str, seed: int) -> str:
     """A run's folder name: campaign, policy and seed (the rows carry them as columns too)."""
     return safe_name(f"{campaign}-{policy}-s{seed}")
@@ -75,8 +81,9 @@ def run_id_for(campaign: str, policy: str, seed: int) -> str:
 
 def _branch_row(prefix: str, action: np.ndarray | None, out: AttemptOutcome | None) -> dict[str, Any]:
     nan = math.nan
-    if out is None or action is None:
-        return {f"{prefix}_ax": nan, f"{prefix}_ay": nan, f"{prefix}_reward": nan, f"{prefix}_success": None,
+    if out is None or action is None:  # an abstaining teacher, or the unsimulated branch of a sparse log
+        ax, ay = (nan, nan) if action is None else (float(action[0]), float(action[1]))
+        return {f"{prefix}_ax": ax, f"{prefix}_ay": ay, f"{prefix}_reward": nan, f"{prefix}_success": None,
                 f"{prefix}_dist": nan, f"{prefix}_terminated": None, f"{prefix}_truncated": None,
                 f"{prefix}_next_obs_x": nan, f"{prefix}_next_obs_y": nan}
     return {f"{prefix}_ax": float(action[0]), f"{prefix}_ay": float(action[1]), f"{prefix}_reward": out.reward,
@@ -94,8 +101,9 @@ class OnlineSession:
         self.run_id = self.run_dir.name
         self.on_progress = on_progress
         lc = config.learner
-        self.env = PickCubeEnv(config.env, gamma=lc.gamma, seed=seed)
-        self.env.reset(seed=seed)
+        cubes = cube_seed_of(config, seed)
+        self.env = PickCubeEnv(config.env, gamma=lc.gamma, seed=cubes, cube_seed=cubes)
+        self.env.reset(seed=cubes)
         self.vec_env = DummyVecEnv([lambda: self.env])
         self.oracle = build_oracle(config.oracle, seed)
         policy_obj = make_policy(policy, config.query)
@@ -174,14 +182,18 @@ class OnlineSession:
         proposal = np.asarray(proposal, dtype=np.float32)
         diag = self.model.diagnostics(obs, proposal)
         truth = GroundTruth(self.env.cube_xy())
-        answer = self.oracle.answer(truth)
+        state = self.env.state()
+        raw = self.oracle.answer(truth)
+        answer = None if raw is None else np.asarray(raw, dtype=np.float32)  # as SB3 would store and execute it
         ctx = self.gate.context(step, self.env.episode, self.env.attempt, obs, proposal, diag)
         decision = self.gate.decide(ctx)
         oracle_exec = decision.query and answer is not None
         executed = answer if oracle_exec else proposal
         other = proposal if oracle_exec else answer
-        other_out = self.env.branch(other) if other is not None else None
-        self._pending = dict(step=step, ctx=ctx, decision=decision, answer=answer, proposal=proposal,
+        # The other action exactly as the env would have received it executed, so each branch is the outcome of
+        # executing its logged action (``tests/test_state.py``).
+        other_out = self.env.branch(as_executed(other)) if other is not None and self.config.log.dense else None
+        self._pending = dict(step=step, ctx=ctx, decision=decision, answer=answer, proposal=proposal, state=state,
                              oracle_exec=oracle_exec, other_out=other_out, truth=truth,
                              source="policy" if from_policy else "uniform", executed=executed)
         return executed
@@ -203,7 +215,8 @@ class OnlineSession:
         row = {
             "run_id": self.run_id, "policy": self.policy_name, "seed": self.seed, "step": ctx.step,
             "episode": ctx.episode, "t": ctx.t, "obs_x": ctx.obs[0], "obs_y": ctx.obs[1],
-            "cube_x": p["truth"].cube_xy[0], "cube_y": p["truth"].cube_xy[1], "proposal_source": p["source"],
+            "cube_x": p["truth"].cube_xy[0], "cube_y": p["truth"].cube_xy[1], "cube_yaw": p["state"].cube_pose[2],
+            "aim_x": p["state"].aim[0], "aim_y": p["state"].aim[1], "proposal_source": p["source"],
             **_branch_row("learner", p["proposal"], learner_out),
             "oracle_abstained": p["answer"] is None,
             **_branch_row("oracle", p["answer"], oracle_out),
@@ -299,6 +312,9 @@ def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resum
     run_dir, mode = prepare_run_dir(out, run_id_for(config.name, policy, seed), resume, force)
     if mode != "new":
         old = Manifest.load(run_dir)
+        if mode == "resume" and old.schema_version != SCHEMA_VERSION:
+            raise RunExistsError(f"run {run_dir} has log schema version {old.schema_version}; it cannot be "
+                                 f"continued by this version ({SCHEMA_VERSION}); --force replaces it")
         if old.steps_target != config.steps or old.policy != policy or old.config != to_dict(config):
             raise RunExistsError(f"run {run_dir} was made with other settings (policy {old.policy!r}, "
                                  f"{old.steps_target} steps); use the same config, another --out, or --force")

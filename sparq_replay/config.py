@@ -130,6 +130,9 @@ class LogConfig:
     """Steps per flushed chunk (also the checkpoint interval): a crash loses at most this many."""
     row_group_rows: int = 100_000
     """Rows per row group after compaction (DuckDB is slow on groups under ~5,000 rows)."""
+    dense: bool = True
+    """Simulate the unexecuted branch at every step (the dense log a replay reads). False logs the executed
+    branch only, at about half the cost: for online runs kept as ground truth (``validate``), never replayed."""
 
 
 @dataclass(frozen=True)
@@ -144,6 +147,9 @@ class CampaignConfig:
     """Query policies, one run each (names from the registry or module:Class)."""
     seeds: tuple[int, ...] = (0,)
     """Seeds, one run each per policy."""
+    cube_seed: int = -1
+    """Seed of the cube sequence; -1: each run's own seed. Set apart from the learner's seed, online runs can
+    see a log's cubes with other learner seeds: the online run a replay cell estimates."""
     env: EnvConfig = field(default_factory=EnvConfig)
     """The task."""
     oracle: OracleConfig = field(default_factory=OracleConfig)
@@ -172,6 +178,7 @@ class CampaignConfig:
             (0.0 <= self.env.hard_fraction <= 1.0, f"hard_fraction must be in [0, 1], got {self.env.hard_fraction}"),
             (self.eval.every > 0 and self.eval.episodes > 0, "eval.every and eval.episodes must be > 0"),
             (self.log.chunk_steps > 0, f"log.chunk_steps must be > 0, got {self.log.chunk_steps}"),
+            (self.cube_seed >= -1, f"cube_seed must be >= 0 (or -1: each run's seed), got {self.cube_seed}"),
             (len(self.policies) > 0 and len(self.seeds) > 0, "at least one policy and one seed are needed"),
         ]
         for rate in ("noise_std", "mistake_rate", "abstain_rate"):

@@ -13,7 +13,8 @@ from typer.testing import CliRunner
 
 from sparq_replay.cli import app
 from sparq_replay.querying import REGISTRY
-from sparq_replay.replay.cell import CellSpec, run_cell, sparq_cooldown_for
+from sparq_replay.querying.tuning import sparq_cooldown_for
+from sparq_replay.replay.cell import CellSpec, run_cell
 from sparq_replay.replay.frontier import FrontierStore, run_frontier, summarise
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stats import mean_ci, pareto_mask

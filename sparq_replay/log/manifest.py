@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from sparq_replay.log.atomic import write_json
-from sparq_replay.log.schema import SCHEMA_VERSION
+from sparq_replay.log.schema import READABLE_VERSIONS, SCHEMA_VERSION
 
 MANIFEST = "manifest.json"
 PACKAGES = ("sparq-replay", "pybullet", "stable-baselines3", "torch", "gymnasium", "numpy", "pyarrow", "duckdb")
@@ -76,8 +76,9 @@ class Manifest:
         except (OSError, json.JSONDecodeError) as err:
             raise ManifestError(f"corrupt manifest {path}: {err}") from err
         version = data.get("schema_version")
-        if version != SCHEMA_VERSION:
-            raise ManifestError(f"{run_dir} has log schema version {version}; this sparq-replay reads {SCHEMA_VERSION}")
+        if version not in READABLE_VERSIONS:
+            raise ManifestError(f"{run_dir} has log schema version {version}; this sparq-replay reads "
+                                f"{', '.join(map(str, READABLE_VERSIONS))}")
         try:
             return cls(**data)
         except TypeError as err:

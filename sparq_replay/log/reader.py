@@ -9,7 +9,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sparq_replay.log.manifest import Manifest, ManifestError
-from sparq_replay.log.schema import TABLES
+from sparq_replay.log.schema import TABLES, version_1
 
 
 class LogError(ValueError):
@@ -37,10 +37,19 @@ class RunLog:
             parts = [pq.read_table(f) for f in files]
         except (OSError, pa.ArrowInvalid) as err:
             raise LogError(f"corrupt Parquet in {self.path / table}: {err}") from err
-        for f, part in zip(files, parts, strict=True):
-            if not part.schema.equals(schema, check_metadata=False):
+        old = version_1(table)
+        for k, (f, part) in enumerate(zip(files, parts, strict=True)):
+            if self.manifest.schema_version == 1 and part.schema.equals(old, check_metadata=False):
+                parts[k] = _upgrade(part, schema)
+            elif not part.schema.equals(schema, check_metadata=False):
                 raise LogError(f"{f} does not match the {table} schema of version {self.manifest.schema_version}")
         return pa.concat_tables(parts).cast(schema)
+
+
+def _upgrade(part: pa.Table, schema: pa.Schema) -> pa.Table:
+    """A version-1 table in the current schema: the columns it lacks are nulls."""
+    return pa.table([part.column(f.name) if f.name in part.column_names else pa.nulls(part.num_rows, f.type)
+                     for f in schema], schema=schema)
 
 
 def open_run(path: Path, require_complete: bool = False) -> RunLog:

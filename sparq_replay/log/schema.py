@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+"""2 added the full pre-attempt state to ``steps`` (``cube_yaw``, ``aim_x``, ``aim_y``)."""
+READABLE_VERSIONS = (1, 2)
+"""Versions this code reads: a version-1 ``steps`` file gets the version-2 columns as nulls."""
 
 _f64, _f32, _i64, _i32, _b, _s = pa.float64(), pa.float32(), pa.int64(), pa.int32(), pa.bool_(), pa.string()
 
@@ -30,6 +33,7 @@ STEPS = pa.schema([
     pa.field("step", _i64), pa.field("episode", _i64), pa.field("t", _i32),
     pa.field("obs_x", _f32), pa.field("obs_y", _f32),
     pa.field("cube_x", _f64), pa.field("cube_y", _f64),
+    pa.field("cube_yaw", _f64), pa.field("aim_x", _f64), pa.field("aim_y", _f64),
     pa.field("proposal_source", _s),
     *_branch("learner"),
     pa.field("oracle_abstained", _b),
@@ -58,3 +62,14 @@ EVALS = pa.schema([
 ], metadata={"sparq_replay.schema_version": str(SCHEMA_VERSION), "sparq_replay.table": "evals"})
 
 TABLES: dict[str, pa.Schema] = {"steps": STEPS, "episodes": EPISODES, "evals": EVALS}
+
+ADDED_IN_2 = {"steps": ("cube_yaw", "aim_x", "aim_y")}
+"""Columns that version 2 added, per table."""
+
+
+def version_1(table: str) -> pa.Schema:
+    """The schema a version-1 file of ``table`` has."""
+    schema = TABLES[table]
+    for name in ADDED_IN_2.get(table, ()):
+        schema = schema.remove(schema.get_field_index(name))
+    return schema

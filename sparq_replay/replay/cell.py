@@ -29,6 +29,7 @@ from sparq_replay.metrics import budget_metrics
 from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import budget_queries, build_gate
 from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
+from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
 
 
@@ -61,18 +62,9 @@ class CellResult:
     """The policy's stated reason for each query (e.g. SPARQ's 'worsening' or 'stagnation')."""
 
 
-def sparq_cooldown_for(budget_pct: float) -> int:
-    """The paper's tuning rule: pick C so that the query rate tracks b. While stagnant SPARQ queries every
-    C + 1 steps, so C = round(100 / b) - 1."""
-    return max(0, round(100.0 / budget_pct) - 1) if budget_pct > 0 else 0
-
-
 def cell_query_config(base: QueryConfig, spec: CellSpec) -> QueryConfig:
-    """The log's query parameters with the cell's budget (random's p = b / 100; SPARQ's C tuned if asked)."""
-    changes: dict[str, Any] = {"budget_pct": spec.budget_pct, "random_p": min(1.0, spec.budget_pct / 100.0)}
-    if spec.sparq_tuning == "rate":
-        changes["cooldown"] = sparq_cooldown_for(spec.budget_pct)
-    return dataclasses.replace(base, **changes)
+    """The log's query parameters with the cell's budget, by the one rule online runs share."""
+    return query_config_for(base, spec.budget_pct, spec.sparq_tuning)
 
 
 @cache

@@ -15,6 +15,7 @@ import numpy as np
 
 from sparq_replay.config import CampaignConfig, from_dict
 from sparq_replay.log.reader import LogError, RunLog, list_runs, open_run
+from sparq_replay.sim.env import AttemptState
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,22 @@ class ReplayLog:
     abstained: np.ndarray
     learner: Branch
     oracle: Branch
+    cube_pose: np.ndarray
+    """[steps, 3]: the pre-attempt cube (x, y, yaw); NaN in a version-1 log, which did not record it."""
+    aim: np.ndarray
+    """[steps, 2]: the pre-attempt aim point (m); NaN in a version-1 log."""
+
+    @property
+    def has_state(self) -> bool:
+        """Whether the log holds the full pre-attempt state (schema version 2 on), so an attempt can be
+        simulated again from any logged step."""
+        return not (np.isnan(self.cube_pose).any() or np.isnan(self.aim).any())
+
+    def state(self, i: int) -> AttemptState:
+        """The pre-attempt state of step ``i``."""
+        x, y, yaw = self.cube_pose[i]
+        return AttemptState(int(self.episode[i]), int(self.t[i]), (float(x), float(y), float(yaw)),
+                            (float(self.aim[i, 0]), float(self.aim[i, 1])))
 
     @property
     def steps(self) -> int:
@@ -81,6 +98,9 @@ def load_replay_log(path: Path) -> ReplayLog:
         config = from_dict(CampaignConfig, run.manifest.config, "manifest config")
     except (ValueError, TypeError) as err:
         raise LogError(f"{path}: manifest config unreadable: {err}") from err
+    if not config.log.dense:
+        raise LogError(f"{path} is not a dense log (log.dense = false: only the executed branch was simulated); "
+                       "a replay needs both branches")
     steps = run.read("steps").sort_by("step")
     if steps.num_rows != run.manifest.steps_done or steps.num_rows == 0:
         raise LogError(f"{path}: {steps.num_rows} step rows, manifest says {run.manifest.steps_done}")
@@ -94,7 +114,15 @@ def load_replay_log(path: Path) -> ReplayLog:
         episode=cols["episode"].astype(np.int64), t=cols["t"].astype(np.int64),
         abstained=cols["oracle_abstained"].astype(bool), learner=_branch(cols, "learner"),
         oracle=_branch(cols, "oracle"),
+        cube_pose=np.stack([_floats(cols[c]) for c in ("cube_x", "cube_y", "cube_yaw")], axis=1),
+        aim=np.stack([_floats(cols["aim_x"]), _floats(cols["aim_y"])], axis=1),
     )
+
+
+def _floats(column: np.ndarray) -> np.ndarray:
+    """A float column with nulls (a version-1 log's missing state) as NaN."""
+    return np.array([np.nan if v is None else v for v in column], dtype=np.float64) if column.dtype == object \
+        else column.astype(np.float64)
 
 
 def resolve_log(log: Path | None, runs_root: Path) -> tuple[Path, ReplayLog]:

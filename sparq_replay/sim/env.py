@@ -47,15 +47,39 @@ class AttemptOutcome:
     """The cube's resting pose (x, y, yaw) after the attempt: the next state's cube."""
 
 
+def as_executed(action: np.ndarray) -> np.ndarray:
+    """The action the env receives when SB3 executes ``action`` (stored in [-1, 1]): SB3 unscales it onto the
+    action space, ``low + 0.5 * (a + 1) * (high - low)`` in float32, which can move its last bit."""
+    low, high = np.float32(-1.0), np.float32(1.0)
+    return low + (0.5 * (np.asarray(action, dtype=np.float32) + 1.0) * (high - low))
+
+
+@dataclass(frozen=True)
+class AttemptState:
+    """Everything an attempt's outcome depends on besides its action (the log's pre-attempt columns)."""
+
+    episode: int
+    attempt: int
+    """Attempts already made in the episode (the log's ``t``)."""
+    cube_pose: tuple[float, float, float]
+    """The committed cube pose (x, y, yaw) the attempt starts from."""
+    aim: tuple[float, float]
+    """Where the tool centre point last closed (the shaping potential's reference)."""
+
+
 class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
     """UR5 cube picking in PyBullet (DIRECT mode, one simulator per env)."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
 
-    def __init__(self, config: EnvConfig | None = None, gamma: float = 0.7, seed: int = 0, stream: int = 0) -> None:
+    def __init__(self, config: EnvConfig | None = None, gamma: float = 0.7, seed: int = 0, stream: int = 0,
+                 cube_seed: int | None = None) -> None:
         self.config = config or EnvConfig()
         self.gamma = gamma
-        self.seed_value = seed
+        self.cube_seed = cube_seed
+        """When set, the cube sequence is this seed's, whatever seed ``reset`` is given (SB3 reseeds its env with
+        the learner's seed: this keeps the cubes apart from the learner)."""
+        self.seed_value = seed if cube_seed is None else cube_seed
         self.stream = stream
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -84,7 +108,7 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         options = options or {}
         if seed is not None:
-            self.seed_value = seed
+            self.seed_value = seed if self.cube_seed is None else self.cube_seed
             self.episode = -1
         self.episode = int(options.get("episode", self.episode + 1))
         x, y = options.get("cube_xy") or spawn_position(self.seed_value, self.episode, self.stream,
@@ -112,6 +136,20 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         """Simulate ``action`` from the current state; nothing is committed, so the next attempt (which
         restores the snapshot and the committed cube pose) is exactly what it would have been without it."""
         return self._attempt(action)
+
+    def state(self) -> AttemptState:
+        """The state the next attempt starts from."""
+        return AttemptState(self.episode, self.attempt, self._cube_pose, self._aim)
+
+    def attempt_from(self, state: AttemptState, action: np.ndarray) -> AttemptOutcome:
+        """Simulate ``action`` from a given (e.g. logged) state; the env's own state is left as it was."""
+        saved = (self.episode, self.attempt, self._cube_pose, self._aim)
+        self.episode, self.attempt, self._cube_pose, self._aim = (state.episode, state.attempt, state.cube_pose,
+                                                                  state.aim)
+        try:
+            return self._attempt(action)
+        finally:
+            self.episode, self.attempt, self._cube_pose, self._aim = saved
 
     def cube_xy(self) -> tuple[float, float]:
         """Ground truth: the cube's committed (x, y) in metres (the oracle's privileged access)."""

@@ -1,0 +1,37 @@
+"""A query policy at a budget: the one definition that ``collect --budget``, the replay's cells and
+``validate`` share, so that an online run and the replay cell that estimates it ask under the same rule.
+
+At budget b % (of the run's steps) the hard cap is B = floor(b / 100 * N) and:
+
+* ``random`` queries with probability p = b / 100, so that its rate tracks the budget instead of spending it
+  in the first steps (a campaign's own ``random_p``, e.g. 0.25, would be gone after N * b / 25 steps);
+* ``sparq`` keeps its patience and worsening threshold; its cooldown C follows the paper's rate rule when
+  ``sparq_tuning`` is ``"rate"`` (while stagnant SPARQ queries every C + 1 steps, so C = round(100 / b) - 1),
+  or stays the base config's C when it is ``"fixed"``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from sparq_replay.config import ConfigError, QueryConfig
+
+SPARQ_TUNINGS = ("rate", "fixed")
+
+
+def sparq_cooldown_for(budget_pct: float) -> int:
+    """The paper's tuning rule: C = round(100 / b) - 1, so that SPARQ's stagnant query rate tracks b."""
+    return max(0, round(100.0 / budget_pct) - 1) if budget_pct > 0 else 0
+
+
+def query_config_for(base: QueryConfig, budget_pct: float, sparq_tuning: str = "rate") -> QueryConfig:
+    """``base`` with the budget b %: random's p = b / 100, SPARQ's C by ``sparq_tuning``."""
+    if sparq_tuning not in SPARQ_TUNINGS:
+        raise ConfigError(f"sparq tuning must be one of {', '.join(SPARQ_TUNINGS)}, got {sparq_tuning!r}")
+    if not 0.0 <= budget_pct <= 100.0:
+        raise ConfigError(f"budget must be in [0, 100] %, got {budget_pct:g}")
+    changes: dict[str, Any] = {"budget_pct": budget_pct, "random_p": min(1.0, budget_pct / 100.0)}
+    if sparq_tuning == "rate":
+        changes["cooldown"] = sparq_cooldown_for(budget_pct)
+    return dataclasses.replace(base, **changes)
