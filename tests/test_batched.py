@@ -140,3 +140,40 @@ def test_the_sb3_methods_we_override_keep_their_signatures():
     store = list(inspect.signature(SAC._store_transition).parameters)
     assert sample == ["self", "learning_starts", "action_noise", "n_envs"]
     assert store == ["self", "replay_buffer", "buffer_action", "new_obs", "reward", "dones", "infos"]
+
+
+def test_own_proposal_cells_with_the_batched_learner_equal_the_sb3_cells(tiny_no_oracle_run):
+    """The own-proposal replay (each cell's own learner proposes, its attempt simulated from the logged state)
+    draws its proposals from the learners' generators: batched and SB3 members still give the same cells."""
+    log = load_replay_log(tiny_no_oracle_run)
+    specs = [CellSpec(p, 20.0, s, str(tiny_no_oracle_run), curve_points=1, eval_episodes=2, replay="own")
+             for p in ("no_oracle", "random", "sparq", "uncertainty") for s in (0, 3)]
+    batched, _ = run_cells(specs, log, learner="batched")
+    drop = lambda row: {k: v for k, v in row.items() if k != "wall_time"}  # noqa: E731
+    for spec, got in zip(specs, batched, strict=True):
+        ref, _ = run_cell(spec, log, learner="sb3")
+        assert got.queries == ref.queries and got.curve == ref.curve and drop(got.row) == drop(ref.row), spec
+
+
+def test_an_own_proposal_cell_of_the_logs_own_policy_and_seed_is_the_logged_run(tiny_no_oracle_run):
+    """Replayed with its own seed, own proposals and no queries, a no_oracle log is its own online run again:
+    the learner proposes what the logged one proposed and sees what it saw, so the evaluations agree (to the
+    last digits that PyBullet's trace across attempts can move, see tests/test_state.py)."""
+    log = load_replay_log(tiny_no_oracle_run)
+    every = log.config.eval.every
+    spec = CellSpec("no_oracle", 0.0, log.run.manifest.seed, str(tiny_no_oracle_run),
+                    curve_points=log.steps // every, eval_episodes=log.config.eval.episodes, replay="own")
+    result, _ = run_cell(spec, log, learner="batched")
+    online = log.run.read("evals").to_pylist()
+    assert [c["step"] for c in result.curve] == [e["step"] for e in online]
+    for c, e in zip(result.curve, online, strict=True):
+        assert c["success_rate"] == e["success_rate"] and abs(c["mean_return"] - e["mean_return"]) < 1e-6
+
+
+def test_a_version_1_log_is_refused_by_the_own_proposal_replay_only():
+    from .test_state import V1_LOG
+
+    log = load_replay_log(V1_LOG)
+    run_cell(CellSpec("random", 20.0, 0, str(V1_LOG), curve_points=1, eval_episodes=1), log, learner="batched")
+    with pytest.raises(ValueError, match="pre-attempt state"):
+        run_cell(CellSpec("random", 20.0, 0, str(V1_LOG), curve_points=1, eval_episodes=1, replay="own"), log)

@@ -22,32 +22,26 @@ V1_LOG = DATA / "v1-log" / "tiny-no_oracle-s0"
 
 
 def test_every_logged_branch_is_simulated_again_from_the_logged_state(tiny_run):
-    """Simulated again in isolation from its logged state, every branch gives the logged outcome: the same
-    success and episode end, the same distance and reward to within 1e-5, the next cube (after a miss) to within
-    0.2 mm, and most of them bit for bit. PyBullet keeps a trace of the previous attempts that ``restoreState``
-    does not undo: replayed in the log's own order they are bit-equal, in isolation a few differ slightly."""
+    """Simulated again in isolation from its logged state, every branch gives the logged outcome bit for bit:
+    an attempt is a function of its pre-attempt state and action only (``CubeTask.forget_contacts``)."""
     log = load_replay_log(tiny_run)
     assert log.has_state
     env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
-    checked, exact, which = 0, 0, log.run.read("steps").column("executed").to_pylist()
+    checked, which = 0, log.run.read("steps").column("executed").to_pylist()
     for i in range(log.steps):
         executed = log.oracle if which[i] == "oracle" else log.learner
         for branch, present in ((log.learner, True), (log.oracle, not log.abstained[i])):
             if not present:
                 continue
             out = env.attempt_from(log.state(i), as_executed(branch.action[i]))
-            assert (out.success, out.terminated, out.truncated) == (
-                branch.success[i], branch.terminated[i], branch.truncated[i]), i
-            assert abs(out.dist - branch.dist[i]) < 1e-5 and abs(out.reward - branch.reward[i]) < 1e-4, i
-            if not out.success:  # a lifted cube swings in the fingers (mm); a terminal next state is never bootstrapped
-                assert np.abs(out.obs - branch.next_obs[i]).max() < 1e-3, i  # 0.2 mm
             # The executed reward passed through SB3's float32 vec-env buffer; the other branch's is logged in full.
             reward = np.float32(out.reward) if branch is executed else out.reward
-            exact += int(out.dist == branch.dist[i] and reward == (np.float32(branch.reward[i])
-                                                                    if branch is executed else branch.reward[i]))
+            assert (reward, out.success, out.dist, out.terminated, out.truncated) == (
+                branch.reward[i], branch.success[i], branch.dist[i], branch.terminated[i], branch.truncated[i]), i
+            assert np.array_equal(out.obs.astype(np.float32), branch.next_obs[i]), i
             checked += 1
     env.close()
-    assert checked == 2 * log.steps and exact >= 0.95 * checked, (exact, checked)
+    assert checked == 2 * log.steps
 
 
 def test_cube_seed_sets_the_cubes_apart_from_the_learner(tmp_path, tiny_no_oracle_run):

@@ -37,7 +37,14 @@ class Learner(Protocol):
         ...
 
     def diagnostics(self, obs: np.ndarray, action: np.ndarray) -> list[LearnerDiagnostics]:
-        """Every member's critics and actor on the same (obs, action): min Q, |Q1 - Q2|, log-prob, alpha."""
+        """Every member's critics and actor at ``obs`` and ``action`` (one action for all, or one row per
+        member): min Q, |Q1 - Q2|, log-prob, alpha."""
+        ...
+
+    def propose(self, obs: np.ndarray, step: int) -> np.ndarray:
+        """Every member's own proposal at ``obs`` as SB3's ``_sample_action`` makes it at step ``step``: a
+        uniform draw from its seeded action space before ``learning_starts``, then a sample of its actor, in
+        the stored [-1, 1] scale; [K, act]. Draws from each member's generators in SB3's order."""
         ...
 
     def actor(self, member: int) -> Callable[[np.ndarray], np.ndarray]:

@@ -18,6 +18,7 @@ Where SB3 does something surprising, it is kept and marked ``SB3:`` below.
 
 from __future__ import annotations
 
+import copy
 import math
 import random
 from collections.abc import Callable, Sequence
@@ -214,6 +215,9 @@ class BatchedSAC:
         init, alpha0 = _parse_ent_coef(config.ent_coef)
         policies, self.noise = [], []
         self.index_rngs = [np.random.RandomState(s) for s in seeds]  # SB3 samples np.random after seeding
+        self.spaces = [copy.deepcopy(action_space) for _ in seeds]  # SAC(seed=s) seeds its action space
+        for space, s in zip(self.spaces, seeds, strict=True):
+            space.seed(s)
         for s in seeds:
             saved = (random.getstate(), np.random.get_state(), torch.get_rng_state())  # the caller's, restored
             set_random_seed(s)
@@ -352,7 +356,7 @@ class BatchedSAC:
     def diagnostics_arrays(self, obs: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, ...]:
         """Every member at the same (obs, action): min Q, |Q1 - Q2|, the actor's log-prob, alpha; each [K]."""
         o = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(1, -1)).expand(self.k, -1).contiguous()
-        a = torch.as_tensor(np.asarray(action, dtype=np.float32).reshape(1, -1)).expand(self.k, -1).contiguous()
+        a = torch.as_tensor(np.asarray(action, dtype=np.float32).reshape(-1, self.act_dim)).expand(self.k, -1).contiguous()
         with torch.no_grad():
             q = self._q(self.critic, o[:, None, :], a[:, None, :])
             mean, log_std = self._dist_params(o[:, None, :])
@@ -370,6 +374,32 @@ class BatchedSAC:
     def diagnostics(self, obs: np.ndarray, action: np.ndarray) -> list[LearnerDiagnostics]:
         """As SB3's (``GatedSAC.diagnostics``) for every member, from one batched critic and actor call."""
         return [LearnerDiagnostics(*map(float, row)) for row in zip(*self.diagnostics_arrays(obs, action), strict=True)]
+
+    def propose(self, obs: np.ndarray, step: int) -> np.ndarray:
+        """As SB3's ``_sample_action``: before ``learning_starts`` a uniform draw of the member's own action space
+        (seeded as ``SAC(seed=s)`` seeds it), then ``predict(deterministic=False)`` -- the actor on a copy of the
+        member's weights (``nn.Linear``, as SB3 computes it), one draw of its noise generator, tanh, unscaled --
+        and SB3's ``scale_action`` back to the stored scale; [K, act] float32."""
+        low, high = self.action_low, self.action_high
+        if step < self.config.learning_starts:
+            unscaled = np.stack([space.sample() for space in self.spaces])
+        else:
+            rows = []
+            with torch.no_grad():
+                for k in range(self.k):
+                    x = torch.as_tensor(np.asarray(obs[k], dtype=np.float32).reshape(1, -1))
+                    for layer in self.actor_body:
+                        x = torch.relu(torch.nn.functional.linear(x, layer.weight[k], layer.bias[k, 0]))
+                    mean = torch.nn.functional.linear(x, self.actor_mu.weight[k], self.actor_mu.bias[k, 0])
+                    log_std = torch.clamp(torch.nn.functional.linear(x, self.actor_log_std.weight[k],
+                                                                     self.actor_log_std.bias[k, 0]),
+                                          LOG_STD_MIN, LOG_STD_MAX)
+                    std = torch.ones_like(mean) * log_std.exp()
+                    eps = torch.empty(mean.shape).normal_(generator=self.noise[k])
+                    rows.append(torch.tanh(mean + eps * std).numpy().reshape(-1))
+            scaled = np.stack(rows)
+            unscaled = low + (0.5 * (scaled + 1.0) * (high - low))
+        return (2.0 * ((unscaled - low) / (high - low)) - 1.0).astype(np.float32)
 
     def add(self, members: np.ndarray, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray,
             reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray) -> None:

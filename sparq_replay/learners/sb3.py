@@ -7,13 +7,14 @@ runs, each as if it ran alone right after ``SAC(seed=s)`` was built.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3.common.logger import configure
+from stable_baselines3.common.logger import Logger
 
 from sparq_replay.config import LearnerConfig
 from sparq_replay.learner import GatedSAC, sac_kwargs
@@ -31,7 +32,10 @@ class SB3Learner:
         for s in seeds:
             # SB3 wraps ``env`` only to read its spaces here: the replay never steps it through the model.
             model = GatedSAC("MlpPolicy", env, seed=s, verbose=0, device="cpu", **sac_kwargs(config))
-            model.set_logger(configure(None, []))
+            model.set_logger(Logger(None, []))  # configure(None, []) would leave an empty folder in /tmp per member
+            # Members share ``env``'s action space; each gets its own, seeded as SAC(seed=s) seeds it.
+            model.action_space = copy.deepcopy(env.action_space)
+            model.action_space.seed(s)
             self.models.append(model)
             self._rng.append((np.random.get_state(), torch.get_rng_state()))
         np.random.set_state(outer[0])
@@ -57,7 +61,24 @@ class SB3Learner:
         torch.set_rng_state(outer[1])
 
     def diagnostics(self, obs: np.ndarray, action: np.ndarray) -> list[LearnerDiagnostics]:
-        return [m.diagnostics(obs, action) for m in self.models]
+        actions = np.broadcast_to(np.asarray(action, dtype=np.float32), (self.k, np.asarray(action).shape[-1]))
+        return [m.diagnostics(obs, actions[k]) for k, m in enumerate(self.models)]
+
+    def propose(self, obs: np.ndarray, step: int) -> np.ndarray:
+        outer = (np.random.get_state(), torch.get_rng_state())
+        out = []
+        for k, model in enumerate(self.models):
+            np.random.set_state(self._rng[k][0])
+            torch.set_rng_state(self._rng[k][1])
+            if step < model.learning_starts:  # SB3's _sample_action: uniform, then scaled
+                unscaled = np.array([model.action_space.sample()])
+            else:
+                unscaled, _ = model.predict(np.asarray(obs[k], dtype=np.float32)[None, :], deterministic=False)
+            out.append(model.policy.scale_action(unscaled)[0])
+            self._rng[k] = (np.random.get_state(), torch.get_rng_state())
+        np.random.set_state(outer[0])
+        torch.set_rng_state(outer[1])
+        return np.stack(out).astype(np.float32)
 
     def actor(self, member: int) -> Callable[[np.ndarray], np.ndarray]:
         model = self.models[member]

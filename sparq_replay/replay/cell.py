@@ -31,6 +31,57 @@ from sparq_replay.querying.gate import budget_queries, build_gate
 from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
 from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
+from sparq_replay.sim.env import PickCubeEnv, as_executed
+
+REPLAY_MODES = ("logged", "own-actions", "own")
+"""What an unqueried step of a cell executes and what its policy's progress statistics see:
+
+* ``logged``: the log's learner branch (the logged learner's proposal and its outcome), the default;
+* ``own``: the cell's own learner's proposal, simulated again from the logged pre-attempt state (schema 2),
+  and the policy's progress statistics from those outcomes;
+* ``own-actions``: the own proposals and outcomes for the learner, but the progress statistics of ``logged``
+  (so that the two effects can be told apart in ``validate``'s decomposition).
+
+In every mode a queried step executes the oracle's logged branch, and the states, cubes and episode boundaries
+are the log's."""
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """One executed transition's outcome as a cell stores it."""
+
+    next_obs: np.ndarray
+    reward: float
+    success: bool
+    dist: float
+    terminated: bool
+    truncated: bool
+
+    @classmethod
+    def of(cls, branch: Branch, i: int) -> _Outcome:
+        return cls(branch.next_obs[i], float(branch.reward[i]), bool(branch.success[i]), float(branch.dist[i]),
+                   bool(branch.terminated[i]), bool(branch.truncated[i]))
+
+
+class _Resimulator:
+    """The own-proposal modes' physics: an attempt simulated from a logged pre-attempt state."""
+
+    def __init__(self, log: ReplayLog) -> None:
+        if not log.has_state:
+            raise ValueError(f"{log.run.path} is a schema version {log.run.manifest.schema_version} log without the "
+                             "pre-attempt state; the own-proposal replay needs a log collected by sparq-replay 0.3 "
+                             "or later (schema 2)")
+        self.log = log
+        self.env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
+
+    def attempt(self, i: int, action: np.ndarray) -> _Outcome:
+        out = self.env.attempt_from(self.log.state(i), as_executed(action))
+        # Online the executed reward passes SB3's float32 vec-env buffer before Eq. 1 is applied to it.
+        return _Outcome(out.obs.astype(np.float32), float(np.float32(out.reward)), out.success, out.dist,
+                        out.terminated, out.truncated)
+
+    def close(self) -> None:
+        self.env.close()
 
 
 @dataclass(frozen=True)
@@ -44,11 +95,14 @@ class CellSpec:
     curve_points: int = 4
     eval_episodes: int = 50
     sparq_tuning: str = "rate"
+    replay: str = "logged"
+    """What an unqueried step executes (:data:`REPLAY_MODES`)."""
 
     @property
     def cell_id(self) -> str:
         """Stable folder name of the cell."""
-        return safe_name(f"{self.policy}-b{self.budget_pct:g}-s{self.seed}")
+        mode = "" if self.replay == "logged" else f"-{self.replay}"
+        return safe_name(f"{self.policy}-b{self.budget_pct:g}-s{self.seed}{mode}")
 
 
 @dataclass(frozen=True)
@@ -121,40 +175,50 @@ def run_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: 
         return evaluators[episodes]
 
     model = make_learner(learner, lc, evaluator(specs[0].eval_episodes).env, [s.seed for s in specs], 2 * n)
+    modes = {s.replay for s in specs}
+    if len(modes) != 1 or not modes <= set(REPLAY_MODES):
+        raise ValueError(f"cells of one lockstep walk share one replay mode of {REPLAY_MODES}, got {sorted(modes)}")
+    mode = modes.pop()
+    resim = _Resimulator(log) if mode != "logged" else None
     over = log.episode_over()
     any_reads = any(m.reads_diagnostics for m in members)
     everyone = np.arange(len(members))
     for i in range(n):
-        obs, proposal = log.obs[i], log.learner.action[i]
-        diags = model.diagnostics(obs, proposal) if any_reads else [UNREAD] * len(members)
-        shadow, executed = [], []
+        obs = log.obs[i]
+        proposals = model.propose(np.tile(obs, (len(members), 1)), i) if resim else \
+            np.tile(log.learner.action[i], (len(members), 1))
+        diags = model.diagnostics(obs, proposals) if any_reads else [UNREAD] * len(members)
+        shadow: list[tuple[int, np.ndarray, float, _Outcome]] = []
+        executed: list[tuple[np.ndarray, float, _Outcome]] = []
         for k, m in enumerate(members):
+            proposal = proposals[k]
             ctx = m.gate.context(i, int(log.episode[i]), int(log.t[i]), obs, proposal,
                                  diags[k] if m.reads_diagnostics else UNREAD)
             decision = m.gate.decide(ctx)
             oracle_exec = decision.query and not log.abstained[i]
-            b = log.oracle if oracle_exec else log.learner
-            reward = float(b.reward[i])
+            logged = _Outcome.of(log.oracle if oracle_exec else log.learner, i)
+            out = resim.attempt(i, proposal) if resim and not oracle_exec else logged
             if decision.query:
                 m.queries.append(i)
                 m.reasons.append(decision.reason)
-            sr = step_rewards(reward, decision.query, oracle_exec, proposal, log.oracle.action[i], lc)
+            sr = step_rewards(out.reward, decision.query, oracle_exec, proposal, log.oracle.action[i], lc)
             if not math.isnan(sr.reward_shadow):  # the shadow first, as SB3 stores it online
-                shadow.append((k, sr.reward_shadow, b))
-            executed.append((sr.reward_eff, b))
-            m.gate.observe(reward, float(b.dist[i]), bool(over[i]))
-            m.stream_return += reward
-            m.stream_successes += int(b.success[i])
+                shadow.append((k, proposal, sr.reward_shadow, out))
+            executed.append((log.oracle.action[i] if oracle_exec else proposal, sr.reward_eff, out))
+            seen = logged if mode == "own-actions" else out
+            m.gate.observe(seen.reward, seen.dist, bool(over[i]))
+            m.stream_return += out.reward
+            m.stream_successes += int(out.success)
         if shadow:
-            ks = np.array([k for k, _, _ in shadow])
-            _add(model, ks, i, obs, np.tile(proposal, (len(ks), 1)), [r for _, r, _ in shadow], [b for _, _, b in shadow])
-        _add(model, everyone, i, obs, np.stack([b.action[i] for _, b in executed]), [r for r, _ in executed],
-             [b for _, b in executed])
+            _add(model, np.array([k for k, *_ in shadow]), obs, [(a, r, o) for _, a, r, o in shadow])
+        _add(model, everyone, obs, executed)
         if i + 1 > lc.learning_starts and (i + 1) % lc.train_freq == 0:
             model.train(gradient_steps=lc.gradient_steps, batch_size=lc.batch_size)
         for k, m in enumerate(members):
             if i + 1 in m.curve_at:
                 m.curve.append(_curve_row(m.spec, i + 1, evaluator(m.spec.eval_episodes).evaluate(model.actor(k))))
+    if resim:
+        resim.close()
     finals = []
     for k, m in enumerate(members):
         finals.append(evaluator(m.spec.eval_episodes).evaluate(model.actor(k)))
@@ -171,11 +235,12 @@ def run_cell(spec: CellSpec, log: ReplayLog | None = None, learner: str = "sb3")
     return results[0], model
 
 
-def _add(model: Learner, members: np.ndarray, i: int, obs: np.ndarray, actions: np.ndarray, rewards: list[float],
-         branches: list[Branch]) -> None:
-    model.add(members, np.tile(obs, (len(members), 1)), np.stack([b.next_obs[i] for b in branches]), actions,
-              np.asarray(rewards, dtype=np.float64), np.array([b.terminated[i] for b in branches]),
-              np.array([b.truncated[i] for b in branches]))
+def _add(model: Learner, members: np.ndarray, obs: np.ndarray,
+         rows: Sequence[tuple[np.ndarray, float, _Outcome]]) -> None:
+    """One transition (action, reward, outcome) per listed member, all from the step's observation."""
+    model.add(members, np.tile(obs, (len(members), 1)), np.stack([o.next_obs for _, _, o in rows]),
+              np.stack([a for a, _, _ in rows]), np.asarray([r for _, r, _ in rows], dtype=np.float64),
+              np.array([o.terminated for _, _, o in rows]), np.array([o.truncated for _, _, o in rows]))
 
 
 def _result(m: _Member, log: ReplayLog, final: EvalResult, wall_time: float) -> CellResult:

@@ -38,9 +38,9 @@ def plan_chunks(cells: Sequence[CellSpec], learner: str, jobs: int, chunk: int) 
     ``jobs`` balanced chunks of at most ``chunk`` (so no core idles at the end while one chunk runs alone)."""
     if learner == "sb3":
         return [[c] for c in cells]
-    by_log: dict[str, list[CellSpec]] = {}
+    by_log: dict[tuple[str, str], list[CellSpec]] = {}  # a walk shares its log and its replay mode
     for c in cells:
-        by_log.setdefault(c.log, []).append(c)
+        by_log.setdefault((c.log, c.replay), []).append(c)
     out = []
     for group in by_log.values():
         n_chunks = min(jobs * math.ceil(len(group) / (jobs * chunk)), len(group))

@@ -169,6 +169,7 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         return to_normalised(x, y)
 
     def _begin_attempt(self) -> None:
+        self.task.forget_contacts()
         self.sim.restore_state(self._pristine)
         self.task.place(*self._cube_pose)
 

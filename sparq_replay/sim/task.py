@@ -79,6 +79,17 @@ class CubeTask:
         self.body = sim.load_urdf("cube", ASSETS / "cube.urdf", position=(0.5, 0.0, CUBE_REST_Z))
         sim.client.changeDynamics(self.body, -1, lateralFriction=1.0)
 
+    def forget_contacts(self) -> None:
+        """Drop the cube's cached contact manifolds. ``restoreState`` does not reset them, and the solver warm-
+        starts from them, so without this an attempt's outcome carried a trace (in the 7th digit) of the
+        attempts before it; with it an attempt is a function of its state and action only (tests/test_state.py).
+        Collision filtering off, one collision pass (its pairs and their manifolds go), then Bullet's default
+        filter of a dynamic body back on."""
+        c = self.sim.client
+        c.setCollisionFilterGroupMask(self.body, -1, 0, 0)
+        c.performCollisionDetection()
+        c.setCollisionFilterGroupMask(self.body, -1, 1, -1)
+
     def place(self, x: float, y: float, yaw: float = 0.0) -> None:
         """Put the cube at rest on the table at (x, y) with the given yaw."""
         c = self.sim.client
