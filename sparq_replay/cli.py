@@ -28,8 +28,9 @@ app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable und
 
 
 def out_console() -> Console:
-    """Standard output (made per call, so the terminal width is read when the command runs)."""
-    return Console()
+    """Standard output (made per call, so the terminal width is read when the command runs). Not a terminal
+    (a pipe, a file), it is as wide as a table needs, so that no number is cut to fit 80 columns."""
+    return Console() if sys.stdout.isatty() else Console(width=1000)
 
 
 def err_console() -> Console:
@@ -275,6 +276,85 @@ def explain(
     for f in report.findings:
         out_console().print(f"[bold]{f.title}[/bold]\n{f.sentence}\n", highlight=False)
     out_console().print("report: " + ", ".join(str(p) for p in report.paths.values()))
+
+
+@app.command()
+def validate(
+    log: Annotated[Path | None, typer.Option("--log", help="Run folder whose replay is checked (default: the newest "
+                                             "complete no_oracle run under --runs).")] = None,
+    runs_root: Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")] = Path("runs"),
+    budgets: Annotated[str, typer.Option("--budgets", help="Budgets in %, comma-separated.")] = "5,10",
+    policy: Annotated[str, typer.Option("--policy", "-p", help="Causal policies, comma-separated.")] = "random,always,sparq",
+    seeds: Annotated[int, typer.Option("--seeds", help="Seeds a side (the log's seed + 1, + 2, ...).")] = 5,
+    cubes: Annotated[str, typer.Option("--cubes", help="Online runs on the log's cubes ('log': like with like) "
+                                       "and/or on fresh cubes ('fresh': what a user predicts).")] = "log,fresh",
+    replay: Annotated[str, typer.Option("--replay", help="Replay modes: 'logged' (the default replay), 'own' (own "
+                                        "proposals simulated again from the logged states), 'own-actions' (own "
+                                        "proposals, logged progress statistics).")] = "logged,own",
+    sparq_tuning: Annotated[str, typer.Option("--sparq-tuning", help="'rate' or 'fixed', on both sides.")] = "rate",
+    last_k: Annotated[int, typer.Option("--last-k", help="The steadier outcome: mean over the last k evaluations.")] = 3,
+    out: Annotated[Path | None, typer.Option("--out", help="Folder (default results/validate-<log run>).")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Runs and cell walks in parallel (default: cores).")] = 0,
+    force: Annotated[bool, typer.Option("--force", help="Reuse --out even if it holds other settings.")] = False,
+) -> None:
+    """Measure the replay against online runs of the same policies, budgets and seeds; decompose its error."""
+    import os
+
+    from sparq_replay.replay.frontier import validate_budgets
+    from sparq_replay.replay.stream import resolve_log
+    from sparq_replay.validate.plan import ValidationPlan, default_folder
+    from sparq_replay.validate.run import validate as run_validate
+
+    budget_values = guarded(lambda: validate_budgets(parse_list(budgets, float, "--budgets")))
+    if seeds < 1 or last_k < 1 or jobs < 0:
+        fail("--seeds and --last-k must be >= 1, --jobs >= 0")
+    if sparq_tuning not in SPARQ_TUNINGS:
+        fail(f"--sparq-tuning must be one of {', '.join(SPARQ_TUNINGS)}, got {sparq_tuning!r}")
+    log_dir, replay_log = guarded(lambda: resolve_log(log, runs_root))
+    plan = guarded(lambda: ValidationPlan.for_log(
+        log_dir, replay_log, parse_list(policy, str, "--policy"), budget_values, seeds,
+        cubes=parse_list(cubes, str, "--cubes"), replays=parse_list(replay, str, "--replay"),
+        sparq_tuning=sparq_tuning, last_k=last_k))
+    folder = out or default_folder(replay_log.run.manifest.run_id)
+    n_jobs = jobs or os.cpu_count() or 1
+    console = err_console()
+    with _bar(console) as bar:
+        tasks: dict[str, Any] = {}
+
+        def progress(label: str, done: int, total: int) -> None:
+            if label not in tasks:
+                tasks[label] = bar.add_task(label, total=total, last="")
+            bar.update(tasks[label], completed=done, total=total)
+
+        try:
+            result = guarded(lambda: run_validate(plan, replay_log, folder, _runner(n_jobs), n_jobs, progress, force))
+        except KeyboardInterrupt:
+            console.print(f"interrupted: finished cells and runs are kept in {folder}; run the same command to resume")
+            raise typer.Exit(130) from None
+    table = Table(title="replay against online runs (final held-out success; replay - online paired by seed)")
+    for col in ("replay", "cubes", "policy", "budget %", "online [95% CI]", "replay [95% CI]", "difference [95% CI]",
+                "verdict", "seeds"):
+        table.add_column(col)
+    for r in result.comparison:
+        if r["outcome"] == "final":
+            table.add_row(r["replay"], r["cubes"], r["policy"], f"{r['budget_pct']:g}",
+                          _mean_ci(r["online"], r["online_ci_low"], r["online_ci_high"]),
+                          _mean_ci(r["replay_mean"], r["replay_ci_low"], r["replay_ci_high"]),
+                          _mean_ci(r["diff"], r["diff_ci_low"], r["diff_ci_high"], signed=True), r["verdict"],
+                          str(r["paired_seeds"]))
+    out_console().print(table)
+    for r in result.ranks:
+        if r["outcome"] == "final":
+            out_console().print(f"{r['replay']}, {r['cubes']} cubes, {r['budget_pct']:g} %: Kendall tau "
+                                f"{r['kendall_tau']:+.2f}; online {r['order_online']}; replay {r['order_replay']}",
+                                highlight=False)
+    out_console().print("report: " + ", ".join(str(p) for p in result.paths.values()), highlight=False)
+
+
+def _mean_ci(mean: float, lo: float, hi: float, signed: bool = False) -> str:
+    fmt = "{:+.3f}" if signed else "{:.3f}"
+    interval = "n/a" if lo != lo or hi != hi else f"{lo:.3f}, {hi:.3f}"
+    return f"{fmt.format(mean)} [{interval}]"
 
 
 RunsOption = Annotated[Path, typer.Option("--runs", help="Folder of runs (one sub-folder per run).")]

@@ -54,6 +54,7 @@ class FrontierPlan:
     curve_points: int = 4
     eval_episodes: int = 50
     sparq_tuning: str = "rate"
+    replay: str = "logged"
 
     def cells(self) -> list[CellSpec]:
         """Every cell; a budget-free policy (``no_oracle``) gets one cell per seed, at budget 0."""
@@ -63,7 +64,7 @@ class FrontierPlan:
             for b in budgets:
                 for s in self.seeds:
                     out.append(CellSpec(policy, b, s, self.log, self.curve_points, self.eval_episodes,
-                                        self.sparq_tuning))
+                                        self.sparq_tuning, self.replay))
         return out
 
     def settings(self) -> dict[str, Any]:
@@ -125,7 +126,8 @@ class FrontierStore:
         meta = self.folder / RECORD
         if meta.exists() and not force:
             old = read_record(self.folder)
-            if any(old.get(k) != record_data[k] for k in ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning")):
+            if any(old.get(k, "logged" if k == "replay" else None) != record_data[k]
+                   for k in ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning", "replay")):
                 raise FrontierError(f"{self.folder} holds a frontier of other settings (log "
                                     f"{old.get('log_run_id')}); use another --out or --force")
         (self.folder / "cells").mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,158 @@
+"""A validation's numbers: each run's outcomes, the replay against the online runs per (policy, budget), the
+policies' rank agreement, and the decomposition of the replay's error into its sources.
+
+Two outcomes of one run or cell, both held-out success on the log's held-out cubes:
+
+* ``final``: the last evaluation's (the paper's headline);
+* ``steady``: the mean over the last k evaluations, less moved by the learner's swings between evaluations.
+
+Every comparison pairs a replay cell and an online run by their learner seed; a difference's interval is a
+95 % bootstrap interval of the mean paired difference over the seeds both sides have.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy.stats import kendalltau
+
+from sparq_replay.replay.stats import mean_ci
+
+OUTCOMES = ("final", "steady")
+TOLERANCE_NOTE = "agrees: the interval of the paired difference holds 0"
+
+
+def source_name(kind: str, variant: str) -> str:
+    """'online:log', 'online:fresh', 'replay:logged', 'replay:own', ..."""
+    return f"{kind}:{variant}"
+
+
+def outcomes(curves: Sequence[dict[str, Any]], last_k: int) -> list[dict[str, Any]]:
+    """One row per (source, policy, budget, seed) from its evaluation rows (``source``, ``step``,
+    ``success_rate``): the final and the steady outcome, and how many evaluations the steady one averages."""
+    groups: dict[tuple[str, str, float, int], list[tuple[int, float]]] = {}
+    for r in curves:
+        groups.setdefault((r["source"], r["policy"], r["budget_pct"], r["seed"]), []).append(
+            (r["step"], r["success_rate"]))
+    rows = []
+    for (source, policy, budget, seed), evals in sorted(groups.items()):
+        evals.sort()
+        tail = [v for _, v in evals[-last_k:]]
+        rows.append({"source": source, "policy": policy, "budget_pct": budget, "seed": seed,
+                     "final": evals[-1][1], "steady": float(np.mean(tail)), "steady_evals": len(tail),
+                     "final_step": evals[-1][0]})
+    return rows
+
+
+def _by_seed(rows: Sequence[dict[str, Any]], source: str, policy: str, budget: float, outcome: str) -> dict[int, float]:
+    return {r["seed"]: r[outcome] for r in rows
+            if r["source"] == source and r["policy"] == policy and r["budget_pct"] == budget}
+
+
+def paired(a: dict[int, float], b: dict[int, float]) -> dict[str, Any]:
+    """Mean of a - b over the seeds both have, with its bootstrap interval and the seeds it rests on."""
+    seeds = sorted(set(a) & set(b))
+    mean, lo, hi = mean_ci([a[s] - b[s] for s in seeds])
+    return {"diff": mean, "diff_ci_low": lo, "diff_ci_high": hi, "paired_seeds": len(seeds)}
+
+
+def verdict(lo: float, hi: float) -> str:
+    """'agrees' when the difference's interval holds 0, 'optimistic' above it, 'pessimistic' below."""
+    if math.isnan(lo) or math.isnan(hi):
+        return "too few seeds"
+    return "optimistic" if lo > 0 else "pessimistic" if hi < 0 else "agrees"
+
+
+def compare(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Sequence[str],
+            policies: Sequence[str], budgets: Sequence[float]) -> list[dict[str, Any]]:
+    """Per (replay mode, cubes, policy, budget, outcome): online and replay means with intervals, the paired
+    difference replay - online with its interval, the verdict, and each side's spread over seeds."""
+    out = []
+    for replay in replays:
+        for c in cubes:
+            for b in budgets:
+                for p in policies:
+                    for o in OUTCOMES:
+                        on = _by_seed(rows, source_name("online", c), p, b, o)
+                        re = _by_seed(rows, source_name("replay", replay), p, b, o)
+                        mo, lo_o, hi_o = mean_ci(list(on.values()))
+                        mr, lo_r, hi_r = mean_ci(list(re.values()))
+                        d = paired(re, on)
+                        out.append({
+                            "replay": replay, "cubes": c, "policy": p, "budget_pct": b, "outcome": o,
+                            "online": mo, "online_ci_low": lo_o, "online_ci_high": hi_o, "online_seeds": len(on),
+                            "online_sd": _sd(on.values()), "replay_mean": mr, "replay_ci_low": lo_r,
+                            "replay_ci_high": hi_r, "replay_seeds": len(re), "replay_sd": _sd(re.values()),
+                            **d, "verdict": verdict(d["diff_ci_low"], d["diff_ci_high"]),
+                        })
+    return out
+
+
+def _sd(values: Any) -> float:
+    x = list(values)
+    return float(np.std(x, ddof=1)) if len(x) > 1 else math.nan
+
+
+def ranks(comparison: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (replay mode, cubes, budget, outcome): Kendall's tau between the policies' replay and online means,
+    and whether both name the same best policy."""
+    groups: dict[tuple[str, str, float, str], list[dict[str, Any]]] = {}
+    for r in comparison:
+        groups.setdefault((r["replay"], r["cubes"], r["budget_pct"], r["outcome"]), []).append(r)
+    out = []
+    for (replay, c, b, o), rs in sorted(groups.items()):
+        on, re = [r["online"] for r in rs], [r["replay_mean"] for r in rs]
+        tau = math.nan
+        if len(rs) >= 2 and np.ptp(on) > 0 and np.ptp(re) > 0:
+            tau = float(kendalltau(re, on).statistic)
+        best_on, best_re = rs[int(np.argmax(on))]["policy"], rs[int(np.argmax(re))]["policy"]
+        out.append({"replay": replay, "cubes": c, "budget_pct": b, "outcome": o, "policies": len(rs),
+                    "kendall_tau": tau, "best_online": best_on, "best_replay": best_re,
+                    "same_best": best_on == best_re,
+                    "order_online": " > ".join(r["policy"] for r in sorted(rs, key=lambda r: -r["online"])),
+                    "order_replay": " > ".join(r["policy"] for r in sorted(rs, key=lambda r: -r["replay_mean"]))})
+    return out
+
+
+def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Sequence[str],
+              policies: Sequence[str], budgets: Sequence[float]) -> list[dict[str, Any]]:
+    """The logged replay's error against online runs on the log's cubes, split by source, per (policy, budget,
+    outcome); each part a paired mean difference with its interval:
+
+    * ``actions``: the unqueried steps' actions and outcomes (the logged learner's, not the cell's own):
+      logged - own-actions (logged - own if own-actions was not run, which then also holds ``progress``);
+    * ``progress``: SPARQ's progress statistics (the logged learner's stream, not its own): own-actions - own;
+    * ``states``: what the own replay still takes from the log (its states, cubes in the log's order and episode
+      boundaries; online, a learner that succeeds sooner sees more cubes): own - online on the log's cubes;
+    * ``total``: logged - online on the log's cubes (the parts add up to it, seed by seed);
+    * ``cube sequence``: online on the log's cubes - online on fresh cubes: not an error of the replay, the
+      difference between this log's cubes and another sequence (what a user wants predicted).
+    """
+    src = lambda kind, v: source_name(kind, v)  # noqa: E731
+    out = []
+    for b in budgets:
+        for p in policies:
+            for o in OUTCOMES:
+                get = lambda s: _by_seed(rows, s, p, b, o)  # noqa: E731, B023
+                parts: list[tuple[str, str, str]] = []
+                if "log" in cubes and "logged" in replays:
+                    parts.append(("total", src("replay", "logged"), src("online", "log")))
+                if "logged" in replays and "own-actions" in replays:
+                    parts.append(("actions", src("replay", "logged"), src("replay", "own-actions")))
+                    if "own" in replays:
+                        parts.append(("progress", src("replay", "own-actions"), src("replay", "own")))
+                elif "logged" in replays and "own" in replays:
+                    parts.append(("actions", src("replay", "logged"), src("replay", "own")))
+                if "log" in cubes:
+                    last = "own" if "own" in replays else "own-actions" if "own-actions" in replays else None
+                    if last:
+                        parts.append(("states", src("replay", last), src("online", "log")))
+                if "log" in cubes and "fresh" in cubes:
+                    parts.append(("cube sequence", src("online", "log"), src("online", "fresh")))
+                for name, a, bb in parts:
+                    out.append({"policy": p, "budget_pct": b, "outcome": o, "part": name, "minuend": a,
+                                "subtrahend": bb, **paired(get(a), get(bb))})
+    return out

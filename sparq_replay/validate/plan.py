@@ -1,0 +1,148 @@
+"""What a validation computes: online ground-truth runs and replay cells of the same policies, budgets and seeds.
+
+A replay cell of seed s learns on the log's cube sequence with SAC seed s. Two kinds of online run answer two
+questions:
+
+* ``log`` cubes: online runs of SAC seed s on the log's own cube sequence (``cube_seed`` = the log's): like with
+  like, so a cell and its online run differ only in what the replay takes from the log;
+* ``fresh`` cubes: online runs of SAC seed s on cube sequence s (never the log's): what a user wants predicted.
+
+Every online run uses :func:`~sparq_replay.querying.tuning.query_config_for`, the rule the replay's cells use,
+and logs its executed branch only (``log.dense = false``): it is ground truth, never replayed. Its evaluations
+run every ``eval.every`` steps on the log's held-out cubes; the cells evaluate at the same steps.
+
+Layout of a validation folder::
+
+    validation.json                 what was asked
+    online/<cubes>/b<budget>/<run>/  the online runs (resumable collect runs)
+    replay-<mode>/                  a frontier results folder per replay mode (resumable cells)
+    validation.parquet              one row per (source, policy, budget, seed): final and steadier outcome
+    curves.parquet, summary.parquet, ranks.parquet, decomposition.parquet, report.html/.md, figures/
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sparq_replay.collect import cube_seed_of, run_id_for
+from sparq_replay.config import CampaignConfig, ConfigError, safe_name
+from sparq_replay.querying.registry import require_online
+from sparq_replay.querying.tuning import query_config_for
+from sparq_replay.replay.cell import REPLAY_MODES
+from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierPlan, seeds_from
+from sparq_replay.replay.stream import ReplayLog
+
+CUBES = ("log", "fresh")
+DEFAULT_POLICIES = ("random", "always", "sparq")
+
+
+class ValidationError(ValueError):
+    """A validation cannot be planned as asked; the message names the problem in one line."""
+
+
+@dataclass(frozen=True)
+class OnlineRun:
+    """One online ground-truth run."""
+
+    cubes: str
+    policy: str
+    budget_pct: float
+    seed: int
+    folder: Path
+    """The folder its run folder goes in (``collect --out``)."""
+    config: CampaignConfig
+
+    @property
+    def run_dir(self) -> Path:
+        return self.folder / run_id_for(self.config.name, self.policy, self.seed)
+
+
+@dataclass(frozen=True)
+class ValidationPlan:
+    """The online runs and replay cells of one validation."""
+
+    log: str
+    log_run_id: str
+    log_cube_seed: int
+    policies: tuple[str, ...]
+    budgets: tuple[float, ...]
+    seeds: tuple[int, ...]
+    cubes: tuple[str, ...] = CUBES
+    replays: tuple[str, ...] = ("logged", "own")
+    sparq_tuning: str = "rate"
+    last_k: int = 3
+    """The steadier outcome: mean held-out success over the last k evaluations (the final one included)."""
+
+    @classmethod
+    def for_log(cls, log_dir: Path, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...], seeds: int,
+                **settings: Any) -> ValidationPlan:
+        """Seeds s0 + 1, ..., s0 + N from the log's seed s0, so that no fresh cube sequence is the log's."""
+        manifest = log.run.manifest
+        cube_seed = cube_seed_of(log.config, manifest.seed)
+        plan = cls(str(Path(log_dir).resolve()), manifest.run_id, cube_seed, policies, budgets,
+                   seeds_from(manifest.seed + 1, seeds), **settings)
+        return plan.check(log)
+
+    def check(self, log: ReplayLog) -> ValidationPlan:
+        for p in self.policies:
+            require_online(p)
+        if not self.policies or not self.budgets or not self.seeds:
+            raise ValidationError("give at least one policy, budget and seed")
+        bad = [c for c in self.cubes if c not in CUBES] + [r for r in self.replays if r not in REPLAY_MODES]
+        if bad:
+            raise ValidationError(f"unknown cubes or replay mode {bad[0]!r} (cubes: {', '.join(CUBES)}; replay: "
+                                  f"{', '.join(REPLAY_MODES)})")
+        if not self.cubes or not self.replays:
+            raise ValidationError("give at least one kind of cubes and one replay mode")
+        if "fresh" in self.cubes and self.log_cube_seed in self.seeds:
+            raise ValidationError(f"seed {self.log_cube_seed} is the log's cube seed: its 'fresh' cubes would be "
+                                  "the log's; choose other seeds")
+        if self.last_k < 1:
+            raise ValidationError(f"last k must be >= 1, got {self.last_k}")
+        if any(r != "logged" for r in self.replays) and not log.has_state:
+            raise ValidationError(f"{self.log} has no pre-attempt state (schema version "
+                                  f"{log.run.manifest.schema_version}); the own-proposal replay needs a log of "
+                                  "schema 2: collect it again, or pass --replay logged")
+        return self
+
+    def settings(self) -> dict[str, Any]:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+    def eval_points(self, log: ReplayLog) -> int:
+        """Evaluations per cell, so that a cell evaluates at the steps its online runs do."""
+        return max(1, round(log.steps / log.config.eval.every))
+
+    def online_config(self, log: ReplayLog, cubes: str, budget: float, policy: str, seed: int) -> CampaignConfig:
+        """An online run's campaign: the log's, with the policy at the budget, the cubes, and a sparse log."""
+        base = log.config
+        try:
+            query = query_config_for(base.query, budget, self.sparq_tuning)
+        except ConfigError as err:
+            raise ValidationError(str(err)) from err
+        return dataclasses.replace(
+            base, steps=log.steps, policies=(policy,), seeds=(seed,), query=query,
+            cube_seed=self.log_cube_seed if cubes == "log" else -1,
+            log=dataclasses.replace(base.log, dense=False)).validate()
+
+    def online_runs(self, log: ReplayLog, folder: Path) -> list[OnlineRun]:
+        out = []
+        for cubes in self.cubes:
+            for b in self.budgets:
+                where = Path(folder) / "online" / cubes / safe_name(f"b{b:g}")
+                for p in self.policies:
+                    for s in self.seeds:
+                        out.append(OnlineRun(cubes, p, b, s, where, self.online_config(log, cubes, b, p, s)))
+        return out
+
+    def frontier_plan(self, log: ReplayLog, replay: str) -> FrontierPlan:
+        """The replay cells of one mode, evaluated where the online runs are."""
+        return FrontierPlan(self.log, self.budgets, self.policies, self.seeds, curve_points=self.eval_points(log),
+                            eval_episodes=log.config.eval.episodes, sparq_tuning=self.sparq_tuning, replay=replay)
+
+
+def default_folder(run_id: str, root: Path = RESULTS_ROOT) -> Path:
+    """Where a validation of run ``run_id`` goes unless told otherwise."""
+    return Path(root) / f"validate-{run_id}"

@@ -1,0 +1,85 @@
+"""Running a validation: the replay cells (one frontier folder per replay mode), the online runs, the tables
+and the report. Every part resumes: finished cells and complete online runs are never recomputed."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+
+from sparq_replay.log.atomic import write_json, write_parquet
+from sparq_replay.log.manifest import now
+from sparq_replay.replay.frontier import FrontierStore, run_frontier
+from sparq_replay.replay.runner import CellRunner
+from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.validate.analysis import compare, decompose, outcomes, ranks, source_name
+from sparq_replay.validate.online import online_evals, run_online
+from sparq_replay.validate.plan import ValidationError, ValidationPlan
+from sparq_replay.validate.report import write_validation_report
+
+RECORD = "validation.json"
+
+#: (label, done, total) -> None: one progress line per part ("replay own", "online runs").
+ProgressCallback = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """What a validation wrote and found."""
+
+    folder: Path
+    comparison: list[dict[str, Any]]
+    ranks: list[dict[str, Any]]
+    decomposition: list[dict[str, Any]]
+    paths: dict[str, Path]
+
+
+def _record(folder: Path, plan: ValidationPlan, force: bool) -> None:
+    meta = folder / RECORD
+    settings = plan.settings()
+    if meta.exists() and not force:
+        try:
+            old = json.loads(meta.read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            raise ValidationError(f"{meta} is unreadable: {err}") from err
+        keys = ("log_run_id", "sparq_tuning", "last_k")
+        if any(old.get(k) != settings[k] for k in keys):
+            raise ValidationError(f"{folder} holds a validation of other settings (log {old.get('log_run_id')}); "
+                                  "use another --out or --force")
+    folder.mkdir(parents=True, exist_ok=True)
+    write_json(meta, {**settings, "updated": now()})
+
+
+def validate(plan: ValidationPlan, log: ReplayLog, folder: Path, runner: CellRunner, jobs: int,
+             on_progress: ProgressCallback | None = None, force: bool = False) -> ValidationResult:
+    """Run what is missing, then compare, rank, decompose and report."""
+    folder = Path(folder)
+    _record(folder, plan, force)
+    report = on_progress or (lambda label, done, total: None)
+    curves: list[dict[str, Any]] = []
+    for mode in plan.replays:
+        label = f"replay {mode}"
+        store = FrontierStore(folder / f"replay-{mode}", plan.frontier_plan(log, mode), log, force=force)
+        run_frontier(store, runner, lambda done, total, _spec, label=label: report(label, done, total))
+        for r in store.load("curves").to_pylist():
+            curves.append({**r, "source": source_name("replay", mode)})
+    runs = plan.online_runs(log, folder)
+    run_online(runs, jobs, lambda done, total, _run: report("online runs", done, total))
+    for r in online_evals(runs):
+        curves.append({**r, "source": source_name("online", r["cubes"])})
+    rows = outcomes(curves, plan.last_k)
+    comparison = compare(rows, plan.replays, plan.cubes, plan.policies, plan.budgets)
+    rank_rows = ranks(comparison)
+    parts = decompose(rows, plan.replays, plan.cubes, plan.policies, plan.budgets)
+    keep = ("source", "policy", "budget_pct", "seed", "step", "success_rate")
+    write_parquet(folder / "curves.parquet", pa.Table.from_pylist([{k: c[k] for k in keep} for c in curves]))
+    write_parquet(folder / "validation.parquet", pa.Table.from_pylist(rows))
+    write_parquet(folder / "summary.parquet", pa.Table.from_pylist(comparison))
+    write_parquet(folder / "ranks.parquet", pa.Table.from_pylist(rank_rows))
+    write_parquet(folder / "decomposition.parquet", pa.Table.from_pylist(parts))
+    paths = write_validation_report(folder, plan, rows, curves, comparison, rank_rows, parts)
+    return ValidationResult(folder, comparison, rank_rows, parts, paths)

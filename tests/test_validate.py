@@ -1,0 +1,110 @@
+"""`validate`: real online runs and real replay cells of the tiny log, compared, ranked and decomposed."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+
+import pyarrow.parquet as pq
+import pytest
+
+from sparq_replay.log.manifest import Manifest
+from sparq_replay.log.reader import open_run
+from sparq_replay.replay.runner import LocalRunner
+from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.validate.analysis import decompose, outcomes, paired, ranks, verdict
+from sparq_replay.validate.plan import ValidationError, ValidationPlan
+from sparq_replay.validate.run import validate
+
+from .conftest import console_script, script_env
+from .test_state import V1_LOG
+
+
+@pytest.fixture(scope="module")
+def validation(tiny_no_oracle_run, tmp_path_factory):
+    log = load_replay_log(tiny_no_oracle_run)
+    plan = ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (20.0,), 2)
+    folder = tmp_path_factory.mktemp("validate")
+    result = validate(plan, log, folder, LocalRunner(2), jobs=2)
+    return log, plan, folder, result
+
+
+def test_online_runs_use_the_replays_rule_and_the_cubes_asked(validation):
+    log, plan, folder, _ = validation
+    assert plan.seeds == (1, 2)
+    runs = plan.online_runs(log, folder)
+    assert len(runs) == 4
+    log_cubes = log.cube_pose[log.t == 0][:3, :2].tolist()
+    for run in runs:
+        manifest = Manifest.load(run.run_dir)
+        cfg = manifest.config
+        assert manifest.status == "complete" and manifest.seed == run.seed and manifest.budget == 48
+        assert cfg["query"]["random_p"] == 0.2 and cfg["log"]["dense"] is False
+        steps = open_run(run.run_dir).read("steps")
+        first = [r for r in steps.to_pylist() if r["t"] == 0][:3]
+        cubes = [[r["cube_x"], r["cube_y"]] for r in first]
+        assert (cubes == log_cubes) == (run.cubes == "log"), run
+
+
+def test_the_tables_hold_every_source_seed_and_comparison(validation):
+    _, _, folder, result = validation
+    rows = pq.read_table(folder / "validation.parquet").to_pylist()
+    sources = {r["source"] for r in rows}
+    assert sources == {"online:log", "online:fresh", "replay:logged", "replay:own"}
+    assert all(r["final_step"] == 240 and r["steady_evals"] == 2 for r in rows)
+    assert len(rows) == 4 * 2
+    assert len(result.comparison) == 2 * 2 * 2  # replay modes x cubes x outcomes
+    assert {p["part"] for p in result.decomposition} == {"total", "actions", "states", "cube sequence"}
+    for name in ("report.html", "report.md", "tables.md", "summary.parquet", "ranks.parquet", "decomposition.parquet"):
+        assert (folder / name).is_file(), name
+    assert "<svg" in (folder / "report.html").read_text()
+
+
+def test_a_second_validation_resumes_and_gives_the_same_tables(validation):
+    log, plan, folder, result = validation
+    runs = plan.online_runs(log, folder)
+    before = {r.run_dir: Manifest.load(r.run_dir).updated for r in runs}
+    again = validate(plan, log, folder, LocalRunner(1), jobs=1)
+    assert {r.run_dir: Manifest.load(r.run_dir).updated for r in runs} == before  # nothing was run again
+    strip = lambda rows: [{k: v for k, v in r.items() if not (isinstance(v, float) and math.isnan(v))} for r in rows]  # noqa: E731
+    assert strip(again.comparison) == strip(result.comparison)
+
+
+def test_parts_add_up_to_the_total_seed_by_seed():
+    rows = []
+    values = {"replay:logged": [0.9, 0.8, 0.7], "replay:own": [0.7, 0.7, 0.6], "online:log": [0.6, 0.5, 0.6],
+              "online:fresh": [0.5, 0.5, 0.4]}
+    for source, v in values.items():
+        for seed, x in enumerate(v):
+            rows += [{"source": source, "policy": "random", "budget_pct": 5.0, "seed": seed, "step": 100,
+                      "success_rate": x}]
+    out = outcomes(rows, last_k=1)
+    parts = {p["part"]: p["diff"] for p in decompose(out, ("logged", "own"), ("log", "fresh"), ("random",), (5.0,))
+             if p["outcome"] == "final"}
+    assert parts["actions"] + parts["states"] == pytest.approx(parts["total"])
+    assert parts["total"] == pytest.approx((0.3 + 0.3 + 0.1) / 3)
+
+
+def test_paired_difference_verdict_and_rank_agreement():
+    d = paired({0: 0.9, 1: 0.8, 2: 0.85, 3: 0.95, 4: 0.9}, {0: 0.5, 1: 0.6, 2: 0.55, 3: 0.5, 4: 0.6, 9: 0.0})
+    assert d["paired_seeds"] == 5 and d["diff_ci_low"] > 0 and verdict(d["diff_ci_low"], d["diff_ci_high"]) == "optimistic"
+    assert verdict(-0.1, 0.1) == "agrees" and verdict(-0.3, -0.1) == "pessimistic"
+    comp = [{"replay": "logged", "cubes": "log", "budget_pct": 5.0, "outcome": "final", "policy": p, "online": on,
+             "replay_mean": re} for p, on, re in (("a", 0.9, 0.7), ("b", 0.8, 0.8), ("c", 0.7, 0.9))]
+    (r,) = ranks(comp)
+    assert r["kendall_tau"] == pytest.approx(-1.0) and not r["same_best"] and r["order_online"] == "a > b > c"
+
+
+def test_bad_requests_are_one_line_errors(tiny_no_oracle_run, tmp_path):
+    log = load_replay_log(tiny_no_oracle_run)
+    with pytest.raises(ValidationError, match="unknown cubes"):
+        ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, cubes=("moon",))
+    with pytest.raises(ValidationError, match="cube seed"):
+        ValidationPlan(str(tiny_no_oracle_run), "x", 0, ("random",), (5.0,), (0, 1)).check(log)
+    cmd = [*console_script(), "validate", "--log", str(V1_LOG), "--out", str(tmp_path / "v")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=120)
+    assert proc.returncode == 2 and "pre-attempt state" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    proc = subprocess.run([*console_script(), "validate", "--log", str(tiny_no_oracle_run), "--policy", "hindsight",
+                           "--out", str(tmp_path / "w")], capture_output=True, text=True, env=script_env(), timeout=120)
+    assert proc.returncode == 2 and "not causal" in proc.stderr, proc.stderr
+    assert not (tmp_path / "w").exists()
