@@ -61,7 +61,7 @@ class SB3Learner:
         torch.set_rng_state(outer[1])
 
     def diagnostics(self, obs: np.ndarray, action: np.ndarray) -> list[LearnerDiagnostics]:
-        actions = np.broadcast_to(np.asarray(action, dtype=np.float32), (self.k, np.asarray(action).shape[-1]))
+        actions = np.array(np.broadcast_to(np.asarray(action, dtype=np.float32), (self.k, np.asarray(action).shape[-1])))
         return [m.diagnostics(obs, actions[k]) for k, m in enumerate(self.models)]
 
     def propose(self, obs: np.ndarray, step: int) -> np.ndarray:

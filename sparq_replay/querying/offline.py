@@ -23,6 +23,7 @@ class Hindsight:
 
     causal: ClassVar[bool] = False
     reads_diagnostics: ClassVar[bool] = False
+    reads_progress: ClassVar[bool] = False
 
     def __init__(self, config: QueryConfig | None = None) -> None:
         self.config = config or QueryConfig()
@@ -48,6 +49,7 @@ class Uncertainty:
     ``HISTORY`` steps), so the query rate tracks the budget b."""
 
     reads_diagnostics: ClassVar[bool] = True
+    reads_progress: ClassVar[bool] = False
     HISTORY: ClassVar[int] = 1000
     MIN_HISTORY: ClassVar[int] = 50
 

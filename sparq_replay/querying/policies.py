@@ -14,6 +14,7 @@ class _Constant:
     """A policy whose answer never changes: no state, no randomness."""
 
     reads_diagnostics: ClassVar[bool] = False
+    reads_progress: ClassVar[bool] = False
     decision = Decision(False)
 
     def __init__(self, config: QueryConfig | None = None) -> None:
@@ -42,6 +43,7 @@ class RandomQuery:
     """pi_q(s) ~ Bernoulli(p): one uniform draw per step, whether or not budget remains."""
 
     reads_diagnostics: ClassVar[bool] = False
+    reads_progress: ClassVar[bool] = False
 
     def __init__(self, config: QueryConfig | None = None) -> None:
         self.config = config or QueryConfig()
@@ -61,6 +63,7 @@ class Sparq:
     only if the cooldown is 0 and budget remains; a query resets the cooldown to C."""
 
     reads_diagnostics: ClassVar[bool] = False
+    reads_progress: ClassVar[bool] = True
 
     def __init__(self, config: QueryConfig | None = None) -> None:
         self.config = config or QueryConfig()

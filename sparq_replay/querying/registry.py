@@ -80,6 +80,13 @@ def reads_diagnostics(policy: QueryPolicy) -> bool:
     return bool(getattr(policy, "reads_diagnostics", True))
 
 
+def reads_progress(name: str) -> bool:
+    """Whether a policy's decisions read the progress statistics (``reads_progress = False`` says they never
+    do; a policy that does not say is assumed to). For the others the replay's ``own-actions`` mode equals
+    ``own``, so ``validate`` runs it only for these."""
+    return bool(getattr(resolve(name), "reads_progress", True))
+
+
 def prepare(policy: QueryPolicy, gain: np.ndarray, budget: int) -> None:
     """Hand a non-causal policy the whole log's per-step gain before the walk (the :class:`NeedsLog` protocol);
     a causal policy gets nothing."""

@@ -78,6 +78,8 @@ def compare(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Seque
                     for o in OUTCOMES:
                         on = _by_seed(rows, source_name("online", c), p, b, o)
                         re = _by_seed(rows, source_name("replay", replay), p, b, o)
+                        if not re:  # a mode not run for this policy (own-actions for one that ignores progress)
+                            continue
                         mo, lo_o, hi_o = mean_ci(list(on.values()))
                         mr, lo_r, hi_r = mean_ci(list(re.values()))
                         d = paired(re, on)
@@ -124,7 +126,8 @@ def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Seq
 
     * ``actions``: the unqueried steps' actions and outcomes (the logged learner's, not the cell's own):
       logged - own-actions (logged - own if own-actions was not run, which then also holds ``progress``);
-    * ``progress``: SPARQ's progress statistics (the logged learner's stream, not its own): own-actions - own;
+    * ``progress``: SPARQ's progress statistics (the logged learner's stream, not its own): own-actions - own
+      (own-actions runs only for policies that read them; for the others ``actions`` is logged - own);
     * ``states``: what the own replay still takes from the log (its states, cubes in the log's order and episode
       boundaries; online, a learner that succeeds sooner sees more cubes): own - online on the log's cubes;
     * ``total``: logged - online on the log's cubes (the parts add up to it, seed by seed);
@@ -140,7 +143,7 @@ def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Seq
                 parts: list[tuple[str, str, str]] = []
                 if "log" in cubes and "logged" in replays:
                     parts.append(("total", src("replay", "logged"), src("online", "log")))
-                if "logged" in replays and "own-actions" in replays:
+                if "logged" in replays and "own-actions" in replays and get(src("replay", "own-actions")):
                     parts.append(("actions", src("replay", "logged"), src("replay", "own-actions")))
                     if "own" in replays:
                         parts.append(("progress", src("replay", "own-actions"), src("replay", "own")))

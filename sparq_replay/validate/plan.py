@@ -29,7 +29,7 @@ from typing import Any
 
 from sparq_replay.collect import cube_seed_of, run_id_for
 from sparq_replay.config import CampaignConfig, ConfigError, safe_name
-from sparq_replay.querying.registry import require_online
+from sparq_replay.querying.registry import reads_progress, require_online
 from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.replay.cell import REPLAY_MODES
 from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierPlan, seeds_from
@@ -138,8 +138,10 @@ class ValidationPlan:
         return out
 
     def frontier_plan(self, log: ReplayLog, replay: str) -> FrontierPlan:
-        """The replay cells of one mode, evaluated where the online runs are."""
-        return FrontierPlan(self.log, self.budgets, self.policies, self.seeds, curve_points=self.eval_points(log),
+        """The replay cells of one mode, evaluated where the online runs are. ``own-actions`` differs from ``own``
+        only for a policy that reads the progress statistics, so it is planned for those alone."""
+        policies = tuple(p for p in self.policies if reads_progress(p)) if replay == "own-actions" else self.policies
+        return FrontierPlan(self.log, self.budgets, policies, self.seeds, curve_points=self.eval_points(log),
                             eval_episodes=log.config.eval.episodes, sparq_tuning=self.sparq_tuning, replay=replay)
 
 

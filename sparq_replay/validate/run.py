@@ -63,7 +63,10 @@ def validate(plan: ValidationPlan, log: ReplayLog, folder: Path, runner: CellRun
     curves: list[dict[str, Any]] = []
     for mode in plan.replays:
         label = f"replay {mode}"
-        store = FrontierStore(folder / f"replay-{mode}", plan.frontier_plan(log, mode), log, force=force)
+        cells = plan.frontier_plan(log, mode)
+        if not cells.policies:
+            continue
+        store = FrontierStore(folder / f"replay-{mode}", cells, log, force=force)
         run_frontier(store, runner, lambda done, total, _spec, label=label: report(label, done, total))
         for r in store.load("curves").to_pylist():
             curves.append({**r, "source": source_name("replay", mode)})
