@@ -21,6 +21,7 @@ from sparq_replay.log.manifest import ManifestError
 from sparq_replay.log.reader import LogError
 from sparq_replay.querying.registry import PolicyLoadError, resolve
 from sparq_replay.querying.tuning import SPARQ_TUNINGS
+from sparq_replay.replay.cell import REPLAY_MODES
 from sparq_replay.replay.frontier import DEFAULT_POLICIES, FrontierError
 
 app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable under any query policy and budget.",
@@ -42,6 +43,23 @@ EXPECTED_ERRORS: tuple[type[Exception], ...] = (ConfigError, FrontierError, LogE
 
 # -- shared options (defined once) ------------------------------------------------------------------------
 OutOption = Annotated[Path, typer.Option("--out", help="Folder holding one sub-folder per run.")]
+FormatOption = Annotated[str, typer.Option("--format", "-f", help="table (terminal), markdown (e.g. for a paper), "
+                                           "csv or json (every number in full).")]
+
+
+def check_format(fmt: str) -> None:
+    from sparq_replay.tables import FORMATS
+
+    if fmt not in FORMATS:
+        fail(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+
+
+def print_tables(tables: Any, fmt: str) -> None:
+    """A :class:`~sparq_replay.tables.Tables` on stdout: rich for 'table', plain text otherwise."""
+    if fmt == "table":
+        out_console().print(tables.render(fmt))
+    else:
+        sys.stdout.write(tables.render(fmt))
 
 
 def fail(message: str) -> NoReturn:
@@ -164,6 +182,11 @@ def frontier(
     learner: Annotated[str, typer.Option("--learner", help="'batched': every cell's SAC trained at once in stacked "
                                          "tensors, bit-equal to SB3's; 'sb3': one stable-baselines3 SAC per cell "
                                          "(the reference).")] = "batched",
+    replay: Annotated[str, typer.Option("--replay", help="What an unqueried step executes: 'logged' (the log's "
+                                        "learner branch, fast) or 'own' (each cell's own proposal, simulated again "
+                                        "from the logged state: closer to online runs, about 10 ms of physics per "
+                                        "cell-step; see docs/fidelity.md).")] = "logged",
+    fmt: FormatOption = "table",
 ) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
     from sparq_replay.charts import frontier_chart, save_chart
@@ -180,11 +203,17 @@ def frontier(
         fail(f"--sparq-tuning must be one of {', '.join(SPARQ_TUNINGS)}, got {sparq_tuning!r}")
     if learner not in LEARNERS:
         fail(f"--learner must be one of {', '.join(LEARNERS)}, got {learner!r}")
+    if replay not in REPLAY_MODES:
+        fail(f"--replay must be one of {', '.join(REPLAY_MODES)}, got {replay!r}")
+    check_format(fmt)
     if curve_points < 1 or eval_episodes < 1:
         fail("--curve-points and --eval-episodes must be >= 1")
     log_dir, replay_log = guarded(lambda: resolve_log(log, runs_root))
+    if replay != "logged" and not replay_log.has_state:
+        fail(f"--replay {replay} needs a log with the pre-attempt state (schema 2); {log_dir} is version "
+             f"{replay_log.run.manifest.schema_version}")
     plan = FrontierPlan.for_log(log_dir, replay_log, budget_values, policies, seeds, curve_points=curve_points,
-                                eval_episodes=eval_episodes, sparq_tuning=sparq_tuning)
+                                eval_episodes=eval_episodes, sparq_tuning=sparq_tuning, replay=replay)
     folder = out or default_folder(replay_log.run.manifest.run_id)
     store = guarded(lambda: FrontierStore(folder, plan, replay_log, force=force))
     console = err_console()
@@ -200,9 +229,9 @@ def frontier(
             console.print(f"interrupted: finished cells are kept in {folder}; run the same command to resume")
             raise typer.Exit(130) from None
     paths = save_chart(frontier_chart(summary), folder / "frontier")
-    out_console().print(frontier_tables(summary))
-    out_console().print(f"results: {folder}/ (frontier, summary, queries, curves .parquet); chart: "
-                        + ", ".join(str(p) for p in paths))
+    print_tables(frontier_tables(summary), fmt)
+    (out_console() if fmt == "table" else err_console()).print(
+        f"results: {folder}/ (frontier, summary, queries, curves .parquet); chart: " + ", ".join(str(p) for p in paths))
 
 
 def _runner(jobs: int, learner: str = "batched") -> Any:
@@ -401,15 +430,17 @@ def paper_table_command(
     results: ResultsOption = Path("results"),
     from_frontier: Annotated[Path | None, typer.Option("--from-frontier", help="A frontier results folder: the "
                                                        "table from its replay cells instead of online runs.")] = None,
+    fmt: FormatOption = "table",
 ) -> None:
     """The paper's Table 1 from online runs (mean and CI over seeds), beside the published numbers."""
     from sparq_replay.db import connect
     from sparq_replay.paper import frontier_for_table, online_runs, summarise_online
     from sparq_replay.tables import paper_table
 
+    check_format(fmt)
     if from_frontier is not None:
         summary = guarded(lambda: frontier_for_table(from_frontier))
-        out_console().print(paper_table(summary, f"Table 1 from replay cells: {from_frontier}"))
+        print_tables(paper_table(summary, f"Table 1 from replay cells: {from_frontier}"), fmt)
         return
     if not runs_root.is_dir():
         fail(f"no runs folder {runs_root}")
@@ -417,8 +448,8 @@ def paper_table_command(
     if not rows:
         fail(f"no complete online runs with evaluations in {runs_root} (sparq-replay collect --policy ...)")
     steps = sorted({r["steps"] for r in rows})
-    out_console().print(paper_table(summarise_online(rows), f"Table 1 from online runs in {runs_root} "
-                                    f"({', '.join(map(str, steps))} steps per run)"))
+    print_tables(paper_table(summarise_online(rows), f"Table 1 from online runs in {runs_root} "
+                             f"({', '.join(map(str, steps))} steps per run)"), fmt)
 
 
 @app.command()

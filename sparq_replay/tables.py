@@ -1,8 +1,14 @@
-"""Terminal tables in the paper's Table 1 format (rich)."""
+"""Table 1 in the paper's format, as rows of cells that render as a rich table (terminal), Markdown (a paper
+or an issue), CSV or JSON (numbers in full, for a script). One set of rows feeds every format, so the formats
+cannot disagree."""
 
 from __future__ import annotations
 
+import csv
+import io
+import json
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import pyarrow as pa
@@ -10,6 +16,8 @@ from rich.console import Group
 from rich.table import Table
 
 from sparq_replay.replay.stats import MIN_SEEDS_FOR_CI
+
+FORMATS = ("table", "markdown", "csv", "json")
 
 
 def _num(v: Any, fmt: str) -> str:
@@ -23,49 +31,114 @@ def _ci(row: dict[str, Any], metric: str, fmt: str) -> str:
     return f"{_num(mean, fmt)} [{_num(lo, fmt)}, {_num(hi, fmt)}]"
 
 
-def frontier_tables(summary: pa.Table) -> Group:
+@dataclass(frozen=True)
+class Block:
+    """One table: a title, its column names, its rows of text cells and the raw records behind them."""
+
+    title: str
+    columns: tuple[str, ...]
+    cells: list[list[str]]
+    records: list[dict[str, Any]]
+
+
+@dataclass(frozen=True)
+class Tables:
+    """Blocks and a closing note."""
+
+    blocks: list[Block]
+    note: str
+
+    def render(self, fmt: str) -> Any:
+        """A rich renderable for 'table'; text for 'markdown', 'csv' (the records) and 'json' (the records)."""
+        if fmt == "table":
+            out = []
+            for b in self.blocks:
+                t = Table(title=b.title, title_justify="left")
+                for i, col in enumerate(b.columns):
+                    t.add_column(col, justify="left" if i == 0 else "right")
+                for row in b.cells:
+                    t.add_row(*row)
+                out.append(t)
+            return Group(*out, self.note)
+        if fmt == "markdown":
+            parts = []
+            for b in self.blocks:
+                parts += [f"**{b.title}**\n", "| " + " | ".join(b.columns) + " |",
+                          "|" + "|".join("---" for _ in b.columns) + "|",
+                          *("| " + " | ".join(row) + " |" for row in b.cells), ""]
+            return "\n".join([*parts, self.note, ""])
+        records = [{"table": b.title, **r} for b in self.blocks for r in b.records]
+        if fmt == "json":
+            return json.dumps(records, indent=1, default=_json_number) + "\n"
+        if fmt == "csv":
+            buf = io.StringIO()
+            names = list(dict.fromkeys(k for r in records for k in r))
+            writer = csv.DictWriter(buf, fieldnames=names, lineterminator="\n")
+            writer.writeheader()
+            writer.writerows(records)
+            return buf.getvalue()
+        raise ValueError(f"unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+
+
+def _json_number(v: Any) -> Any:
+    return str(v)
+
+
+def _clean(r: dict[str, Any]) -> dict[str, Any]:
+    """A record for CSV/JSON: NaN as null."""
+    return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in r.items()}
+
+
+FRONTIER_COLUMNS = ("Method", "Success Rate [95% CI]", "Budget % (steps)", "Budget % (per ep.)", "Cost-Adj. Return",
+                    "Queries / Success", "Final Dist (m)", "Pareto")
+
+
+def frontier_tables(summary: pa.Table) -> Tables:
     """One Table 1 block per budget (budget-free policies, e.g. no_oracle, in every block)."""
     rows = summary.to_pylist()
     free = [r for r in rows if r["budget_pct"] == 0]
     budgets = sorted({r["budget_pct"] for r in rows if r["budget_pct"] > 0})
     blocks = []
     for b in budgets:
-        t = Table(title=f"budget {b:g} % of steps", title_justify="left")
-        for col in ("Method", "Success Rate [95% CI]", "Budget % (steps)", "Budget % (per ep.)",
-                    "Cost-Adj. Return", "Queries / Success", "Final Dist (m)", "Pareto"):
-            t.add_column(col, justify="left" if col == "Method" else "right")
-        for r in [*free, *sorted((r for r in rows if r["budget_pct"] == b), key=lambda r: r["policy"])]:
+        chosen = [*free, *sorted((r for r in rows if r["budget_pct"] == b), key=lambda r: r["policy"])]
+        cells = []
+        for r in chosen:
             name = r["policy"] if r["causal"] else f"{r['policy']} (not online)"
-            t.add_row(name, _ci(r, "success_rate", ".3f"), _num(r["budget_pct_steps"], ".1f"),
-                      _num(r["budget_pct_episode"], ".1f"), _num(r["cost_adj_return"], ".1f"),
-                      _num(r["queries_per_success"], ".2f"),
-                      f"{_num(r['final_dist_median'], '.3f')} ± {_num(r['final_dist_mad'], '.3f')}",
-                      "*" if r["pareto"] else "")
-        blocks.append(t)
+            cells.append([name, _ci(r, "success_rate", ".3f"), _num(r["budget_pct_steps"], ".1f"),
+                          _num(r["budget_pct_episode"], ".1f"), _num(r["cost_adj_return"], ".1f"),
+                          _num(r["queries_per_success"], ".2f"),
+                          f"{_num(r['final_dist_median'], '.3f')} ± {_num(r['final_dist_mad'], '.3f')}",
+                          "*" if r["pareto"] else ""])
+        blocks.append(Block(f"budget {b:g} % of steps", FRONTIER_COLUMNS, cells,
+                            [_clean({**r, "block_budget_pct": b}) for r in chosen]))
     seeds = min((r["seeds"] for r in rows), default=0)
     note = (f"{seeds} seeds per cell: bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough."
             if seeds < MIN_SEEDS_FOR_CI else f"{seeds} seeds per cell.")
-    return Group(*blocks, note)
+    return Tables(blocks, note)
 
 
-def paper_table(summary: pa.Table, title: str) -> Group:
+PAPER_COLUMNS = ("Method", "Success Rate", "paper", "Budget %", "paper", "Cost-Adj. Return", "paper",
+                 "Queries / Success", "paper", "Final Dist (m)", "paper", "seeds")
+
+
+def paper_table(summary: pa.Table, title: str) -> Tables:
     """Our Table 1 (mean [95 % CI] over seeds) beside the paper's published numbers."""
-    from sparq_replay.paper import PUBLISHED
+    from sparq_replay.paper import COLUMNS, PUBLISHED
 
-    t = Table(title=title, title_justify="left")
-    for col in ("Method", "Success Rate", "paper", "Budget %", "paper", "Cost-Adj. Return", "paper",
-                "Queries / Success", "paper", "Final Dist (m)", "paper", "seeds"):
-        t.add_column(col, justify="left" if col == "Method" else "right")
+    cells, records = [], []
     for r in summary.to_pylist():
         label = r.get("label") or r["policy"]
         pub = PUBLISHED.get(r["policy"])
         p = [f"{pub[0]:.3f}", f"{pub[1]:.1f}%", f"{pub[2]:.1f}", f"{pub[3]:.2f}", f"{pub[4]:.3f}"] if pub else ["-"] * 5
-        t.add_row(label, _ci(r, "success_rate", ".3f"), p[0], _num(r["budget_pct_episode"], ".1f") + "%", p[1],
-                  _num(r["cost_adj_return"], ".1f"), p[2], _num(r["queries_per_success"], ".2f"), p[3],
-                  f"{_num(r['final_dist_median'], '.3f')} ± {_num(r['final_dist_mad'], '.3f')}", p[4], str(r["seeds"]))
+        cells.append([label, _ci(r, "success_rate", ".3f"), p[0], _num(r["budget_pct_episode"], ".1f") + "%", p[1],
+                      _num(r["cost_adj_return"], ".1f"), p[2], _num(r["queries_per_success"], ".2f"), p[3],
+                      f"{_num(r['final_dist_median'], '.3f')} ± {_num(r['final_dist_mad'], '.3f')}", p[4],
+                      str(r["seeds"])])
+        records.append(_clean({"label": label, **r, **{f"paper_{c}": (pub[i] if pub else None)
+                                                       for i, c in enumerate(COLUMNS)}}))
     seeds = min((r["seeds"] for r in summary.to_pylist()), default=0)
     note = ("Paper: 50,000 steps, one seed, mean ± std. Ours: mean [95 % bootstrap CI] over seeds; Budget % = "
             "queries per episode / 5; Cost-Adj. Return per 100 training episodes (scale differs from the paper's).")
     if seeds < MIN_SEEDS_FOR_CI:
         note += f" {seeds} seed(s): intervals are rough or absent."
-    return Group(t, note)
+    return Tables([Block(title, PAPER_COLUMNS, cells, records)], note)

@@ -121,6 +121,32 @@ def test_table_on_known_counts(tmp_path):
     assert "0.900" in result.output and "12.6%" in result.output and "10.0%" in result.output
 
 
+def test_table_through_a_pipe_holds_every_number_and_every_format_parses(tmp_path):
+    """``sparq-replay table > file``: stdout is not a terminal; no cell is cut to fit 80 columns."""
+    import csv
+    import io
+    import json
+    import subprocess
+
+    from .conftest import console_script, script_env
+
+    _known_run(tmp_path, "k-random-s0", "random", 0, 0.8)
+    _known_run(tmp_path, "k-random-s1", "random", 1, 1.0)
+    run = lambda *extra: subprocess.run([*console_script(), "table", "--runs", str(tmp_path), *extra],  # noqa: E731
+                                        capture_output=True, text=True, env=script_env(), timeout=120)
+    piped = run()
+    assert piped.returncode == 0 and "…" not in piped.stdout
+    assert "0.900 [" in piped.stdout and "12.6%" in piped.stdout and "Queries / Success" in piped.stdout
+    md = run("--format", "markdown").stdout
+    assert "| Method | Success Rate |" in md and "| 0.900 [" in md.replace("random | ", "| ")
+    rows = list(csv.DictReader(io.StringIO(run("--format", "csv").stdout)))
+    assert float(rows[0]["success_rate"]) == pytest.approx(0.9) and float(rows[0]["paper_success_rate"]) == 1.0
+    records = json.loads(run("--format", "json").stdout)
+    assert records[0]["policy"] == "random" and records[0]["seeds"] == 2
+    bad = run("--format", "xml")
+    assert bad.returncode == 2 and bad.stderr.startswith("error: --format") and len(bad.stderr.splitlines()) == 1
+
+
 def test_table_from_frontier_and_plots(tiny_frontier, runs_root, tmp_path):
     results, _ = tiny_frontier
     result = runner.invoke(app, ["table", "--from-frontier", str(results / "frontier-tiny")], env={"COLUMNS": "250"})
