@@ -24,6 +24,7 @@ from sparq_replay import checkpoint
 from sparq_replay.config import CampaignConfig, safe_name, to_dict
 from sparq_replay.evaluate import Evaluator
 from sparq_replay.learner import GatedSAC, sac_kwargs, step_rewards
+from sparq_replay.log.lock import locked, run_lock
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.schema import SCHEMA_VERSION
 from sparq_replay.log.writer import RunWriter
@@ -307,9 +308,17 @@ def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[
 
 def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool = False,
                 force: bool = False, on_progress: Callable[[RunProgress], None] | None = None) -> Manifest:
-    """Collect one run (policy, seed) under ``out``; the library entry point behind ``sparq-replay collect``."""
+    """Collect one run (policy, seed) under ``out``; the library entry point behind ``sparq-replay collect``.
+    One writer per run: a second process on the same run is refused (:class:`~sparq_replay.log.lock.FolderLockedError`)."""
     require_online(policy)
-    run_dir, mode = prepare_run_dir(out, run_id_for(config.name, policy, seed), resume, force)
+    run_id = run_id_for(config.name, policy, seed)
+    with locked(run_lock(out, run_id), f"run {Path(out) / run_id}"):
+        return _collect_locked(out, run_id, config, policy, seed, resume, force, on_progress)
+
+
+def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str, seed: int, resume: bool,
+                    force: bool, on_progress: Callable[[RunProgress], None] | None) -> Manifest:
+    run_dir, mode = prepare_run_dir(out, run_id, resume, force)
     if mode != "new":
         old = Manifest.load(run_dir)
         if mode == "resume" and old.schema_version != SCHEMA_VERSION:

@@ -12,6 +12,8 @@ import pyarrow.compute as pc
 import pytest
 
 from sparq_replay.collect import collect_run
+from sparq_replay.config import load_campaign
+from sparq_replay.log.lock import FolderLockedError
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
 
@@ -41,6 +43,11 @@ def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, t
         if len(chunks) >= 2:
             break
         time.sleep(0.05)
+    # One writer per run: while it runs, a second collect of the same run is refused and touches nothing.
+    before = sorted(p.name for p in (run_dir / "steps").iterdir())
+    with pytest.raises(FolderLockedError, match="another sparq-replay process"):
+        collect_run(tmp_path, load_campaign(TINY_TOML), "random", 0, resume=True)
+    assert set(before) <= {p.name for p in (run_dir / "steps").iterdir()}
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert Manifest.load(run_dir).status == "running"  # killed: never had the chance to say otherwise
@@ -50,6 +57,7 @@ def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, t
     assert n >= 120 and n == distinct and lo == 0
     assert n < 240, "the run finished before it could be killed; the test proves nothing"
 
+    # The killed process's lock went with it: the resume is not blocked.
     done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=script_env(), timeout=300)
     assert done.returncode == 0, done.stderr
     m = Manifest.load(run_dir)

@@ -250,3 +250,22 @@ def test_frontier_record_is_read_in_one_place(tmp_path):
         read_record(tmp_path)
     (tmp_path / "frontier.json").write_text('{"budgets": [5.0]}')
     assert read_record(tmp_path) == {"budgets": [5.0]}
+
+
+def test_a_results_folder_has_one_writer(tiny_no_oracle_run, tmp_path):
+    """While a frontier store is open on a folder, a frontier in another process on it exits 2 at once."""
+    import subprocess
+
+    from sparq_replay.replay.frontier import FrontierPlan, FrontierStore
+
+    from .conftest import console_script, script_env
+
+    log = load_replay_log(tiny_no_oracle_run)
+    folder = tmp_path / "f"
+    plan = FrontierPlan(str(tiny_no_oracle_run), (5.0,), ("random",), (0,), curve_points=1, eval_episodes=1)
+    FrontierStore(folder, plan, log)
+    proc = subprocess.run([*console_script(), "frontier", "--log", str(tiny_no_oracle_run), "--out", str(folder),
+                           "--budgets", "5", "--policy", "random", "--seeds", "1", "--curve-points", "1",
+                           "--eval-episodes", "1"], capture_output=True, text=True, env=script_env(), timeout=120)
+    assert proc.returncode == 2 and "another sparq-replay process" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not list((folder / "cells").iterdir())

@@ -24,6 +24,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sparq_replay.config import to_dict
+from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json, write_parquet
 from sparq_replay.log.manifest import now
 from sparq_replay.replay.cell import CellResult, CellSpec
@@ -122,6 +123,8 @@ class FrontierStore:
                  record: bool = True) -> None:
         self.folder = Path(folder)
         self.plan = plan
+        # One writer per results folder, held while this store lives (released with the process at the latest).
+        lock.acquire(lock.folder_lock(self.folder), f"results folder {self.folder}")
         record_data = {"log": plan.log, "log_run_id": log.run.manifest.run_id, **plan.settings()}
         meta = self.folder / RECORD
         if meta.exists() and not force:
