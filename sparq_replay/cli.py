@@ -322,6 +322,9 @@ def validate(
                                         "proposals, logged progress statistics).")] = "logged,own",
     sparq_tuning: Annotated[str, typer.Option("--sparq-tuning", help="'rate' or 'fixed', on both sides.")] = "rate",
     last_k: Annotated[int, typer.Option("--last-k", help="The steadier outcome: mean over the last k evaluations.")] = 3,
+    fresh_seeds: Annotated[int, typer.Option("--fresh-seeds", help="Online runs on fresh cubes for the first N "
+                                             "seeds only (0: all; they answer a second question at the same cost "
+                                             "per run).")] = 0,
     out: Annotated[Path | None, typer.Option("--out", help="Folder (default results/validate-<log run>).")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Runs and cell walks in parallel (default: cores).")] = 0,
     force: Annotated[bool, typer.Option("--force", help="Reuse --out even if it holds other settings.")] = False,
@@ -335,15 +338,15 @@ def validate(
     from sparq_replay.validate.run import validate as run_validate
 
     budget_values = guarded(lambda: validate_budgets(parse_list(budgets, float, "--budgets")))
-    if seeds < 1 or last_k < 1 or jobs < 0:
-        fail("--seeds and --last-k must be >= 1, --jobs >= 0")
+    if seeds < 1 or last_k < 1 or jobs < 0 or fresh_seeds < 0:
+        fail("--seeds and --last-k must be >= 1, --jobs and --fresh-seeds >= 0")
     if sparq_tuning not in SPARQ_TUNINGS:
         fail(f"--sparq-tuning must be one of {', '.join(SPARQ_TUNINGS)}, got {sparq_tuning!r}")
     log_dir, replay_log = guarded(lambda: resolve_log(log, runs_root))
     plan = guarded(lambda: ValidationPlan.for_log(
         log_dir, replay_log, parse_list(policy, str, "--policy"), budget_values, seeds,
         cubes=parse_list(cubes, str, "--cubes"), replays=parse_list(replay, str, "--replay"),
-        sparq_tuning=sparq_tuning, last_k=last_k))
+        sparq_tuning=sparq_tuning, last_k=last_k, fresh_seeds=fresh_seeds))
     folder = out or default_folder(replay_log.run.manifest.run_id)
     n_jobs = jobs or os.cpu_count() or 1
     console = err_console()
@@ -378,6 +381,25 @@ def validate(
                                 f"{r['kendall_tau']:+.2f}; online {r['order_online']}; replay {r['order_replay']}",
                                 highlight=False)
     out_console().print("report: " + ", ".join(str(p) for p in result.paths.values()), highlight=False)
+
+
+@app.command()
+def check(
+    paths: Annotated[list[Path] | None, typer.Argument(help="Runs, results folders, or folders holding them "
+                                                      "(default: runs/ and results/).")] = None,
+) -> None:
+    """Verify every run and results folder: checksums, sizes, row counts, step continuity, schema version."""
+    from sparq_replay.log.check import check_paths
+
+    targets = paths or [p for p in (Path("runs"), Path("results")) if p.exists()]
+    if not targets:
+        fail("nothing to check: no runs/ or results/ here; give a path")
+    report = check_paths(targets)
+    for problem in report.problems:
+        sys.stdout.write(f"problem: {problem}\n")
+    sys.stdout.write(report.summary() + "\n")
+    if not report.sound:
+        raise typer.Exit(2)
 
 
 def _mean_ci(mean: float, lo: float, hi: float, signed: bool = False) -> str:

@@ -126,6 +126,7 @@ class OnlineSession:
         """Continue from the last checkpoint (or from scratch if none was written), dropping later rows."""
         old = Manifest.load(self.run_dir)
         self.manifest.created = old.created
+        self.writer.files = dict(old.files)
         folder = checkpoint.recover(self.run_dir)
         if folder is None:
             self.writer.truncate_from(0)
@@ -268,6 +269,7 @@ class OnlineSession:
 
     def _flush_and_checkpoint(self, steps_done: int) -> None:
         self.writer.flush(self.chunk_first)
+        self._save_manifest()  # the new chunk's checksum recorded before the checkpoint can keep it
         self.chunk_first = steps_done
         state = checkpoint.SessionState(
             steps_done=steps_done, next_episode=self.env.episode, wall_offset=time.perf_counter() - self._t0,
@@ -281,6 +283,7 @@ class OnlineSession:
 
     def _save_manifest(self) -> None:
         self.manifest.rows = dict(self.writer.rows_written)
+        self.manifest.files = dict(self.writer.files)
         self.manifest.save(self.run_dir)
 
 

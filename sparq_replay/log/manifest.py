@@ -54,6 +54,8 @@ class Manifest:
     status: str = "running"
     steps_done: int = 0
     rows: dict[str, int] = field(default_factory=dict)
+    files: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Every committed Parquet file (path relative to the run) -> its bytes, rows and BLAKE2b digest."""
     budget: int = 0
     schema_version: int = SCHEMA_VERSION
     packages: dict[str, str] = field(default_factory=package_versions)

@@ -8,6 +8,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from sparq_replay.log.integrity import IntegrityError, verify
 from sparq_replay.log.manifest import Manifest, ManifestError
 from sparq_replay.log.schema import TABLES, version_1
 
@@ -33,6 +34,13 @@ class RunLog:
         files = self.files(table)
         if not files:
             return schema.empty_table()
+        for f in files:  # a run written before checksums existed has no records: read unverified
+            try:
+                verify(f, self.manifest.files.get(f"{table}/{f.name}") if self.manifest.files else None)
+            except IntegrityError as err:
+                raise LogError(str(err)) from err
+            if self.manifest.files and f"{table}/{f.name}" not in self.manifest.files:
+                raise LogError(f"{f}: not in the run's manifest (a file no writer committed)")
         try:
             parts = [pq.read_table(f) for f in files]
         except (OSError, pa.ArrowInvalid) as err:

@@ -16,7 +16,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from sparq_replay.log.atomic import _fsync_dir, write_parquet
+from sparq_replay.log.atomic import _fsync_dir
+from sparq_replay.log.integrity import write_recorded
 from sparq_replay.log.schema import TABLES
 
 CHUNK_GLOB = "chunk-*.parquet"
@@ -41,6 +42,8 @@ class RunWriter:
         self.buffers: dict[str, list[dict[str, Any]]] = {name: [] for name in TABLES}
         self._columns = {name: set(schema.names) for name, schema in TABLES.items()}
         self.rows_written: dict[str, int] = {name: self._count(name) for name in TABLES}
+        self.files: dict[str, dict[str, Any]] = {}
+        """Checksum records of the committed files, by path relative to the run (the manifest's ``files``)."""
         for name in TABLES:
             (self.run_dir / name).mkdir(parents=True, exist_ok=True)
 
@@ -63,7 +66,8 @@ class RunWriter:
             if not rows:
                 continue
             table = pa.Table.from_pylist(rows, schema=TABLES[name])
-            write_parquet(self.run_dir / name / chunk_name(chunk_first_step), table, self.row_group_rows)
+            rel = f"{name}/{chunk_name(chunk_first_step)}"
+            self.files[rel] = write_recorded(self.run_dir / rel, table, self.row_group_rows).to_dict()
             self.rows_written[name] += len(rows)
             rows.clear()
 
@@ -73,6 +77,7 @@ class RunWriter:
             for path in sorted((self.run_dir / name).glob(CHUNK_GLOB)):
                 if chunk_start(path) >= step:
                     path.unlink()
+                    self.files.pop(f"{name}/{path.name}", None)
             self.rows_written[name] = self._count(name)
 
     def compact(self) -> None:
@@ -88,13 +93,15 @@ class RunWriter:
             staging.mkdir()
             for old in folder.glob("part-*.parquet"):  # earlier compactions (none in a normal run)
                 merged = pa.concat_tables([pq.read_table(old, schema=schema), merged])
-            write_parquet(staging / "part-0000.parquet", merged, self.row_group_rows)
+            record = write_recorded(staging / "part-0000.parquet", merged, self.row_group_rows)
             retired = self.run_dir / f".{name}.retired"
             shutil.rmtree(retired, ignore_errors=True)
             folder.rename(retired)
             staging.rename(folder)
             _fsync_dir(self.run_dir)
             shutil.rmtree(retired)
+            self.files = {k: v for k, v in self.files.items() if not k.startswith(f"{name}/")}
+            self.files[f"{name}/part-0000.parquet"] = record.to_dict()
 
     def _count(self, name: str) -> int:
         folder = self.run_dir / name

@@ -21,11 +21,11 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from sparq_replay.config import to_dict
 from sparq_replay.log import lock
-from sparq_replay.log.atomic import write_json, write_parquet
+from sparq_replay.log.atomic import write_json
+from sparq_replay.log.integrity import FolderRecords, IntegrityError
 from sparq_replay.log.manifest import now
 from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
@@ -134,6 +134,7 @@ class FrontierStore:
                 raise FrontierError(f"{self.folder} holds a frontier of other settings (log "
                                     f"{old.get('log_run_id')}); use another --out or --force")
         (self.folder / "cells").mkdir(parents=True, exist_ok=True)
+        self.records = FolderRecords(self.folder)
         if record or not meta.exists():  # a guest plan (the explainer's) adds cells, not its own record
             write_json(meta, {**record_data, "updated": now()})
 
@@ -148,24 +149,27 @@ class FrontierStore:
         key = {"policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed}
         reasons = result.reasons or [""] * len(result.queries)
         queries = [{**key, "step": s, "reason": r} for s, r in zip(result.queries, reasons, strict=True)]
-        write_parquet(self._path(spec, "queries"), pa.Table.from_pylist(queries, schema=QUERIES))
-        write_parquet(self._path(spec, "curves"), pa.Table.from_pylist(result.curve, schema=CURVES))
-        write_parquet(self._path(spec, "frontier"), pa.Table.from_pylist([result.row], schema=FRONTIER))
+        self.records.write(self._path(spec, "queries"), pa.Table.from_pylist(queries, schema=QUERIES))
+        self.records.write(self._path(spec, "curves"), pa.Table.from_pylist(result.curve, schema=CURVES))
+        self.records.write(self._path(spec, "frontier"), pa.Table.from_pylist([result.row], schema=FRONTIER))
 
     def load(self, table: str) -> pa.Table:
         schema = RESULT_TABLES[table]
-        parts = [pq.read_table(self._path(spec, table), schema=schema) for spec in self.plan.cells()
-                 if self.finished(spec)]
+        try:
+            parts = [self.records.read(self._path(spec, table), schema=schema) for spec in self.plan.cells()
+                     if self.finished(spec)]
+        except IntegrityError as err:
+            raise FrontierError(f"{err}; delete the cell's files to have it recomputed") from err
         return pa.concat_tables(parts) if parts else schema.empty_table()
 
     def assemble(self) -> tuple[pa.Table, pa.Table]:
         """Write frontier/queries/curves/summary tables of all finished planned cells; returns (frontier, summary)."""
         frontier = self.load("frontier")
         for name in ("queries", "curves"):
-            write_parquet(self.folder / f"{name}.parquet", self.load(name))
-        write_parquet(self.folder / "frontier.parquet", frontier)
+            self.records.write(self.folder / f"{name}.parquet", self.load(name))
+        self.records.write(self.folder / "frontier.parquet", frontier)
         summary = summarise(frontier)
-        write_parquet(self.folder / "summary.parquet", summary)
+        self.records.write(self.folder / "summary.parquet", summary)
         return frontier, summary
 
 

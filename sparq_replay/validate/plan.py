@@ -75,6 +75,8 @@ class ValidationPlan:
     sparq_tuning: str = "rate"
     last_k: int = 3
     """The steadier outcome: mean held-out success over the last k evaluations (the final one included)."""
+    fresh_seeds: int = 0
+    """Online runs on fresh cubes for the first this many seeds only (0: every seed)."""
 
     @classmethod
     def for_log(cls, log_dir: Path, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...], seeds: int,
@@ -100,8 +102,8 @@ class ValidationPlan:
         if "fresh" in self.cubes and self.log_cube_seed in self.seeds:
             raise ValidationError(f"seed {self.log_cube_seed} is the log's cube seed: its 'fresh' cubes would be "
                                   "the log's; choose other seeds")
-        if self.last_k < 1:
-            raise ValidationError(f"last k must be >= 1, got {self.last_k}")
+        if self.last_k < 1 or self.fresh_seeds < 0:
+            raise ValidationError(f"last k must be >= 1 and fresh seeds >= 0, got {self.last_k}, {self.fresh_seeds}")
         if any(r != "logged" for r in self.replays) and not log.has_state:
             raise ValidationError(f"{self.log} has no pre-attempt state (schema version "
                                   f"{log.run.manifest.schema_version}); the own-proposal replay needs a log of "
@@ -130,10 +132,11 @@ class ValidationPlan:
     def online_runs(self, log: ReplayLog, folder: Path) -> list[OnlineRun]:
         out = []
         for cubes in self.cubes:
+            seeds = self.seeds[: self.fresh_seeds] if cubes == "fresh" and self.fresh_seeds else self.seeds
             for b in self.budgets:
                 where = Path(folder) / "online" / cubes / safe_name(f"b{b:g}")
                 for p in self.policies:
-                    for s in self.seeds:
+                    for s in seeds:
                         out.append(OnlineRun(cubes, p, b, s, where, self.online_config(log, cubes, b, p, s)))
         return out
 

@@ -11,7 +11,9 @@ from typing import Any
 
 import pyarrow as pa
 
-from sparq_replay.log.atomic import write_json, write_parquet
+from sparq_replay.log import lock
+from sparq_replay.log.atomic import write_json
+from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.manifest import now
 from sparq_replay.replay.frontier import FrontierStore, run_frontier
 from sparq_replay.replay.runner import CellRunner
@@ -58,6 +60,7 @@ def validate(plan: ValidationPlan, log: ReplayLog, folder: Path, runner: CellRun
              on_progress: ProgressCallback | None = None, force: bool = False) -> ValidationResult:
     """Run what is missing, then compare, rank, decompose and report."""
     folder = Path(folder)
+    lock.acquire(lock.folder_lock(folder), f"validation folder {folder}")
     _record(folder, plan, force)
     report = on_progress or (lambda label, done, total: None)
     curves: list[dict[str, Any]] = []
@@ -79,10 +82,11 @@ def validate(plan: ValidationPlan, log: ReplayLog, folder: Path, runner: CellRun
     rank_rows = ranks(comparison)
     parts = decompose(rows, plan.replays, plan.cubes, plan.policies, plan.budgets)
     keep = ("source", "policy", "budget_pct", "seed", "step", "success_rate")
-    write_parquet(folder / "curves.parquet", pa.Table.from_pylist([{k: c[k] for k in keep} for c in curves]))
-    write_parquet(folder / "validation.parquet", pa.Table.from_pylist(rows))
-    write_parquet(folder / "summary.parquet", pa.Table.from_pylist(comparison))
-    write_parquet(folder / "ranks.parquet", pa.Table.from_pylist(rank_rows))
-    write_parquet(folder / "decomposition.parquet", pa.Table.from_pylist(parts))
+    records = FolderRecords(folder)
+    records.write(folder / "curves.parquet", pa.Table.from_pylist([{k: c[k] for k in keep} for c in curves]))
+    records.write(folder / "validation.parquet", pa.Table.from_pylist(rows))
+    records.write(folder / "summary.parquet", pa.Table.from_pylist(comparison))
+    records.write(folder / "ranks.parquet", pa.Table.from_pylist(rank_rows))
+    records.write(folder / "decomposition.parquet", pa.Table.from_pylist(parts))
     paths = write_validation_report(folder, plan, rows, curves, comparison, rank_rows, parts)
     return ValidationResult(folder, comparison, rank_rows, parts, paths)
