@@ -488,7 +488,18 @@ def plots(
     out_console().print("wrote " + ", ".join(str(p) for p in paths))
 
 
-def main() -> None:
-    """Console-script entry point."""
-    app(prog_name="sparq-replay")
-    sys.exit(0)
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point. A usage error (unknown option or command, a value of the wrong type) is one
+    line, ``error: ...``, and exit 2, like every other bad input."""
+    try:
+        code = app(argv, prog_name="sparq-replay", standalone_mode=False)
+    except typer.TyperException as err:  # the parser's errors (click's, as typer ships them)
+        if type(err).__name__ == "NoArgsIsHelpError":  # bare ``sparq-replay``: the help, as click would show it
+            sys.stdout.write(err.format_message() + "\n")
+            sys.exit(2)
+        err_console().print(f"error: {' '.join(err.format_message().split())}", markup=False, highlight=False,
+                            soft_wrap=True)
+        sys.exit(2)
+    except typer.Abort:
+        sys.exit(130)
+    sys.exit(code if isinstance(code, int) else 0)

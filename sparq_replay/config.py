@@ -8,6 +8,7 @@ unknown keys and ill-typed values with a one-line :class:`ConfigError`, and the 
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import tomllib
 import types
@@ -180,6 +181,28 @@ class CampaignConfig:
             (self.log.chunk_steps > 0, f"log.chunk_steps must be > 0, got {self.log.chunk_steps}"),
             (self.cube_seed >= -1, f"cube_seed must be >= 0 (or -1: each run's seed), got {self.cube_seed}"),
             (len(self.policies) > 0 and len(self.seeds) > 0, "at least one policy and one seed are needed"),
+            (all(s >= 0 for s in self.seeds) and len(set(self.seeds)) == len(self.seeds),
+             f"seeds must be distinct and >= 0, got {list(self.seeds)}"),
+            (len(set(self.policies)) == len(self.policies) and all(p.strip() for p in self.policies),
+             f"policies must be distinct names, got {list(self.policies)}"),
+            (bool(self.name.strip()), "name must not be empty"),
+            (self.learner.learning_rate > 0, f"learner.learning_rate must be > 0, got {self.learner.learning_rate}"),
+            (self.learner.buffer_size >= 1 and self.learner.batch_size >= 1,
+             "learner.buffer_size and learner.batch_size must be >= 1"),
+            (self.learner.learning_starts >= 0 and self.learner.gradient_steps >= 0 and self.learner.train_freq >= 1,
+             "learner.learning_starts and gradient_steps must be >= 0, train_freq >= 1"),
+            (0.0 < self.learner.gamma <= 1.0, f"learner.gamma must be in (0, 1], got {self.learner.gamma}"),
+            (0.0 <= self.learner.tau <= 1.0, f"learner.tau must be in [0, 1], got {self.learner.tau}"),
+            (len(self.learner.net_arch) > 0 and all(h >= 1 for h in self.learner.net_arch),
+             f"learner.net_arch must be hidden sizes >= 1, got {list(self.learner.net_arch)}"),
+            (self.learner.query_cost >= 0 and self.learner.lambda_f >= 0,
+             "learner.query_cost and learner.lambda_f must be >= 0"),
+            (_ent_coef_ok(self.learner.ent_coef), f"learner.ent_coef must be 'auto', 'auto_<x>' or a number > 0, "
+                                                  f"got {self.learner.ent_coef!r}"),
+            (self.query.worsen_eps >= 0, f"worsen_eps must be >= 0, got {self.query.worsen_eps}"),
+            (self.env.shaping_scale >= 0, f"shaping_scale must be >= 0, got {self.env.shaping_scale}"),
+            (self.eval.seed >= 0, f"eval.seed must be >= 0, got {self.eval.seed}"),
+            (self.log.row_group_rows >= 1, f"log.row_group_rows must be >= 1, got {self.log.row_group_rows}"),
         ]
         for rate in ("noise_std", "mistake_rate", "abstain_rate"):
             value = getattr(self.oracle, rate)
@@ -188,6 +211,17 @@ class CampaignConfig:
             if not ok:
                 raise ConfigError(message)
         return self
+
+
+def _ent_coef_ok(text: str) -> bool:
+    """SB3's entropy coefficient: 'auto', 'auto_<init > 0>' or a fixed number > 0."""
+    if text == "auto":
+        return True
+    try:
+        value = float(text[5:] if text.startswith("auto_") else text)
+    except ValueError:
+        return False
+    return math.isfinite(value) and value > 0
 
 
 def _coerce(tp: Any, value: Any, where: str) -> Any:
@@ -210,9 +244,15 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
                 continue
         raise ConfigError(f"{where} has the wrong type: {value!r}")
     if tp is float and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
+        value = float(value)
     if tp in (int, float) and isinstance(value, bool):
         raise ConfigError(f"{where} must be a number, got {value!r}")
+    if tp is float and isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{where} must be a finite number, got {value!r}")
+    if tp is int and isinstance(value, int) and not -(2**63) <= value < 2**63:
+        raise ConfigError(f"{where} is out of range: {value!r}")
+    if tp is str and isinstance(value, str) and "\x00" in value:
+        raise ConfigError(f"{where} must not hold a NUL character")
     if isinstance(tp, type) and not isinstance(value, tp):
         raise ConfigError(f"{where} must be of type {tp.__name__}, got {value!r}")
     return value
