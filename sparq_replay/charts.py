@@ -39,10 +39,20 @@ def frontier_chart(summary: pa.Table) -> alt.LayerChart:
     front = alt.Chart(df.filter(pl.col("pareto"))).mark_point(shape="diamond", size=220, filled=False,
                                                                color="black", strokeWidth=2).encode(
         x=x, y="success_rate:Q", tooltip=["policy", "budget_pct", "success_rate"])
-    return alt.layer(lines, band, front).properties(
+    layers = [lines, band, front]
+    if "validated_bias" in df.columns and df["validated_bias"].is_not_null().any():
+        corrected = df.filter(pl.col("validated_bias").is_not_null()).with_columns(
+            (pl.col("success_rate") - pl.col("validated_bias")).alias("corrected"))
+        layers.append(alt.Chart(corrected).mark_point(shape="triangle-down", size=90, filled=True, opacity=0.8).encode(
+            x=x, y="corrected:Q", color=alt.Color("label:N"),
+            tooltip=["policy", "budget_pct", "success_rate", "validated_bias", "validated_bias_ci_low",
+                     "validated_bias_ci_high", "validated_seeds", "validated_verdict"]))
+    return alt.layer(*layers).properties(
         width=560, height=340,
         title=alt.TitleParams("Success vs. budget (95 % bootstrap CI over seeds; diamonds: Pareto front)",
-                              subtitle=[NOT_ONLINE + " (dashed)"]),
+                              subtitle=[NOT_ONLINE + " (dashed)"] + (
+                                  ["triangles: minus the replay bias validate measured against online runs"]
+                                  if len(layers) > 3 else [])),
     )
 
 

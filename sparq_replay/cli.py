@@ -187,6 +187,9 @@ def frontier(
                                         "from the logged state: closer to online runs, about 10 ms of physics per "
                                         "cell-step; see docs/fidelity.md).")] = "logged",
     fmt: FormatOption = "table",
+    validation: Annotated[Path | None, typer.Option("--validation", help="A validate folder of this log whose "
+                                                    "measured replay bias the outputs carry (default: "
+                                                    "results/validate-<log run> if it exists).")] = None,
 ) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
     from sparq_replay.charts import frontier_chart, save_chart
@@ -215,6 +218,13 @@ def frontier(
     plan = FrontierPlan.for_log(log_dir, replay_log, budget_values, policies, seeds, curve_points=curve_points,
                                 eval_episodes=eval_episodes, sparq_tuning=sparq_tuning, replay=replay)
     folder = out or default_folder(replay_log.run.manifest.run_id)
+    if validation is None:
+        from sparq_replay.validate.plan import default_folder as validation_folder
+
+        found = validation_folder(replay_log.run.manifest.run_id)
+        validation = found if (found / "summary.parquet").is_file() else None
+    elif not (validation / "summary.parquet").is_file():
+        fail(f"--validation {validation} is not a validation folder (no summary.parquet)")
     store = guarded(lambda: FrontierStore(folder, plan, replay_log, force=force))
     console = err_console()
     with _bar(console, "frontier cells") as bar:
@@ -224,7 +234,7 @@ def frontier(
             bar.update(task, completed=done, last=getattr(spec, "cell_id", "") or "")
 
         try:
-            _, summary = guarded(lambda: run_frontier(store, _runner(jobs, learner), progress))
+            _, summary = guarded(lambda: run_frontier(store, _runner(jobs, learner), progress, validation))
         except KeyboardInterrupt:
             console.print(f"interrupted: finished cells are kept in {folder}; run the same command to resume")
             raise typer.Exit(130) from None

@@ -89,6 +89,14 @@ def _clean(r: dict[str, Any]) -> dict[str, Any]:
     return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in r.items()}
 
 
+def _bias(r: dict[str, Any]) -> str:
+    """The validated bias of a row: '+0.080 [0.020, 0.140] (10 seeds)', or '-' where not validated."""
+    if r.get("validated_bias") is None:
+        return "-"
+    return (f"{r['validated_bias']:+.3f} [{_num(r['validated_bias_ci_low'], '.3f')}, "
+            f"{_num(r['validated_bias_ci_high'], '.3f')}] ({r['validated_seeds']} seeds)")
+
+
 FRONTIER_COLUMNS = ("Method", "Success Rate [95% CI]", "Budget % (steps)", "Budget % (per ep.)", "Cost-Adj. Return",
                     "Queries / Success", "Final Dist (m)", "Pareto")
 
@@ -102,14 +110,16 @@ def frontier_tables(summary: pa.Table) -> Tables:
     for b in budgets:
         chosen = [*free, *sorted((r for r in rows if r["budget_pct"] == b), key=lambda r: r["policy"])]
         cells = []
+        validated = "validated_bias" in summary.column_names
         for r in chosen:
             name = r["policy"] if r["causal"] else f"{r['policy']} (not online)"
             cells.append([name, _ci(r, "success_rate", ".3f"), _num(r["budget_pct_steps"], ".1f"),
                           _num(r["budget_pct_episode"], ".1f"), _num(r["cost_adj_return"], ".1f"),
                           _num(r["queries_per_success"], ".2f"),
                           f"{_num(r['final_dist_median'], '.3f')} ± {_num(r['final_dist_mad'], '.3f')}",
-                          "*" if r["pareto"] else ""])
-        blocks.append(Block(f"budget {b:g} % of steps", FRONTIER_COLUMNS, cells,
+                          "*" if r["pareto"] else "", *([_bias(r)] if validated else [])])
+        columns = (*FRONTIER_COLUMNS, "Replay bias (validated)") if validated else FRONTIER_COLUMNS
+        blocks.append(Block(f"budget {b:g} % of steps", columns, cells,
                             [_clean({**r, "block_budget_pct": b}) for r in chosen]))
     seeds = min((r["seeds"] for r in rows), default=0)
     note = (f"{seeds} seeds per cell: bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough."

@@ -108,3 +108,20 @@ def test_bad_requests_are_one_line_errors(tiny_no_oracle_run, tmp_path):
                            "--out", str(tmp_path / "w")], capture_output=True, text=True, env=script_env(), timeout=120)
     assert proc.returncode == 2 and "not causal" in proc.stderr, proc.stderr
     assert not (tmp_path / "w").exists()
+
+
+def test_a_frontier_carries_the_bias_its_validation_measured(validation, tmp_path):
+    from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier
+    from sparq_replay.tables import frontier_tables
+
+    log, plan, folder, result = validation
+    fplan = FrontierPlan(plan.log, (20.0,), ("random", "always"), (0,), curve_points=1, eval_episodes=2)
+    _, summary = run_frontier(FrontierStore(tmp_path / "f", fplan, log), LocalRunner(1), validation=folder)
+    rows = {(r["policy"], r["budget_pct"]): r for r in summary.to_pylist()}
+    (measured,) = [c for c in result.comparison if (c["replay"], c["cubes"], c["outcome"], c["policy"])
+                   == ("logged", "log", "final", "random")]
+    assert rows[("random", 20.0)]["validated_bias"] == measured["diff"]
+    assert rows[("random", 20.0)]["validated_seeds"] == 2 and rows[("always", 20.0)]["validated_bias"] is None
+    md = frontier_tables(summary).render("markdown")
+    assert "Replay bias (validated)" in md and "(2 seeds)" in md
+    assert pq.read_table(tmp_path / "f" / "summary.parquet").column("validated_bias").null_count == 1

@@ -219,7 +219,15 @@ def run_cells(store: FrontierStore, runner: CellRunner,
 
 
 def run_frontier(store: FrontierStore, runner: CellRunner,
-                 on_progress: Callable[[int, int, CellSpec | None], None] | None = None) -> tuple[pa.Table, pa.Table]:
-    """Run every unfinished cell of the plan, then assemble the tables; returns (frontier, summary)."""
+                 on_progress: Callable[[int, int, CellSpec | None], None] | None = None,
+                 validation: Path | None = None) -> tuple[pa.Table, pa.Table]:
+    """Run every unfinished cell of the plan, then assemble the tables; returns (frontier, summary). With a
+    ``validation`` folder of the same log, the summary carries the replay bias it measured (validate/bias.py)."""
     run_cells(store, runner, on_progress)
-    return store.assemble()
+    frontier, summary = store.assemble()
+    if validation is not None:
+        from sparq_replay.validate.bias import attach_bias
+
+        summary = attach_bias(summary, validation, store.plan.replay)
+        store.records.write(store.folder / "summary.parquet", summary)
+    return frontier, summary
