@@ -72,6 +72,11 @@ def save(run_dir: Path, model: Any, state: SessionState) -> None:
     shutil.rmtree(retired, ignore_errors=True)
 
 
+def discard_staging(run_dir: Path) -> None:
+    """Remove a checkpoint that was being written when the run stopped (the previous one stays)."""
+    shutil.rmtree(Path(run_dir) / f".{CHECKPOINT}.new", ignore_errors=True)
+
+
 def recover(run_dir: Path) -> Path | None:
     """The checkpoint folder to resume from, repairing a swap that a crash cut short; None if there is none."""
     run_dir = Path(run_dir)

@@ -6,6 +6,7 @@ stderr with exit code 2, never a traceback.
 
 from __future__ import annotations
 
+import errno
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -68,12 +69,20 @@ def fail(message: str) -> NoReturn:
     raise typer.Exit(2)
 
 
+DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+
+
 def guarded(fn: Callable[[], Any]) -> Any:
-    """Run ``fn``; turn the package's expected errors into :func:`fail`."""
+    """Run ``fn``; turn the package's expected errors, and a full disk, into :func:`fail`."""
     try:
         return fn()
     except EXPECTED_ERRORS as err:
         fail(str(err).splitlines()[0] if str(err) else type(err).__name__)
+    except OSError as err:
+        if err.errno not in DISK_FULL:
+            raise
+        fail(f"no space left writing {err.filename or 'a file'} ({err.strerror}); what was written before is "
+             "kept and verified: free space and run the same command with --resume (collect) or again")
 
 
 def parse_list(text: str, kind: type, what: str) -> tuple[Any, ...]:

@@ -8,9 +8,11 @@ Both branches land in the ``steps`` table, so a replay can evaluate any other qu
 
 from __future__ import annotations
 
+import gc
 import math
 import shutil
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -159,13 +161,24 @@ class OnlineSession:
             self.writer.compact()
             shutil.rmtree(self.run_dir / checkpoint.CHECKPOINT, ignore_errors=True)
             self.manifest.status = "complete"
-        except BaseException:
-            self.writer.flush(self.chunk_first)
+        except BaseException as err:
+            # A checkpoint cut short (e.g. by a full disk) holds its half-written file open from the frames of the
+            # traceback: release their locals (the traceback keeps its lines), then the file's space.
+            traceback.clear_frames(err.__traceback__)
+            gc.collect()
+            checkpoint.discard_staging(self.run_dir)
+            try:
+                self.writer.flush(self.chunk_first)
+            except OSError:  # e.g. the disk is full: these rows are past the checkpoint and will be made again
+                pass
             self.manifest.status = "interrupted"
             raise
         finally:
             self.manifest.steps_done = self.writer.rows_written["steps"]
-            self._save_manifest()
+            try:
+                self._save_manifest()
+            except OSError:  # the last manifest written stays (status 'running': resumable all the same)
+                pass
             self.evaluator.close()
             self.env.close()
         return self.manifest

@@ -95,3 +95,56 @@ def test_always_learns_at_quick_scale(tmp_path):
     manifest = collect_run(tmp_path, cfg, "always", 0)
     evals = open_run(tmp_path / manifest.run_id).read("evals").to_pylist()
     assert evals[-1]["success_rate"] >= 0.95
+
+
+def _small_disk(folder: Path, size: str) -> bool:
+    """A tmpfs of ``size`` at ``folder`` (root only); False where it cannot be mounted."""
+    import os
+
+    folder.mkdir(parents=True, exist_ok=True)
+    if os.geteuid() != 0:
+        return False
+    return subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
+                          capture_output=True).returncode == 0
+
+
+def test_a_full_disk_stops_cleanly_and_resume_ends_with_the_uninterrupted_log(tmp_path):
+    """Collect onto a disk that fills up (a 400 KiB tmpfs as root, else a 100 KiB file-size limit): one-line error,
+    exit 2, the run marked interrupted, everything written before verified sound; with space freed, --resume ends
+    with exactly the asked steps and the log of an uninterrupted run."""
+    import resource
+
+    from sparq_replay.log.check import check_paths
+
+    toml = tmp_path / "tiny400.toml"  # a small replay buffer: checkpoints of ~150 KiB
+    toml.write_text(TINY_TOML.read_text().replace("batch_size = 32", "batch_size = 32\nbuffer_size = 400"))
+    reference = collect_run(tmp_path / "ref", load_campaign(toml), "random", 0)
+    disk = tmp_path / "disk"
+    mounted = _small_disk(disk, "400k")
+
+    def limit() -> None:
+        if not mounted:
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+            resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
+
+    cmd = [*console_script(), "collect", "--config", str(toml), "--out", str(disk / "runs")]
+    try:
+        full = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=300, preexec_fn=limit)
+        lines = [line for line in full.stderr.splitlines() if line.startswith("error")]
+        assert full.returncode == 2 and len(lines) == 1 and "no space left" in lines[0], full.stderr
+        assert "Traceback" not in full.stderr
+        run_dir = disk / "runs" / "tiny-random-s0"
+        assert Manifest.load(run_dir).status == "interrupted"
+        report = check_paths([run_dir])
+        assert report.sound and report.files >= 2, report.problems
+        if mounted:
+            subprocess.run(["mount", "-o", "remount,size=50m", str(disk)], check=True)
+        done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=script_env(), timeout=300)
+        assert done.returncode == 0, done.stderr
+        m = Manifest.load(run_dir)
+        assert m.status == "complete" and m.steps_done == 240
+        assert _steps_without_wall_time(run_dir) == _steps_without_wall_time(tmp_path / "ref" / reference.run_id)
+        assert check_paths([run_dir]).sound
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(disk)], capture_output=True)
