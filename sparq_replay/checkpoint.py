@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from sparq_replay import faults
 from sparq_replay.log.atomic import _fsync_dir
 
 CHECKPOINT = "checkpoint"
@@ -67,6 +68,7 @@ def save(run_dir: Path, model: Any, state: SessionState) -> None:
     shutil.rmtree(retired, ignore_errors=True)
     if final.exists():
         final.rename(retired)
+    faults.point("checkpoint-mid-swap")
     staging.rename(final)
     _fsync_dir(run_dir)
     shutil.rmtree(retired, ignore_errors=True)

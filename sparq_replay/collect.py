@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sparq_replay import checkpoint
+from sparq_replay import checkpoint, faults
 from sparq_replay.config import CampaignConfig, safe_name, to_dict
 from sparq_replay.evaluate import Evaluator
 from sparq_replay.learner import GatedSAC, sac_kwargs, step_rewards
@@ -129,6 +129,7 @@ class OnlineSession:
         old = Manifest.load(self.run_dir)
         self.manifest.created = old.created
         self.writer.files = dict(old.files)
+        self.writer.recover_compaction()
         folder = checkpoint.recover(self.run_dir)
         if folder is None:
             self.writer.truncate_from(0)
@@ -159,6 +160,7 @@ class OnlineSession:
             self._evaluate()
             self.writer.flush(self.chunk_first)
             self.writer.compact()
+            faults.point("after-compact")
             shutil.rmtree(self.run_dir / checkpoint.CHECKPOINT, ignore_errors=True)
             self.manifest.status = "complete"
         except BaseException as err:

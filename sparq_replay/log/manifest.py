@@ -15,6 +15,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from sparq_replay import faults
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.schema import READABLE_VERSIONS, SCHEMA_VERSION
 
@@ -65,6 +66,7 @@ class Manifest:
     def save(self, run_dir: Path) -> None:
         """Write ``manifest.json`` atomically."""
         self.updated = now()
+        faults.point("manifest")
         write_json(Path(run_dir) / MANIFEST, self.__dict__)
 
     @classmethod

@@ -14,10 +14,12 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from sparq_replay import faults
 from sparq_replay.log.atomic import _fsync_dir
-from sparq_replay.log.integrity import write_recorded
+from sparq_replay.log.integrity import FileRecord, write_recorded
 from sparq_replay.log.schema import TABLES
 
 CHUNK_GLOB = "chunk-*.parquet"
@@ -31,6 +33,18 @@ def chunk_name(first_step: int) -> str:
 def chunk_start(path: Path) -> int:
     """The first step of a chunk file, from its name (the rows carry their own step column too)."""
     return int(path.stem.split("-")[1])
+
+
+def _before(name: str, table: pa.Table, step: int) -> pa.Table:
+    """The rows of ``table`` that belong before step ``step``: steps before it, episodes that ended before it,
+    evaluations taken before it (one taken at ``step`` is taken again by the resumed run)."""
+    if name == "steps":
+        mask = pc.less(table["step"], step)
+    elif name == "episodes":
+        mask = pc.less_equal(pc.add(table["start_step"], table["length"]), step)
+    else:
+        mask = pc.less(table["step"], step)
+    return table.filter(mask)
 
 
 class RunWriter:
@@ -71,13 +85,50 @@ class RunWriter:
             self.rows_written[name] += len(rows)
             rows.clear()
 
-    def truncate_from(self, step: int) -> None:
-        """Delete every chunk that starts at or after ``step`` (rows past the checkpoint a resume restarts from)."""
+    def recover_compaction(self) -> None:
+        """Undo a compaction that a crash cut short, back to the recorded chunks. Cut between its two renames,
+        a table's folder is missing and its chunks wait under ``.<table>.retired``; cut after them, a part file
+        may exist that the manifest does not record yet: it was written whole (atomically) by this run's last
+        compaction, so it is recorded now."""
         for name in TABLES:
-            for path in sorted((self.run_dir / name).glob(CHUNK_GLOB)):
-                if chunk_start(path) >= step:
+            folder = self.run_dir / name
+            retired, staging = self.run_dir / f".{name}.retired", self.run_dir / f".{name}.compact"
+            if retired.exists():
+                if folder.exists():
+                    shutil.rmtree(folder)
+                retired.rename(folder)
+                self.files = {k: v for k, v in self.files.items() if not k.startswith(f"{name}/part-")}
+            shutil.rmtree(staging, ignore_errors=True)
+            folder.mkdir(parents=True, exist_ok=True)
+            for part in sorted(folder.glob("part-*.parquet")):
+                rel = f"{name}/{part.name}"
+                if rel not in self.files:
+                    data = part.read_bytes()
+                    self.files[rel] = FileRecord.of(data, pq.ParquetFile(part).metadata.num_rows).to_dict()
+            self.files = {k: v for k, v in self.files.items()
+                          if not k.startswith(f"{name}/") or (self.run_dir / k).exists()}
+        _fsync_dir(self.run_dir)
+
+    def truncate_from(self, step: int) -> None:
+        """Drop every row past the checkpoint a resume restarts from (``step``): chunks that start at or after it
+        go, and any other file holding such rows (an evaluation taken at ``step`` itself, a part file left by a
+        compaction cut short) is rewritten without them. What a resume makes again is then never doubled."""
+        for name in TABLES:
+            for path in sorted((self.run_dir / name).glob("*.parquet")):
+                rel = f"{name}/{path.name}"
+                if path.name.startswith("chunk-") and chunk_start(path) >= step:
                     path.unlink()
-                    self.files.pop(f"{name}/{path.name}", None)
+                    self.files.pop(rel, None)
+                    continue
+                table = pq.read_table(path, schema=TABLES[name])
+                keep = _before(name, table, step)
+                if keep.num_rows == table.num_rows:
+                    continue
+                if keep.num_rows == 0:
+                    path.unlink()
+                    self.files.pop(rel, None)
+                else:
+                    self.files[rel] = write_recorded(path, keep, self.row_group_rows).to_dict()
             self.rows_written[name] = self._count(name)
 
     def compact(self) -> None:
@@ -96,7 +147,9 @@ class RunWriter:
             record = write_recorded(staging / "part-0000.parquet", merged, self.row_group_rows)
             retired = self.run_dir / f".{name}.retired"
             shutil.rmtree(retired, ignore_errors=True)
+            faults.point("compact-before-swap")
             folder.rename(retired)
+            faults.point("compact-mid-swap")
             staging.rename(folder)
             _fsync_dir(self.run_dir)
             shutil.rmtree(retired)

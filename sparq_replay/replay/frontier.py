@@ -22,6 +22,7 @@ from typing import Any
 
 import pyarrow as pa
 
+from sparq_replay import faults
 from sparq_replay.config import to_dict
 from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
@@ -151,6 +152,7 @@ class FrontierStore:
         queries = [{**key, "step": s, "reason": r} for s, r in zip(result.queries, reasons, strict=True)]
         self.records.write(self._path(spec, "queries"), pa.Table.from_pylist(queries, schema=QUERIES))
         self.records.write(self._path(spec, "curves"), pa.Table.from_pylist(result.curve, schema=CURVES))
+        faults.point("cell")
         self.records.write(self._path(spec, "frontier"), pa.Table.from_pylist([result.row], schema=FRONTIER))
 
     def load(self, table: str) -> pa.Table:
