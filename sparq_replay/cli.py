@@ -271,6 +271,18 @@ def _bar(console: Console, label: str | None = None) -> Any:
                     TextColumn("{task.fields[last]}"), TimeElapsedColumn(), console=console)
 
 
+def _labelled(bar: Any) -> Callable[[str, int, int], None]:
+    """A progress callback (label, done, total) with one bar line per label, added when first seen."""
+    tasks: dict[str, Any] = {}
+
+    def progress(label: str, done: int, total: int) -> None:
+        if label not in tasks:
+            tasks[label] = bar.add_task(label, total=total, last="")
+        bar.update(tasks[label], completed=done, total=total)
+
+    return progress
+
+
 @app.command()
 def explain(
     log: Annotated[Path | None, typer.Option("--log", help="Run folder (default: the newest complete no_oracle run "
@@ -309,13 +321,7 @@ def explain(
                                            eval_episodes=eval_episodes, scenarios=keys))
     console = err_console()
     with _bar(console) as bar:
-        tasks: dict[str, Any] = {}
-
-        def progress(label: str, done: int, total: int) -> None:
-            if label not in tasks:
-                tasks[label] = bar.add_task(label, total=total, last="")
-            bar.update(tasks[label], completed=done, total=total)
-
+        progress = _labelled(bar)
         try:
             report = guarded(lambda: run_explain(opts, replay_log, _runner(jobs), progress))
         except KeyboardInterrupt:
@@ -370,13 +376,7 @@ def validate(
     n_jobs = jobs or os.cpu_count() or 1
     console = err_console()
     with _bar(console) as bar:
-        tasks: dict[str, Any] = {}
-
-        def progress(label: str, done: int, total: int) -> None:
-            if label not in tasks:
-                tasks[label] = bar.add_task(label, total=total, last="")
-            bar.update(tasks[label], completed=done, total=total)
-
+        progress = _labelled(bar)
         try:
             result = guarded(lambda: run_validate(plan, replay_log, folder, _runner(n_jobs), n_jobs, progress, force))
         except KeyboardInterrupt:

@@ -83,24 +83,10 @@ def check_run(run_dir: Path, report: CheckReport) -> None:
     for table, schema in TABLES.items():
         rows = 0
         for f in sorted((run_dir / table).glob("*.parquet")):
-            report.files += 1
-            rel = f"{table}/{f.name}"
-            record = m.files.get(rel)
-            if m.files and record is None:
-                report.problems.append(f"{f}: not in the manifest (no writer committed it)")
-                continue
-            problem = check_file(f, record)
-            if problem:
-                report.problems.append(problem)
-                continue
-            try:
-                meta = pq.ParquetFile(f)
-            except (OSError, pa.ArrowInvalid) as err:
-                report.problems.append(f"{f}: not a readable Parquet file ({' '.join(str(err).split())})")
+            meta = _check_file(f, m.files, f"{table}/{f.name}", "the manifest", report)
+            if meta is None:
                 continue
             n = meta.metadata.num_rows
-            if record is not None and n != record["rows"]:
-                report.problems.append(f"{f}: {n} rows, recorded {record['rows']}")
             got = meta.schema_arrow
             if not (got.equals(schema, check_metadata=False) or got.equals(version_1(table), check_metadata=False)):
                 report.problems.append(f"{f}: does not match the {table} schema (version {m.schema_version})")
@@ -125,6 +111,28 @@ def _check_steps(run_dir: Path, m: Manifest, report: CheckReport) -> None:
         report.problems.append(f"{run_dir}: {len(steps)} steps, the manifest says {m.steps_done}")
 
 
+def _check_file(f: Path, records: dict[str, dict], key: str, where: str, report: CheckReport) -> pq.ParquetFile | None:
+    """One file against its record (if the folder keeps records): known, same bytes, Parquet, same rows; the
+    opened file, or None after reporting what is wrong."""
+    report.files += 1
+    record = records.get(key)
+    if records and record is None:
+        report.problems.append(f"{f}: not in {where} (no writer committed it)")
+        return None
+    problem = check_file(f, record)
+    if problem:
+        report.problems.append(problem)
+        return None
+    try:
+        meta = pq.ParquetFile(f)
+    except (OSError, pa.ArrowInvalid) as err:
+        report.problems.append(f"{f}: not a readable Parquet file ({' '.join(str(err).split())})")
+        return None
+    if record is not None and meta.metadata.num_rows != record["rows"]:
+        report.problems.append(f"{f}: {meta.metadata.num_rows} rows, recorded {record['rows']}")
+    return meta
+
+
 def check_results(folder: Path, report: CheckReport) -> None:
     report.results += 1
     for name in RESULT_RECORDS:
@@ -144,22 +152,7 @@ def check_results(folder: Path, report: CheckReport) -> None:
         report.unverified.append(str(folder))
     own = sorted(folder.glob("*.parquet")) + sorted((folder / "cells").glob("*.parquet"))
     for f in own:
-        report.files += 1
-        record = records.get(str(f.relative_to(folder)))
-        if records and record is None:
-            report.problems.append(f"{f}: not in {CHECKSUMS} (no writer committed it)")
-            continue
-        problem = check_file(f, record)
-        if problem:
-            report.problems.append(problem)
-            continue
-        try:
-            n = pq.ParquetFile(f).metadata.num_rows
-        except (OSError, pa.ArrowInvalid) as err:
-            report.problems.append(f"{f}: not a readable Parquet file ({' '.join(str(err).split())})")
-            continue
-        if record is not None and n != record["rows"]:
-            report.problems.append(f"{f}: {n} rows, recorded {record['rows']}")
+        _check_file(f, records, str(f.relative_to(folder)), CHECKSUMS, report)
     for rel in records:
         if not (folder / rel).exists():
             report.problems.append(f"{folder / rel}: recorded in {CHECKSUMS} but missing")
