@@ -350,6 +350,8 @@ def validate(
     fresh_seeds: Annotated[int, typer.Option("--fresh-seeds", help="Online runs on fresh cubes for the first N "
                                              "seeds only (0: all; they answer a second question at the same cost "
                                              "per run).")] = 0,
+    fresh_budgets: Annotated[str | None, typer.Option("--fresh-budgets", help="Online runs on fresh cubes at these "
+                                                      "budgets only (default: every budget).")] = None,
     out: Annotated[Path | None, typer.Option("--out", help="Folder (default results/validate-<log run>).")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Runs and cell walks in parallel (default: cores).")] = 0,
     force: Annotated[bool, typer.Option("--force", help="Reuse --out even if it holds other settings.")] = False,
@@ -371,7 +373,8 @@ def validate(
     plan = guarded(lambda: ValidationPlan.for_log(
         log_dir, replay_log, parse_list(policy, str, "--policy"), budget_values, seeds,
         cubes=parse_list(cubes, str, "--cubes"), replays=parse_list(replay, str, "--replay"),
-        sparq_tuning=sparq_tuning, last_k=last_k, fresh_seeds=fresh_seeds))
+        sparq_tuning=sparq_tuning, last_k=last_k, fresh_seeds=fresh_seeds,
+        fresh_budgets=parse_list(fresh_budgets, float, "--fresh-budgets") if fresh_budgets else ()))
     folder = out or default_folder(replay_log.run.manifest.run_id)
     n_jobs = jobs or os.cpu_count() or 1
     console = err_console()

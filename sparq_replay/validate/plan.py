@@ -77,6 +77,8 @@ class ValidationPlan:
     """The steadier outcome: mean held-out success over the last k evaluations (the final one included)."""
     fresh_seeds: int = 0
     """Online runs on fresh cubes for the first this many seeds only (0: every seed)."""
+    fresh_budgets: tuple[float, ...] = ()
+    """Online runs on fresh cubes at these budgets only (empty: every budget)."""
 
     @classmethod
     def for_log(cls, log_dir: Path, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...], seeds: int,
@@ -102,6 +104,8 @@ class ValidationPlan:
         if "fresh" in self.cubes and self.log_cube_seed in self.seeds:
             raise ValidationError(f"seed {self.log_cube_seed} is the log's cube seed: its 'fresh' cubes would be "
                                   "the log's; choose other seeds")
+        if any(b not in self.budgets for b in self.fresh_budgets):
+            raise ValidationError(f"fresh budgets {list(self.fresh_budgets)} must be among the budgets {list(self.budgets)}")
         if self.last_k < 1 or self.fresh_seeds < 0:
             raise ValidationError(f"last k must be >= 1 and fresh seeds >= 0, got {self.last_k}, {self.fresh_seeds}")
         if any(r != "logged" for r in self.replays) and not log.has_state:
@@ -133,7 +137,8 @@ class ValidationPlan:
         out = []
         for cubes in self.cubes:
             seeds = self.seeds[: self.fresh_seeds] if cubes == "fresh" and self.fresh_seeds else self.seeds
-            for b in self.budgets:
+            budgets = self.fresh_budgets if cubes == "fresh" and self.fresh_budgets else self.budgets
+            for b in budgets:
                 where = Path(folder) / "online" / cubes / safe_name(f"b{b:g}")
                 for p in self.policies:
                     for s in seeds:
