@@ -78,7 +78,7 @@ def compare(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Seque
                     for o in OUTCOMES:
                         on = _by_seed(rows, source_name("online", c), p, b, o)
                         re = _by_seed(rows, source_name("replay", replay), p, b, o)
-                        if not re:  # a mode not run for this policy (own-actions for one that ignores progress)
+                        if not re or not on:  # a mode or online run not made (own-actions, fresh budgets)
                             continue
                         mo, lo_o, hi_o = mean_ci(list(on.values()))
                         mr, lo_r, hi_r = mean_ci(list(re.values()))
@@ -156,6 +156,8 @@ def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Seq
                 if "log" in cubes and "fresh" in cubes:
                     parts.append(("cube sequence", src("online", "log"), src("online", "fresh")))
                 for name, a, bb in parts:
-                    out.append({"policy": p, "budget_pct": b, "outcome": o, "part": name, "minuend": a,
-                                "subtrahend": bb, **paired(get(a), get(bb))})
+                    d = paired(get(a), get(bb))
+                    if d["paired_seeds"]:  # skipped where a side was not run (e.g. fresh cubes at one budget)
+                        out.append({"policy": p, "budget_pct": b, "outcome": o, "part": name, "minuend": a,
+                                    "subtrahend": bb, **d})
     return out
