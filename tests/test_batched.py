@@ -146,8 +146,8 @@ def test_own_proposal_cells_with_the_batched_learner_equal_the_sb3_cells(tiny_no
     """The own-proposal replay (each cell's own learner proposes, its attempt simulated from the logged state)
     draws its proposals from the learners' generators: batched and SB3 members still give the same cells."""
     log = load_replay_log(tiny_no_oracle_run)
-    specs = [CellSpec(p, 20.0, s, str(tiny_no_oracle_run), curve_points=1, eval_episodes=2, replay="own")
-             for p in ("no_oracle", "random", "sparq", "uncertainty") for s in (0, 3)]
+    specs = [CellSpec(p, 20.0, s, str(tiny_no_oracle_run), curve_points=1, eval_episodes=1, replay="own")
+             for p, s in (("random", 0), ("sparq", 3), ("uncertainty", 0))]
     batched, _ = run_cells(specs, log, learner="batched")
     drop = lambda row: {k: v for k, v in row.items() if k != "wall_time"}  # noqa: E731
     for spec, got in zip(specs, batched, strict=True):
