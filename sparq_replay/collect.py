@@ -32,7 +32,7 @@ from sparq_replay.log.schema import SCHEMA_VERSION
 from sparq_replay.log.writer import RunWriter
 from sparq_replay.oracle import GroundTruth, build_oracle
 from sparq_replay.querying import make_policy
-from sparq_replay.querying.gate import build_gate
+from sparq_replay.querying.gate import build_gate, oracle_executes
 from sparq_replay.querying.registry import require_online
 from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv, as_executed
 
@@ -204,7 +204,7 @@ class OnlineSession:
         answer = None if raw is None else np.asarray(raw, dtype=np.float32)  # as SB3 would store and execute it
         ctx = self.gate.context(step, self.env.episode, self.env.attempt, obs, proposal, diag)
         decision = self.gate.decide(ctx)
-        oracle_exec = decision.query and answer is not None
+        oracle_exec = oracle_executes(decision, answer is not None)
         executed = answer if oracle_exec else proposal
         other = proposal if oracle_exec else answer
         # The other action exactly as the env would have received it executed, so each branch is the outcome of

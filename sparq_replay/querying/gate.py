@@ -18,6 +18,12 @@ from sparq_replay.querying.progress import ProgressTracker
 GATE_STREAM = 11
 
 
+def oracle_executes(decision: Decision, answered: bool) -> bool:
+    """Which branch a step executes, online and in replay alike: the oracle's answer iff the gate queried and
+    the teacher answered (an abstention still spends the query; the learner's proposal runs)."""
+    return decision.query and answered
+
+
 def budget_queries(budget_pct: float, total_steps: int) -> int:
     """B = floor(b / 100 * N)."""
     return math.floor(budget_pct / 100.0 * total_steps + 1e-9)

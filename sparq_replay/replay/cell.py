@@ -27,7 +27,7 @@ from sparq_replay.learner import step_rewards
 from sparq_replay.learners.base import UNREAD, Learner, make_learner
 from sparq_replay.metrics import budget_metrics
 from sparq_replay.querying import make_policy
-from sparq_replay.querying.gate import budget_queries, build_gate
+from sparq_replay.querying.gate import budget_queries, build_gate, oracle_executes
 from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
 from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
@@ -195,7 +195,7 @@ def run_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: 
             ctx = m.gate.context(i, int(log.episode[i]), int(log.t[i]), obs, proposal,
                                  diags[k] if m.reads_diagnostics else UNREAD)
             decision = m.gate.decide(ctx)
-            oracle_exec = decision.query and not log.abstained[i]
+            oracle_exec = oracle_executes(decision, not log.abstained[i])
             logged = _Outcome.of(log.oracle if oracle_exec else log.learner, i)
             out = resim.attempt(i, proposal) if resim and not oracle_exec else logged
             if decision.query:
