@@ -1,26 +1,24 @@
-"""A campaign: every (policy, seed) run of a config, in this process or in parallel worker processes.
+"""A campaign: every (policy, seed) run of a config, in this process or on a task pool (local processes, Ray).
 
-Progress is one rich bar per run (steps/s, success so far, queries used). With ``jobs > 1`` each run is a
-separate process with one torch thread (faster here than two threads in one process); the workers report
-progress through a queue.
+Progress is one rich bar per run (steps/s, success so far, queries used). On a pool each run is a task with
+one torch thread per core (faster here than two threads in one process); the tasks report progress through
+the pool's queue.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing as mp
-import queue
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, Task, TextColumn, TimeElapsedColumn
-from rich.text import Text
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from sparq_replay.collect import RunProgress, collect_run, prepare_run_dir, run_id_for
 from sparq_replay.config import CampaignConfig, load_campaign
 from sparq_replay.log.manifest import Manifest
+from sparq_replay.pool import LocalPool, TaskPool, drain
+from sparq_replay.progress import RateColumn
 from sparq_replay.querying.registry import require_online
 from sparq_replay.querying.tuning import query_config_for
 
@@ -50,13 +48,6 @@ def campaign_from(config: Path | None, policies: tuple[str, ...] | None = None, 
     return campaign
 
 
-class RateColumn(ProgressColumn):
-    """Steps per second, from rich's own speed estimate."""
-
-    def render(self, task: Task) -> Text:
-        return Text(f"{task.speed or 0.0:6.1f} steps/s")
-
-
 def _bar(console: Console) -> Progress:
     return Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -70,44 +61,40 @@ def _update(bar: Progress, tasks: dict[str, Any], p: RunProgress) -> None:
 
 
 def _worker(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool, force: bool,
-            q: Any) -> Manifest:
+            q: Any, threads: int) -> Manifest:
     every = max(1, config.steps // 200)
 
     def report(p: RunProgress) -> None:
         if p.steps_done % every == 0 or p.steps_done == p.steps_target:
             q.put(p)
 
-    return collect_run(out, config, policy, seed, resume=resume, force=force, on_progress=report)
+    return collect_run(out, config, policy, seed, resume=resume, force=force, on_progress=report, threads=threads)
 
 
 def run_campaign(config: CampaignConfig, out: Path, resume: bool = False, force: bool = False, jobs: int = 1,
-                 console: Console | None = None) -> list[Manifest]:
-    """Collect every (policy, seed) run; existing folders are checked before anything starts."""
+                 console: Console | None = None, pool: TaskPool | None = None) -> list[Manifest]:
+    """Collect every (policy, seed) run, ``jobs`` at a time here or on ``pool``; existing folders are checked
+    before anything starts, and on a pool of other machines ``out`` must be a folder every node sees."""
     console = console or Console(stderr=True)
+    pool = pool or LocalPool(jobs)
     pairs = [(p, s) for p in config.policies for s in config.seeds]
     if not force:
         for p, s in pairs:  # fail on the first unusable folder before spending any compute
             prepare_run_dir(out, run_id_for(config.name, p, s), resume, force=False)
-    results: list[Manifest] = []
+    if pool.remote:
+        pool.require_shared(out)
+    out = Path(out).resolve()  # a task's working folder may differ from ours
+    results: dict[int, Manifest] = {}
     with _bar(console) as bar:
         tasks = {run_id_for(config.name, p, s): bar.add_task(run_id_for(config.name, p, s), total=config.steps,
                                                               success=0.0, queries=0)
                  for p, s in pairs}
-        if jobs == 1:
-            for p, s in pairs:
-                results.append(collect_run(out, config, p, s, resume=resume, force=force,
-                                           on_progress=lambda pr: _update(bar, tasks, pr)))
-            return results
-        ctx = mp.get_context("spawn")
-        with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-            q = manager.Queue()
-            futures = [pool.submit(_worker, out, config, p, s, resume, force, q) for p, s in pairs]
-            while not all(f.done() for f in futures):
-                try:
-                    _update(bar, tasks, q.get(timeout=0.5))
-                except queue.Empty:
-                    pass
-            while not q.empty():
-                _update(bar, tasks, q.get())
-            results = [f.result() for f in futures]
-    return results
+        if pool.slots == 1 and not pool.remote:
+            return [collect_run(out, config, p, s, resume=resume, force=force,
+                                on_progress=lambda pr: _update(bar, tasks, pr)) for p, s in pairs]
+        with pool.progress_queue() as q:
+            update = lambda pr: _update(bar, tasks, pr)  # noqa: E731
+            pool.map(_worker, [(out, config, p, s, resume, force, q, pool.cpus_per_task) for p, s in pairs],
+                     lambda i, manifest: results.__setitem__(i, manifest), on_idle=lambda: drain(q, update))
+            drain(q, update)
+    return [results[i] for i in range(len(pairs))]

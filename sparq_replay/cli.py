@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import errno
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Annotated, Any, NoReturn
 
@@ -44,8 +45,24 @@ EXPECTED_ERRORS: tuple[type[Exception], ...] = (ConfigError, FrontierError, LogE
 
 # -- shared options (defined once) ------------------------------------------------------------------------
 OutOption = Annotated[Path, typer.Option("--out", help="Folder holding one sub-folder per run.")]
+RayOption = Annotated[str | None, typer.Option("--ray", help="Run on a Ray cluster: 'local' (start one here), 'auto' "
+                                               "(the one `ray start` runs here) or HOST:PORT; needs the ray extra "
+                                               "(docs/scale.md).")]
+RayCpusOption = Annotated[int, typer.Option("--ray-cpus-per-task", help="With --ray: cores (and torch threads) per "
+                                            "task.")]
 FormatOption = Annotated[str, typer.Option("--format", "-f", help="table (terminal), markdown (e.g. for a paper), "
                                            "csv or json (every number in full).")]
+
+
+@contextmanager
+def task_pool(jobs: int, ray: str | None, cpus_per_task: int) -> Iterator[Any]:
+    """The pool of --jobs or --ray, entered (a cluster that cannot be used is a one-line error)."""
+    from sparq_replay.cluster import pool_for
+
+    if cpus_per_task < 1:
+        fail(f"--ray-cpus-per-task must be >= 1, got {cpus_per_task}")
+    with ExitStack() as stack:
+        yield guarded(lambda: stack.enter_context(pool_for(jobs, ray, cpus_per_task)))
 
 
 def check_format(fmt: str) -> None:
@@ -118,6 +135,8 @@ def collect(
     resume: Annotated[bool, typer.Option("--resume", help="Continue interrupted runs from their last checkpoint.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Replace existing run folders.")] = False,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Runs in parallel (one process and torch thread each).")] = 1,
+    ray: RayOption = None,
+    ray_cpus: RayCpusOption = 1,
 ) -> None:
     """Train SAC with a query policy, consulting the oracle at every step, and log both branches to Parquet."""
     from sparq_replay.campaign import campaign_from, run_campaign
@@ -134,8 +153,9 @@ def collect(
         fail(f"--sparq-tuning must be one of {', '.join(SPARQ_TUNINGS)}, got {sparq_tuning!r}")
     campaign = guarded(lambda: campaign_from(config, policies, steps, seed_list, budget, sparq_tuning, cube_seed))
     try:
-        manifests = guarded(lambda: run_campaign(campaign, out, resume=resume, force=force, jobs=jobs,
-                                                 console=err_console()))
+        with task_pool(jobs, ray, ray_cpus) as pool:
+            manifests = guarded(lambda: run_campaign(campaign, out, resume=resume, force=force, console=err_console(),
+                                                     pool=pool))
     except KeyboardInterrupt:
         err_console().print("interrupted: unfinished runs are marked 'interrupted'; continue them with --resume")
         raise typer.Exit(130) from None
@@ -183,6 +203,8 @@ def frontier(
     seeds: Annotated[int, typer.Option("--seeds", help="Seeds per (policy, budget); CIs are over these.")] = 10,
     out: Annotated[Path | None, typer.Option("--out", help="Results folder (default results/frontier-<log run>).")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Cells in parallel (default: the number of cores).")] = 0,
+    ray: RayOption = None,
+    ray_cpus: RayCpusOption = 1,
     curve_points: Annotated[int, typer.Option("--curve-points", help="Evaluations per cell (the last is final).")] = 4,
     eval_episodes: Annotated[int, typer.Option("--eval-episodes", help="Held-out cubes per evaluation.")] = 50,
     sparq_tuning: Annotated[str, typer.Option("--sparq-tuning", help="'rate': cooldown C = round(100/b) - 1 so "
@@ -203,6 +225,7 @@ def frontier(
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
     from sparq_replay.charts import frontier_chart, save_chart
     from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, default_folder, run_frontier, validate_budgets
+    from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.replay.stream import resolve_log
     from sparq_replay.tables import frontier_tables
 
@@ -236,14 +259,17 @@ def frontier(
         fail(f"--validation {validation} is not a validation folder (no summary.parquet)")
     store = guarded(lambda: FrontierStore(folder, plan, replay_log, force=force))
     console = err_console()
-    with _bar(console, "frontier cells") as bar:
-        task = bar.add_task("cells", total=len(plan.cells()), last="")
+    with task_pool(jobs, ray, ray_cpus) as pool, _bar(console, "frontier cells") as bar:
+        task = bar.add_task("cells", total=len(plan.cells()), last="", start=0)
 
         def progress(done: int, total: int, spec: object) -> None:
-            bar.update(task, completed=done, last=getattr(spec, "cell_id", "") or "")
+            if spec is None:  # before the first cell: those a resumed frontier already has
+                bar.update(task, completed=done, start=done)
+            else:
+                bar.update(task, completed=done, last=getattr(spec, "cell_id", ""))
 
         try:
-            _, summary = guarded(lambda: run_frontier(store, _runner(jobs, learner), progress, validation))
+            _, summary = guarded(lambda: run_frontier(store, PoolRunner(pool, learner), progress, validation))
         except KeyboardInterrupt:
             console.print(f"interrupted: finished cells are kept in {folder}; run the same command to resume")
             raise typer.Exit(130) from None
@@ -253,21 +279,14 @@ def frontier(
         f"results: {folder}/ (frontier, summary, queries, curves .parquet); chart: " + ", ".join(str(p) for p in paths))
 
 
-def _runner(jobs: int, learner: str = "batched") -> Any:
-    """The cell runner of --jobs (0: one process per core) and --learner."""
-    import os
-
-    from sparq_replay.replay.runner import LocalRunner
-
-    return LocalRunner(jobs or os.cpu_count() or 1, learner)
-
-
 def _bar(console: Console, label: str | None = None) -> Any:
-    """The progress display of frontier and explain: a label (fixed, or each task's description), a bar,
-    done/total, the last finished item, the elapsed time."""
+    """The progress display of frontier, explain and validate, local or on Ray: a label (fixed, or each task's
+    description), a bar, done/total, items per minute, the last finished item, the elapsed time."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    return Progress(TextColumn(label or "{task.description}"), BarColumn(), MofNCompleteColumn(),
+    from sparq_replay.progress import PerMinuteColumn
+
+    return Progress(TextColumn(label or "{task.description}"), BarColumn(), MofNCompleteColumn(), PerMinuteColumn(),
                     TextColumn("{task.fields[last]}"), TimeElapsedColumn(), console=console)
 
 
@@ -277,7 +296,7 @@ def _labelled(bar: Any) -> Callable[[str, int, int], None]:
 
     def progress(label: str, done: int, total: int) -> None:
         if label not in tasks:
-            tasks[label] = bar.add_task(label, total=total, last="")
+            tasks[label] = bar.add_task(label, total=total, last="", start=done)
         bar.update(tasks[label], completed=done, total=total)
 
     return progress
@@ -297,6 +316,8 @@ def explain(
     scenarios: Annotated[str, typer.Option("--scenarios", help="Counter-scenarios to run, e.g. a,b,c,d (each "
                                            "about 4 minutes on 2 cores); none by default.")] = "",
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Cells in parallel (default: the number of cores).")] = 0,
+    ray: RayOption = None,
+    ray_cpus: RayCpusOption = 1,
     window: Annotated[int, typer.Option("--window", help="W: steps per window for the temporal measures.")] = 100,
     grid_points: Annotated[int, typer.Option("--grid-points", help="Label counts on the log grid.")] = 7,
     headroom_points: Annotated[int, typer.Option("--headroom-points", help="Budgets at and below n95.")] = 2,
@@ -306,6 +327,7 @@ def explain(
     from sparq_replay.explain.run import SCENARIOS, resolve_options
     from sparq_replay.explain.run import explain as run_explain
     from sparq_replay.replay.frontier import validate_budgets
+    from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.replay.stream import resolve_log
 
     keys = tuple(k for k in scenarios.split(",") if k) if scenarios else ()
@@ -320,10 +342,10 @@ def explain(
                                            grid_points=grid_points, headroom_points=headroom_points, window=window,
                                            eval_episodes=eval_episodes, scenarios=keys))
     console = err_console()
-    with _bar(console) as bar:
+    with task_pool(jobs, ray, ray_cpus) as pool, _bar(console) as bar:
         progress = _labelled(bar)
         try:
-            report = guarded(lambda: run_explain(opts, replay_log, _runner(jobs), progress))
+            report = guarded(lambda: run_explain(opts, replay_log, PoolRunner(pool), progress))
         except KeyboardInterrupt:
             console.print("interrupted: finished cells are kept; run the same command to resume")
             raise typer.Exit(130) from None
@@ -354,12 +376,14 @@ def validate(
                                                       "budgets only (default: every budget).")] = None,
     out: Annotated[Path | None, typer.Option("--out", help="Folder (default results/validate-<log run>).")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Runs and cell walks in parallel (default: cores).")] = 0,
+    ray: RayOption = None,
+    ray_cpus: RayCpusOption = 1,
     force: Annotated[bool, typer.Option("--force", help="Reuse --out even if it holds other settings.")] = False,
 ) -> None:
     """Measure the replay against online runs of the same policies, budgets and seeds; decompose its error."""
-    import os
 
     from sparq_replay.replay.frontier import validate_budgets
+    from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.replay.stream import resolve_log
     from sparq_replay.validate.plan import ValidationPlan, default_folder
     from sparq_replay.validate.run import validate as run_validate
@@ -376,12 +400,11 @@ def validate(
         sparq_tuning=sparq_tuning, last_k=last_k, fresh_seeds=fresh_seeds,
         fresh_budgets=parse_list(fresh_budgets, float, "--fresh-budgets") if fresh_budgets else ()))
     folder = out or default_folder(replay_log.run.manifest.run_id)
-    n_jobs = jobs or os.cpu_count() or 1
     console = err_console()
-    with _bar(console) as bar:
+    with task_pool(jobs, ray, ray_cpus) as pool, _bar(console) as bar:
         progress = _labelled(bar)
         try:
-            result = guarded(lambda: run_validate(plan, replay_log, folder, _runner(n_jobs), n_jobs, progress, force))
+            result = guarded(lambda: run_validate(plan, replay_log, folder, PoolRunner(pool), pool, progress, force))
         except KeyboardInterrupt:
             console.print(f"interrupted: finished cells and runs are kept in {folder}; run the same command to resume")
             raise typer.Exit(130) from None

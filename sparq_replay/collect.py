@@ -145,9 +145,9 @@ class OnlineSession:
         self.env.reset(options={"episode": state.next_episode})
         self.chunk_first, self.wall_offset = state.steps_done, state.wall_offset
 
-    def run(self) -> Manifest:
+    def run(self, threads: int = 1) -> Manifest:
         """Train to ``steps`` steps, logging densely; marks the run complete, or interrupted on Ctrl-C."""
-        torch.set_num_threads(1)
+        torch.set_num_threads(threads)
         self.model.hook = self
         self._t0 = time.perf_counter() - self.wall_offset
         self.manifest.status = "running"
@@ -325,17 +325,19 @@ def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[
 
 
 def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool = False,
-                force: bool = False, on_progress: Callable[[RunProgress], None] | None = None) -> Manifest:
-    """Collect one run (policy, seed) under ``out``; the library entry point behind ``sparq-replay collect``.
-    One writer per run: a second process on the same run is refused (:class:`~sparq_replay.log.lock.FolderLockedError`)."""
+                force: bool = False, on_progress: Callable[[RunProgress], None] | None = None,
+                threads: int = 1) -> Manifest:
+    """Collect one run (policy, seed) under ``out`` with ``threads`` torch threads; the library entry point behind
+    ``sparq-replay collect``. One writer per run: a second process on the same run is refused
+    (:class:`~sparq_replay.log.lock.FolderLockedError`)."""
     require_online(policy)
     run_id = run_id_for(config.name, policy, seed)
     with locked(run_lock(out, run_id), f"run {Path(out) / run_id}"):
-        return _collect_locked(out, run_id, config, policy, seed, resume, force, on_progress)
+        return _collect_locked(out, run_id, config, policy, seed, resume, force, on_progress, threads)
 
 
 def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str, seed: int, resume: bool,
-                    force: bool, on_progress: Callable[[RunProgress], None] | None) -> Manifest:
+                    force: bool, on_progress: Callable[[RunProgress], None] | None, threads: int) -> Manifest:
     run_dir, mode = prepare_run_dir(out, run_id, resume, force)
     if mode != "new":
         old = Manifest.load(run_dir)
@@ -352,4 +354,4 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
     session = OnlineSession(run_dir, config, policy, seed, on_progress)
     if mode == "resume":
         session.resume()
-    return session.run()
+    return session.run(threads)

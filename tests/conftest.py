@@ -37,6 +37,15 @@ def rows_of(table: object) -> list[tuple]:
     return [tuple(norm(v) for v in row.values()) for row in table.to_pylist()]  # type: ignore[attr-defined]
 
 
+def tables_without_wall_time(run_dir: Path) -> tuple[list[tuple], ...]:
+    """A run's steps (without their wall time), episodes and evals, as comparable rows."""
+    from sparq_replay.log.reader import open_run
+
+    run = open_run(run_dir)
+    steps = run.read("steps").drop_columns(["wall_time"]).sort_by("step")
+    return rows_of(steps), rows_of(run.read("episodes").sort_by("episode")), rows_of(run.read("evals").sort_by("step"))
+
+
 def script_env() -> dict[str, str]:
     return {**os.environ, "PYTHONUNBUFFERED": "1"}
 

@@ -10,21 +10,14 @@ import pytest
 from sparq_replay.faults import ENV
 from sparq_replay.log.check import check_paths
 from sparq_replay.log.manifest import Manifest
-from sparq_replay.log.reader import open_run
 
-from .conftest import TINY_TOML, console_script, rows_of, script_env
+from .conftest import TINY_TOML, console_script, rows_of, script_env, tables_without_wall_time
 
 #: In the default suite: a kill between a compaction's two renames (it found a run doubled on resume) and one in
 #: the middle of a checkpoint swap. The others run with ``-m slow``.
 FAST = ["compact-mid-swap:2", "checkpoint-mid-swap:2"]
 SLOW = ["manifest:3", "compact-before-swap:1", "after-compact"]
 POINTS = [*FAST, *(pytest.param(p, marks=pytest.mark.slow) for p in SLOW)]
-
-
-def tables_without_wall_time(run_dir):
-    run = open_run(run_dir)
-    steps = run.read("steps").drop_columns(["wall_time"]).sort_by("step")
-    return rows_of(steps), rows_of(run.read("episodes").sort_by("episode")), rows_of(run.read("evals").sort_by("step"))
 
 
 @pytest.mark.parametrize("point", POINTS)

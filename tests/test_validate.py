@@ -10,6 +10,7 @@ import pytest
 
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
+from sparq_replay.pool import LocalPool
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log
 from sparq_replay.validate.analysis import decompose, outcomes, paired, ranks, verdict
@@ -25,7 +26,7 @@ def validation(tiny_no_oracle_run, tmp_path_factory):
     log = load_replay_log(tiny_no_oracle_run)
     plan = ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (20.0,), 2)
     folder = tmp_path_factory.mktemp("validate")
-    result = validate(plan, log, folder, LocalRunner(2), jobs=2)
+    result = validate(plan, log, folder, LocalRunner(2), LocalPool(2))
     return log, plan, folder, result
 
 
@@ -64,7 +65,7 @@ def test_a_second_validation_resumes_and_gives_the_same_tables(validation):
     log, plan, folder, result = validation
     runs = plan.online_runs(log, folder)
     before = {r.run_dir: Manifest.load(r.run_dir).updated for r in runs}
-    again = validate(plan, log, folder, LocalRunner(1), jobs=1)
+    again = validate(plan, log, folder, LocalRunner(1), LocalPool(1))
     assert {r.run_dir: Manifest.load(r.run_dir).updated for r in runs} == before  # nothing was run again
     strip = lambda rows: [{k: v for k, v in r.items() if not (isinstance(v, float) and math.isnan(v))} for r in rows]  # noqa: E731
     assert strip(again.comparison) == strip(result.comparison)

@@ -148,15 +148,15 @@ class _Member:
 
 
 def run_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: str = "batched",
-              ) -> tuple[list[CellResult], Learner]:
+              threads: int = 1) -> tuple[list[CellResult], Learner]:
     """Replay, retrain and evaluate cells of one log in lockstep, one learner member per cell.
 
     Every cell walks the log with its own policy, gate and context; the learner's diagnostics come from one call
     for all members (skipped when no member's policy reads them); members are trained together on the online
     schedule. A cell's result does not depend on which other cells share its walk (members are independent, and
-    the batched learner is bit-equal to SB3 member by member).
+    the batched learner is bit-equal to SB3 member by member). ``threads``: torch threads (one per core).
     """
-    torch.set_num_threads(1)
+    torch.set_num_threads(threads)
     t0 = time.perf_counter()
     if not specs:
         raise ValueError("no cells to run")

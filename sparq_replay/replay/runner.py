@@ -1,20 +1,21 @@
-"""Running cells: one small interface, so a distributed engine can be plugged in without touching replay.
+"""Running cells: one small interface, so the executor can change without touching replay.
 
-:class:`LocalRunner` runs cells on this machine. With the batched learner, cells that share a log walk it in
-lockstep in chunks of up to ``chunk`` members (one process per chunk, ``jobs`` at a time, one torch thread each:
-faster here than two threads in one process); with the SB3 learner, each cell is its own walk.
+:class:`PoolRunner` runs cells on a :class:`~sparq_replay.pool.TaskPool`: this machine's processes
+(:class:`LocalRunner`) or a Ray cluster (:class:`RayRunner`). With the batched learner, cells that share a log walk
+it in lockstep in chunks of up to ``chunk`` members (one task per chunk, one torch thread per core); with the SB3
+learner, each cell is its own walk. Results come back to the caller's process, which writes them.
 """
 
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from typing import Protocol
+from typing import Any, Protocol
 
 from sparq_replay.learners.base import LEARNERS
+from sparq_replay.pool import LocalPool, TaskPool
 from sparq_replay.replay.cell import CellResult, CellSpec, run_cells
+from sparq_replay.replay.stream import ReplayLog, load_replay_log
 
 #: Members per lockstep walk: past about 16 the batched update costs the same per member (benchmarks/
 #: bench_frontier.py), and smaller chunks lose less work to an interruption.
@@ -29,8 +30,9 @@ class CellRunner(Protocol):
         ...
 
 
-def _run(specs: Sequence[CellSpec], learner: str) -> list[CellResult]:
-    return run_cells(specs, learner=learner)[0]
+def _walk(specs: Sequence[CellSpec], learner: str, log: ReplayLog | str, threads: int) -> list[CellResult]:
+    """One lockstep walk (a task): ``log`` is the loaded log (from Ray's object store) or its path."""
+    return run_cells(specs, log if isinstance(log, ReplayLog) else None, learner=learner, threads=threads)[0]
 
 
 def plan_chunks(cells: Sequence[CellSpec], learner: str, jobs: int, chunk: int) -> list[list[CellSpec]]:
@@ -53,28 +55,37 @@ def plan_chunks(cells: Sequence[CellSpec], learner: str, jobs: int, chunk: int) 
     return out
 
 
-class LocalRunner:
-    """Cells on this machine, ``jobs`` walks at a time."""
 
-    def __init__(self, jobs: int = 1, learner: str = "batched", chunk: int = DEFAULT_CHUNK) -> None:
+class PoolRunner:
+    """Cells on a task pool, one lockstep walk per task, as many walks at once as the pool has slots."""
+
+    def __init__(self, pool: TaskPool, learner: str = "batched", chunk: int = DEFAULT_CHUNK) -> None:
         if learner not in LEARNERS:
             raise ValueError(f"unknown learner {learner!r} (known: {', '.join(LEARNERS)})")
         if chunk < 1:
             raise ValueError(f"chunk must be >= 1, got {chunk}")
-        self.jobs, self.learner, self.chunk = max(1, jobs), learner, chunk
+        self.pool, self.learner, self.chunk = pool, learner, chunk
 
     def run(self, cells: Sequence[CellSpec], on_done: Callable[[CellSpec, CellResult], None]) -> None:
-        chunks = plan_chunks(cells, self.learner, self.jobs, self.chunk)
-        if self.jobs == 1 or len(chunks) <= 1:
-            for specs in chunks:
-                for spec, result in zip(specs, _run(specs, self.learner), strict=True):
-                    on_done(spec, result)
-            return
-        with ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("spawn")) as pool:
-            pending = {pool.submit(_run, specs, self.learner): specs for specs in chunks}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    specs = pending.pop(future)
-                    for spec, result in zip(specs, future.result(), strict=True):
-                        on_done(spec, result)
+        chunks = plan_chunks(cells, self.learner, self.pool.slots, self.chunk)
+        logs: dict[str, Any] = {}
+        for specs in chunks:  # each log once: into the object store on Ray, by path locally
+            logs.setdefault(specs[0].log, self.pool.share(specs[0].log, load_replay_log))
+
+        def done(i: int, results: list[CellResult]) -> None:
+            for spec, result in zip(chunks[i], results, strict=True):
+                on_done(spec, result)
+
+        threads = self.pool.cpus_per_task
+        self.pool.map(_walk, [(specs, self.learner, logs[specs[0].log], threads) for specs in chunks], done)
+
+
+class LocalRunner(PoolRunner):
+    """Cells on this machine, ``jobs`` walks at a time."""
+
+    def __init__(self, jobs: int = 1, learner: str = "batched", chunk: int = DEFAULT_CHUNK) -> None:
+        super().__init__(LocalPool(max(1, jobs)), learner, chunk)
+
+
+RayRunner = PoolRunner
+"""Cells on a Ray cluster: a :class:`PoolRunner` over :class:`~sparq_replay.cluster.RayPool`."""

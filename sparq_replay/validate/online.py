@@ -1,10 +1,8 @@
-"""The online ground-truth runs of a validation: ``collect`` runs, ``jobs`` at a time, each resumable."""
+"""The online ground-truth runs of a validation: ``collect`` runs on a task pool, each resumable."""
 
 from __future__ import annotations
 
-import multiprocessing as mp
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
 import pyarrow as pa
@@ -12,6 +10,7 @@ import pyarrow as pa
 from sparq_replay.collect import collect_run
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
+from sparq_replay.pool import TaskPool
 from sparq_replay.validate.plan import OnlineRun
 
 
@@ -23,37 +22,29 @@ def finished(run: OnlineRun) -> bool:
         return False
 
 
-def _collect(run: OnlineRun) -> Manifest:
-    return collect_run(run.folder, run.config, run.policy, run.seed, resume=True)
+def _collect(run: OnlineRun, threads: int) -> Manifest:
+    return collect_run(run.folder, run.config, run.policy, run.seed, resume=True, threads=threads)
 
 
-def run_online(runs: Sequence[OnlineRun], jobs: int,
+def run_online(runs: Sequence[OnlineRun], pool: TaskPool,
                on_progress: Callable[[int, int, OnlineRun | None], None] | None = None) -> None:
-    """Collect every unfinished run (an interrupted one is continued from its checkpoint)."""
+    """Collect every unfinished run (an interrupted one is continued from its checkpoint). On a pool of other
+    machines the runs' folders must be ones every node sees."""
     todo = [r for r in runs if not finished(r)]
     done = len(runs) - len(todo)
     if on_progress:
         on_progress(done, len(runs), None)
+    if todo and pool.remote:
+        for folder in sorted({str(r.folder) for r in todo}):
+            pool.require_shared(folder)
 
-    def report(run: OnlineRun) -> None:
+    def report(i: int, _manifest: Manifest) -> None:
         nonlocal done
         done += 1
         if on_progress:
-            on_progress(done, len(runs), run)
+            on_progress(done, len(runs), todo[i])
 
-    if jobs <= 1 or len(todo) <= 1:
-        for run in todo:
-            _collect(run)
-            report(run)
-        return
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-        pending = {pool.submit(_collect, run): run for run in todo}
-        while pending:
-            ready, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in ready:
-                run = pending.pop(future)
-                future.result()
-                report(run)
+    pool.map(_collect, [(run, pool.cpus_per_task) for run in todo], report)
 
 
 def online_evals(runs: Sequence[OnlineRun]) -> list[dict[str, Any]]:

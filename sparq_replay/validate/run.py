@@ -15,6 +15,7 @@ from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.manifest import now
+from sparq_replay.pool import TaskPool
 from sparq_replay.replay.frontier import FrontierStore, run_frontier
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog
@@ -56,9 +57,10 @@ def _record(folder: Path, plan: ValidationPlan, force: bool) -> None:
     write_json(meta, {**settings, "updated": now()})
 
 
-def validate(plan: ValidationPlan, log: ReplayLog, folder: Path, runner: CellRunner, jobs: int,
+def validate(plan: ValidationPlan, log: ReplayLog, folder: Path, runner: CellRunner, pool: TaskPool,
              on_progress: ProgressCallback | None = None, force: bool = False) -> ValidationResult:
-    """Run what is missing, then compare, rank, decompose and report."""
+    """Run what is missing (cells by ``runner``, online runs on ``pool``), then compare, rank, decompose and
+    report."""
     folder = Path(folder)
     lock.acquire(lock.folder_lock(folder), f"validation folder {folder}")
     _record(folder, plan, force)
@@ -73,8 +75,8 @@ def validate(plan: ValidationPlan, log: ReplayLog, folder: Path, runner: CellRun
         run_frontier(store, runner, lambda done, total, _spec, label=label: report(label, done, total))
         for r in store.load("curves").to_pylist():
             curves.append({**r, "source": source_name("replay", mode)})
-    runs = plan.online_runs(log, folder)
-    run_online(runs, jobs, lambda done, total, _run: report("online runs", done, total))
+    runs = plan.online_runs(log, folder.resolve())  # absolute: a task's working folder may differ
+    run_online(runs, pool, lambda done, total, _run: report("online runs", done, total))
     for r in online_evals(runs):
         curves.append({**r, "source": source_name("online", r["cubes"])})
     rows = outcomes(curves, plan.last_k)

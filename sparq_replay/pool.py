@@ -1,0 +1,104 @@
+"""Where work runs: one small interface over this machine's processes and a Ray cluster.
+
+A :class:`TaskPool` runs independent tasks (a lockstep walk of replay cells, an online run) and hands each
+result back to the driver as it finishes, so the driver alone writes results. :class:`LocalPool` runs them in
+``jobs`` spawned processes with one torch thread each (faster here than two threads in one process);
+:class:`~sparq_replay.cluster.RayPool` runs them on a Ray cluster. Large read-only inputs (a log's arrays) go
+through :meth:`TaskPool.share`: locally a worker loads them once per process from their path, on Ray they are
+put into the object store once.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue as queue_mod
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Protocol, TypeVar
+
+R = TypeVar("R")
+#: How often the driver drains progress while it waits for tasks (seconds).
+POLL = 0.5
+
+
+class TaskPool(Protocol):
+    """Runs tasks somewhere and reports each result in the driver."""
+
+    #: Tasks that run at once (sizes lockstep walks so that no worker idles at the end).
+    slots: int
+    #: Whether tasks may run on other machines (so a folder they write must be one every node sees).
+    remote: bool
+    #: Cores per task, and so torch threads per task.
+    cpus_per_task: int
+
+    def map(self, fn: Callable[..., R], tasks: Sequence[tuple[Any, ...]], on_done: Callable[[int, R], None],
+            on_idle: Callable[[], None] | None = None) -> None:
+        """Run ``fn(*tasks[i])`` for every i; call ``on_done(i, result)`` in this process as each finishes (in any
+        order) and ``on_idle()`` every :data:`POLL` seconds while waiting. An error in a task is raised here."""
+        ...
+
+    def share(self, path: Path, load: Callable[[Path], Any]) -> Any:
+        """A handle to ``load(path)`` that tasks receive as an argument (the loaded value or its path)."""
+        ...
+
+    def progress_queue(self) -> Any:
+        """A context manager yielding a queue that tasks can ``put`` progress into and the driver reads."""
+        ...
+
+    def require_shared(self, folder: Path | str) -> None:
+        """Raise unless every machine a task may run on sees ``folder`` by this path."""
+        ...
+
+
+class LocalPool:
+    """Tasks on this machine: in this process when ``jobs`` is 1 (or there is one task), else in ``jobs`` spawned
+    worker processes."""
+
+    remote = False
+    cpus_per_task = 1
+
+    def __init__(self, jobs: int = 1) -> None:
+        if jobs < 1:
+            raise ValueError(f"jobs must be >= 1, got {jobs}")
+        self.slots = jobs
+
+    def map(self, fn: Callable[..., R], tasks: Sequence[tuple[Any, ...]], on_done: Callable[[int, R], None],
+            on_idle: Callable[[], None] | None = None) -> None:
+        if self.slots == 1 or len(tasks) <= 1:
+            for i, args in enumerate(tasks):
+                on_done(i, fn(*args))
+            return
+        with ProcessPoolExecutor(max_workers=self.slots, mp_context=mp.get_context("spawn")) as pool:
+            pending = {pool.submit(fn, *args): i for i, args in enumerate(tasks)}
+            while pending:
+                done, _ = wait(pending, timeout=POLL if on_idle else None, return_when=FIRST_COMPLETED)
+                if on_idle:
+                    on_idle()
+                for future in done:
+                    on_done(pending.pop(future), future.result())
+
+    def share(self, path: Path, load: Callable[[Path], Any]) -> Any:
+        return str(path)  # each worker process loads (and caches) it itself: no copy through a pipe
+
+    def require_shared(self, folder: Path | str) -> None:
+        return None  # one machine: every task sees the driver's folders
+
+    @contextmanager
+    def progress_queue(self) -> Iterator[Any]:
+        if self.slots == 1:
+            yield queue_mod.Queue()
+            return
+        with mp.get_context("spawn").Manager() as manager:
+            yield manager.Queue()
+
+
+def drain(q: Any, handle: Callable[[Any], None]) -> None:
+    """Hand every item waiting in a progress queue to ``handle``."""
+    while True:
+        try:
+            item = q.get_nowait()
+        except queue_mod.Empty:  # ray.util.queue.Empty is one too
+            return
+        handle(item)
