@@ -21,6 +21,8 @@ import pytest
 
 from sparq_replay.campaign import run_campaign
 from sparq_replay.cluster import EXTRA, ClusterError, RayPool, connect
+from sparq_replay.faults import ENV
+from sparq_replay.log.check import check_paths
 from sparq_replay.replay.cell import CellSpec
 from sparq_replay.replay.runner import LocalRunner, PoolRunner
 
@@ -132,16 +134,21 @@ def test_without_ray_the_error_names_the_extra(monkeypatch):
         pass
 
 
-def test_frontier_cli_on_ray_local_gives_the_same_cells(tiny_no_oracle_run, local_rows, tmp_path):
-    """The CLI path end to end (a cluster it starts and stops): the cells equal the local runner's."""
-    done = subprocess.run([*console_script(), "frontier", "--log", str(tiny_no_oracle_run), "--budgets", "10",
-                           "--policy", "random,sparq", "--seeds", "2", "--curve-points", "1", "--eval-episodes", "3",
-                           "--out", str(tmp_path), "--ray", "local"], capture_output=True, text=True,
-                          env=script_env(), timeout=600)
+def test_frontier_cli_on_ray_local_killed_and_rerun_gives_the_same_cells(tiny_no_oracle_run, local_rows, tmp_path):
+    """The CLI path end to end, on a cluster it starts itself: the driver SIGKILLed while it writes the 3rd cell,
+    then the same command again; the cells equal the local runner's and the folder passes ``check``."""
+    cmd = [*console_script(), "frontier", "--log", str(tiny_no_oracle_run), "--budgets", "10", "--policy",
+           "random,sparq", "--seeds", "2", "--curve-points", "1", "--eval-episodes", "3", "--out", str(tmp_path),
+           "--ray", "local"]
+    killed = subprocess.run(cmd, capture_output=True, text=True, env={**script_env(), ENV: "cell:3"}, timeout=600)
+    assert killed.returncode == -9, killed.stderr[-2000:]
+    assert len(list((tmp_path / "cells").iterdir())) >= 2  # what finished before the kill is on disk
+    done = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     rows = pq.read_table(tmp_path / "frontier.parquet").to_pylist()
     cell_id = lambda r: CellSpec(r["policy"], r["budget_pct"], r["seed"], "").cell_id  # noqa: E731
     assert _rows({cell_id(r): r for r in rows}) == local_rows
+    assert check_paths([tmp_path]).sound
 
 
 def test_cli_refuses_an_unreachable_cluster_in_one_line(tiny_no_oracle_run, tmp_path):
