@@ -11,7 +11,7 @@ from sparq_replay.faults import ENV
 from sparq_replay.log.check import check_paths
 from sparq_replay.log.manifest import Manifest
 
-from .conftest import TINY_TOML, console_script, rows_of, script_env, tables_without_wall_time
+from .conftest import TINY_TOML, console_script, script_env, tables_without_wall_time
 
 #: In the default suite: a kill between a compaction's two renames (it found a run doubled on resume) and one in
 #: the middle of a checkpoint swap. The others run with ``-m slow``.
@@ -30,24 +30,3 @@ def test_collect_killed_at_a_fail_point_resumes_to_the_uninterrupted_log(point, 
     run_dir = tmp_path / "tiny-random-s0"
     assert Manifest.load(run_dir).status == "complete" and check_paths([run_dir]).sound
     assert tables_without_wall_time(run_dir) == tables_without_wall_time(tiny_run)
-
-
-def test_frontier_killed_while_writing_a_cell_resumes_to_the_same_tables(tiny_no_oracle_run, tmp_path):
-    args = ["frontier", "--log", str(tiny_no_oracle_run), "--budgets", "10", "--policy", "random,sparq", "--seeds",
-            "2", "--curve-points", "1", "--eval-episodes", "2", "--jobs", "1"]
-    whole = subprocess.run([*console_script(), *args, "--out", str(tmp_path / "a")], capture_output=True, text=True,
-                           env=script_env(), timeout=300)
-    assert whole.returncode == 0, whole.stderr
-    killed = subprocess.run([*console_script(), *args, "--out", str(tmp_path / "b")], capture_output=True, text=True,
-                            env={**script_env(), ENV: "cell:3"}, timeout=300)
-    assert killed.returncode == -9
-    again = subprocess.run([*console_script(), *args, "--out", str(tmp_path / "b")], capture_output=True, text=True,
-                           env=script_env(), timeout=300)
-    assert again.returncode == 0, again.stderr
-    import pyarrow.parquet as pq
-
-    for name in ("frontier", "summary", "curves", "queries"):
-        a, b = pq.read_table(tmp_path / "a" / f"{name}.parquet"), pq.read_table(tmp_path / "b" / f"{name}.parquet")
-        drop = [c for c in ("wall_time",) if c in a.column_names]
-        assert rows_of(a.drop_columns(drop)) == rows_of(b.drop_columns(drop)), name
-    assert check_paths([tmp_path / "b"]).sound

@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from sparq_replay.cli import app
 from sparq_replay.querying import REGISTRY
 from sparq_replay.querying.tuning import sparq_cooldown_for
-from sparq_replay.replay.cell import CellSpec, run_cell
+from sparq_replay.replay.cell import CellSpec, run_cell, run_cells
 from sparq_replay.replay.frontier import FrontierStore, run_frontier, summarise
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stats import mean_ci, pareto_mask
@@ -92,7 +92,7 @@ def test_interrupted_frontier_resumes_to_the_same_tables(small_frontier, tmp_pat
 
     class StopAfterOne(LocalRunner):
         def run(self, cells, on_done):
-            on_done(cells[0], __import__("sparq_replay.replay.runner", fromlist=["_run"])._run([cells[0]], "batched")[0])
+            on_done(cells[0], run_cells([cells[0]])[0][0])
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
