@@ -12,6 +12,7 @@ import polars as pl
 
 from sparq_replay.explain.measures import allocation, n95, uniformity_index
 from sparq_replay.explain.report import Finding
+from sparq_replay.explain.verdicts import judge, placement_verdict, plateau
 from sparq_replay.querying.gate import budget_queries
 from sparq_replay.replay.stats import mean_ci
 from sparq_replay.replay.stream import ReplayLog
@@ -35,19 +36,22 @@ def label_efficiency(rows: list[dict[str, Any]], steps: int, grid_pcts: list[flo
     matrix = np.array([[_by_seed(rows, "no_oracle", 0.0)[s], *[_by_seed(rows, "random", b)[s] for b in grid_pcts]]
                        for s in seeds])
     sat = n95(ns, matrix)
+    flat = plateau(*mean_ci(list(matrix[:, -1] - matrix[:, -2])))
     req = ", ".join(f"{b:g} % = {budget_queries(b, steps)} labels" for b in requested)
     low = min(budget_queries(b, steps) for b in requested)
-    if not math.isnan(sat.n95) and sat.n95 > 0 and low >= 3 * sat.n95:
-        tail = (f" The smallest requested budget is {low / sat.n95:.0f}x n95: at 5-20 % every policy that queries "
-                f"at all saturates, so those budgets cannot separate the policies; they separate below n95.")
+    if not math.isnan(sat.n95) and sat.n95 > 0 and low >= 3 * sat.n95 and flat.reached:
+        tail = (f" The smallest requested budget is {low / sat.n95:.0f}x n95: at those budgets every policy that "
+                f"queries at all saturates, so they cannot separate the policies; they separate below n95.")
     elif not math.isnan(sat.n95) and sat.n95 > 0:
         tail = f" The smallest requested budget is {low / sat.n95:.1f}x n95."
     else:
         tail = " Success had not saturated within the grid (n95 undefined)." if math.isnan(sat.n95) else ""
-    sentence = (f"Success with n random labels plateaus at {sat.plateau:.2f}; it reaches 95 % of that plateau at "
-                f"n95 = {_ci_text(sat.n95, sat.n95_ci_low, sat.n95_ci_high, '.0f')} labels "
-                f"({100 * sat.n95 / steps:.1f} % of this {steps}-step log; {len(seeds)} seeds). "
-                f"Requested budgets: {req}.{tail}")
+    level = "plateau" if flat.reached else "success at the largest n"
+    sentence = (f"With n random labels, success reaches {sat.plateau:.2f} at n = {ns[-1]}; {flat.text(ns[-1])}. "
+                f"It reaches 95 % of the {level} at n95 = {_ci_text(sat.n95, sat.n95_ci_low, sat.n95_ci_high, '.0f')} "
+                f"labels ({100 * sat.n95 / steps:.1f} % of this {steps}-step log; {len(seeds)} seeds)"
+                f"{'' if flat.reached else ', a lower bound while the curve still rises'}. Requested budgets: "
+                f"{req}.{tail}")
     data = pl.DataFrame([{"labels": n, "seed": s, "success": float(matrix[i, j])}
                          for i, s in enumerate(seeds) for j, n in enumerate(ns)])
     agg = data.group_by("labels").agg(pl.col("success").mean().alias("mean"), pl.col("success").min().alias("lo"),
@@ -61,8 +65,9 @@ def label_efficiency(rows: list[dict[str, Any]], steps: int, grid_pcts: list[flo
         layers.append(alt.Chart(pl.DataFrame({"n95": [sat.n95]})).mark_rule(color="black", strokeDash=[4, 3])
                       .encode(x="n95:Q"))
     chart = alt.layer(*layers).properties(width=520, height=260, title="Label efficiency (dashed: n95)")
-    numbers = {"plateau": sat.plateau, "n95": sat.n95, "n95_ci": [sat.n95_ci_low, sat.n95_ci_high], "labels": ns,
-               "seeds": len(seeds)}
+    numbers = {"plateau": sat.plateau, "plateau_reached": flat.reached,
+               "last_rise": [flat.rise.mean, flat.rise.low, flat.rise.high], "n95": sat.n95,
+               "n95_ci": [sat.n95_ci_low, sat.n95_ci_high], "labels": ns, "seeds": len(seeds)}
     return Finding("label_efficiency", "1. Label efficiency", sentence, chart, numbers), sat.n95
 
 
@@ -78,14 +83,15 @@ def placement_headroom(rows: list[dict[str, Any]], budgets: list[float], steps: 
         diffs = {pol: [(_by_seed(rows, pol, b)[s] - r[s]) for s in r if s in _by_seed(rows, pol, b)]
                  for pol in ("hindsight", "sparq", "uncertainty")}
         ci = {pol: mean_ci(d) for pol, d in diffs.items()}
+        verdicts = {pol: judge(*v) for pol, v in ci.items()}
         numbers[f"{b:g}"] = {pol: list(v) for pol, v in ci.items()}
-        parts.append(f"at {budget_queries(b, steps)} labels, headroom (hindsight - random) = "
-                     f"{_ci_text(*ci['hindsight'])}, sparq - random = {_ci_text(*ci['sparq'])}, "
-                     f"uncertainty - random = {_ci_text(*ci['uncertainty'])}")
-    heads = [numbers[f"{b:g}"]["hindsight"][0] for b in budgets]
-    verdict = ("Small: where the queries go hardly matters here." if max(heads) < 0.1 else
-               "Placement matters at these budgets.")
-    sentence = "In held-out success, " + "; ".join(parts) + f". {verdict} (hindsight is not achievable online.)"
+        numbers[f"{b:g}"]["verdicts"] = {pol: v.kind for pol, v in verdicts.items()}
+        causal = {pol: verdicts[pol] for pol in ("sparq", "uncertainty")}
+        parts.append(f"At {budget_queries(b, steps)} labels ({len(diffs['hindsight'])} seeds): "
+                     f"{placement_verdict(verdicts['hindsight'], causal)} ("
+                     + "; ".join(verdicts[pol].text(pol, "random") for pol in ("hindsight", "sparq", "uncertainty"))
+                     + ")")
+    sentence = "In held-out success, paired by seed. " + " ".join(parts) + " (Rule: docs/explain.md, Verdicts.)"
     df = pl.DataFrame(records)
     agg = df.group_by("labels", "policy").agg(pl.col("success").mean().alias("success"))
     chart = alt.Chart(agg).mark_bar().encode(

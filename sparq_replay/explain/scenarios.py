@@ -17,6 +17,7 @@ import polars as pl
 from sparq_replay.collect import collect_run
 from sparq_replay.config import load_campaign
 from sparq_replay.explain.report import Finding
+from sparq_replay.explain.verdicts import judge, parity_broken
 from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_cells
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stats import mean_ci
@@ -29,8 +30,6 @@ SCENARIOS = {
     "d": ("noisy oracle", "scenario_d_noisy_oracle.toml"),
 }
 POLICIES = ("no_oracle", "random", "sparq", "hindsight")
-#: Parity is said to survive when both gaps stay under this much held-out success.
-PARITY = 0.1
 
 
 def campaigns_dir() -> Path:
@@ -66,12 +65,12 @@ def scenario_finding(opts: Any, runner: CellRunner, progress: Any = None) -> Fin
                             opts.eval_episodes, progress) for k in opts.scenarios]
     parts, rows = [], []
     for r in results:
-        h, s = r["hindsight_minus_random"][0], r["sparq_minus_random"][0]
-        verdict = "survives" if abs(s) < PARITY and h < PARITY else "breaks"
+        sparq, hindsight = judge(*r["sparq_minus_random"]), judge(*r["hindsight_minus_random"])
+        verdict = "breaks" if parity_broken({"sparq": sparq}) else "survives"
         parts.append(f"({r['key']}) {r['name']}: random {r['success']['random'][0]:.2f}, sparq "
                      f"{r['success']['sparq'][0]:.2f}, hindsight {r['success']['hindsight'][0]:.2f}, no_oracle "
-                     f"{r['success']['no_oracle'][0]:.2f} -- parity {verdict} (hindsight - random {h:+.2f}, "
-                     f"sparq - random {s:+.2f})")
+                     f"{r['success']['no_oracle'][0]:.2f} -- parity {verdict}: {sparq.text('sparq', 'random')}; "
+                     f"{hindsight.text('hindsight', 'random')}")
         rows += [{"scenario": f"({r['key']}) {r['name']}", "policy": p, "success": v[0]}
                  for p, v in r["success"].items()]
     sentence = (f"At {opts.scenario_budget:g} % of each scenario's log ({results[0]['steps']} steps, "
