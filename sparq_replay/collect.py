@@ -34,6 +34,7 @@ from sparq_replay.oracle import GroundTruth, build_oracle
 from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import build_gate, oracle_executes
 from sparq_replay.querying.registry import require_online
+from sparq_replay.sim.branches import Branches, BranchWorker, InlineBranches
 from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv, as_executed
 
 
@@ -99,8 +100,11 @@ class OnlineSession:
     """One online run: implements SB3's step hook, writes the log, evaluates and checkpoints."""
 
     def __init__(self, run_dir: Path, config: CampaignConfig, policy: str, seed: int,
-                 on_progress: Callable[[RunProgress], None] | None = None) -> None:
+                 on_progress: Callable[[RunProgress], None] | None = None, branch_worker: bool = False) -> None:
         self.run_dir, self.config, self.policy_name, self.seed = Path(run_dir), config, policy, seed
+        self.branch_worker = branch_worker and config.log.dense
+        self._deferred: list[tuple[dict[str, Any], str | None, np.ndarray | None]] = []
+        """Step rows whose counterfactual branch is still being simulated: (row, branch prefix, its action)."""
         self.run_id = self.run_dir.name
         self.on_progress = on_progress
         lc = config.learner
@@ -108,6 +112,7 @@ class OnlineSession:
         self.env = PickCubeEnv(config.env, gamma=lc.gamma, seed=cubes, cube_seed=cubes)
         self.env.reset(seed=cubes)
         self.vec_env = DummyVecEnv([lambda: self.env])
+        self.branches: Branches = InlineBranches(self.env)
         self.oracle = build_oracle(config.oracle, seed)
         policy_obj = make_policy(policy, config.query)
         self.gate = build_gate(policy_obj, config.query, config.steps, seed)
@@ -148,6 +153,8 @@ class OnlineSession:
     def run(self, threads: int = 1) -> Manifest:
         """Train to ``steps`` steps, logging densely; marks the run complete, or interrupted on Ctrl-C."""
         torch.set_num_threads(threads)
+        self.branches = BranchWorker(self.config.env, self.config.learner.gamma) if self.branch_worker \
+            else InlineBranches(self.env)
         self.model.hook = self
         self._t0 = time.perf_counter() - self.wall_offset
         self.manifest.status = "running"
@@ -157,6 +164,7 @@ class OnlineSession:
             if remaining > 0:
                 self.model.learn(total_timesteps=remaining, reset_num_timesteps=self.model.num_timesteps == 0,
                                  progress_bar=False)
+            self._resolve(0)
             self._evaluate()
             self.writer.flush(self.chunk_first)
             self.writer.compact()
@@ -170,6 +178,10 @@ class OnlineSession:
             gc.collect()
             checkpoint.discard_staging(self.run_dir)
             try:
+                self._resolve(0)  # the branch worker ignores Ctrl-C: the rows it was simulating are kept
+            except (RuntimeError, OSError):  # it died too: those rows are past the checkpoint and will be made again
+                self._deferred.clear()
+            try:
                 self.writer.flush(self.chunk_first)
             except OSError:  # e.g. the disk is full: these rows are past the checkpoint and will be made again
                 pass
@@ -182,6 +194,7 @@ class OnlineSession:
             except OSError:  # the last manifest written stays (status 'running': resumable all the same)
                 pass
             self.evaluator.close()
+            self.branches.close()
             self.env.close()
         return self.manifest
 
@@ -191,6 +204,7 @@ class OnlineSession:
         if steps_done > 0 and steps_done % self.config.eval.every == 0:
             self._evaluate()
         if self._checkpoint_due:
+            self._resolve(0)
             self._flush_and_checkpoint(steps_done)
             self._checkpoint_due = False
 
@@ -208,10 +222,12 @@ class OnlineSession:
         executed = answer if oracle_exec else proposal
         other = proposal if oracle_exec else answer
         # The other action exactly as the env would have received it executed, so each branch is the outcome of
-        # executing its logged action (``tests/test_state.py``).
-        other_out = self.env.branch(as_executed(other)) if other is not None and self.config.log.dense else None
+        # executing its logged action (``tests/test_state.py``); simulated here or by the branch worker.
+        simulated = other is not None and self.config.log.dense
+        if simulated:
+            self.branches.submit(state, as_executed(other))
         self._pending = dict(step=step, ctx=ctx, decision=decision, answer=answer, proposal=proposal, state=state,
-                             oracle_exec=oracle_exec, other_out=other_out, truth=truth,
+                             oracle_exec=oracle_exec, simulated=simulated, truth=truth,
                              source="policy" if from_policy else "uniform", executed=executed)
         return executed
 
@@ -223,7 +239,7 @@ class OnlineSession:
         truncated = done and not terminated
         executed_out = AttemptOutcome(obs=next_obs, reward=reward, success=terminated, dist=float(infos["dist"]),
                                       terminated=terminated, truncated=truncated, aim=(math.nan, math.nan))
-        learner_out, oracle_out = (p["other_out"], executed_out) if p["oracle_exec"] else (executed_out, p["other_out"])
+        learner_out, oracle_out = (None, executed_out) if p["oracle_exec"] else (executed_out, None)
         sr = step_rewards(reward, decision.query, p["oracle_exec"], p["proposal"], p["answer"], lc)
         r_eff, f, r_shadow = sr.reward_eff, sr.f, sr.reward_shadow
         shadows = [] if math.isnan(r_shadow) else [(p["proposal"], r_shadow)]
@@ -246,17 +262,27 @@ class OnlineSession:
             "q_min": ctx.diagnostics.q_min, "q_gap": ctx.diagnostics.q_gap, "log_prob": ctx.diagnostics.log_prob,
             "ent_coef": ctx.diagnostics.ent_coef, "wall_time": time.perf_counter() - self._t0,
         }
-        self.writer.add("steps", row)
-        self._episode_step(row, done, terminated)
+        other = ("learner", p["proposal"]) if p["oracle_exec"] else ("oracle", p["answer"])
+        self._deferred.append((row, other[0] if p["simulated"] else None, other[1]))
+        self._episode_step(row, done, terminated)  # reads the executed branch only
+        self._resolve(1 if self.branches.lagged else 0)  # a worker's answer is taken a step later, when it is ready
         steps_done = ctx.step + 1
         # Checkpoint at the next step's start, once this step's gradient updates have run.
-        self._checkpoint_due = done and self.writer.pending() >= self.config.log.chunk_steps
+        self._checkpoint_due = done and self.writer.pending() + len(self._deferred) >= self.config.log.chunk_steps
         if self.on_progress:
             self.on_progress(RunProgress(self.run_id, steps_done, self.config.steps, self.successes,
                                       stats.episodes_done, self.gate.queries_used))
         return r_eff, shadows
 
     # -- internals -----------------------------------------------------------------------------------------
+    def _resolve(self, keep: int) -> None:
+        """Complete the deferred step rows with their branch's outcome, in order, leaving the newest ``keep``."""
+        while len(self._deferred) > keep:
+            row, prefix, action = self._deferred.pop(0)
+            if prefix is not None:
+                row.update(_branch_row(prefix, action, self.branches.next()))
+            self.writer.add("steps", row)
+
     def _episode_step(self, row: dict[str, Any], done: bool, success: bool) -> None:
         acc = self.episode_acc
         if acc.start is None:
@@ -326,18 +352,20 @@ def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[
 
 def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool = False,
                 force: bool = False, on_progress: Callable[[RunProgress], None] | None = None,
-                threads: int = 1) -> Manifest:
+                threads: int = 1, branch_worker: bool = False) -> Manifest:
     """Collect one run (policy, seed) under ``out`` with ``threads`` torch threads; the library entry point behind
-    ``sparq-replay collect``. One writer per run: a second process on the same run is refused
-    (:class:`~sparq_replay.log.lock.FolderLockedError`)."""
+    ``sparq-replay collect``. With ``branch_worker`` a dense log's counterfactual branch is simulated by a second
+    process, off the critical path (the same log, bit for bit; worth it with a core to spare). One writer per run:
+    a second process on the same run is refused (:class:`~sparq_replay.log.lock.FolderLockedError`)."""
     require_online(policy)
     run_id = run_id_for(config.name, policy, seed)
     with locked(run_lock(out, run_id), f"run {Path(out) / run_id}"):
-        return _collect_locked(out, run_id, config, policy, seed, resume, force, on_progress, threads)
+        return _collect_locked(out, run_id, config, policy, seed, resume, force, on_progress, threads, branch_worker)
 
 
 def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str, seed: int, resume: bool,
-                    force: bool, on_progress: Callable[[RunProgress], None] | None, threads: int) -> Manifest:
+                    force: bool, on_progress: Callable[[RunProgress], None] | None, threads: int,
+                    branch_worker: bool) -> Manifest:
     run_dir, mode = prepare_run_dir(out, run_id, resume, force)
     if mode != "new":
         old = Manifest.load(run_dir)
@@ -351,7 +379,7 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
             if on_progress:
                 on_progress(RunProgress(old.run_id, old.steps_done, old.steps_target, 0, 0, 0))
             return old
-    session = OnlineSession(run_dir, config, policy, seed, on_progress)
+    session = OnlineSession(run_dir, config, policy, seed, on_progress, branch_worker)
     if mode == "resume":
         session.resume()
     return session.run(threads)
