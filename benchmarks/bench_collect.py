@@ -2,8 +2,9 @@
 
 Both trainings run in this one process, one after the other, at the same number of steps and the same SAC
 settings, with one torch thread. The dense run's time is the wall time of its last logged step (its final
-held-out evaluation is left out; periodic evaluations are switched off). Prints the ratio
-dense / plain (target >= 0.85) and where the dense run's time goes.
+held-out evaluation is left out; periodic evaluations are switched off). Prints the ratios
+dense / plain with the branch in this process and with the branch worker (target >= 0.85; the worker needs a
+second free core), and where the in-process dense run's time goes.
 
     python benchmarks/bench_collect.py [--steps 1500]
 """
@@ -54,12 +55,13 @@ def plain_rate(config: CampaignConfig) -> float:
     return rate
 
 
-def dense_rate(config: CampaignConfig, policy: str, profile: bool) -> tuple[float, pstats.Stats | None]:
+def dense_rate(config: CampaignConfig, policy: str, profile: bool,
+               branch_worker: bool = False) -> tuple[float, pstats.Stats | None]:
     with tempfile.TemporaryDirectory() as tmp:
         prof = cProfile.Profile() if profile else None
         if prof:
             prof.enable()
-        manifest = collect_run(Path(tmp), config, policy, 0)
+        manifest = collect_run(Path(tmp), config, policy, 0, branch_worker=branch_worker)
         if prof:
             prof.disable()
         wall = open_run(Path(tmp) / manifest.run_id).read("steps").column("wall_time").to_pylist()[-1]
@@ -76,12 +78,15 @@ def main() -> None:
     attempts = env_rate()
     plain = plain_rate(config)
     dense, _ = dense_rate(config, args.policy, profile=False)
+    worker, _ = dense_rate(config, args.policy, profile=False, branch_worker=True)
     # The breakdown comes from a second, profiled run: cProfile's overhead must not touch the ratio.
     _, stats = dense_rate(dataclasses.replace(config, steps=min(500, args.steps)), args.policy, profile=True)
     print(f"env alone:                 {attempts:7.1f} pick attempts/s")
     print(f"plain SB3 SAC.learn:       {plain:7.1f} steps/s  ({args.steps} steps)")
     print(f"collect, dense logging:    {dense:7.1f} steps/s  ({args.steps} steps, policy {args.policy})")
-    print(f"ratio dense / plain:       {dense / plain:7.3f}  (target >= 0.85)")
+    print(f"collect, branch worker:    {worker:7.1f} steps/s  (the counterfactual in a second process)")
+    print(f"ratio dense / plain:       {dense / plain:7.3f}  (in-process branch)")
+    print(f"ratio worker / plain:      {worker / plain:7.3f}  (target >= 0.85)")
     if stats:
         names = ("_attempt", "branch", "train", "diagnostics", "flush", "checkpoint")
         print_hotspots(stats, names, "where the dense run's time goes")

@@ -8,6 +8,7 @@ the pool's queue.
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 from typing import Any
 
@@ -60,23 +61,34 @@ def _update(bar: Progress, tasks: dict[str, Any], p: RunProgress) -> None:
     bar.update(tasks[p.run_id], completed=p.steps_done, success=p.successes / max(p.episodes, 1), queries=p.queries)
 
 
+def branch_worker_fits(pool: TaskPool) -> bool:
+    """Whether each run can have a second core for its branch worker: locally, when the runs at once take at
+    most half the cores; on Ray, when each task reserves two cores or more."""
+    return pool.cpus_per_task >= 2 if pool.remote else 2 * pool.slots <= (os.cpu_count() or 1)
+
+
 def _worker(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool, force: bool,
-            q: Any, threads: int) -> Manifest:
+            q: Any, threads: int, branch_worker: bool) -> Manifest:
     every = max(1, config.steps // 200)
 
     def report(p: RunProgress) -> None:
         if p.steps_done % every == 0 or p.steps_done == p.steps_target:
             q.put(p)
 
-    return collect_run(out, config, policy, seed, resume=resume, force=force, on_progress=report, threads=threads)
+    return collect_run(out, config, policy, seed, resume=resume, force=force, on_progress=report, threads=threads,
+                       branch_worker=branch_worker)
 
 
 def run_campaign(config: CampaignConfig, out: Path, resume: bool = False, force: bool = False, jobs: int = 1,
-                 console: Console | None = None, pool: TaskPool | None = None) -> list[Manifest]:
+                 console: Console | None = None, pool: TaskPool | None = None,
+                 branch_worker: bool | None = None) -> list[Manifest]:
     """Collect every (policy, seed) run, ``jobs`` at a time here or on ``pool``; existing folders are checked
-    before anything starts, and on a pool of other machines ``out`` must be a folder every node sees."""
+    before anything starts, and on a pool of other machines ``out`` must be a folder every node sees.
+    ``branch_worker``: simulate each dense run's counterfactual branch in a second process (None: when
+    :func:`branch_worker_fits`)."""
     console = console or Console(stderr=True)
     pool = pool or LocalPool(jobs)
+    worker = branch_worker_fits(pool) if branch_worker is None else branch_worker
     pairs = [(p, s) for p in config.policies for s in config.seeds]
     if not force:
         for p, s in pairs:  # fail on the first unusable folder before spending any compute
@@ -90,11 +102,11 @@ def run_campaign(config: CampaignConfig, out: Path, resume: bool = False, force:
                                                               success=0.0, queries=0)
                  for p, s in pairs}
         if pool.slots == 1 and not pool.remote:
-            return [collect_run(out, config, p, s, resume=resume, force=force,
+            return [collect_run(out, config, p, s, resume=resume, force=force, branch_worker=worker,
                                 on_progress=lambda pr: _update(bar, tasks, pr)) for p, s in pairs]
         with pool.progress_queue() as q:
             update = lambda pr: _update(bar, tasks, pr)  # noqa: E731
-            pool.map(_worker, [(out, config, p, s, resume, force, q, pool.cpus_per_task) for p, s in pairs],
+            pool.map(_worker, [(out, config, p, s, resume, force, q, pool.cpus_per_task, worker) for p, s in pairs],
                      lambda i, manifest: results.__setitem__(i, manifest), on_idle=lambda: drain(q, update))
             drain(q, update)
     return [results[i] for i in range(len(pairs))]

@@ -135,6 +135,9 @@ def collect(
     resume: Annotated[bool, typer.Option("--resume", help="Continue interrupted runs from their last checkpoint.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Replace existing run folders.")] = False,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Runs in parallel (one process and torch thread each).")] = 1,
+    branch_worker: Annotated[bool | None, typer.Option("--branch-worker/--inline-branch", help="Simulate the "
+                                                       "counterfactual branch in a second process per run (the same "
+                                                       "log; default: when a core is free for it).")] = None,
     ray: RayOption = None,
     ray_cpus: RayCpusOption = 1,
 ) -> None:
@@ -155,7 +158,7 @@ def collect(
     try:
         with task_pool(jobs, ray, ray_cpus) as pool:
             manifests = guarded(lambda: run_campaign(campaign, out, resume=resume, force=force, console=err_console(),
-                                                     pool=pool))
+                                                     pool=pool, branch_worker=branch_worker))
     except KeyboardInterrupt:
         err_console().print("interrupted: unfinished runs are marked 'interrupted'; continue them with --resume")
         raise typer.Exit(130) from None
