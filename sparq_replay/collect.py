@@ -23,7 +23,7 @@ import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sparq_replay import checkpoint, faults
-from sparq_replay.config import CampaignConfig, safe_name, to_dict
+from sparq_replay.config import CampaignConfig, from_dict, safe_name, to_dict
 from sparq_replay.evaluate import Evaluator
 from sparq_replay.learner import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.lock import locked, run_lock
@@ -328,6 +328,15 @@ class OnlineSession:
         self.manifest.save(self.run_dir)
 
 
+def _same_config(recorded: dict[str, Any], config: CampaignConfig) -> bool:
+    """Whether a manifest's config is ``config``: read back, so that a field added since the run was made (absent
+    from its manifest, at its default in ``config``) does not stop a resume."""
+    try:
+        return from_dict(CampaignConfig, recorded, "manifest config") == config
+    except (ValueError, TypeError):  # a key this version does not know: not the same settings
+        return False
+
+
 def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[Path, str]:
     """The run folder, checked against --resume/--force; returns (folder, 'new' | 'resume' | 'complete').
 
@@ -372,7 +381,7 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
         if mode == "resume" and old.schema_version != SCHEMA_VERSION:
             raise RunExistsError(f"run {run_dir} has log schema version {old.schema_version}; it cannot be "
                                  f"continued by this version ({SCHEMA_VERSION}); --force replaces it")
-        if old.steps_target != config.steps or old.policy != policy or old.config != to_dict(config):
+        if old.steps_target != config.steps or old.policy != policy or not _same_config(old.config, config):
             raise RunExistsError(f"run {run_dir} was made with other settings (policy {old.policy!r}, "
                                  f"{old.steps_target} steps); use the same config, another --out, or --force")
         if mode == "complete":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import signal
 import subprocess
 import time
@@ -148,3 +149,18 @@ def test_a_full_disk_stops_cleanly_and_resume_ends_with_the_uninterrupted_log(tm
     finally:
         if mounted:
             subprocess.run(["umount", str(disk)], capture_output=True)
+
+
+def test_a_manifest_without_a_field_added_since_is_the_same_config():
+    """A run made before a config field existed resumes under the field's default, and only then."""
+    from sparq_replay.collect import _same_config
+    from sparq_replay.config import to_dict
+
+    config = tiny_config()
+    recorded = to_dict(config)
+    assert _same_config(recorded, config)
+    older = {**recorded, "env": {k: v for k, v in recorded["env"].items() if k != "shaping_scale"}}
+    assert _same_config(older, config)  # the field absent, and at its default here
+    assert not _same_config(older, dataclasses.replace(config, env=dataclasses.replace(config.env, shaping_scale=2.0)))
+    assert not _same_config({**recorded, "from_the_future": 1}, config)
+    assert not _same_config({**recorded, "steps": 241}, config)
