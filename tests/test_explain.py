@@ -93,7 +93,7 @@ def test_explain_writes_every_finding(report):
     out, output = report
     findings = json.loads((out / "findings.json").read_text())
     assert [f["key"] for f in findings] == ["label_efficiency", "placement_headroom", "query_value",
-                                            "sparq_anatomy", "temporal_allocation"]
+                                            "sparq_anatomy", "temporal_allocation", "forgetting"]
     for f in findings:
         assert f["sentence"] and (out / "figures" / f"{f['key']}.json").exists()
         assert (out / "figures" / f"{f['key']}.png").stat().st_size > 1000
@@ -168,3 +168,25 @@ def test_scenario_observations(tmp_path):
         x, y = env.cube_xy()
         assert np.allclose(obs, to_normalised(x, y + (0.04 if k >= 2 else 0.0)))
     env.close()
+
+
+def test_forgetting_measures_the_fall_after_the_last_label():
+    """Constructed cells: 'always' peaks early and falls 0.4 (+-0.05 by seed) after labels that end at step 9;
+    'random' keeps rising with labels to step 89; 100 steps, evaluations at 25, 50, 75, 100."""
+    from sparq_replay.explain.findings import forgetting
+
+    curves, queries = [], []
+    for seed in range(6):
+        wobble = 0.05 * (seed % 3 - 1)
+        for policy, values, last in (("always", [0.9, 0.8, 0.6, 0.5 + wobble], 9),
+                                     ("random", [0.5, 0.6, 0.7, 0.7 + wobble / 5], 89)):
+            curves += [{"policy": policy, "budget_pct": 10.0, "seed": seed, "step": s, "success_rate": v}
+                       for s, v in zip((25, 50, 75, 100), values, strict=True)]
+            queries += [{"policy": policy, "budget_pct": 10.0, "seed": seed, "step": q} for q in (last - 5, last)]
+    f = forgetting(curves, queries, 100, 10.0)
+    assert f.numbers["always"]["drop"][0] == pytest.approx(0.4)
+    assert f.numbers["random"]["drop"][0] == pytest.approx(0.0, abs=0.011)
+    assert f.numbers["always"]["since_last_label_pct"] == pytest.approx(90.0)
+    assert f.numbers["random"]["since_last_label_pct"] == pytest.approx(10.0)
+    assert f.numbers["always"]["drop_minus_random"][1] > 0.3  # the interval is far above zero
+    assert "a fall larger than random's" in f.sentence and "last label 10 % into training" in f.sentence

@@ -12,7 +12,7 @@ import polars as pl
 
 from sparq_replay.explain.measures import allocation, n95, uniformity_index
 from sparq_replay.explain.report import Finding
-from sparq_replay.explain.verdicts import judge, placement_verdict, plateau
+from sparq_replay.explain.verdicts import MARGIN, judge, placement_verdict, plateau
 from sparq_replay.querying.gate import budget_queries
 from sparq_replay.replay.stats import mean_ci
 from sparq_replay.replay.stream import ReplayLog
@@ -195,3 +195,50 @@ def temporal_allocation(queries: list[dict[str, Any]], steps: int, budget: float
         color="policy:N").properties(width=520, height=220, title=f"Temporal allocation at {budget:g} % (first seed)")
     numbers = {p: {k: list(v) for k, v in d.items()} for p, d in out.items()}
     return Finding("temporal_allocation", "5. Temporal allocation", sentence, chart, numbers)
+
+
+def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], steps: int, budget: float) -> Finding:
+    """Held-out success after the labels stop: per cell, the drop from its best evaluation to its last, and the
+    steps between its last label and its last evaluation; per policy, the seed means with intervals, and the
+    paired difference of each policy's drop from random's (by the verdict rule)."""
+    per_cell: dict[tuple[str, int], dict[str, Any]] = {}
+    for c in curves:
+        if c["budget_pct"] == budget:
+            per_cell.setdefault((c["policy"], c["seed"]), {"curve": [], "queries": []})["curve"].append(
+                (c["step"], c["success_rate"]))
+    for q in queries:
+        if q["budget_pct"] == budget and (q["policy"], q["seed"]) in per_cell:
+            per_cell[(q["policy"], q["seed"])]["queries"].append(q["step"])
+    points, drops, since = [], {}, {}
+    for (policy, seed), cell in per_cell.items():
+        curve = sorted(cell["curve"])
+        last = max(cell["queries"]) if cell["queries"] else -1
+        drops.setdefault(policy, {})[seed] = max(v for _, v in curve) - curve[-1][1]
+        since.setdefault(policy, []).append(100.0 * (curve[-1][0] - last - 1) / steps)
+        points += [{"policy": policy, "seed": seed, "since_last_label": s - last - 1, "success": v}
+                   for s, v in curve if s > last]
+    parts, numbers = [], {}
+    for policy in sorted(drops):
+        d = mean_ci(list(drops[policy].values()))
+        numbers[policy] = {"drop": list(d), "since_last_label_pct": float(np.mean(since[policy])),
+                           "seeds": len(drops[policy])}
+        text = (f"{policy} (last label {100 - np.mean(since[policy]):.0f} % into training) falls "
+                f"{_ci_text(*d)} from its best evaluation to its last")
+        if policy != "random" and "random" in drops:
+            paired = [drops[policy][s] - drops["random"][s] for s in drops[policy] if s in drops["random"]]
+            v = judge(*mean_ci(paired))
+            numbers[policy]["drop_minus_random"] = [v.mean, v.low, v.high]
+            text += (f", a fall {v.direction('larger than', 'smaller than', f'within {MARGIN:g} of')} random's "
+                     f"(paired difference {v.numbers})")
+        parts.append(text)
+    sentence = (f"Forgetting at {budget:g} % of the log ({len(next(iter(drops.values()), {}))} seeds; a cell's "
+                f"drop is its best of {len(next(iter(per_cell.values()))['curve']) if per_cell else 0} evaluations "
+                f"minus its last, which noise alone makes positive): " + "; ".join(parts) + ". A policy whose labels "
+                "stop early is judged after the longest unlabelled stretch, which favours policies that spread "
+                "their labels to the end.")
+    chart = alt.Chart(pl.DataFrame(points) if points else pl.DataFrame({"since_last_label": [], "success": [],
+                                                                        "policy": []})).mark_line(point=True).encode(
+        x=alt.X("since_last_label:Q", title="steps since the cell's last label"),
+        y=alt.Y("mean(success):Q", title="held-out success (mean over seeds)", scale=alt.Scale(domain=[0, 1])),
+        color="policy:N").properties(width=520, height=240, title=f"Success after the labels stop ({budget:g} %)")
+    return Finding("forgetting", "6. Forgetting after the labels stop", sentence, chart, numbers)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from sparq_replay.explain.findings import (
+    forgetting,
     label_efficiency,
     placement_headroom,
     query_value,
@@ -124,14 +125,15 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
     rows_h, _ = _cells(_store(opts, log, ("random", "hindsight", "sparq", "uncertainty"), head_pcts), runner,
                        "placement headroom", progress)
     low = min(opts.requested)
-    _rows_a, queries_a = _cells(_store(opts, log, ("random", "sparq", "uncertainty", "always"), (low,)), runner,
-                               "allocation", progress)
+    store_a = _store(opts, log, ("random", "sparq", "uncertainty", "always"), (low,))
+    _rows_a, queries_a = _cells(store_a, runner, "allocation", progress)
     findings: list[Finding] = [
         eff,
         placement_headroom(rows_h, list(head_pcts), n),
         query_value(log),
         sparq_anatomy(queries_a, log, low),
         temporal_allocation(queries_a, n, low, opts.window),
+        forgetting(store_a.load("curves").to_pylist(), queries_a, n, low),
     ]
     if opts.scenarios:
         findings.append(scenario_finding(opts, runner, progress))

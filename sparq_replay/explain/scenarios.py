@@ -78,4 +78,4 @@ def scenario_finding(opts: Any, runner: CellRunner, progress: Any = None) -> Fin
     chart = alt.Chart(pl.DataFrame(rows)).mark_bar().encode(
         x=alt.X("policy:N", title=None), y=alt.Y("success:Q", scale=alt.Scale(domain=[0, 1])), color="policy:N",
         column=alt.Column("scenario:N", title=None)).properties(width=120, height=200, title="Counter-scenarios")
-    return Finding("scenarios", "6. Counter-scenarios", sentence, chart, {"results": results})
+    return Finding("scenarios", "7. Counter-scenarios", sentence, chart, {"results": results})

@@ -32,10 +32,26 @@ class Verdict:
         """The interval excludes zero."""
         return self.kind.startswith(("better", "worse"))
 
+    @property
+    def numbers(self) -> str:
+        """The mean and its interval, signed."""
+        return (f"{self.mean:+.2f}" if math.isnan(self.low) else
+                f"{self.mean:+.2f} [95 % CI {self.low:+.2f}, {self.high:+.2f}]")
+
+    def direction(self, above: str, below: str, level: str) -> str:
+        """The verdict in the caller's words: ``above`` (interval above zero), ``below``, ``level`` (within the
+        margin); otherwise undecided."""
+        if self.kind.startswith("better"):
+            return above
+        if self.kind.startswith("worse"):
+            return below
+        if self.kind == "equivalent":
+            return level
+        return "not told apart by these seeds" if self.kind == "undecided" else "too few seeds for an interval"
+
     def text(self, name: str, baseline: str) -> str:
         """``name`` against ``baseline`` in words, with the numbers."""
-        nums = (f"{self.mean:+.2f}" if math.isnan(self.low) else
-                f"{self.mean:+.2f} [95 % CI {self.low:+.2f}, {self.high:+.2f}]")
+        nums = self.numbers
         words = {
             "better by more than the margin": f"beats {baseline} by more than {MARGIN:g}",
             "better": f"beats {baseline} (by less than {MARGIN:g} or not shown to be more)",
