@@ -432,6 +432,62 @@ def validate(
 
 
 @app.command()
+def ceiling(
+    log: Annotated[Path | None, typer.Option("--log", help="Run folder (default: the newest complete no_oracle run "
+                                             "under --runs).")] = None,
+    runs_root: Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")] = Path("runs"),
+    budgets: Annotated[str, typer.Option("--budgets", help="Budgets in %, comma-separated.")] = "5,10",
+    population: Annotated[int, typer.Option("--population", help="Placements drawn per generation.")] = 16,
+    elite: Annotated[int, typer.Option("--elite", help="Best placements each generation refits to.")] = 4,
+    generations: Annotated[int, typer.Option("--generations", help="Generations of the search.")] = 5,
+    check_seeds: Annotated[int, typer.Option("--check-seeds", help="Fresh SAC seeds the winner is measured on "
+                                             "again, paired with random.")] = 5,
+    eval_episodes: Annotated[int, typer.Option("--eval-episodes", help="Held-out cubes per evaluation.")] = 50,
+    out: Annotated[Path | None, typer.Option("--out", help="Folder (default results/ceiling-<log run>).")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Cells in parallel (default: the number of cores).")] = 0,
+    ray: RayOption = None,
+    ray_cpus: RayCpusOption = 1,
+) -> None:
+    """Search which steps should get the labels for the best held-out success (a measured, non-causal ceiling)."""
+    from sparq_replay.explain.ceiling import CeilingPlan, default_folder, search
+    from sparq_replay.replay.frontier import validate_budgets
+    from sparq_replay.replay.runner import PoolRunner
+    from sparq_replay.replay.stream import resolve_log
+
+    budget_values = guarded(lambda: validate_budgets(parse_list(budgets, float, "--budgets")))
+    if min(population, elite, generations, check_seeds, eval_episodes) < 1:
+        fail("--population, --elite, --generations, --check-seeds and --eval-episodes must be >= 1")
+    log_dir, replay_log = guarded(lambda: resolve_log(log, runs_root))
+    plans = [guarded(lambda b=b: CeilingPlan.for_log(log_dir, replay_log, b, check_seeds, population=population,
+                                                      elite=elite, generations=generations,
+                                                      eval_episodes=eval_episodes)) for b in budget_values]
+    run_id = replay_log.run.manifest.run_id
+    results = []
+    console = err_console()
+    with task_pool(jobs, ray, ray_cpus) as pool, _bar(console) as bar:
+        progress = _labelled(bar)
+        try:
+            for plan in plans:
+                folder = (out / f"b{plan.budget_pct:g}") if out else default_folder(run_id, plan.budget_pct)
+                results.append((folder, guarded(lambda p=plan, f=folder: search(p, replay_log, PoolRunner(pool), f,
+                                                                              progress))))
+        except KeyboardInterrupt:
+            console.print("interrupted: finished cells are kept; run the same command to resume")
+            raise typer.Exit(130) from None
+    table = Table(title="searched placement ceiling (non-causal), measured again on fresh seeds")
+    for col in ("budget %", "labels", "random", "best - random", "final mean - random", "search best", "cells",
+                "seeds"):
+        table.add_column(col)
+    for _, r in results:
+        table.add_row(f"{r.budget_pct:g}", str(r.labels), _mean_ci(*r.random),
+                      _mean_ci(*r.best_minus_random, signed=True), _mean_ci(*r.mean_minus_random, signed=True),
+                      f"{r.search_best:.2f}", str(r.cells), str(r.seeds))
+    out_console().print(table)
+    for folder, r in results:
+        out_console().print(f"{r.sentence()}\nresults: {folder}/", highlight=False)
+
+
+@app.command()
 def check(
     paths: Annotated[list[Path] | None, typer.Argument(help="Runs, results folders, or folders holding them "
                                                       "(default: runs/ and results/).")] = None,

@@ -43,6 +43,35 @@ class Hindsight:
         return Decision(hit, "hindsight" if hit else "")
 
 
+class Placement:
+    """Queries exactly the steps it is given (a cell's ``placement``): the candidates of the placement-ceiling
+    search (``explain/ceiling.py``). Not achievable online: which steps to ask was chosen knowing how cells that
+    asked there turned out."""
+
+    causal: ClassVar[bool] = False
+    reads_diagnostics: ClassVar[bool] = False
+    reads_progress: ClassVar[bool] = False
+
+    def __init__(self, config: QueryConfig | None = None) -> None:
+        self.config = config or QueryConfig()
+        self.chosen: frozenset[int] = frozenset()
+
+    def place(self, steps: tuple[int, ...]) -> None:
+        self.chosen = frozenset(steps)
+
+    def reset(self, rng: np.random.Generator) -> None:
+        pass
+
+    def decide(self, ctx: StepContext) -> Decision:
+        hit = ctx.step in self.chosen
+        return Decision(hit, "placed" if hit else "")
+
+
+#: The placement policy by the name a cell gives it (a module path: it is no registry entry, so no frontier
+#: grid includes it by default).
+PLACEMENT = "sparq_replay.querying.offline:Placement"
+
+
 class Uncertainty:
     """ThriftyDAgger-style: query when the critics disagree, |Q1 - Q2| of the learner's proposal above a
     threshold; the threshold is the running (1 - b/100) quantile of the disagreements seen so far (last

@@ -10,6 +10,7 @@ learner config, seeded by the cell, learns from the stream on the online schedul
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import time
 from collections.abc import Sequence
@@ -97,12 +98,18 @@ class CellSpec:
     sparq_tuning: str = "rate"
     replay: str = "logged"
     """What an unqueried step executes (:data:`REPLAY_MODES`)."""
+    placement: tuple[int, ...] = ()
+    """The steps a placement policy (``querying.offline.PLACEMENT``) queries; empty for every other policy."""
 
     @property
     def cell_id(self) -> str:
         """Stable folder name of the cell."""
         mode = "" if self.replay == "logged" else f"-{self.replay}"
-        return safe_name(f"{self.policy}-b{self.budget_pct:g}-s{self.seed}{mode}")
+        mask = ""
+        if self.placement:
+            digest = hashlib.blake2b(np.asarray(self.placement, dtype=np.int64).tobytes(), digest_size=6).hexdigest()
+            mask = f"-m{digest}"
+        return safe_name(f"{self.policy}-b{self.budget_pct:g}-s{self.seed}{mode}{mask}")
 
 
 @dataclass(frozen=True)
@@ -138,6 +145,13 @@ class _Member:
         self.policy = make_policy(spec.policy, self.qc)
         self.budget = budget_queries(self.qc.budget_pct, n)
         prepare(self.policy, gain, self.budget)
+        if spec.placement:
+            if not hasattr(self.policy, "place"):
+                raise ValueError(f"cell {spec.cell_id}: policy {spec.policy!r} takes no placement")
+            if len(spec.placement) > self.budget:
+                raise ValueError(f"cell {spec.cell_id}: {len(spec.placement)} placed steps exceed the budget "
+                                 f"of {self.budget}")
+            self.policy.place(spec.placement)
         self.gate = build_gate(self.policy, self.qc, n, spec.seed)
         self.reads_diagnostics = reads_diagnostics(self.policy)
         self.curve_at = {round(n * k / spec.curve_points) for k in range(1, spec.curve_points)}
