@@ -318,6 +318,9 @@ def explain(
     seeds: Annotated[int, typer.Option("--seeds", help="Seeds per cell.")] = 3,
     scenarios: Annotated[str, typer.Option("--scenarios", help="Counter-scenarios to run, e.g. a,b,c,d (each "
                                            "about 4 minutes on 2 cores); none by default.")] = "",
+    sweep: Annotated[str, typer.Option("--sweep", help="The boundary sweep's axes: rarity, budget, shift, noise "
+                                       "(comma-separated, or 'all'); none by default. Each point collects or reuses a "
+                                       "2,000-step log and runs 12 cells and a 25-cell ceiling search.")] = "",
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Cells in parallel (default: the number of cores).")] = 0,
     ray: RayOption = None,
     ray_cpus: RayCpusOption = 1,
@@ -327,7 +330,7 @@ def explain(
     eval_episodes: Annotated[int, typer.Option("--eval-episodes", help="Held-out cubes per evaluation.")] = 50,
 ) -> None:
     """Measure why Random does so well on this task, and where it stops; writes an offline HTML/Markdown report."""
-    from sparq_replay.explain.run import SCENARIOS, resolve_options
+    from sparq_replay.explain.run import AXES, SCENARIOS, resolve_options
     from sparq_replay.explain.run import explain as run_explain
     from sparq_replay.replay.frontier import validate_budgets
     from sparq_replay.replay.runner import PoolRunner
@@ -337,13 +340,17 @@ def explain(
     unknown = [k for k in keys if k not in SCENARIOS]
     if unknown:
         fail(f"unknown scenario {unknown[0]!r} (known: {', '.join(SCENARIOS)})")
+    axes = tuple(AXES) if sweep == "all" else tuple(a for a in sweep.split(",") if a) if sweep else ()
+    unknown = [a for a in axes if a not in AXES]
+    if unknown:
+        fail(f"unknown sweep axis {unknown[0]!r} (known: {', '.join(AXES)}, or all)")
     if seeds < 1 or window < 1 or grid_points < 2 or headroom_points < 1 or eval_episodes < 1:
         fail("--seeds, --window, --headroom-points and --eval-episodes must be >= 1, --grid-points >= 2")
     requested = guarded(lambda: validate_budgets(parse_list(budgets, float, "--budgets"))) if budgets else None
     log_dir, replay_log = guarded(lambda: resolve_log(log, runs_root))
     opts = guarded(lambda: resolve_options(log_dir, replay_log, frontier_dir, out, requested, seeds,
                                            grid_points=grid_points, headroom_points=headroom_points, window=window,
-                                           eval_episodes=eval_episodes, scenarios=keys))
+                                           eval_episodes=eval_episodes, scenarios=keys, sweep=axes))
     console = err_console()
     with task_pool(jobs, ray, ray_cpus) as pool, _bar(console) as bar:
         progress = _labelled(bar)

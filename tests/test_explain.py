@@ -3,6 +3,7 @@ a real headless browser."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -190,3 +191,45 @@ def test_forgetting_measures_the_fall_after_the_last_label():
     assert f.numbers["random"]["since_last_label_pct"] == pytest.approx(10.0)
     assert f.numbers["always"]["drop_minus_random"][1] > 0.3  # the interval is far above zero
     assert "a fall larger than random's" in f.sentence and "last label 10 % into training" in f.sentence
+
+
+def test_sweep_points_change_one_thing_each():
+    from sparq_replay.config import load_campaign
+    from sparq_replay.explain.scenarios import campaigns_dir
+    from sparq_replay.explain.sweep import AXES, point_config
+
+    for axis, points in AXES.items():
+        for p in points:
+            config, base = point_config(p), load_campaign(campaigns_dir() / p.base)
+            assert config.name == p.log_name and config.steps == base.steps, axis
+            changed = {k for k, v in dataclasses.asdict(config.env).items() if v != dataclasses.asdict(base.env)[k]}
+            changed |= {k for k, v in dataclasses.asdict(config.oracle).items()
+                        if v != dataclasses.asdict(base.oracle)[k]}
+            assert changed <= set(p.env) | set(p.oracle), (axis, changed)
+    assert [p.env["hard_fraction"] for p in AXES["rarity"]] == [0.15, 0.05, 0.02]
+    assert len({p.log_name for p in AXES["budget"]}) == 1  # budget points share one log
+
+
+def test_sweep_verdicts_follow_the_rule(monkeypatch, tmp_path):
+    """The phase diagram's assembly on constructed differences. run_point is replaced because the real one
+    collects a 2,000-step log and trains 37 cells per point (the sweep itself is an experiment, docs/explain.md);
+    what is tested here is only how its numbers become verdicts and sentences."""
+    from sparq_replay.explain import sweep
+
+    def fake_point(point, out, seeds, runner, eval_episodes, ceiling, progress=None):
+        strong = point.label == "2 % of cubes"
+        return {"axis": point.axis, "label": point.label, "key": point.key, "budget": point.budget, "steps": 2000,
+                "random": (0.5, 0.4, 0.6), "ceiling_cells": 25,
+                "diffs": {"sparq": (0.2, 0.05, 0.35) if strong else (0.02, -0.05, 0.08),
+                          "uncertainty": (-0.2, -0.3, -0.1), "hindsight": (0.0, -0.2, 0.2),
+                          "ceiling": (0.3, 0.2, 0.4)}}
+
+    monkeypatch.setattr(sweep, "run_point", fake_point)
+    f = sweep.sweep_finding(("rarity",), tmp_path, (0, 1, 2), None, 3, {})
+    assert f.sentence.startswith("Random's parity breaks at: rarity 2 % of cubes (sparq).")
+    kinds = {(r["label"], k): v for r in f.numbers["points"] for k, v in r["verdicts"].items()}
+    assert kinds[("15 % of cubes", "sparq")] == "equivalent"
+    assert kinds[("15 % of cubes", "uncertainty")] == "worse by more than the margin"
+    assert kinds[("2 % of cubes", "ceiling")] == "better by more than the margin"
+    f = sweep.sweep_finding(("shift",), tmp_path, (0, 1, 2), None, 3, {})
+    assert f.sentence.startswith("No point breaks Random's parity")

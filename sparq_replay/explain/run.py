@@ -24,6 +24,7 @@ from sparq_replay.explain.findings import (
 )
 from sparq_replay.explain.report import Finding, write_report
 from sparq_replay.explain.scenarios import SCENARIOS, scenario_finding
+from sparq_replay.explain.sweep import AXES, sweep_finding
 from sparq_replay.replay.frontier import (
     RECORD,
     RESULTS_ROOT,
@@ -57,6 +58,10 @@ class ExplainOptions:
     eval_episodes: int = 50
     scenarios: tuple[str, ...] = ()
     scenario_budget: float = 2.0
+    sweep: tuple[str, ...] = ()
+    """Axes of the boundary sweep (``sweep.AXES``)."""
+    sweep_ceiling: tuple[int, int, int] = (8, 2, 2)
+    """The sweep's ceiling search at each point: population, elite, generations."""
 
 
 def default_out(run_id: str, root: Path = RESULTS_ROOT) -> Path:
@@ -137,6 +142,11 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
     ]
     if opts.scenarios:
         findings.append(scenario_finding(opts, runner, progress))
+    if opts.sweep:
+        population, elite, generations = opts.sweep_ceiling
+        findings.append(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds[:3]), runner,
+                                      opts.eval_episodes, {"population": population, "elite": elite,
+                                                           "generations": generations}, progress))
     preamble = (f"Log {log.run.manifest.run_id}: {n} steps, {log.episodes} episodes. Seeds per cell: "
                 f"{len(opts.seeds)} (bootstrap intervals over fewer than 5 seeds are rough). Each sentence is "
                 f"measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the held-out cubes) "
@@ -145,4 +155,4 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
     return ExplainReport(write_report(findings, opts.out, "Why does Random do so well here?", preamble), findings)
 
 
-__all__ = ["SCENARIOS", "ExplainOptions", "ExplainReport", "default_out", "explain", "label_grid", "resolve_options"]
+__all__ = ["AXES", "SCENARIOS", "ExplainOptions", "ExplainReport", "default_out", "explain", "label_grid", "resolve_options"]
