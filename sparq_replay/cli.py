@@ -45,6 +45,9 @@ EXPECTED_ERRORS: tuple[type[Exception], ...] = (ConfigError, FrontierError, LogE
 
 # -- shared options (defined once) ------------------------------------------------------------------------
 OutOption = Annotated[Path, typer.Option("--out", help="Folder holding one sub-folder per run.")]
+LogOption = Annotated[Path | None, typer.Option("--log", help="The log: a run folder (default: the newest complete "
+                                               "no_oracle run under --runs).")]
+RunsRootOption = Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")]
 RayOption = Annotated[str | None, typer.Option("--ray", help="Run on a Ray cluster: 'local' (start one here), 'auto' "
                                                "(the one `ray start` runs here) or HOST:PORT; needs the ray extra "
                                                "(docs/scale.md).")]
@@ -198,9 +201,8 @@ def runs(out: OutOption = Path("runs")) -> None:
 def frontier(
     budgets: Annotated[str, typer.Option("--budgets", help="Budgets in % of the log's steps, comma-separated, "
                                          "each in (0, 100].")] = "5,10,20",
-    log: Annotated[Path | None, typer.Option("--log", help="Run folder to replay (default: the newest complete "
-                                             "no_oracle run under --runs).")] = None,
-    runs_root: Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")] = Path("runs"),
+    log: LogOption = None,
+    runs_root: RunsRootOption = Path("runs"),
     policy: Annotated[str, typer.Option("--policy", "-p", help="Policies, comma-separated (registry names or "
                                         "module:Class).")] = ",".join(DEFAULT_POLICIES),
     seeds: Annotated[int, typer.Option("--seeds", help="Seeds per (policy, budget); CIs are over these.")] = 10,
@@ -307,9 +309,8 @@ def _labelled(bar: Any) -> Callable[[str, int, int], None]:
 
 @app.command()
 def explain(
-    log: Annotated[Path | None, typer.Option("--log", help="Run folder (default: the newest complete no_oracle run "
-                                             "under --runs).")] = None,
-    runs_root: Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")] = Path("runs"),
+    log: LogOption = None,
+    runs_root: RunsRootOption = Path("runs"),
     frontier_dir: Annotated[Path | None, typer.Option("--frontier", help="A frontier results folder whose cells are "
                                                       "reused (default: results/frontier-<log run> if it exists).")] = None,
     out: Annotated[Path | None, typer.Option("--out", help="Report folder (default results/explain-<log run>).")] = None,
@@ -366,9 +367,8 @@ def explain(
 
 @app.command()
 def validate(
-    log: Annotated[Path | None, typer.Option("--log", help="Run folder whose replay is checked (default: the newest "
-                                             "complete no_oracle run under --runs).")] = None,
-    runs_root: Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")] = Path("runs"),
+    log: LogOption = None,
+    runs_root: RunsRootOption = Path("runs"),
     budgets: Annotated[str, typer.Option("--budgets", help="Budgets in %, comma-separated.")] = "5,10",
     policy: Annotated[str, typer.Option("--policy", "-p", help="Causal policies, comma-separated.")] = "random,always,sparq",
     seeds: Annotated[int, typer.Option("--seeds", help="Seeds a side (the log's seed + 1, + 2, ...).")] = 5,
@@ -440,9 +440,8 @@ def validate(
 
 @app.command()
 def ceiling(
-    log: Annotated[Path | None, typer.Option("--log", help="Run folder (default: the newest complete no_oracle run "
-                                             "under --runs).")] = None,
-    runs_root: Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")] = Path("runs"),
+    log: LogOption = None,
+    runs_root: RunsRootOption = Path("runs"),
     budgets: Annotated[str, typer.Option("--budgets", help="Budgets in %, comma-separated.")] = "5,10",
     population: Annotated[int, typer.Option("--population", help="Placements drawn per generation.")] = 16,
     elite: Annotated[int, typer.Option("--elite", help="Best placements each generation refits to.")] = 4,
