@@ -265,7 +265,7 @@ class OnlineSession:
         other = ("learner", p["proposal"]) if p["oracle_exec"] else ("oracle", p["answer"])
         self._deferred.append((row, other[0] if p["simulated"] else None, other[1]))
         self._episode_step(row, done, terminated)  # reads the executed branch only
-        self._resolve(1 if self.branches.lagged else 0)  # a worker's answer is taken a step later, when it is ready
+        self._resolve(8 if self.branches.lagged else 0)  # a worker's answer is taken a step later, when it is ready
         steps_done = ctx.step + 1
         # Checkpoint at the next step's start, once this step's gradient updates have run.
         self._checkpoint_due = done and self.writer.pending() + len(self._deferred) >= self.config.log.chunk_steps
