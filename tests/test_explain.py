@@ -124,7 +124,7 @@ def test_report_renders_in_headless_chromium(report, tmp_path):
            "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}",
            "--virtual-time-budget=5000", "--dump-dom", (out / "report.html").as_uri()]
     dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
-    assert dom.count("<section") == 5
+    assert dom.count("<section") == 6
     assert dom.count("<svg") >= 5
     # Marks drawn: every chart has paths (lines, bars, areas) with geometry.
     assert dom.count("<path") >= 20 and 'd="M' in dom
