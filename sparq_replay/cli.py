@@ -6,117 +6,40 @@ stderr with exit code 2, never a traceback.
 
 from __future__ import annotations
 
-import errno
 import sys
-from collections.abc import Callable, Iterator
-from contextlib import ExitStack, contextmanager
 from pathlib import Path
-from typing import Annotated, Any, NoReturn
+from typing import Annotated
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
-from sparq_replay.config import ConfigError
+from sparq_replay.cli_support import (
+    FormatOption,
+    LogOption,
+    OutOption,
+    RayCpusOption,
+    RayOption,
+    RunsRootOption,
+    check_format,
+    err_console,
+    fail,
+    guarded,
+    labelled,
+    mean_ci_text,
+    out_console,
+    parse_list,
+    print_tables,
+    progress_bar,
+    task_pool,
+)
 from sparq_replay.learners.base import LEARNERS
-from sparq_replay.log.manifest import ManifestError
-from sparq_replay.log.reader import LogError
-from sparq_replay.querying.registry import PolicyLoadError, resolve
+from sparq_replay.querying.registry import resolve
 from sparq_replay.querying.tuning import SPARQ_TUNINGS
 from sparq_replay.replay.cell import REPLAY_MODES
-from sparq_replay.replay.frontier import DEFAULT_POLICIES, FrontierError
+from sparq_replay.replay.frontier import DEFAULT_POLICIES
 
 app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable under any query policy and budget.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
-
-
-def out_console() -> Console:
-    """Standard output (made per call, so the terminal width is read when the command runs). Not a terminal
-    (a pipe, a file), it is as wide as a table needs, so that no number is cut to fit 80 columns."""
-    return Console() if sys.stdout.isatty() else Console(width=1000)
-
-
-def err_console() -> Console:
-    """Standard error: progress bars and errors."""
-    return Console(stderr=True)
-
-EXPECTED_ERRORS: tuple[type[Exception], ...] = (ConfigError, FrontierError, LogError, ManifestError, PolicyLoadError,
-                                                ValueError)
-
-# -- shared options (defined once) ------------------------------------------------------------------------
-OutOption = Annotated[Path, typer.Option("--out", help="Folder holding one sub-folder per run.")]
-LogOption = Annotated[Path | None, typer.Option("--log", help="The log: a run folder (default: the newest complete "
-                                               "no_oracle run under --runs).")]
-RunsRootOption = Annotated[Path, typer.Option("--runs", help="Where to look for the default log.")]
-RayOption = Annotated[str | None, typer.Option("--ray", help="Run on a Ray cluster: 'local' (start one here), 'auto' "
-                                               "(the one `ray start` runs here) or HOST:PORT; needs the ray extra "
-                                               "(docs/scale.md).")]
-RayCpusOption = Annotated[int, typer.Option("--ray-cpus-per-task", help="With --ray: cores (and torch threads) per "
-                                            "task.")]
-FormatOption = Annotated[str, typer.Option("--format", "-f", help="table (terminal), markdown (e.g. for a paper), "
-                                           "csv or json (every number in full).")]
-
-
-@contextmanager
-def task_pool(jobs: int, ray: str | None, cpus_per_task: int) -> Iterator[Any]:
-    """The pool of --jobs or --ray, entered (a cluster that cannot be used is a one-line error)."""
-    from sparq_replay.cluster import pool_for
-
-    if cpus_per_task < 1:
-        fail(f"--ray-cpus-per-task must be >= 1, got {cpus_per_task}")
-    with ExitStack() as stack:
-        yield guarded(lambda: stack.enter_context(pool_for(jobs, ray, cpus_per_task)))
-
-
-def check_format(fmt: str) -> None:
-    from sparq_replay.tables import FORMATS
-
-    if fmt not in FORMATS:
-        fail(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
-
-
-def print_tables(tables: Any, fmt: str) -> None:
-    """A :class:`~sparq_replay.tables.Tables` on stdout: rich for 'table', plain text otherwise."""
-    if fmt == "table":
-        out_console().print(tables.render(fmt))
-    else:
-        sys.stdout.write(tables.render(fmt))
-
-
-def fail(message: str) -> NoReturn:
-    """Print a one-line error and exit with code 2."""
-    err_console().print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
-    raise typer.Exit(2)
-
-
-DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
-
-
-def guarded(fn: Callable[[], Any]) -> Any:
-    """Run ``fn``; turn the package's expected errors, and a full disk, into :func:`fail`."""
-    try:
-        return fn()
-    except EXPECTED_ERRORS as err:
-        fail(str(err).splitlines()[0] if str(err) else type(err).__name__)
-    except OSError as err:
-        if err.errno not in DISK_FULL:
-            raise
-        fail(f"no space left writing {err.filename or 'a file'} ({err.strerror}); what was written before is "
-             "kept and verified: free space and run the same command with --resume (collect) or again")
-
-
-def parse_list(text: str, kind: type, what: str) -> tuple[Any, ...]:
-    """Split a comma-separated option value, rejecting empty items, bad values and duplicates."""
-    items = [t.strip() for t in text.split(",")]
-    if any(not t for t in items):
-        fail(f"{what}: empty item in {text!r}")
-    try:
-        values = tuple(kind(t) for t in items)
-    except ValueError:
-        fail(f"{what}: {text!r} is not a comma-separated list of {kind.__name__} values")
-    if len(set(values)) != len(values):
-        fail(f"{what}: duplicate values in {text!r}")
-    return values
 
 
 @app.command()
@@ -264,7 +187,7 @@ def frontier(
         fail(f"--validation {validation} is not a validation folder (no summary.parquet)")
     store = guarded(lambda: FrontierStore(folder, plan, replay_log, force=force))
     console = err_console()
-    with task_pool(jobs, ray, ray_cpus) as pool, _bar(console, "frontier cells") as bar:
+    with task_pool(jobs, ray, ray_cpus) as pool, progress_bar(console, "frontier cells") as bar:
         task = bar.add_task("cells", total=len(plan.cells()), last="", start=0)
 
         def progress(done: int, total: int, spec: object) -> None:
@@ -282,29 +205,6 @@ def frontier(
     print_tables(frontier_tables(summary), fmt)
     (out_console() if fmt == "table" else err_console()).print(
         f"results: {folder}/ (frontier, summary, queries, curves .parquet); chart: " + ", ".join(str(p) for p in paths))
-
-
-def _bar(console: Console, label: str | None = None) -> Any:
-    """The progress display of frontier, explain and validate, local or on Ray: a label (fixed, or each task's
-    description), a bar, done/total, items per minute, the last finished item, the elapsed time."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from sparq_replay.progress import PerMinuteColumn
-
-    return Progress(TextColumn(label or "{task.description}"), BarColumn(), MofNCompleteColumn(), PerMinuteColumn(),
-                    TextColumn("{task.fields[last]}"), TimeElapsedColumn(), console=console)
-
-
-def _labelled(bar: Any) -> Callable[[str, int, int], None]:
-    """A progress callback (label, done, total) with one bar line per label, added when first seen."""
-    tasks: dict[str, Any] = {}
-
-    def progress(label: str, done: int, total: int) -> None:
-        if label not in tasks:
-            tasks[label] = bar.add_task(label, total=total, last="", start=done)
-        bar.update(tasks[label], completed=done, total=total)
-
-    return progress
 
 
 @app.command()
@@ -353,8 +253,8 @@ def explain(
                                            grid_points=grid_points, headroom_points=headroom_points, window=window,
                                            eval_episodes=eval_episodes, scenarios=keys, sweep=axes))
     console = err_console()
-    with task_pool(jobs, ray, ray_cpus) as pool, _bar(console) as bar:
-        progress = _labelled(bar)
+    with task_pool(jobs, ray, ray_cpus) as pool, progress_bar(console) as bar:
+        progress = labelled(bar)
         try:
             report = guarded(lambda: run_explain(opts, replay_log, PoolRunner(pool), progress))
         except KeyboardInterrupt:
@@ -411,8 +311,8 @@ def validate(
         fresh_budgets=parse_list(fresh_budgets, float, "--fresh-budgets") if fresh_budgets else ()))
     folder = out or default_folder(replay_log.run.manifest.run_id)
     console = err_console()
-    with task_pool(jobs, ray, ray_cpus) as pool, _bar(console) as bar:
-        progress = _labelled(bar)
+    with task_pool(jobs, ray, ray_cpus) as pool, progress_bar(console) as bar:
+        progress = labelled(bar)
         try:
             result = guarded(lambda: run_validate(plan, replay_log, folder, PoolRunner(pool), pool, progress, force))
         except KeyboardInterrupt:
@@ -425,9 +325,9 @@ def validate(
     for r in result.comparison:
         if r["outcome"] == "final":
             table.add_row(r["replay"], r["cubes"], r["policy"], f"{r['budget_pct']:g}",
-                          _mean_ci(r["online"], r["online_ci_low"], r["online_ci_high"]),
-                          _mean_ci(r["replay_mean"], r["replay_ci_low"], r["replay_ci_high"]),
-                          _mean_ci(r["diff"], r["diff_ci_low"], r["diff_ci_high"], signed=True), r["verdict"],
+                          mean_ci_text(r["online"], r["online_ci_low"], r["online_ci_high"]),
+                          mean_ci_text(r["replay_mean"], r["replay_ci_low"], r["replay_ci_high"]),
+                          mean_ci_text(r["diff"], r["diff_ci_low"], r["diff_ci_high"], signed=True), r["verdict"],
                           str(r["paired_seeds"]))
     out_console().print(table)
     for r in result.ranks:
@@ -470,8 +370,8 @@ def ceiling(
     run_id = replay_log.run.manifest.run_id
     results = []
     console = err_console()
-    with task_pool(jobs, ray, ray_cpus) as pool, _bar(console) as bar:
-        progress = _labelled(bar)
+    with task_pool(jobs, ray, ray_cpus) as pool, progress_bar(console) as bar:
+        progress = labelled(bar)
         try:
             for plan in plans:
                 folder = (out / f"b{plan.budget_pct:g}") if out else default_folder(run_id, plan.budget_pct)
@@ -485,8 +385,8 @@ def ceiling(
                 "seeds"):
         table.add_column(col)
     for _, r in results:
-        table.add_row(f"{r.budget_pct:g}", str(r.labels), _mean_ci(*r.random),
-                      _mean_ci(*r.best_minus_random, signed=True), _mean_ci(*r.mean_minus_random, signed=True),
+        table.add_row(f"{r.budget_pct:g}", str(r.labels), mean_ci_text(*r.random),
+                      mean_ci_text(*r.best_minus_random, signed=True), mean_ci_text(*r.mean_minus_random, signed=True),
                       f"{r.search_best:.2f}", str(r.cells), str(r.seeds))
     out_console().print(table)
     for folder, r in results:
@@ -510,12 +410,6 @@ def check(
     sys.stdout.write(report.summary() + "\n")
     if not report.sound:
         raise typer.Exit(2)
-
-
-def _mean_ci(mean: float, lo: float, hi: float, signed: bool = False) -> str:
-    fmt = "{:+.3f}" if signed else "{:.3f}"
-    interval = "n/a" if lo != lo or hi != hi else f"{lo:.3f}, {hi:.3f}"
-    return f"{fmt.format(mean)} [{interval}]"
 
 
 RunsOption = Annotated[Path, typer.Option("--runs", help="Folder of runs (one sub-folder per run).")]
