@@ -228,8 +228,9 @@ def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], step
             paired = [drops[policy][s] - drops["random"][s] for s in drops[policy] if s in drops["random"]]
             v = judge(*mean_ci(paired))
             numbers[policy]["drop_minus_random"] = [v.mean, v.low, v.high]
-            text += (f", a fall {v.direction('larger than', 'smaller than', f'within {MARGIN:g} of')} random's "
-                     f"(paired difference {v.numbers})")
+            words = v.direction("a fall larger than random's", "a fall smaller than random's",
+                                f"a fall within {MARGIN:g} of random's", "a fall not told apart from random's")
+            text += f", {words} (paired difference {v.numbers})"
         parts.append(text)
     sentence = (f"Forgetting at {budget:g} % of the log ({len(next(iter(drops.values()), {}))} seeds; a cell's "
                 f"drop is its best of {len(next(iter(per_cell.values()))['curve']) if per_cell else 0} evaluations "

@@ -38,16 +38,16 @@ class Verdict:
         return (f"{self.mean:+.2f}" if math.isnan(self.low) else
                 f"{self.mean:+.2f} [95 % CI {self.low:+.2f}, {self.high:+.2f}]")
 
-    def direction(self, above: str, below: str, level: str) -> str:
+    def direction(self, above: str, below: str, level: str, undecided: str) -> str:
         """The verdict in the caller's words: ``above`` (interval above zero), ``below``, ``level`` (within the
-        margin); otherwise undecided."""
+        margin), ``undecided``; with one seed, that it has too few."""
         if self.kind.startswith("better"):
             return above
         if self.kind.startswith("worse"):
             return below
         if self.kind == "equivalent":
             return level
-        return "not told apart by these seeds" if self.kind == "undecided" else "too few seeds for an interval"
+        return undecided if self.kind == "undecided" else "too few seeds for an interval"
 
     def text(self, name: str, baseline: str) -> str:
         """``name`` against ``baseline`` in words, with the numbers."""
