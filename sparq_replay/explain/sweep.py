@@ -37,6 +37,8 @@ from sparq_replay.replay.stats import mean_ci
 from sparq_replay.replay.stream import load_replay_log
 
 POLICIES = ("random", "sparq", "uncertainty", "hindsight")
+#: Verdict colours, diverging: blues where the policy beats random, reds where it does worse, greys in between.
+PALETTE = ["#08519c", "#6baed6", "#d9d9d9", "#f7f7f7", "#fc9272", "#cb181d", "#bcbddc"]
 CAUSAL = ("sparq", "uncertainty")
 
 
@@ -132,7 +134,8 @@ def sweep_finding(axes: tuple[str, ...], out: Path, seeds: tuple[int, ...], runn
     base = alt.Chart(pl.DataFrame(cells)).encode(x=alt.X("point:N", title=None, sort=None),
                                                  y=alt.Y("vs random:N", title=None))
     chart = alt.layer(
-        base.mark_rect().encode(color=alt.Color("verdict:N", scale=alt.Scale(domain=order), title="verdict")),
+        base.mark_rect().encode(color=alt.Color("verdict:N", scale=alt.Scale(domain=order, range=PALETTE),
+                                                title="verdict (policy - random)")),
         base.mark_text(fontSize=11).encode(text="difference:Q"),
     ).properties(width=220, height=140).facet(column=alt.Column("axis:N", title=None)).resolve_scale(x="independent") \
         .properties(title="Where Random's parity breaks (ceiling and hindsight are not achievable online)")
