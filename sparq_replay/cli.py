@@ -221,7 +221,8 @@ def explain(
                                            "about 4 minutes on 2 cores); none by default.")] = "",
     sweep: Annotated[str, typer.Option("--sweep", help="The boundary sweep's axes: rarity, budget, shift, noise "
                                        "(comma-separated, or 'all'); none by default. Each point collects or reuses a "
-                                       "2,000-step log and runs 12 cells and a 25-cell ceiling search.")] = "",
+                                       "2,000-step log and runs 4 cells a seed (--seeds; use 10, 3 is rough) and a "
+                                       "ceiling search of 16 cells plus 3 a seed.")] = "",
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Cells in parallel (default: the number of cores).")] = 0,
     ray: RayOption = None,
     ray_cpus: RayCpusOption = 1,

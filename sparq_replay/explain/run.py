@@ -144,7 +144,7 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
         findings.append(scenario_finding(opts, runner, progress))
     if opts.sweep:
         population, elite, generations = opts.sweep_ceiling
-        findings.append(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds[:3]), runner,
+        findings.append(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds), runner,
                                       opts.eval_episodes, {"population": population, "elite": elite,
                                                            "generations": generations}, progress))
     preamble = (f"Log {log.run.manifest.run_id}: {n} steps, {log.episodes} episodes. Seeds per cell: "
