@@ -69,7 +69,7 @@ def _trajectory(branch: bool, steps: int = 30) -> list[tuple[bytes, float, float
         # Near the cube, so that grasps, pushes and misses all occur.
         action = oracle.answer(GroundTruth(env.cube_xy())) + rng.normal(0, 0.15, 2)
         if branch:
-            env.branch(rng.uniform(-1, 1, 2))
+            env.attempt_from(env.state(), rng.uniform(-1, 1, 2))
         else:
             rng.uniform(-1, 1, 2)
         obs, reward, terminated, truncated, info = env.step(action)

@@ -6,8 +6,9 @@ An episode places a new cube and lasts until a success (terminated) or ``max_att
 The cube of episode k is :func:`~sparq_replay.sim.task.spawn_position` (seed, k): whatever the learner does,
 two runs with one seed see the same cubes in the same order.
 
-:meth:`PickCubeEnv.branch` simulates an action from the current state and puts the world back exactly: that is
-how the oracle's answer is tried at every step without disturbing the trajectory.
+:meth:`PickCubeEnv.attempt_from` simulates an action from a given state (e.g. :meth:`PickCubeEnv.state`) and leaves
+the env's own state as it was: that is how the other branch is tried at every step without disturbing the
+trajectory (``sim/branches.py``).
 """
 
 from __future__ import annotations
@@ -132,11 +133,6 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.sim.close()
 
     # -- counterfactual branch -----------------------------------------------------------------------------
-    def branch(self, action: np.ndarray) -> AttemptOutcome:
-        """Simulate ``action`` from the current state; nothing is committed, so the next attempt (which
-        restores the snapshot and the committed cube pose) is exactly what it would have been without it."""
-        return self._attempt(action)
-
     def state(self) -> AttemptState:
         """The state the next attempt starts from."""
         return AttemptState(self.episode, self.attempt, self._cube_pose, self._aim)
