@@ -21,7 +21,7 @@ from sparq_replay.explain.verdicts import judge, parity_broken
 from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_cells
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stats import mean_ci
-from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.replay.stream import ReplayLog, load_replay_log
 
 SCENARIOS = {
     "a": ("hard region", "scenario_a_hard_region.toml"),
@@ -40,19 +40,27 @@ def campaigns_dir() -> Path:
     return Path(str(resources.files("sparq_replay") / "campaigns"))
 
 
+def variant_cells(config: Any, out: Path, key: str, log_seed: int, budget: float, policies: tuple[str, ...],
+                  seeds: tuple[int, ...], runner: CellRunner, eval_episodes: int, label: str,
+                  progress: Any = None) -> tuple[Path, ReplayLog, dict[str, dict[int, float]]]:
+    """A task variant's ``no_oracle`` log (collected under ``out/runs``, or reused) and its cells at one budget (in
+    ``out/cells-<key>``, resumable): the log's folder, the log, and each policy's held-out success by seed."""
+    manifest = collect_run(out / "runs", config, "no_oracle", log_seed, resume=True)
+    log_dir = out / "runs" / manifest.run_id
+    log = load_replay_log(log_dir)
+    plan = FrontierPlan(str(log_dir.resolve()), (budget,), policies, seeds, 1, eval_episodes)
+    store = FrontierStore(out / f"cells-{key}", plan, log, record=True)
+    run_cells(store, runner, lambda d, t, s: progress(label, d, t) if progress else None)
+    rows = store.load("frontier").to_pylist()
+    return log_dir, log, {p: {r["seed"]: r["success_rate"] for r in rows if r["policy"] == p} for p in policies}
+
+
 def run_scenario(key: str, out: Path, seeds: tuple[int, ...], budget: float, runner: CellRunner,
                  eval_episodes: int, progress: Any = None) -> dict[str, Any]:
     """Collect (or reuse) the scenario's log and its cells; per policy, the seed-mean held-out success."""
     name, file = SCENARIOS[key]
-    config = load_campaign(campaigns_dir() / file)
-    manifest = collect_run(out / "runs", config, "no_oracle", seeds[0], resume=True)
-    log_dir = out / "runs" / manifest.run_id
-    log = load_replay_log(log_dir)
-    plan = FrontierPlan(str(log_dir.resolve()), (budget,), POLICIES, seeds, 1, eval_episodes)
-    store = FrontierStore(out / f"cells-{key}", plan, log, record=True)
-    run_cells(store, runner, lambda d, t, s: progress(f"scenario {key}", d, t) if progress else None)
-    rows = store.load("frontier").to_pylist()
-    by = {p: {r["seed"]: r["success_rate"] for r in rows if r["policy"] == p} for p in POLICIES}
+    _, log, by = variant_cells(load_campaign(campaigns_dir() / file), out, key, seeds[0], budget, POLICIES, seeds,
+                               runner, eval_episodes, f"scenario {key}", progress)
     diff = lambda p: mean_ci([by[p][s] - by["random"][s] for s in by["random"] if s in by[p]])  # noqa: E731
     return {"key": key, "name": name, "steps": log.steps, "budget": budget,
             "success": {p: mean_ci(list(v.values())) for p, v in by.items()},

@@ -25,16 +25,13 @@ from typing import Any
 import altair as alt
 import polars as pl
 
-from sparq_replay.collect import collect_run
 from sparq_replay.config import load_campaign
 from sparq_replay.explain.ceiling import CeilingPlan, search
 from sparq_replay.explain.report import Finding
-from sparq_replay.explain.scenarios import campaigns_dir
+from sparq_replay.explain.scenarios import campaigns_dir, variant_cells
 from sparq_replay.explain.verdicts import MARGIN, Verdict, judge, parity_broken
-from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_cells
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stats import mean_ci
-from sparq_replay.replay.stream import load_replay_log
 
 POLICIES = ("random", "sparq", "uncertainty", "hindsight")
 #: Verdict colours, diverging: blues where the policy beats random, reds where it does worse, greys in between.
@@ -84,14 +81,8 @@ def point_config(point: SweepPoint) -> Any:
 def run_point(point: SweepPoint, out: Path, seeds: tuple[int, ...], runner: CellRunner, eval_episodes: int,
               ceiling: dict[str, int], progress: Any = None) -> dict[str, Any]:
     """Collect (or reuse) the point's log, replay the policies and search its ceiling; the paired differences."""
-    manifest = collect_run(out / "runs", point_config(point), "no_oracle", 0, resume=True)
-    log_dir = out / "runs" / manifest.run_id
-    log = load_replay_log(log_dir)
-    plan = FrontierPlan(str(log_dir.resolve()), (point.budget,), POLICIES, seeds, 1, eval_episodes)
-    store = FrontierStore(out / f"cells-{point.key}", plan, log, record=True)
-    run_cells(store, runner, lambda d, t, s: progress(f"sweep {point.key}", d, t) if progress else None)
-    rows = store.load("frontier").to_pylist()
-    by = {p: {r["seed"]: r["success_rate"] for r in rows if r["policy"] == p} for p in POLICIES}
+    log_dir, log, by = variant_cells(point_config(point), out, point.key, 0, point.budget, POLICIES, seeds, runner,
+                                     eval_episodes, f"sweep {point.key}", progress)
     diffs = {p: mean_ci([by[p][s] - by["random"][s] for s in seeds]) for p in POLICIES if p != "random"}
     found = search(CeilingPlan(str(log_dir.resolve()), point.budget, 1000, seeds, eval_episodes=eval_episodes,
                                **ceiling), log, runner, out / f"ceiling-{point.key}")
