@@ -13,6 +13,7 @@ import math
 import shutil
 import time
 import traceback
+from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -103,7 +104,7 @@ class OnlineSession:
                  on_progress: Callable[[RunProgress], None] | None = None, branch_worker: bool = False) -> None:
         self.run_dir, self.config, self.policy_name, self.seed = Path(run_dir), config, policy, seed
         self.branch_worker = branch_worker and config.log.dense
-        self._deferred: list[tuple[dict[str, Any], str | None, np.ndarray | None]] = []
+        self._deferred: deque[tuple[dict[str, Any], str | None, np.ndarray | None]] = deque()
         """Step rows whose counterfactual branch is still being simulated: (row, branch prefix, its action)."""
         self.run_id = self.run_dir.name
         self.on_progress = on_progress
@@ -265,7 +266,7 @@ class OnlineSession:
         other = ("learner", p["proposal"]) if p["oracle_exec"] else ("oracle", p["answer"])
         self._deferred.append((row, other[0] if p["simulated"] else None, other[1]))
         self._episode_step(row, done, terminated)  # reads the executed branch only
-        self._resolve(8 if self.branches.lagged else 0)  # a worker's answer is taken a step later, when it is ready
+        self._resolve(self.branches.lag)  # a worker's answer is taken when it is ready
         steps_done = ctx.step + 1
         # Checkpoint at the next step's start, once this step's gradient updates have run.
         self._checkpoint_due = done and self.writer.pending() + len(self._deferred) >= self.config.log.chunk_steps
@@ -278,7 +279,7 @@ class OnlineSession:
     def _resolve(self, keep: int) -> None:
         """Complete the deferred step rows with their branch's outcome, in order, leaving the newest ``keep``."""
         while len(self._deferred) > keep:
-            row, prefix, action = self._deferred.pop(0)
+            row, prefix, action = self._deferred.popleft()
             if prefix is not None:
                 row.update(_branch_row(prefix, action, self.branches.next()))
             self.writer.add("steps", row)

@@ -6,7 +6,7 @@ branch the learner does not execute can be simulated by another process holding 
 same files: :class:`BranchWorker` is one such process, fed (state, action) through a pipe and answering in order,
 while this process runs the executed attempt and the SAC update. Its outcomes are bit-identical to
 :class:`InlineBranches` (``tests/test_branches.py``). The learner never reads the branch at the step it is taken
-(only the log does), so the collector asks for it a step later.
+(only the log does), so the collector asks for it ``lag`` steps later.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from sparq_replay.sim.env import AttemptOutcome, AttemptState, PickCubeEnv
 class Branches(Protocol):
     """Branch simulations asked for in order and answered in the same order."""
 
-    #: Whether an answer arrives later than its request (so the caller should not wait for it at once).
-    lagged: bool
+    #: Steps the caller lets pass before it asks for an answer (0: it is ready at once).
+    lag: int
 
     def submit(self, state: AttemptState, action: np.ndarray) -> None:
         """Ask for ``action`` (as the env executes it) simulated from ``state``."""
@@ -43,7 +43,7 @@ class Branches(Protocol):
 class InlineBranches:
     """Branches simulated at once by the collector's own env (the fallback, and a 1-core machine's choice)."""
 
-    lagged = False
+    lag = 0
 
     def __init__(self, env: PickCubeEnv) -> None:
         self.env = env
@@ -80,7 +80,8 @@ def _serve(conn: Any, config: EnvConfig, gamma: float) -> None:
 class BranchWorker:
     """Branches simulated by a separate process with the same world (one spawned process, one simulator)."""
 
-    lagged = True
+    #: Measured (benchmarks/bench_collect.py): 0.717 of plain SB3 with answers taken 8 steps late, 0.673 at 1.
+    lag = 8
 
     def __init__(self, config: EnvConfig, gamma: float) -> None:
         ctx = mp.get_context("spawn")
