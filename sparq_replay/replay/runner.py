@@ -69,8 +69,8 @@ class PoolRunner:
     def run(self, cells: Sequence[CellSpec], on_done: Callable[[CellSpec, CellResult], None]) -> None:
         chunks = plan_chunks(cells, self.learner, self.pool.slots, self.chunk)
         logs: dict[str, Any] = {}
-        for specs in chunks:  # each log once: into the object store on Ray, by path locally
-            logs.setdefault(specs[0].log, self.pool.share(specs[0].log, load_replay_log))
+        for log in dict.fromkeys(specs[0].log for specs in chunks):  # each log once: object store on Ray, path here
+            logs[log] = self.pool.share(log, load_replay_log)
 
         def done(i: int, results: list[CellResult]) -> None:
             for spec, result in zip(chunks[i], results, strict=True):
