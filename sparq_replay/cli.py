@@ -218,7 +218,8 @@ def explain(
                                                 "frontier's, else 5,10,20).")] = None,
     seeds: Annotated[int, typer.Option("--seeds", help="Seeds per cell.")] = 3,
     scenarios: Annotated[str, typer.Option("--scenarios", help="Counter-scenarios to run, e.g. a,b,c,d (each "
-                                           "about 4 minutes on 2 cores); none by default.")] = "",
+                                           "about 4 minutes on 2 cores; e, the aim point observed, runs 8 online "
+                                           "runs a seed); none by default.")] = "",
     sweep: Annotated[str, typer.Option("--sweep", help="The boundary sweep's axes: rarity, budget, shift, noise "
                                        "(comma-separated, or 'all'); none by default. Each point collects or reuses a "
                                        "2,000-step log and runs 4 cells a seed (--seeds; use 10, 3 is rough) and a "
@@ -232,16 +233,16 @@ def explain(
     eval_episodes: Annotated[int, typer.Option("--eval-episodes", help="Held-out cubes per evaluation.")] = 50,
 ) -> None:
     """Measure why Random does so well on this task, and where it stops; writes an offline HTML/Markdown report."""
-    from sparq_replay.explain.run import AXES, SCENARIOS, resolve_options
+    from sparq_replay.explain.run import AXES, ONLINE_SCENARIOS, SCENARIOS, resolve_options
     from sparq_replay.explain.run import explain as run_explain
     from sparq_replay.replay.frontier import validate_budgets
     from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.replay.stream import resolve_log
 
     keys = tuple(k for k in scenarios.split(",") if k) if scenarios else ()
-    unknown = [k for k in keys if k not in SCENARIOS]
+    unknown = [k for k in keys if k not in SCENARIOS and k not in ONLINE_SCENARIOS]
     if unknown:
-        fail(f"unknown scenario {unknown[0]!r} (known: {', '.join(SCENARIOS)})")
+        fail(f"unknown scenario {unknown[0]!r} (known: {', '.join([*SCENARIOS, *ONLINE_SCENARIOS])})")
     axes = tuple(AXES) if sweep == "all" else tuple(a for a in sweep.split(",") if a) if sweep else ()
     unknown = [a for a in axes if a not in AXES]
     if unknown:
@@ -257,7 +258,7 @@ def explain(
     with task_pool(jobs, ray, ray_cpus) as pool, progress_bar(console) as bar:
         progress = labelled(bar)
         try:
-            report = guarded(lambda: run_explain(opts, replay_log, PoolRunner(pool), progress))
+            report = guarded(lambda: run_explain(opts, replay_log, PoolRunner(pool), progress, pool))
         except KeyboardInterrupt:
             console.print("interrupted: finished cells are kept; run the same command to resume")
             raise typer.Exit(130) from None

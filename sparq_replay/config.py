@@ -42,6 +42,11 @@ class EnvConfig:
     observation reads the cube ``shift_obs`` off in y, as if the camera had moved; -1 = never."""
     shift_obs: float = 0.04
     """Observation shift after ``shift_episode`` (m, along y)."""
+    observe_aim: bool = False
+    """Forgetting's variant: the observation also holds the last aim point (normalised like the cube) and the
+    attempt index (attempts made / ``max_attempts``), so the shaped reward, whose potential depends on the last
+    aim point, is a function of what the learner sees. Such a log is measured online only: the log's
+    observation columns hold the cube's two coordinates, so it cannot be replayed."""
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ new ones are added beside them) or ``<out>/cells``. Nothing a results folder alr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,8 +24,10 @@ from sparq_replay.explain.findings import (
     temporal_allocation,
 )
 from sparq_replay.explain.report import Finding, write_report
-from sparq_replay.explain.scenarios import SCENARIOS, scenario_finding
+from sparq_replay.explain.scenarios import SCENARIOS, campaigns_dir, scenario_finding
+from sparq_replay.explain.stability import load_base, stability_finding
 from sparq_replay.explain.sweep import AXES, sweep_finding
+from sparq_replay.pool import LocalPool, TaskPool
 from sparq_replay.replay.frontier import (
     RECORD,
     RESULTS_ROOT,
@@ -117,9 +120,14 @@ class ExplainReport:
     """The findings, in report order."""
 
 
+ONLINE_SCENARIOS = {"e": "aim observed (online)"}
+"""Scenarios measured by online runs rather than replay cells (``explain/stability.py``)."""
+
+
 def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
-            progress: ProgressCallback | None = None) -> ExplainReport:
-    """Compute every finding and write the report under ``opts.out``."""
+            progress: ProgressCallback | None = None, pool: TaskPool | None = None) -> ExplainReport:
+    """Compute every finding and write the report under ``opts.out``; online scenarios run on ``pool`` (default:
+    one local process)."""
     n = log.steps
     grid = label_grid(n, max(opts.requested), opts.grid_points)
     rows, _ = _cells(_store(opts, log, ("no_oracle", "random"), tuple(grid)), runner, "label efficiency", progress)
@@ -140,8 +148,12 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
         temporal_allocation(queries_a, n, low, opts.window),
         forgetting(store_a.load("curves").to_pylist(), queries_a, n, low),
     ]
-    if opts.scenarios:
-        findings.append(scenario_finding(opts, runner, progress))
+    replayed = tuple(k for k in opts.scenarios if k in SCENARIOS)
+    if replayed:
+        findings.append(scenario_finding(dataclasses.replace(opts, scenarios=replayed), runner, progress))
+    if "e" in opts.scenarios:
+        findings.append(stability_finding(load_base(campaigns_dir()), opts.out / "scenarios" / "e", low,
+                                          tuple(opts.seeds), pool or LocalPool(1), progress))
     if opts.sweep:
         population, elite, generations = opts.sweep_ceiling
         findings.append(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds), runner,
@@ -155,4 +167,5 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
     return ExplainReport(write_report(findings, opts.out, "Why does Random do so well here?", preamble), findings)
 
 
-__all__ = ["AXES", "SCENARIOS", "ExplainOptions", "ExplainReport", "default_out", "explain", "label_grid", "resolve_options"]
+__all__ = ["AXES", "ONLINE_SCENARIOS", "SCENARIOS", "ExplainOptions", "ExplainReport", "default_out", "explain",
+           "label_grid", "resolve_options"]

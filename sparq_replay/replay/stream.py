@@ -101,6 +101,9 @@ def load_replay_log(path: Path) -> ReplayLog:
     if not config.log.dense:
         raise LogError(f"{path} is not a dense log (log.dense = false: only the executed branch was simulated); "
                        "a replay needs both branches")
+    if config.env.observe_aim:
+        raise LogError(f"{path}: its learner observed the aim point and attempt index (env.observe_aim), which the "
+                       "log's two observation columns do not hold; such a run is measured online, not replayed")
     steps = run.read("steps").sort_by("step")
     if steps.num_rows != run.manifest.steps_done or steps.num_rows == 0:
         raise LogError(f"{path}: {steps.num_rows} step rows, manifest says {run.manifest.steps_done}")

@@ -1,6 +1,7 @@
 """The gymnasium env joining the UR5 gripper and the cube task: one step is one pick attempt at (x, y).
 
-Observation: the cube's (x, y), normalised onto [-1, 1]^2 by the workspace map of :mod:`sparq_replay.sim.task`.
+Observation: the cube's (x, y), normalised onto [-1, 1]^2 by the workspace map of :mod:`sparq_replay.sim.task`;
+with ``EnvConfig.observe_aim`` also the last aim point (same map) and the attempt index over ``max_attempts``.
 Action: the tool-centre-point target (x, y) in [-1, 1]^2, mapped onto the same workspace.
 An episode places a new cube and lasts until a success (terminated) or ``max_attempts`` attempts (truncated).
 The cube of episode k is :func:`~sparq_replay.sim.task.spawn_position` (seed, k): whatever the learner does,
@@ -82,7 +83,8 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         the learner's seed: this keeps the cubes apart from the learner)."""
         self.seed_value = seed if cube_seed is None else cube_seed
         self.stream = stream
-        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(5 if self.config.observe_aim else 2,),
+                                                dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.sim = Simulator()
         self.sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
@@ -153,16 +155,21 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # -- internals -----------------------------------------------------------------------------------------
     def _observe(self) -> np.ndarray:
-        return self._observe_at(*self.cube_xy())
+        return self._observe_at(*self.cube_xy(), self._aim, self.attempt)
 
-    def _observe_at(self, x: float, y: float) -> np.ndarray:
-        """What the learner sees of a cube at (x, y): its position, plus the counter-scenarios' errors."""
+    def _observe_at(self, x: float, y: float, aim: tuple[float, float], attempt: int) -> np.ndarray:
+        """What the learner sees of a cube at (x, y): its position, plus the counter-scenarios' errors; with
+        ``observe_aim``, also the aim point and attempt index of the state."""
         cfg = self.config
         if cfg.hard_fraction > 0 and in_hard_strip(y):
             y += cfg.hard_obs_shift
         if cfg.shift_episode >= 0 and (self.stream != 0 or self.episode >= cfg.shift_episode):
             y += cfg.shift_obs
-        return to_normalised(x, y)
+        cube = to_normalised(x, y)
+        if not cfg.observe_aim:
+            return cube
+        index = np.float32(min(attempt, cfg.max_attempts) / cfg.max_attempts)
+        return np.concatenate([cube, to_normalised(*aim), [index]]).astype(np.float32)
 
     def _begin_attempt(self) -> None:
         self.task.forget_contacts()
@@ -184,6 +191,7 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         reward = float(success) + self.gamma * phi_next - phi_now
         truncated = (not success) and self.attempt + 1 >= self.config.max_attempts
         return AttemptOutcome(
-            obs=self._observe_at(*after), reward=reward, success=success, dist=math.dist(aim, before),
+            obs=self._observe_at(*after, aim, self.attempt + 1), reward=reward, success=success,
+            dist=math.dist(aim, before),
             terminated=success, truncated=truncated, aim=aim, cube_pose=pose,
         )
