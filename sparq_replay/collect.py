@@ -104,6 +104,9 @@ class OnlineSession:
                  on_progress: Callable[[RunProgress], None] | None = None, branch_worker: bool = False) -> None:
         self.run_dir, self.config, self.policy_name, self.seed = Path(run_dir), config, policy, seed
         self.branch_worker = branch_worker and config.log.dense
+        # Started first, so that its start (about 1.5 s: a process, torch, a simulator) overlaps this one's setup
+        # rather than holding up the first steps (measured: a 1.5 s wait at step 0 when it started in ``run``).
+        worker = BranchWorker(config.env, config.learner.gamma) if self.branch_worker else None
         self._deferred: deque[tuple[dict[str, Any], str | None, np.ndarray | None]] = deque()
         """Step rows whose counterfactual branch is still being simulated: (row, branch prefix, its action)."""
         self.run_id = self.run_dir.name
@@ -113,7 +116,7 @@ class OnlineSession:
         self.env = PickCubeEnv(config.env, gamma=lc.gamma, seed=cubes, cube_seed=cubes)
         self.env.reset(seed=cubes)
         self.vec_env = DummyVecEnv([lambda: self.env])
-        self.branches: Branches = InlineBranches(self.env)
+        self.branches: Branches = worker or InlineBranches(self.env)
         self.oracle = build_oracle(config.oracle, seed)
         policy_obj = make_policy(policy, config.query)
         self.gate = build_gate(policy_obj, config.query, config.steps, seed)
@@ -154,8 +157,6 @@ class OnlineSession:
     def run(self, threads: int = 1) -> Manifest:
         """Train to ``steps`` steps, logging densely; marks the run complete, or interrupted on Ctrl-C."""
         torch.set_num_threads(threads)
-        self.branches = BranchWorker(self.config.env, self.config.learner.gamma) if self.branch_worker \
-            else InlineBranches(self.env)
         self.model.hook = self
         self._t0 = time.perf_counter() - self.wall_offset
         self.manifest.status = "running"
@@ -391,5 +392,9 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
             return old
     session = OnlineSession(run_dir, config, policy, seed, on_progress, branch_worker)
     if mode == "resume":
-        session.resume()
+        try:
+            session.resume()
+        except BaseException:
+            session.branches.close()
+            raise
     return session.run(threads)
