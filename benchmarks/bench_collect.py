@@ -4,7 +4,8 @@ Both trainings run in this one process, one after the other, at the same number 
 settings, with one torch thread. The dense run's time is the wall time of its last logged step (its final
 held-out evaluation is left out; periodic evaluations are switched off). Prints the ratios
 dense / plain with the branch in this process and with the branch worker (target >= 0.85; the worker needs a
-second free core), and where the in-process dense run's time goes.
+second free core), what two busy processes cost each other here (the bound on a second process's gain), and
+where the in-process dense run's time goes.
 
     python benchmarks/bench_collect.py [--steps 1500]
 """
@@ -14,10 +15,12 @@ from __future__ import annotations
 import argparse
 import cProfile
 import dataclasses
+import multiprocessing as mp
 import pstats
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -43,6 +46,40 @@ def env_rate(n: int = 200) -> float:
     rate = n / (time.perf_counter() - t0)
     env.close()
     return rate
+
+
+def _timed_attempts(n: int, ready: Any, results: Any) -> None:
+    """In a process of its own: n attempts (each a grasp of a fresh cube), started together with its siblings."""
+    from sparq_replay.sim.task import to_normalised
+
+    env = PickCubeEnv(seed=0)
+    env.reset(seed=0)
+    states = []
+    for _ in range(n):
+        env.reset()
+        states.append((env.state(), to_normalised(*env.cube_xy())))
+    ready.wait()
+    t0 = time.perf_counter()
+    for state, action in states:
+        env.attempt_from(state, action)
+    results.put((time.perf_counter() - t0) / n)
+
+
+def contention(n: int = 150) -> tuple[float, float]:
+    """Seconds per attempt with one busy process, and with two at once (the collector and its branch worker are
+    two): both cores of this machine busy slow each process, which bounds what a second process can win."""
+    ctx = mp.get_context("spawn")
+    out = []
+    for k in (1, 2):
+        ready, results = ctx.Barrier(k), ctx.Queue()
+        procs = [ctx.Process(target=_timed_attempts, args=(n, ready, results)) for _ in range(k)]
+        for p in procs:
+            p.start()
+        times = [results.get() for _ in procs]
+        for p in procs:
+            p.join()
+        out.append(float(np.mean(times)))
+    return out[0], out[1]
 
 
 def plain_rate(config: CampaignConfig) -> float:
@@ -87,6 +124,10 @@ def main() -> None:
     print(f"collect, branch worker:    {worker:7.1f} steps/s  (the counterfactual in a second process)")
     print(f"ratio dense / plain:       {dense / plain:7.3f}  (in-process branch)")
     print(f"ratio worker / plain:      {worker / plain:7.3f}  (target >= 0.85)")
+    alone, together = contention()
+    print(f"one attempt, 1 busy core:  {alone * 1000:7.2f} ms;  with 2 busy (as collector + worker): "
+          f"{together * 1000:.2f} ms, x{together / alone:.2f}")
+    print(f"so the worker design's ceiling, with no logging cost at all, is about {alone / together:.2f} of plain")
     if stats:
         names = ("_attempt", "branch", "train", "diagnostics", "flush", "checkpoint")
         print_hotspots(stats, names, "where the dense run's time goes")
