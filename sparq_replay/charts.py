@@ -86,8 +86,33 @@ def query_usage_chart(episodes: pl.DataFrame, bins: int = 25) -> alt.LayerChart:
         "(b) Queries per episode", subtitle=f"episodes binned by start step ({width} steps); band over seeds"))
 
 
-def write_paper_figures(runs: Path, out: Path) -> list[Path]:
-    """Figures 2a and 2b from the complete online runs under ``runs``, saved under ``out``."""
+def replay_beside_online_chart(evals: pl.DataFrame, curves: pl.DataFrame) -> alt.FacetChart:
+    """Figure 2a with a frontier's replay beside it: per policy, the online runs' held-out success (solid) and the
+    replay cells' at each budget (dashed), each a mean over its seeds with a min..max band."""
+    online = evals.group_by("policy", "step").agg(
+        pl.col("success_rate").mean().alias("success"), pl.col("success_rate").min().alias("lo"),
+        pl.col("success_rate").max().alias("hi"), pl.len().alias("seeds")).with_columns(
+        pl.lit("online").alias("source"))
+    replay = curves.filter(pl.col("policy").is_in(online["policy"].unique().implode())).group_by(
+        "policy", "budget_pct", "step").agg(
+        pl.col("success_rate").mean().alias("success"), pl.col("success_rate").min().alias("lo"),
+        pl.col("success_rate").max().alias("hi"), pl.len().alias("seeds")).with_columns(
+        pl.format("replay {}%", pl.col("budget_pct").round(2)).alias("source")).drop("budget_pct")
+    both = pl.concat([online.select(replay.columns), replay]).sort("policy", "source", "step")
+    base = alt.Chart(both).encode(x=alt.X("step:Q", title="timesteps"), color=alt.Color("source:N", title=None))
+    band = base.mark_area(opacity=0.12).encode(y="lo:Q", y2="hi:Q")
+    line = base.mark_line(point=True).encode(
+        y=alt.Y("success:Q", title="held-out success", scale=alt.Scale(domain=[0, 1])),
+        strokeDash=alt.condition(alt.datum.source == "online", alt.value([1, 0]), alt.value([5, 3])),
+        tooltip=["policy", "source", "step", "success", "lo", "hi", "seeds"])
+    return alt.layer(line, band, data=both).properties(width=260, height=200).facet(
+        facet=alt.Facet("policy:N", title=None), columns=2).properties(title=alt.TitleParams(
+        "Online runs beside the replay of one log", subtitle="mean over seeds; band: min to max over seeds"))
+
+
+def write_paper_figures(runs: Path, out: Path, frontier: Path | None = None) -> list[Path]:
+    """Figures 2a and 2b from the complete online runs under ``runs``, saved under ``out``; with ``frontier`` (a
+    frontier results folder), also ``figure2a-replay``: each policy's online curve beside its replay cells'."""
     con = connect(runs)
     complete = "run_id IN (SELECT run_id FROM runs WHERE status = 'complete')"
     evals = con.sql(f"SELECT policy, seed, step, success_rate FROM evals WHERE {complete}").pl()
@@ -95,5 +120,14 @@ def write_paper_figures(runs: Path, out: Path) -> list[Path]:
     if evals.height == 0 or episodes.height == 0:
         raise ValueError(f"no complete runs with evaluations in {runs}")
     out.mkdir(parents=True, exist_ok=True)
-    return [*save_chart(learning_curves_chart(evals), out / "figure2a"),
-            *save_chart(query_usage_chart(episodes), out / "figure2b")]
+    paths = [*save_chart(learning_curves_chart(evals), out / "figure2a"),
+             *save_chart(query_usage_chart(episodes), out / "figure2b")]
+    if frontier is not None:
+        file = Path(frontier) / "curves.parquet"
+        if not file.exists():
+            raise ValueError(f"{frontier} holds no curves.parquet: not a frontier results folder with its curves")
+        curves = pl.read_parquet(file)
+        if curves.height == 0:
+            raise ValueError(f"{file} holds no evaluations yet")
+        paths += save_chart(replay_beside_online_chart(evals, curves), out / "figure2a-replay")
+    return paths

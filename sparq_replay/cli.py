@@ -484,13 +484,17 @@ def paper_table_command(
 def plots(
     runs_root: RunsOption = Path("runs"),
     out: Annotated[Path, typer.Option("--out", help="Folder for figure2a/figure2b .html and .png.")] = Path("results/plots"),
+    frontier: Annotated[Path | None, typer.Option("--frontier", help="A frontier results folder: also draw each "
+                                                  "policy's online curve beside its replay cells' (figure2a-replay).")] = None,
 ) -> None:
     """Figure 2a (success vs timesteps) and 2b (queries per episode vs timesteps) from online runs."""
     from sparq_replay.charts import write_paper_figures
 
     if not runs_root.is_dir():
         fail(f"no runs folder {runs_root}")
-    paths = guarded(lambda: write_paper_figures(runs_root, out))
+    if frontier is not None and not frontier.is_dir():
+        fail(f"no frontier results folder {frontier}")
+    paths = guarded(lambda: write_paper_figures(runs_root, out, frontier))
     out_console().print("wrote " + ", ".join(str(p) for p in paths))
 
 

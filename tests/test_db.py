@@ -158,6 +158,16 @@ def test_table_from_frontier_and_plots(tiny_frontier, runs_root, tmp_path):
         html = (tmp_path / "figs" / f"{name}.html").read_text()
         assert "cdn.jsdelivr" not in html and (tmp_path / "figs" / f"{name}.png").stat().st_size > 1000
     assert runner.invoke(app, ["plots", "--runs", str(tmp_path / "none")]).exit_code == 2
+    # With a frontier: each online policy's curve beside its replay cells' (random and no_oracle here)
+    result = runner.invoke(app, ["plots", "--runs", str(runs_root), "--out", str(tmp_path / "figs2"),
+                                 "--frontier", str(results / "frontier-tiny")])
+    assert result.exit_code == 0, result.output
+    html = (tmp_path / "figs2" / "figure2a-replay.html").read_text()
+    assert '"replay 20.0%"' in html and '"online"' in html and "cdn.jsdelivr" not in html
+    bad = runner.invoke(app, ["plots", "--runs", str(runs_root), "--frontier", str(tmp_path / "nowhere")])
+    assert bad.exit_code == 2 and "no frontier results folder" in bad.output
+    bad = runner.invoke(app, ["plots", "--runs", str(runs_root), "--out", str(tmp_path / "f3"), "--frontier", str(tmp_path)])
+    assert bad.exit_code == 2 and "curves.parquet" in bad.output
 
 
 @pytest.mark.parametrize("name", ["01_log_tour", "02_paper_table", "03_why_random"])
