@@ -80,7 +80,9 @@ def _serve(conn: Any, config: EnvConfig, gamma: float) -> None:
 class BranchWorker:
     """Branches simulated by a separate process with the same world (one spawned process, one simulator)."""
 
-    #: Measured (benchmarks/bench_collect.py): 0.717 of plain SB3 with answers taken 8 steps late, 0.673 at 1.
+    #: Answers are taken this many steps late, so the collector rarely waits on one. Measured
+    #: (benchmarks/bench_collect.py, 1,500 steps): 0.717 of plain SB3 at 8, 0.673 at 1; 0.765 at 8 and 3,000 steps
+    #: once the worker started before the collector's setup.
     lag = 8
 
     def __init__(self, config: EnvConfig, gamma: float) -> None:
