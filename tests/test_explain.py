@@ -115,6 +115,31 @@ def test_explain_reuses_finished_cells(report, tiny_no_oracle_run, tiny_frontier
     assert after == before  # nothing recomputed, nothing added
 
 
+def test_scenario_e_joins_the_report_with_the_explainers_pool_budget_and_seeds(report, tiny_no_oracle_run,
+                                                                                  tiny_frontier, monkeypatch, tmp_path):
+    """The wiring only: ``stability_finding`` is replaced by a recorder (its own runs are real and tested in
+    tests/test_stability.py; here they would cost 8 online runs a seed), and the finding must reach the report."""
+    import sparq_replay.explain.run as run_mod
+    from sparq_replay.explain.report import Finding
+
+    _, store = tiny_frontier  # ``report`` first: its cells are reused, so only the report is written here
+    out = tmp_path / "explain"
+    seen = {}
+
+    def recorder(base, folder, budget, seeds, pool, progress=None):
+        seen.update(name=base.name, folder=folder, budget=budget, seeds=seeds, slots=pool.slots)
+        return Finding("aim_observed", "7e. test", "recorded")
+
+    monkeypatch.setattr(run_mod, "stability_finding", recorder)
+    result = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(store.folder),
+                                 "--out", str(out), "--seeds", "1", "--grid-points", "3", "--headroom-points", "1",
+                                 "--jobs", "2", "--window", "20", "--scenarios", "e", "--budgets", "5,20"])
+    assert result.exit_code == 0, result.output
+    assert seen == {"name": "scen-e", "folder": out / "scenarios" / "e", "budget": 5.0, "seeds": (0,), "slots": 2}
+    keys = [f["key"] for f in json.loads((out / "findings.json").read_text())]
+    assert keys[-1] == "aim_observed" and "scenarios" not in keys
+
+
 def test_report_renders_in_headless_chromium(report, tmp_path):
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
@@ -133,7 +158,7 @@ def test_report_renders_in_headless_chromium(report, tmp_path):
 
 def test_explain_bad_input(tiny_no_oracle_run, tmp_path):
     r = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--scenarios", "z", "--out", str(tmp_path)])
-    assert r.exit_code == 2 and "unknown scenario" in r.output
+    assert r.exit_code == 2 and "unknown scenario" in r.output and "a, b, c, d, e" in r.output
     r = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(tmp_path)])
     assert r.exit_code == 2 and "not a frontier results folder" in r.output
     r = runner.invoke(app, ["explain", "--runs", str(tmp_path / "none")])
