@@ -26,7 +26,7 @@ import polars as pl
 
 from sparq_replay.config import CampaignConfig, load_campaign, safe_name
 from sparq_replay.explain.report import Finding
-from sparq_replay.explain.verdicts import MARGIN, judge, parity_broken
+from sparq_replay.explain.verdicts import MARGIN, Verdict, judge, parity_broken
 from sparq_replay.log.reader import open_run
 from sparq_replay.pool import TaskPool
 from sparq_replay.querying.tuning import query_config_for
@@ -72,7 +72,7 @@ def run_measures(run: OnlineRun) -> dict[str, Any]:
 
 
 def _paired(by: dict[tuple[str, str, int], dict[str, Any]], key: str, a: tuple[str, str], b: tuple[str, str],
-            seeds: tuple[int, ...]) -> Any:
+            seeds: tuple[int, ...]) -> Verdict:
     """Verdict on ``key`` of (arm, policy) ``a`` minus ``b``, paired by seed."""
     diffs = [by[(*a, s)][key] - by[(*b, s)][key] for s in seeds if (*a, s) in by and (*b, s) in by]
     return judge(*mean_ci(diffs))
