@@ -56,11 +56,16 @@ def frontier_chart(summary: pa.Table) -> alt.LayerChart:
     )
 
 
+def _success_band(rows: pl.DataFrame, *keys: str) -> pl.DataFrame:
+    """Per group: mean held-out success over seeds, its min and max (the band) and the number of seeds."""
+    return rows.group_by(*keys).agg(
+        pl.col("success_rate").mean().alias("success"), pl.col("success_rate").min().alias("lo"),
+        pl.col("success_rate").max().alias("hi"), pl.len().alias("seeds"))
+
+
 def learning_curves_chart(evals: pl.DataFrame) -> alt.LayerChart:
     """Figure 2a: held-out success against timesteps per policy (mean over seeds, band = min..max)."""
-    agg = evals.group_by("policy", "step").agg(
-        pl.col("success_rate").mean().alias("success"), pl.col("success_rate").min().alias("lo"),
-        pl.col("success_rate").max().alias("hi"), pl.len().alias("seeds")).sort("policy", "step")
+    agg = _success_band(evals, "policy", "step").sort("policy", "step")
     base = alt.Chart(agg).encode(x=alt.X("step:Q", title="timesteps"), color=alt.Color("policy:N"))
     band = base.mark_area(opacity=0.18).encode(y="lo:Q", y2="hi:Q")
     line = base.mark_line(point=True).encode(
@@ -89,14 +94,9 @@ def query_usage_chart(episodes: pl.DataFrame, bins: int = 25) -> alt.LayerChart:
 def replay_beside_online_chart(evals: pl.DataFrame, curves: pl.DataFrame) -> alt.FacetChart:
     """Figure 2a with a frontier's replay beside it: per policy, the online runs' held-out success (solid) and the
     replay cells' at each budget (dashed), each a mean over its seeds with a min..max band."""
-    online = evals.group_by("policy", "step").agg(
-        pl.col("success_rate").mean().alias("success"), pl.col("success_rate").min().alias("lo"),
-        pl.col("success_rate").max().alias("hi"), pl.len().alias("seeds")).with_columns(
-        pl.lit("online").alias("source"))
-    replay = curves.filter(pl.col("policy").is_in(online["policy"].unique().implode())).group_by(
-        "policy", "budget_pct", "step").agg(
-        pl.col("success_rate").mean().alias("success"), pl.col("success_rate").min().alias("lo"),
-        pl.col("success_rate").max().alias("hi"), pl.len().alias("seeds")).with_columns(
+    online = _success_band(evals, "policy", "step").with_columns(pl.lit("online").alias("source"))
+    replay = _success_band(curves.filter(pl.col("policy").is_in(online["policy"].unique().implode())),
+                           "policy", "budget_pct", "step").with_columns(
         pl.format("replay {}%", pl.col("budget_pct").round(2)).alias("source")).drop("budget_pct")
     both = pl.concat([online.select(replay.columns), replay]).sort("policy", "source", "step")
     base = alt.Chart(both).encode(x=alt.X("step:Q", title="timesteps"), color=alt.Color("source:N", title=None))
