@@ -29,7 +29,7 @@ from stable_baselines3 import SAC
 
 from sparq_replay.collect import collect_run
 from sparq_replay.config import CampaignConfig, EvalConfig
-from sparq_replay.learner import sac_kwargs
+from sparq_replay.gated_sac import sac_kwargs
 from sparq_replay.log.reader import open_run
 from sparq_replay.sim.env import PickCubeEnv
 

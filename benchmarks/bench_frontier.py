@@ -29,7 +29,7 @@ from gymnasium import spaces
 from stable_baselines3.common.logger import configure
 
 from sparq_replay.config import EnvConfig, LearnerConfig
-from sparq_replay.learner import GatedSAC, sac_kwargs
+from sparq_replay.gated_sac import GatedSAC, sac_kwargs
 from sparq_replay.learners.batched import BatchedSAC
 from sparq_replay.sim.env import PickCubeEnv
 
@@ -130,7 +130,7 @@ def part_memory(k: int = 64, steps: int = 50_000) -> None:
 
 
 def part_grid(log: Path, seeds: int, jobs: int, check_seeds: int, eval_episodes: int) -> None:
-    from sparq_replay.replay.cell import CellSpec, run_cell, run_cells
+    from sparq_replay.replay.cell import CellSpec, run_cell, walk_cells
     from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier
     from sparq_replay.replay.runner import LocalRunner
     from sparq_replay.replay.stream import load_replay_log
@@ -163,14 +163,14 @@ def part_grid(log: Path, seeds: int, jobs: int, check_seeds: int, eval_episodes:
     prof = cProfile.Profile()
     specs = [c for c in plan.cells() if c.seed == first]
     prof.enable()
-    run_cells(specs, replay_log, "batched")
+    walk_cells(specs, replay_log, "batched")
     prof.disable()
     print_hotspots(pstats.Stats(prof), ("train", "evaluate", "diagnostics", "decide", "add"),
                    f"where a batched walk of {len(specs)} cells spends its time")
     # Distribution check: the same cell with both learners over check_seeds seeds.
     spec = CellSpec("random", 10.0, 0, str(log.resolve()), curve_points=1, eval_episodes=eval_episodes)
     specs = [dataclasses.replace(spec, seed=first + s) for s in range(check_seeds)]
-    batched = [r.row["success_rate"] for r in run_cells(specs, replay_log, "batched")[0]]
+    batched = [r.row["success_rate"] for r in walk_cells(specs, replay_log, "batched")[0]]
     sb3 = [run_cell(s, replay_log, "sb3")[0].row["success_rate"] for s in specs]
     print(f"distribution check, random at 10 %, {check_seeds} seeds:")
     print(f"  sb3     mean {statistics.mean(sb3):.3f}  sd {statistics.stdev(sb3):.3f}  {sb3}")

@@ -15,11 +15,11 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from sparq_replay.bars import RateColumn
 from sparq_replay.collect import RunProgress, collect_run, prepare_run_dir, run_id_for
 from sparq_replay.config import CampaignConfig, load_campaign
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.pool import LocalPool, TaskPool, drain
-from sparq_replay.progress import RateColumn
 from sparq_replay.querying.registry import require_online
 from sparq_replay.querying.tuning import query_config_for
 

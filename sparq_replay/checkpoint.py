@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from sparq_replay import faults
-from sparq_replay.log.atomic import _fsync_dir
+from sparq_replay.log.atomic import fsync_dir
 
 CHECKPOINT = "checkpoint"
 
@@ -70,7 +70,7 @@ def save(run_dir: Path, model: Any, state: SessionState) -> None:
         final.rename(retired)
     faults.point("checkpoint-mid-swap")
     staging.rename(final)
-    _fsync_dir(run_dir)
+    fsync_dir(run_dir)
     shutil.rmtree(retired, ignore_errors=True)
 
 

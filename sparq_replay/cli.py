@@ -25,7 +25,6 @@ from sparq_replay.cli_support import (
     fail,
     guarded,
     labelled,
-    mean_ci_text,
     out_console,
     parse_list,
     print_tables,
@@ -37,6 +36,7 @@ from sparq_replay.querying.registry import resolve
 from sparq_replay.querying.tuning import SPARQ_TUNINGS
 from sparq_replay.replay.cell import REPLAY_MODES
 from sparq_replay.replay.frontier import DEFAULT_POLICIES
+from sparq_replay.stats import format_interval
 
 app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable under any query policy and budget.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
@@ -156,6 +156,7 @@ def frontier(
     from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.replay.stream import resolve_log
     from sparq_replay.tables import frontier_tables
+    from sparq_replay.validate.bias import attach_to_frontier, validation_of
 
     budget_values = guarded(lambda: validate_budgets(parse_list(budgets, float, "--budgets")))
     policies = parse_list(policy, str, "--policy")
@@ -178,13 +179,7 @@ def frontier(
     plan = FrontierPlan.for_log(log_dir, replay_log, budget_values, policies, seeds, curve_points=curve_points,
                                 eval_episodes=eval_episodes, sparq_tuning=sparq_tuning, replay=replay)
     folder = out or default_folder(replay_log.run.manifest.run_id)
-    if validation is None:
-        from sparq_replay.validate.plan import default_folder as validation_folder
-
-        found = validation_folder(replay_log.run.manifest.run_id)
-        validation = found if (found / "summary.parquet").is_file() else None
-    elif not (validation / "summary.parquet").is_file():
-        fail(f"--validation {validation} is not a validation folder (no summary.parquet)")
+    validation = guarded(lambda: validation_of(replay_log.run.manifest.run_id, validation))
     store = guarded(lambda: FrontierStore(folder, plan, replay_log, force=force))
     console = err_console()
     with task_pool(jobs, ray, ray_cpus) as pool, progress_bar(console, "frontier cells") as bar:
@@ -197,10 +192,12 @@ def frontier(
                 bar.update(task, completed=done, last=getattr(spec, "cell_id", ""))
 
         try:
-            _, summary = guarded(lambda: run_frontier(store, PoolRunner(pool, learner), progress, validation))
+            _, summary = guarded(lambda: run_frontier(store, PoolRunner(pool, learner), progress))
         except KeyboardInterrupt:
             console.print(f"interrupted: finished cells are kept in {folder}; run the same command to resume")
             raise typer.Exit(130) from None
+    if validation is not None:
+        summary = guarded(lambda: attach_to_frontier(store, summary, validation))
     paths = save_chart(frontier_chart(summary), folder / "frontier")
     print_tables(frontier_tables(summary), fmt)
     (out_console() if fmt == "table" else err_console()).print(
@@ -327,9 +324,9 @@ def validate(
     for r in result.comparison:
         if r["outcome"] == "final":
             table.add_row(r["replay"], r["cubes"], r["policy"], f"{r['budget_pct']:g}",
-                          mean_ci_text(r["online"], r["online_ci_low"], r["online_ci_high"]),
-                          mean_ci_text(r["replay_mean"], r["replay_ci_low"], r["replay_ci_high"]),
-                          mean_ci_text(r["diff"], r["diff_ci_low"], r["diff_ci_high"], signed=True), r["verdict"],
+                          format_interval(r["online"], r["online_ci_low"], r["online_ci_high"]),
+                          format_interval(r["replay_mean"], r["replay_ci_low"], r["replay_ci_high"]),
+                          format_interval(r["diff"], r["diff_ci_low"], r["diff_ci_high"], signed=True), r["verdict"],
                           str(r["paired_seeds"]))
     out_console().print(table)
     for r in result.ranks:
@@ -387,8 +384,8 @@ def ceiling(
                 "seeds"):
         table.add_column(col)
     for _, r in results:
-        table.add_row(f"{r.budget_pct:g}", str(r.labels), mean_ci_text(*r.random),
-                      mean_ci_text(*r.best_minus_random, signed=True), mean_ci_text(*r.mean_minus_random, signed=True),
+        table.add_row(f"{r.budget_pct:g}", str(r.labels), format_interval(*r.random),
+                      format_interval(*r.best_minus_random, signed=True), format_interval(*r.mean_minus_random, signed=True),
                       f"{r.search_best:.2f}", str(r.cells), str(r.seeds))
     out_console().print(table)
     for folder, r in results:

@@ -114,7 +114,7 @@ def progress_bar(console: Console, label: str | None = None) -> Any:
     description), a bar, done/total, items per minute, the last finished item, the elapsed time."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from sparq_replay.progress import PerMinuteColumn
+    from sparq_replay.bars import PerMinuteColumn
 
     return Progress(TextColumn(label or "{task.description}"), BarColumn(), MofNCompleteColumn(), PerMinuteColumn(),
                     TextColumn("{task.fields[last]}"), TimeElapsedColumn(), console=console)
@@ -130,9 +130,3 @@ def labelled(bar: Any) -> Callable[[str, int, int], None]:
         bar.update(tasks[label], completed=done, total=total)
 
     return progress
-
-
-def mean_ci_text(mean: float, lo: float, hi: float, signed: bool = False) -> str:
-    fmt = "{:+.3f}" if signed else "{:.3f}"
-    interval = "n/a" if lo != lo or hi != hi else f"{lo:.3f}, {hi:.3f}"
-    return f"{fmt.format(mean)} [{interval}]"

@@ -26,7 +26,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from sparq_replay import checkpoint, faults
 from sparq_replay.config import CampaignConfig, from_dict, safe_name, to_dict
 from sparq_replay.evaluate import Evaluator
-from sparq_replay.learner import GatedSAC, sac_kwargs, step_rewards
+from sparq_replay.gated_sac import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.lock import locked, run_lock
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.schema import SCHEMA_VERSION
@@ -70,7 +70,7 @@ class EpisodeAccumulator:
 
     @classmethod
     def restore(cls, saved: EpisodeAccumulator | dict[str, Any]) -> EpisodeAccumulator:
-        """From a checkpoint (checkpoints before 0.2 held a plain dict with these keys)."""
+        """From a checkpoint (an older checkpoint holds a plain dict with these keys)."""
         return saved if isinstance(saved, cls) else cls(**saved)  # type: ignore[arg-type]
 
 

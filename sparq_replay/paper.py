@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 
 from sparq_replay.db import read_sql
 from sparq_replay.metrics import budget_metrics
-from sparq_replay.replay.stats import mean_ci
+from sparq_replay.stats import mean_ci
 
 #: Table 1 of the paper (50k steps, one seed): success, budget %, cost-adjusted return, queries/success, dist.
 PUBLISHED: dict[str, tuple[float, float, float, float, float]] = {
@@ -31,9 +31,9 @@ def online_runs(con: duckdb.DuckDBPyConnection) -> list[dict[str, Any]]:
     out = []
     for values in rel.fetchall():
         r = dict(zip(names, values, strict=True))
-        money = budget_metrics(r["total_reward"], r["queries"], r["successes"], r["episodes"], r["steps"],
+        costs = budget_metrics(r["total_reward"], r["queries"], r["successes"], r["episodes"], r["steps"],
                                r["max_attempts"], r["query_cost"])
-        out.append({**r, **dataclasses.asdict(money)})
+        out.append({**r, **dataclasses.asdict(costs)})
     return out
 
 

@@ -15,20 +15,13 @@ import pyarrow as pa
 from rich.console import Group
 from rich.table import Table
 
-from sparq_replay.replay.stats import MIN_SEEDS_FOR_CI
+from sparq_replay.stats import MIN_SEEDS_FOR_CI, format_interval, format_number
 
 FORMATS = ("table", "markdown", "csv", "json")
 
 
-def _num(v: Any, fmt: str) -> str:
-    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
-
-
-def _ci(row: dict[str, Any], metric: str, fmt: str) -> str:
-    mean, lo, hi = row[metric], row[f"{metric}_ci_low"], row[f"{metric}_ci_high"]
-    if lo is None or (isinstance(lo, float) and math.isnan(lo)):
-        return _num(mean, fmt)
-    return f"{_num(mean, fmt)} [{_num(lo, fmt)}, {_num(hi, fmt)}]"
+def _ci(row: dict[str, Any], metric: str, digits: int) -> str:
+    return format_interval(row[metric], row[f"{metric}_ci_low"], row[f"{metric}_ci_high"], digits)
 
 
 @dataclass(frozen=True)
@@ -90,11 +83,11 @@ def _clean(r: dict[str, Any]) -> dict[str, Any]:
 
 
 def _bias(r: dict[str, Any]) -> str:
-    """The validated bias of a row: '+0.080 [0.020, 0.140] (10 seeds)', or '-' where not validated."""
+    """The validated bias of a row: '+0.080 [+0.020, +0.140] (10 seeds)', or '-' where not validated."""
     if r.get("validated_bias") is None:
         return "-"
-    return (f"{r['validated_bias']:+.3f} [{_num(r['validated_bias_ci_low'], '.3f')}, "
-            f"{_num(r['validated_bias_ci_high'], '.3f')}] ({r['validated_seeds']} seeds)")
+    return (format_interval(r["validated_bias"], r["validated_bias_ci_low"], r["validated_bias_ci_high"], signed=True)
+            + f" ({r['validated_seeds']} seeds)")
 
 
 FRONTIER_COLUMNS = ("Method", "Success Rate [95% CI]", "Budget % (steps)", "Budget % (per ep.)", "Cost-Adj. Return",
@@ -113,10 +106,10 @@ def frontier_tables(summary: pa.Table) -> Tables:
         validated = "validated_bias" in summary.column_names
         for r in chosen:
             name = r["policy"] if r["causal"] else f"{r['policy']} (not online)"
-            cells.append([name, _ci(r, "success_rate", ".3f"), _num(r["budget_pct_steps"], ".1f"),
-                          _num(r["budget_pct_episode"], ".1f"), _num(r["cost_adj_return"], ".1f"),
-                          _num(r["queries_per_success"], ".2f"),
-                          f"{_num(r['final_dist_median'], '.3f')} ± {_num(r['final_dist_mad'], '.3f')}",
+            cells.append([name, _ci(r, "success_rate", 3), format_number(r["budget_pct_steps"], 1),
+                          format_number(r["budget_pct_episode"], 1), format_number(r["cost_adj_return"], 1),
+                          format_number(r["queries_per_success"], 2),
+                          f"{format_number(r['final_dist_median'], 3)} ± {format_number(r['final_dist_mad'], 3)}",
                           "*" if r["pareto"] else "", *([_bias(r)] if validated else [])])
         columns = (*FRONTIER_COLUMNS, "Replay bias (validated)") if validated else FRONTIER_COLUMNS
         blocks.append(Block(f"budget {b:g} % of steps", columns, cells,
@@ -140,9 +133,9 @@ def paper_table(summary: pa.Table, title: str) -> Tables:
         label = r.get("label") or r["policy"]
         pub = PUBLISHED.get(r["policy"])
         p = [f"{pub[0]:.3f}", f"{pub[1]:.1f}%", f"{pub[2]:.1f}", f"{pub[3]:.2f}", f"{pub[4]:.3f}"] if pub else ["-"] * 5
-        cells.append([label, _ci(r, "success_rate", ".3f"), p[0], _num(r["budget_pct_episode"], ".1f") + "%", p[1],
-                      _num(r["cost_adj_return"], ".1f"), p[2], _num(r["queries_per_success"], ".2f"), p[3],
-                      f"{_num(r['final_dist_median'], '.3f')} ± {_num(r['final_dist_mad'], '.3f')}", p[4],
+        cells.append([label, _ci(r, "success_rate", 3), p[0], format_number(r["budget_pct_episode"], 1) + "%", p[1],
+                      format_number(r["cost_adj_return"], 1), p[2], format_number(r["queries_per_success"], 2), p[3],
+                      f"{format_number(r['final_dist_median'], 3)} ± {format_number(r['final_dist_mad'], 3)}", p[4],
                       str(r["seeds"])])
         records.append(_clean({"label": label, **r, **{f"paper_{c}": (pub[i] if pub else None)
                                                        for i, c in enumerate(COLUMNS)}}))

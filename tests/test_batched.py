@@ -12,10 +12,10 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 
 from sparq_replay.config import LearnerConfig
-from sparq_replay.learner import GatedSAC, sac_kwargs
+from sparq_replay.gated_sac import GatedSAC, sac_kwargs
 from sparq_replay.learners.batched import BatchedSAC
 from sparq_replay.querying import REGISTRY
-from sparq_replay.replay.cell import CellSpec, run_cell, run_cells
+from sparq_replay.replay.cell import CellSpec, run_cell, walk_cells
 from sparq_replay.replay.stream import load_replay_log
 from sparq_replay.sim.env import PickCubeEnv
 
@@ -127,7 +127,7 @@ def test_replay_cells_with_the_batched_learner_equal_the_sb3_cells(tiny_no_oracl
     log = load_replay_log(tiny_no_oracle_run)
     specs = [CellSpec(p, 20.0, s, str(tiny_no_oracle_run), curve_points=2, eval_episodes=3)
              for p in REGISTRY for s in (0, 1)]
-    batched, _ = run_cells(specs, log, learner="batched")
+    batched, _ = walk_cells(specs, log, learner="batched")
     drop = lambda row: {k: v for k, v in row.items() if k != "wall_time"}  # noqa: E731
     for spec, got in zip(specs, batched, strict=True):
         ref, _ = run_cell(spec, log, learner="sb3")
@@ -148,7 +148,7 @@ def test_own_proposal_cells_with_the_batched_learner_equal_the_sb3_cells(tiny_no
     log = load_replay_log(tiny_no_oracle_run)
     specs = [CellSpec(p, 20.0, s, str(tiny_no_oracle_run), curve_points=1, eval_episodes=1, replay="own")
              for p, s in (("random", 0), ("sparq", 3), ("uncertainty", 0))]
-    batched, _ = run_cells(specs, log, learner="batched")
+    batched, _ = walk_cells(specs, log, learner="batched")
     drop = lambda row: {k: v for k, v in row.items() if k != "wall_time"}  # noqa: E731
     for spec, got in zip(specs, batched, strict=True):
         ref, _ = run_cell(spec, log, learner="sb3")

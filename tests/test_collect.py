@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import signal
 import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -26,9 +27,17 @@ def _steps_without_wall_time(run_dir: Path):
     return rows_of(table.drop_columns(["wall_time"]).sort_by("step"))
 
 
-def test_same_seed_gives_the_same_log(tmp_path, tiny_run):
-    """The one determinism test: an independent second run of the fixture's seed, compared value for value."""
-    manifest = collect_run(tmp_path, tiny_config(), "random", 0)
+def test_same_seed_gives_the_same_log(tmp_path, tiny_run, monkeypatch):
+    """The one determinism test: an independent second run of the fixture's seed, compared value for value.
+    It also leaves the system temp folder as it found it (SB3's default logger makes a folder there per run);
+    the robot's merged URDF, cached once by content, goes to its own cache folder here."""
+    system_tmp = tmp_path / "system-tmp"
+    system_tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(system_tmp))
+    monkeypatch.setenv("SPARQ_REPLAY_CACHE", str(tmp_path / "assets"))
+    manifest = collect_run(tmp_path / "runs", tiny_config(), "random", 0)
+    assert list(system_tmp.iterdir()) == []
+    tmp_path = tmp_path / "runs"
     again = _steps_without_wall_time(tmp_path / manifest.run_id)
     assert again == _steps_without_wall_time(tiny_run)
     assert rows_of(open_run(tmp_path / manifest.run_id).read("evals")) == rows_of(open_run(tiny_run).read("evals"))

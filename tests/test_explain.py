@@ -120,7 +120,7 @@ def test_scenario_e_joins_the_report_with_the_explainers_pool_budget_and_seeds(r
     """The wiring only: ``stability_finding`` is replaced by a recorder (its own runs are real and tested in
     tests/test_stability.py; here they would cost 8 online runs a seed), and the finding must reach the report."""
     import sparq_replay.explain.run as run_mod
-    from sparq_replay.explain.report import Finding
+    from sparq_replay.report import Finding
 
     _, store = tiny_frontier  # ``report`` first: its cells are reused, so only the report is written here
     out = tmp_path / "explain"

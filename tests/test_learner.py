@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sparq_replay.config import LearnerConfig
-from sparq_replay.learner import correction_feedback, effective_reward, shadow_reward
+from sparq_replay.gated_sac import correction_feedback, effective_reward, shadow_reward
 
 
 def test_effective_reward_terms():

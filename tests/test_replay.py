@@ -14,11 +14,11 @@ from typer.testing import CliRunner
 from sparq_replay.cli import app
 from sparq_replay.querying import REGISTRY
 from sparq_replay.querying.tuning import sparq_cooldown_for
-from sparq_replay.replay.cell import CellSpec, run_cell, run_cells
+from sparq_replay.replay.cell import CellSpec, run_cell, walk_cells
 from sparq_replay.replay.frontier import FrontierStore, run_frontier, summarise
 from sparq_replay.replay.runner import LocalRunner
-from sparq_replay.replay.stats import mean_ci, pareto_mask
 from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.stats import mean_ci, pareto_mask
 
 from .conftest import rows_of
 
@@ -92,7 +92,7 @@ def test_interrupted_frontier_resumes_to_the_same_tables(small_frontier, tmp_pat
 
     class StopAfterOne(LocalRunner):
         def run(self, cells, on_done):
-            on_done(cells[0], run_cells([cells[0]])[0][0])
+            on_done(cells[0], walk_cells([cells[0]])[0][0])
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):

@@ -69,7 +69,7 @@ def test_the_online_finding_measures_its_runs(tmp_path):
     number of the finding is recomputed here from the runs' own files; a second call trains nothing."""
     from sparq_replay.explain.stability import plan_runs, stability_finding
     from sparq_replay.pool import LocalPool
-    from sparq_replay.replay.stats import mean_ci
+    from sparq_replay.stats import mean_ci
 
     base = tiny_config(steps=120, learner=dataclasses.replace(tiny_config().learner, learning_starts=40),
                        eval=dataclasses.replace(tiny_config().eval, every=40, episodes=3))
@@ -80,9 +80,9 @@ def test_the_online_finding_measures_its_runs(tmp_path):
     drops: dict[tuple[str, str], list[float]] = {}
     for run in runs:
         handle = open_run(run.run_dir, require_complete=True)
-        assert handle.manifest.config["env"]["observe_aim"] == (run.cubes == "aim observed")
+        assert handle.manifest.config["env"]["observe_aim"] == (run.arm == "aim observed")
         values = [e["success_rate"] for e in sorted(handle.read("evals").to_pylist(), key=lambda e: e["step"])]
-        drops.setdefault((run.cubes, run.policy), []).append(max(values) - values[-1])
+        drops.setdefault((run.arm, run.policy), []).append(max(values) - values[-1])
         queried = handle.read("steps").column("queried").to_pylist()
         assert sum(queried) <= 12  # 10 % of 120 steps
     for (arm, policy), values in drops.items():

@@ -13,7 +13,8 @@ from sparq_replay.log.reader import open_run
 from sparq_replay.pool import LocalPool
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log
-from sparq_replay.validate.analysis import decompose, outcomes, paired, ranks, verdict
+from sparq_replay.stats import replay_verdict as verdict
+from sparq_replay.validate.analysis import decompose, outcomes, paired, ranks
 from sparq_replay.validate.plan import ValidationError, ValidationPlan
 from sparq_replay.validate.run import validate
 
@@ -44,7 +45,7 @@ def test_online_runs_use_the_replays_rule_and_the_cubes_asked(validation):
         steps = open_run(run.run_dir).read("steps")
         first = [r for r in steps.to_pylist() if r["t"] == 0][:3]
         cubes = [[r["cube_x"], r["cube_y"]] for r in first]
-        assert (cubes == log_cubes) == (run.cubes == "log"), run
+        assert (cubes == log_cubes) == (run.arm == "log"), run
 
 
 def test_the_tables_hold_every_source_seed_and_comparison(validation):

@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from sparq_replay.explain.verdicts import MARGIN, PLATEAU_RISE, judge, parity_broken, placement_verdict, plateau
+from sparq_replay.explain.verdicts import PLATEAU_RISE, parity_broken, placement_verdict, plateau
+from sparq_replay.stats import MARGIN, judge
 
 E = 1e-9
 NAN = math.nan

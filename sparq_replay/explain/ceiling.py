@@ -28,15 +28,14 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from sparq_replay.explain.verdicts import judge
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.querying.gate import budget_queries
 from sparq_replay.querying.offline import PLACEMENT
 from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
-from sparq_replay.replay.stats import mean_ci
 from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.stats import judge, mean_ci
 
 TIME_BINS = 10
 SPACE_BINS = 3

@@ -11,21 +11,19 @@ import numpy as np
 import polars as pl
 
 from sparq_replay.explain.measures import allocation, n95, uniformity_index
-from sparq_replay.explain.report import Finding
-from sparq_replay.explain.verdicts import MARGIN, judge, placement_verdict, plateau
+from sparq_replay.explain.verdicts import placement_verdict, plateau
 from sparq_replay.querying.gate import budget_queries
-from sparq_replay.replay.stats import mean_ci
 from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.report import Finding
+from sparq_replay.stats import MARGIN, by_seed, format_interval, judge, mean_ci
 
 
-def _ci_text(mean: float, lo: float, hi: float, fmt: str = ".2f") -> str:
-    if math.isnan(lo):
-        return f"{mean:{fmt}}"
-    return f"{mean:{fmt}} [95 % CI {lo:{fmt}}, {hi:{fmt}}]"
+def _ci_text(mean: float, lo: float, hi: float, digits: int = 2) -> str:
+    return format_interval(mean, lo, hi, digits=digits, label="95 % CI ")
 
 
 def _by_seed(rows: list[dict[str, Any]], policy: str, budget: float) -> dict[int, float]:
-    return {r["seed"]: r["success_rate"] for r in rows if r["policy"] == policy and r["budget_pct"] == budget}
+    return by_seed(rows, "success_rate", policy=policy, budget_pct=budget)
 
 
 def label_efficiency(rows: list[dict[str, Any]], steps: int, grid_pcts: list[float],
@@ -48,7 +46,7 @@ def label_efficiency(rows: list[dict[str, Any]], steps: int, grid_pcts: list[flo
         tail = " Success had not saturated within the grid (n95 undefined)." if math.isnan(sat.n95) else ""
     level = "plateau" if flat.reached else "success at the largest n"
     sentence = (f"With n random labels, success reaches {sat.plateau:.2f} at n = {ns[-1]}; {flat.text(ns[-1])}. "
-                f"It reaches 95 % of the {level} at n95 = {_ci_text(sat.n95, sat.n95_ci_low, sat.n95_ci_high, '.0f')} "
+                f"It reaches 95 % of the {level} at n95 = {_ci_text(sat.n95, sat.n95_ci_low, sat.n95_ci_high, 0)} "
                 f"labels ({100 * sat.n95 / steps:.1f} % of this {steps}-step log; {len(seeds)} seeds)"
                 f"{'' if flat.reached else ', a lower bound while the curve still rises'}. Requested budgets: "
                 f"{req}.{tail}")
@@ -156,7 +154,7 @@ def sparq_anatomy(queries: list[dict[str, Any]], log: ReplayLog, budget: float) 
     sentence = (f"SPARQ at {budget:g} %: {100 * reasons.get('stagnation', 0) / total:.0f} % of its {per_seed:.0f} "
                 f"queries per seed fire on stagnation and {100 * reasons.get('worsening', 0) / total:.0f} % on worsening; "
                 f"the mean success gain at its queried steps is {queried_gain:.3f} against {gain.mean():.3f} over all steps "
-                f"(correlation of querying with gain {_ci_text(*c, '.3f')}); half its budget is spent by "
+                f"(correlation of querying with gain {_ci_text(*c, 3)}); half its budget is spent by "
                 f"{np.nanmean(spent_half):.0f} % of training.")
     rows = [{"step": r["step"], "reason": r["reason"] or "other", "seed": r["seed"]} for r in q]
     chart = alt.Chart(pl.DataFrame(rows) if rows else pl.DataFrame({"step": [], "reason": []})).mark_bar().encode(

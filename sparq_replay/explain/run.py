@@ -23,7 +23,6 @@ from sparq_replay.explain.findings import (
     sparq_anatomy,
     temporal_allocation,
 )
-from sparq_replay.explain.report import Finding, write_report
 from sparq_replay.explain.scenarios import SCENARIOS, campaigns_dir, scenario_finding
 from sparq_replay.explain.stability import load_base, stability_finding
 from sparq_replay.explain.sweep import AXES, sweep_finding
@@ -35,11 +34,12 @@ from sparq_replay.replay.frontier import (
     FrontierStore,
     default_folder,
     read_record,
-    run_cells,
+    run_unfinished,
     seeds_from,
 )
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.report import Finding, write_report
 
 ProgressCallback = Callable[[str, int, int], None]
 """(label, done, total) for each group of cells."""
@@ -99,7 +99,7 @@ def _store(opts: ExplainOptions, log: ReplayLog, policies: tuple[str, ...], budg
 
 def _cells(store: FrontierStore, runner: CellRunner, label: str, progress: ProgressCallback | None) -> tuple[list, list]:
     """Run what the store lacks of its plan; return the plan's frontier rows and queries."""
-    run_cells(store, runner, lambda done, total, spec: progress(label, done, total) if progress else None)
+    run_unfinished(store, runner, lambda done, total, spec: progress(label, done, total) if progress else None)
     return store.load("frontier").to_pylist(), store.load("queries").to_pylist()
 
 

@@ -16,12 +16,12 @@ import polars as pl
 
 from sparq_replay.collect import collect_run
 from sparq_replay.config import load_campaign
-from sparq_replay.explain.report import Finding
-from sparq_replay.explain.verdicts import judge, parity_broken
-from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_cells
+from sparq_replay.explain.verdicts import parity_broken
+from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_unfinished
 from sparq_replay.replay.runner import CellRunner
-from sparq_replay.replay.stats import mean_ci
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
+from sparq_replay.report import Finding
+from sparq_replay.stats import judge, mean_ci
 
 SCENARIOS = {
     "a": ("hard region", "scenario_a_hard_region.toml"),
@@ -50,7 +50,7 @@ def variant_cells(config: Any, out: Path, key: str, log_seed: int, budget: float
     log = load_replay_log(log_dir)
     plan = FrontierPlan(str(log_dir.resolve()), (budget,), policies, seeds, 1, eval_episodes)
     store = FrontierStore(out / f"cells-{key}", plan, log, record=True)
-    run_cells(store, runner, lambda d, t, s: progress(label, d, t) if progress else None)
+    run_unfinished(store, runner, lambda d, t, s: progress(label, d, t) if progress else None)
     rows = store.load("frontier").to_pylist()
     return log_dir, log, {p: {r["seed"]: r["success_rate"] for r in rows if r["policy"] == p} for p in policies}
 

@@ -25,14 +25,13 @@ import numpy as np
 import polars as pl
 
 from sparq_replay.config import CampaignConfig, load_campaign, safe_name
-from sparq_replay.explain.report import Finding
-from sparq_replay.explain.verdicts import MARGIN, Verdict, judge, parity_broken
+from sparq_replay.explain.verdicts import parity_broken
 from sparq_replay.log.reader import open_run
+from sparq_replay.online import OnlineRun, run_online
 from sparq_replay.pool import TaskPool
 from sparq_replay.querying.tuning import query_config_for
-from sparq_replay.replay.stats import mean_ci
-from sparq_replay.validate.online import run_online
-from sparq_replay.validate.plan import OnlineRun
+from sparq_replay.report import Finding
+from sparq_replay.stats import MARGIN, Verdict, judge, mean_ci, paired
 
 CAMPAIGN = "scenario_e_aim_observed.toml"
 ARMS = ("paper", "aim observed")
@@ -66,7 +65,7 @@ def run_measures(run: OnlineRun) -> dict[str, Any]:
     steps = handle.read("steps").select(["step", "queried"]).to_pydict()
     labels = [s for s, q in zip(steps["step"], steps["queried"], strict=True) if q]
     values = [v for _, v in evals]
-    return {"arm": run.cubes, "policy": run.policy, "seed": run.seed, "evals": evals,
+    return {"arm": run.arm, "policy": run.policy, "seed": run.seed, "evals": evals,
             "last_label": max(labels) if labels else -1, "labels": len(labels),
             "drop": max(values) - values[-1], "final": float(np.mean(values[-LAST_K:]))}
 
@@ -74,8 +73,10 @@ def run_measures(run: OnlineRun) -> dict[str, Any]:
 def _paired(by: dict[tuple[str, str, int], dict[str, Any]], key: str, a: tuple[str, str], b: tuple[str, str],
             seeds: tuple[int, ...]) -> Verdict:
     """Verdict on ``key`` of (arm, policy) ``a`` minus ``b``, paired by seed."""
-    diffs = [by[(*a, s)][key] - by[(*b, s)][key] for s in seeds if (*a, s) in by and (*b, s) in by]
-    return judge(*mean_ci(diffs))
+    def side(arm_policy: tuple[str, str]) -> dict[int, float]:
+        return {s: by[(*arm_policy, s)][key] for s in seeds if (*arm_policy, s) in by}
+
+    return judge(*paired(side(a), side(b)).interval)
 
 
 def measure(runs: list[OnlineRun], seeds: tuple[int, ...]) -> dict[str, Any]:

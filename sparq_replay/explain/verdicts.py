@@ -1,8 +1,9 @@
-"""The explainer's verdicts, each derived from intervals by one written rule (``docs/explain.md``, "Verdicts").
+"""The explainer's summary sentences, each built from verdicts of the one rule (:func:`sparq_replay.stats.judge`,
+``docs/explain.md``, "Verdicts"): the placement headroom, the plateau of label efficiency, Random's parity.
 
-A verdict never contradicts its numbers: a sentence says "better" only when the interval of the difference lies
-above zero, "worse" only when it lies below, "no difference that matters" only when it lies inside
-(-MARGIN, +MARGIN), and otherwise says the seeds do not decide. The thresholds are stated once, here.
+A sentence never contradicts its numbers: it says "better" only when the interval of the difference lies above
+zero, "worse" only when it lies below, "no difference that matters" only when it lies inside (-MARGIN, +MARGIN),
+and otherwise says the seeds do not decide.
 """
 
 from __future__ import annotations
@@ -10,78 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-#: A difference in held-out success smaller than this is one that would not change a user's choice of policy.
-MARGIN = 0.1
+from sparq_replay.stats import MARGIN, Verdict, judge
+
 #: The label-efficiency curve has reached its plateau when the last grid step's rise is shown to be below this.
 PLATEAU_RISE = 0.05
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """A difference (policy minus baseline) judged from its 95 % interval."""
-
-    kind: str
-    """'better by more than the margin', 'better', 'worse by more than the margin', 'worse', 'equivalent'
-    (inside the margin), 'undecided' (the interval spans zero and reaches past the margin), 'too few seeds'."""
-    mean: float
-    low: float
-    high: float
-
-    @property
-    def significant(self) -> bool:
-        """The interval excludes zero."""
-        return self.kind.startswith(("better", "worse"))
-
-    @property
-    def numbers(self) -> str:
-        """The mean and its interval, signed."""
-        return (f"{self.mean:+.2f}" if math.isnan(self.low) else
-                f"{self.mean:+.2f} [95 % CI {self.low:+.2f}, {self.high:+.2f}]")
-
-    def direction(self, above: str, below: str, level: str, undecided: str) -> str:
-        """The verdict in the caller's words: ``above`` (interval above zero), ``below``, ``level`` (within the
-        margin), ``undecided``; with one seed, that it has too few."""
-        if self.kind.startswith("better"):
-            return above
-        if self.kind.startswith("worse"):
-            return below
-        if self.kind == "equivalent":
-            return level
-        return undecided if self.kind == "undecided" else "too few seeds for an interval"
-
-    def text(self, name: str, baseline: str) -> str:
-        """``name`` against ``baseline`` in words, with the numbers."""
-        nums = self.numbers
-        words = {
-            "better by more than the margin": f"beats {baseline} by more than {MARGIN:g}",
-            "better": f"beats {baseline} (by less than {MARGIN:g} or not shown to be more)",
-            "worse by more than the margin": f"does worse than {baseline} by more than {MARGIN:g}",
-            "worse": f"does significantly worse than {baseline}",
-            "equivalent": f"is within {MARGIN:g} of {baseline}",
-            "undecided": f"is not told apart from {baseline} by these seeds",
-            "too few seeds": f"against {baseline}: too few seeds for an interval",
-        }[self.kind]
-        return f"{name} {words} ({nums})"
-
-
-def judge(mean: float, low: float, high: float) -> Verdict:
-    """The rule: a difference's 95 % interval [low, high] against zero and against +-:data:`MARGIN`.
-
-    * low > 0: better; *by more than the margin* when also mean >= MARGIN (the interval excludes zero and the
-      estimate clears the margin);
-    * high < 0: worse; *by more than the margin* when also mean <= -MARGIN;
-    * -MARGIN < low and high < MARGIN (and zero inside): equivalent;
-    * otherwise undecided; a NaN interval (one seed): too few seeds.
-    """
-    if math.isnan(mean) or math.isnan(low) or math.isnan(high):
-        return Verdict("too few seeds", mean, low, high)
-    if low > 0:
-        return Verdict("better by more than the margin" if mean >= MARGIN else "better", mean, low, high)
-    if high < 0:
-        return Verdict("worse by more than the margin" if mean <= -MARGIN else "worse", mean, low, high)
-    if low > -MARGIN and high < MARGIN:
-        return Verdict("equivalent", mean, low, high)
-    return Verdict("undecided", mean, low, high)
 
 
 def placement_verdict(headroom: Verdict, causal: dict[str, Verdict]) -> str:
@@ -122,8 +55,7 @@ class Plateau:
     """The paired (by seed) rise from the last-but-one to the last grid point."""
 
     def text(self, n_last: int) -> str:
-        r = self.rise
-        nums = f"{r.mean:+.2f}" if math.isnan(r.low) else f"{r.mean:+.2f} [95 % CI {r.low:+.2f}, {r.high:+.2f}]"
+        nums = self.rise.numbers
         if self.reached:
             return f"the curve has flattened by n = {n_last} (last grid step's rise {nums}, shown below {PLATEAU_RISE:g})"
         return (f"the curve is not shown to have flattened by n = {n_last} (last grid step's rise {nums}; a plateau "

@@ -17,6 +17,8 @@ from sparq_replay.config import LearnerConfig
 from sparq_replay.querying.base import LearnerDiagnostics
 
 LEARNERS = ("batched", "sb3")
+#: What every entry point trains with unless told otherwise (bit-equal to the reference, ``tests/test_batched.py``).
+DEFAULT_LEARNER = "batched"
 
 #: Diagnostics handed to policies that say they never read them (``reads_diagnostics = False``).
 UNREAD = LearnerDiagnostics(float("nan"), float("nan"), float("nan"), float("nan"))

@@ -131,7 +131,8 @@ def _params(layers: Sequence[Layer]) -> list[Tensor]:
 
 @dataclass(frozen=True)
 class TrainInfo:
-    """Per-member losses and the entropy coefficient of the last gradient step (each shape [K])."""
+    """Per-member losses and the entropy coefficient of the last gradient step (each shape [K]): what the
+    equivalence test (``tests/test_batched.py``) compares with SB3's logged losses after every step."""
 
     actor_loss: np.ndarray
     critic_loss: np.ndarray

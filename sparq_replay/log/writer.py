@@ -18,7 +18,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from sparq_replay import faults
-from sparq_replay.log.atomic import _fsync_dir
+from sparq_replay.log.atomic import fsync_dir
 from sparq_replay.log.integrity import FileRecord, write_recorded
 from sparq_replay.log.schema import TABLES
 
@@ -107,7 +107,7 @@ class RunWriter:
                     self.files[rel] = FileRecord.of(data, pq.ParquetFile(part).metadata.num_rows).to_dict()
             self.files = {k: v for k, v in self.files.items()
                           if not k.startswith(f"{name}/") or (self.run_dir / k).exists()}
-        _fsync_dir(self.run_dir)
+        fsync_dir(self.run_dir)
 
     def truncate_from(self, step: int) -> None:
         """Drop every row past the checkpoint a resume restarts from (``step``): chunks that start at or after it
@@ -151,7 +151,7 @@ class RunWriter:
             folder.rename(retired)
             faults.point("compact-mid-swap")
             staging.rename(folder)
-            _fsync_dir(self.run_dir)
+            fsync_dir(self.run_dir)
             shutil.rmtree(retired)
             self.files = {k: v for k, v in self.files.items() if not k.startswith(f"{name}/")}
             self.files[f"{name}/part-0000.parquet"] = record.to_dict()

@@ -8,7 +8,7 @@ from sparq_replay.querying.base import (
     StepContext,
 )
 from sparq_replay.querying.gate import QueryGate
-from sparq_replay.querying.registry import REGISTRY, PolicyLoadError, make_policy, policy_names
+from sparq_replay.querying.registry import REGISTRY, PolicyLoadError, make_policy
 
 __all__ = [
     "REGISTRY",
@@ -20,5 +20,4 @@ __all__ = [
     "QueryPolicy",
     "StepContext",
     "make_policy",
-    "policy_names",
 ]

@@ -27,11 +27,6 @@ class PolicyLoadError(ValueError):
     """A policy name is unknown, or a ``module:Class`` does not load or does not implement the Protocol."""
 
 
-def policy_names() -> list[str]:
-    """The registered names, in registry order."""
-    return list(REGISTRY)
-
-
 def resolve(name: str) -> Callable[[QueryConfig], QueryPolicy]:
     """The factory for a registered name or a ``module:Class`` path."""
     if name in REGISTRY:

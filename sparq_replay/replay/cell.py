@@ -24,8 +24,8 @@ import torch
 
 from sparq_replay.config import QueryConfig, safe_name
 from sparq_replay.evaluate import EvalResult, Evaluator
-from sparq_replay.learner import step_rewards
-from sparq_replay.learners.base import UNREAD, Learner, make_learner
+from sparq_replay.gated_sac import step_rewards
+from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner, make_learner
 from sparq_replay.metrics import budget_metrics
 from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import budget_queries, build_gate, oracle_executes
@@ -70,8 +70,8 @@ class _Resimulator:
     def __init__(self, log: ReplayLog) -> None:
         if not log.has_state:
             raise ValueError(f"{log.run.path} is a schema version {log.run.manifest.schema_version} log without the "
-                             "pre-attempt state; the own-proposal replay needs a log collected by sparq-replay 0.3 "
-                             "or later (schema 2)")
+                             "pre-attempt state; the own-proposal replay needs a log of schema 2: collect it again "
+                             "with this version")
         self.log = log
         self.env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
 
@@ -161,7 +161,7 @@ class _Member:
         self.stream_return, self.stream_successes = 0.0, 0
 
 
-def run_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: str = "batched",
+def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: str = DEFAULT_LEARNER,
               threads: int = 1) -> tuple[list[CellResult], Learner]:
     """Replay, retrain and evaluate cells of one log in lockstep, one learner member per cell.
 
@@ -243,9 +243,9 @@ def run_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: 
     return [_result(m, log, final, share) for m, final in zip(members, finals, strict=True)], model
 
 
-def run_cell(spec: CellSpec, log: ReplayLog | None = None, learner: str = "sb3") -> tuple[CellResult, Learner]:
+def run_cell(spec: CellSpec, log: ReplayLog | None = None, learner: str = DEFAULT_LEARNER) -> tuple[CellResult, Learner]:
     """Replay, retrain and evaluate one cell; returns its result and the trained learner (one member)."""
-    results, model = run_cells([spec], log, learner)
+    results, model = walk_cells([spec], log, learner)
     return results[0], model
 
 
@@ -260,14 +260,14 @@ def _add(model: Learner, members: np.ndarray, obs: np.ndarray,
 def _result(m: _Member, log: ReplayLog, final: EvalResult, wall_time: float) -> CellResult:
     spec, cfg, lc, n = m.spec, log.config, log.config.learner, log.steps
     nq = len(m.queries)
-    money = budget_metrics(m.stream_return, nq, m.stream_successes, log.episodes, n, cfg.env.max_attempts,
+    costs = budget_metrics(m.stream_return, nq, m.stream_successes, log.episodes, n, cfg.env.max_attempts,
                            lc.query_cost)
     row = {
         "policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed, "causal": is_causal(spec.policy),
         "log_run_id": log.run.manifest.run_id, "steps": n, "episodes": log.episodes,
         "success_rate": final.success_rate, "first_attempt_success": final.first_attempt_success,
         "final_dist_median": final.final_dist_median, "final_dist_mad": final.final_dist_mad,
-        "queries_used": nq, "budget_queries": m.budget, **dataclasses.asdict(money),
+        "queries_used": nq, "budget_queries": m.budget, **dataclasses.asdict(costs),
         "stream_successes": m.stream_successes, "query_cost": lc.query_cost,
         "sparq_cooldown": m.qc.cooldown if spec.policy == "sparq" else -1,
         "wall_time": wall_time,

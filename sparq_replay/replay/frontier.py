@@ -31,8 +31,8 @@ from sparq_replay.log.manifest import now
 from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
-from sparq_replay.replay.stats import MIN_SEEDS_FOR_CI, mean_ci, pareto_mask
 from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.stats import MIN_SEEDS_FOR_CI, mean_ci, pareto_mask
 
 DEFAULT_POLICIES = ("no_oracle", "random", "always", "sparq", "uncertainty", "hindsight")
 BUDGET_FREE = ("no_oracle",)
@@ -201,8 +201,8 @@ def summarise(frontier: pa.Table) -> pa.Table:
     return pa.Table.from_pylist(out)
 
 
-def run_cells(store: FrontierStore, runner: CellRunner,
-              on_progress: Callable[[int, int, CellSpec | None], None] | None = None) -> None:
+def run_unfinished(store: FrontierStore, runner: CellRunner,
+                   on_progress: Callable[[int, int, CellSpec | None], None] | None = None) -> None:
     """Run every unfinished cell of the store's plan, saving each as it finishes."""
     cells = store.plan.cells()
     todo = [c for c in cells if not store.finished(c)]
@@ -221,15 +221,7 @@ def run_cells(store: FrontierStore, runner: CellRunner,
 
 
 def run_frontier(store: FrontierStore, runner: CellRunner,
-                 on_progress: Callable[[int, int, CellSpec | None], None] | None = None,
-                 validation: Path | None = None) -> tuple[pa.Table, pa.Table]:
-    """Run every unfinished cell of the plan, then assemble the tables; returns (frontier, summary). With a
-    ``validation`` folder of the same log, the summary carries the replay bias it measured (validate/bias.py)."""
-    run_cells(store, runner, on_progress)
-    frontier, summary = store.assemble()
-    if validation is not None:
-        from sparq_replay.validate.bias import attach_bias
-
-        summary = attach_bias(summary, validation, store.plan.replay)
-        store.records.write(store.folder / "summary.parquet", summary)
-    return frontier, summary
+                 on_progress: Callable[[int, int, CellSpec | None], None] | None = None) -> tuple[pa.Table, pa.Table]:
+    """Run every unfinished cell of the plan, then assemble the tables; returns (frontier, summary)."""
+    run_unfinished(store, runner, on_progress)
+    return store.assemble()

@@ -1,9 +1,9 @@
 """Running cells: one small interface, so the executor can change without touching replay.
 
 :class:`PoolRunner` runs cells on a :class:`~sparq_replay.pool.TaskPool`: this machine's processes
-(:class:`LocalRunner`) or a Ray cluster (:class:`RayRunner`). With the batched learner, cells that share a log walk
-it in lockstep in chunks of up to ``chunk`` members (one task per chunk, one torch thread per core); with the SB3
-learner, each cell is its own walk. Results come back to the caller's process, which writes them.
+(:class:`LocalRunner`) or a Ray cluster (:class:`~sparq_replay.cluster.RayPool`). With the batched learner, cells
+that share a log walk it in lockstep in chunks of up to ``chunk`` members (one task per chunk, one torch thread per
+core); with the SB3 learner, each cell is its own walk. Results come back to the caller's process, which writes them.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
-from sparq_replay.learners.base import LEARNERS
+from sparq_replay.learners.base import DEFAULT_LEARNER, LEARNERS
 from sparq_replay.pool import LocalPool, TaskPool
-from sparq_replay.replay.cell import CellResult, CellSpec, run_cells
+from sparq_replay.replay.cell import CellResult, CellSpec, walk_cells
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
 
 #: Members per lockstep walk: past about 16 the batched update costs the same per member (benchmarks/
@@ -32,7 +32,7 @@ class CellRunner(Protocol):
 
 def _walk(specs: Sequence[CellSpec], learner: str, log: ReplayLog | str, threads: int) -> list[CellResult]:
     """One lockstep walk (a task): ``log`` is the loaded log (from Ray's object store) or its path."""
-    return run_cells(specs, log if isinstance(log, ReplayLog) else None, learner=learner, threads=threads)[0]
+    return walk_cells(specs, log if isinstance(log, ReplayLog) else None, learner=learner, threads=threads)[0]
 
 
 def plan_chunks(cells: Sequence[CellSpec], learner: str, jobs: int, chunk: int) -> list[list[CellSpec]]:
@@ -55,11 +55,10 @@ def plan_chunks(cells: Sequence[CellSpec], learner: str, jobs: int, chunk: int) 
     return out
 
 
-
 class PoolRunner:
     """Cells on a task pool, one lockstep walk per task, as many walks at once as the pool has slots."""
 
-    def __init__(self, pool: TaskPool, learner: str = "batched", chunk: int = DEFAULT_CHUNK) -> None:
+    def __init__(self, pool: TaskPool, learner: str = DEFAULT_LEARNER, chunk: int = DEFAULT_CHUNK) -> None:
         if learner not in LEARNERS:
             raise ValueError(f"unknown learner {learner!r} (known: {', '.join(LEARNERS)})")
         if chunk < 1:
@@ -83,9 +82,6 @@ class PoolRunner:
 class LocalRunner(PoolRunner):
     """Cells on this machine, ``jobs`` walks at a time."""
 
-    def __init__(self, jobs: int = 1, learner: str = "batched", chunk: int = DEFAULT_CHUNK) -> None:
+    def __init__(self, jobs: int = 1, learner: str = DEFAULT_LEARNER, chunk: int = DEFAULT_CHUNK) -> None:
         super().__init__(LocalPool(max(1, jobs)), learner, chunk)
 
-
-RayRunner = PoolRunner
-"""Cells on a Ray cluster: a :class:`PoolRunner` over :class:`~sparq_replay.cluster.RayPool`."""

@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 from scipy.stats import kendalltau
 
-from sparq_replay.replay.stats import mean_ci
+from sparq_replay.stats import by_seed, mean_ci, replay_verdict
+from sparq_replay.stats import paired as paired_by_seed
 
 OUTCOMES = ("final", "steady")
-TOLERANCE_NOTE = "agrees: the interval of the paired difference holds 0"
 
 
 def source_name(kind: str, variant: str) -> str:
@@ -48,22 +48,13 @@ def outcomes(curves: Sequence[dict[str, Any]], last_k: int) -> list[dict[str, An
 
 
 def _by_seed(rows: Sequence[dict[str, Any]], source: str, policy: str, budget: float, outcome: str) -> dict[int, float]:
-    return {r["seed"]: r[outcome] for r in rows
-            if r["source"] == source and r["policy"] == policy and r["budget_pct"] == budget}
+    return by_seed(rows, outcome, source=source, policy=policy, budget_pct=budget)
 
 
 def paired(a: dict[int, float], b: dict[int, float]) -> dict[str, Any]:
-    """Mean of a - b over the seeds both have, with its bootstrap interval and the seeds it rests on."""
-    seeds = sorted(set(a) & set(b))
-    mean, lo, hi = mean_ci([a[s] - b[s] for s in seeds])
-    return {"diff": mean, "diff_ci_low": lo, "diff_ci_high": hi, "paired_seeds": len(seeds)}
-
-
-def verdict(lo: float, hi: float) -> str:
-    """'agrees' when the difference's interval holds 0, 'optimistic' above it, 'pessimistic' below."""
-    if math.isnan(lo) or math.isnan(hi):
-        return "too few seeds"
-    return "optimistic" if lo > 0 else "pessimistic" if hi < 0 else "agrees"
+    """:func:`sparq_replay.stats.paired` as a table's columns: diff, its interval, the seeds it rests on."""
+    d = paired_by_seed(a, b)
+    return {"diff": d.mean, "diff_ci_low": d.low, "diff_ci_high": d.high, "paired_seeds": d.seeds}
 
 
 def compare(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Sequence[str],
@@ -88,7 +79,7 @@ def compare(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Seque
                             "online": mo, "online_ci_low": lo_o, "online_ci_high": hi_o, "online_seeds": len(on),
                             "online_sd": _sd(on.values()), "replay_mean": mr, "replay_ci_low": lo_r,
                             "replay_ci_high": hi_r, "replay_seeds": len(re), "replay_sd": _sd(re.values()),
-                            **d, "verdict": verdict(d["diff_ci_low"], d["diff_ci_high"]),
+                            **d, "verdict": replay_verdict(d["diff_ci_low"], d["diff_ci_high"]),
                         })
     return out
 

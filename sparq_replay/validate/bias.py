@@ -14,6 +14,8 @@ from pathlib import Path
 import pyarrow as pa
 
 from sparq_replay.log.integrity import FolderRecords, IntegrityError
+from sparq_replay.replay.frontier import FrontierStore
+from sparq_replay.validate.plan import default_folder
 
 BIAS_COLUMNS = ("validated_bias", "validated_bias_ci_low", "validated_bias_ci_high", "validated_seeds",
                 "validated_verdict")
@@ -53,3 +55,21 @@ def attach_bias(summary: pa.Table, folder: Path, replay: str) -> pa.Table:
         if c not in schema.names:
             schema = schema.append(pa.field(c, t))
     return pa.Table.from_pylist(rows, schema=schema)
+
+
+def validation_of(run_id: str, given: Path | None = None) -> Path | None:
+    """The validation folder a frontier of run ``run_id`` carries: ``given`` (which must be one), else the default
+    folder of that log if it holds a finished validation, else None."""
+    if given is None:
+        found = default_folder(run_id)
+        return found if (found / "summary.parquet").is_file() else None
+    if not (Path(given) / "summary.parquet").is_file():
+        raise ValidationReadError(f"--validation {given} is not a validation folder (no summary.parquet)")
+    return Path(given)
+
+
+def attach_to_frontier(store: FrontierStore, summary: pa.Table, validation: Path) -> pa.Table:
+    """The frontier's summary with the bias that ``validation`` measured for its replay mode, written back."""
+    summary = attach_bias(summary, validation, store.plan.replay)
+    store.records.write(store.folder / "summary.parquet", summary)
+    return summary

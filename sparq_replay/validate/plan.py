@@ -27,8 +27,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sparq_replay.collect import cube_seed_of, run_id_for
+from sparq_replay.collect import cube_seed_of
 from sparq_replay.config import CampaignConfig, ConfigError, safe_name
+from sparq_replay.online import OnlineRun
 from sparq_replay.querying.registry import reads_progress, require_online
 from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.replay.cell import REPLAY_MODES
@@ -41,23 +42,6 @@ DEFAULT_POLICIES = ("random", "always", "sparq")
 
 class ValidationError(ValueError):
     """A validation cannot be planned as asked; the message names the problem in one line."""
-
-
-@dataclass(frozen=True)
-class OnlineRun:
-    """One online ground-truth run."""
-
-    cubes: str
-    policy: str
-    budget_pct: float
-    seed: int
-    folder: Path
-    """The folder its run folder goes in (``collect --out``)."""
-    config: CampaignConfig
-
-    @property
-    def run_dir(self) -> Path:
-        return self.folder / run_id_for(self.config.name, self.policy, self.seed)
 
 
 @dataclass(frozen=True)

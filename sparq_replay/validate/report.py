@@ -12,19 +12,13 @@ import altair as alt
 import numpy as np
 import polars as pl
 
-from sparq_replay.explain.report import Finding, _write_text, write_report
+from sparq_replay.log.atomic import write_text
+from sparq_replay.report import Finding, write_report
+from sparq_replay.stats import format_interval, format_number
 from sparq_replay.validate.analysis import OUTCOMES
 from sparq_replay.validate.plan import ValidationPlan
 
 CUBE_WORDS = {"log": "on the log's cubes (like with like)", "fresh": "on fresh cubes (what a user predicts)"}
-
-
-def _f(x: float, signed: bool = False) -> str:
-    return "nan" if x is None or math.isnan(x) else (f"{x:+.3f}" if signed else f"{x:.3f}")
-
-
-def _ci(lo: float, hi: float) -> str:
-    return f"[{_f(lo)}, {_f(hi)}]" if not (math.isnan(lo) or math.isnan(hi)) else "[n/a]"
 
 
 def scatter(comparison: Sequence[dict[str, Any]], replay: str, cubes: str) -> alt.LayerChart:
@@ -74,14 +68,15 @@ def _bias_finding(comparison: Sequence[dict[str, Any]], rank_rows: Sequence[dict
     counts = {v: sum(r["verdict"] == v for r in rs) for v in ("optimistic", "agrees", "pessimistic")}
     diffs = [r["diff"] for r in rs if not math.isnan(r["diff"])]
     rk = [r for r in rank_rows if r["replay"] == replay and r["cubes"] == cubes and r["outcome"] == outcome]
-    taus = ", ".join(f"{r['budget_pct']:g} %: tau {_f(r['kendall_tau'], True)}" for r in rk)
+    taus = ", ".join(f"{r['budget_pct']:g} %: tau {format_number(r['kendall_tau'], signed=True)}" for r in rk)
     seeds = sorted({r["paired_seeds"] for r in rs})
     worst = max(rs, key=lambda r: abs(r["diff"]) if not math.isnan(r["diff"]) else -1.0)
     sentence = (f"Replay '{replay}' against online runs {CUBE_WORDS[cubes]}, {outcome} outcome: optimistic in "
                 f"{counts['optimistic']}, agreeing in {counts['agrees']} and pessimistic in {counts['pessimistic']} of "
-                f"{len(rs)} (policy, budget) pairs; mean paired difference {_f(float(np.mean(diffs)), True)} "
-                f"(largest {worst['policy']} at {worst['budget_pct']:g} %: {_f(worst['diff'], True)} "
-                f"{_ci(worst['diff_ci_low'], worst['diff_ci_high'])}); rank agreement {taus}; the same best policy "
+                f"{len(rs)} (policy, budget) pairs; mean paired difference {format_number(float(np.mean(diffs)), signed=True)} "
+                f"(largest {worst['policy']} at {worst['budget_pct']:g} %: "
+                f"{format_interval(worst['diff'], worst['diff_ci_low'], worst['diff_ci_high'], signed=True)}); "
+                f"rank agreement {taus}; the same best policy "
                 f"at {sum(r['same_best'] for r in rk)} of {len(rk)} budgets ({', '.join(map(str, seeds))} seeds a "
                 f"side).")
     return Finding(f"bias-{replay}-{cubes}-{outcome}", f"Replay '{replay}' vs online, {cubes} cubes ({outcome})",
@@ -99,12 +94,13 @@ def _steady_finding(rows: Sequence[dict[str, Any]], comparison: Sequence[dict[st
                 if r["source"] == source:
                     groups.setdefault((r["policy"], r["budget_pct"]), []).append(r[o])
             sds[o] = float(np.mean([np.std(v, ddof=1) for v in groups.values() if len(v) > 1] or [math.nan]))
-        parts.append(f"{source} {_f(sds['final'])} -> {_f(sds['steady'])}")
+        parts.append(f"{source} {format_number(sds['final'])} -> {format_number(sds['steady'])}")
     width = {o: float(np.nanmean([r["diff_ci_high"] - r["diff_ci_low"] for r in comparison if r["outcome"] == o]))
              for o in OUTCOMES}
     sentence = (f"Between-seed standard deviation of held-out success, final evaluation -> mean of the last {last_k} "
                 f"evaluations (mean over (policy, budget) pairs): {'; '.join(parts)}. The paired difference's "
-                f"interval is {_f(width['final'])} wide on the final outcome and {_f(width['steady'])} on the steady "
+                f"interval is {format_number(width['final'])} wide on the final outcome and "
+                f"{format_number(width['steady'])} on the steady "
                 "one (mean width). The final outcome is the paper's; the steady one is the same policy's level late "
                 "in training, less moved by one evaluation's swing.")
     return Finding("steady", "A steadier outcome", sentence, None, {"ci_width": width})
@@ -115,7 +111,7 @@ def _decomposition_finding(parts: Sequence[dict[str, Any]]) -> Finding:
     names = [n for n in ("total", "actions", "progress", "states", "cube sequence") if any(p["part"] == n for p in final)]
     means = {n: float(np.nanmean([p["diff"] for p in final if p["part"] == n])) for n in names}
     sentence = ("The logged replay's error on the log's cubes, split by source (final outcome, mean over (policy, "
-                "budget) pairs): " + "; ".join(f"{n} {_f(means[n], True)}" for n in names)
+                "budget) pairs): " + "; ".join(f"{n} {format_number(means[n], signed=True)}" for n in names)
                 + ". 'actions' is the unqueried steps' logged actions against the cell's own, 'progress' SPARQ's "
                 "statistics of the logged stream against its own, 'states' what the own-proposal replay still takes "
                 "from the log, 'cube sequence' the log's cubes against fresh ones (not a replay error).")
@@ -130,19 +126,21 @@ def _tables_md(comparison: Sequence[dict[str, Any]], rank_rows: Sequence[dict[st
              "verdict | seeds |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in comparison:
         lines.append(f"| {r['replay']} | {r['cubes']} | {r['outcome']} | {r['policy']} | {r['budget_pct']:g} | "
-                     f"{_f(r['online'])} {_ci(r['online_ci_low'], r['online_ci_high'])} | {_f(r['replay_mean'])} "
-                     f"{_ci(r['replay_ci_low'], r['replay_ci_high'])} | {_f(r['diff'], True)} "
-                     f"{_ci(r['diff_ci_low'], r['diff_ci_high'])} | {r['verdict']} | {r['paired_seeds']} |")
+                     f"{format_interval(r['online'], r['online_ci_low'], r['online_ci_high'])} | "
+                     f"{format_interval(r['replay_mean'], r['replay_ci_low'], r['replay_ci_high'])} | "
+                     f"{format_interval(r['diff'], r['diff_ci_low'], r['diff_ci_high'], signed=True)} | "
+                     f"{r['verdict']} | {r['paired_seeds']} |")
     lines += ["\n## Rank agreement\n", "| replay | cubes | outcome | budget % | Kendall tau | online order | "
               "replay order |", "|---|---|---|---|---|---|---|"]
     for r in rank_rows:
         lines.append(f"| {r['replay']} | {r['cubes']} | {r['outcome']} | {r['budget_pct']:g} | "
-                     f"{_f(r['kendall_tau'], True)} | {r['order_online']} | {r['order_replay']} |")
+                     f"{format_number(r['kendall_tau'], signed=True)} | {r['order_online']} | {r['order_replay']} |")
     lines += ["\n## Decomposition\n", "| outcome | policy | budget % | part | difference [CI] | seeds |",
               "|---|---|---|---|---|---|"]
     for p in parts:
-        lines.append(f"| {p['outcome']} | {p['policy']} | {p['budget_pct']:g} | {p['part']} | {_f(p['diff'], True)} "
-                     f"{_ci(p['diff_ci_low'], p['diff_ci_high'])} | {p['paired_seeds']} |")
+        lines.append(f"| {p['outcome']} | {p['policy']} | {p['budget_pct']:g} | {p['part']} | "
+                     f"{format_interval(p['diff'], p['diff_ci_low'], p['diff_ci_high'], signed=True)} | "
+                     f"{p['paired_seeds']} |")
     return "\n".join(lines) + "\n"
 
 
@@ -162,6 +160,6 @@ def write_validation_report(folder: Path, plan: ValidationPlan, rows: Sequence[d
                 f"tuning '{plan.sparq_tuning}'. Every difference is replay minus online, paired by learner seed, with "
                 "a 95 % bootstrap interval. Tables: tables.md.")
     paths = write_report(findings, folder, "Is the frontier true? Replay against online runs", preamble)
-    _write_text(folder / "tables.md", _tables_md(comparison, rank_rows, parts))
+    write_text(folder / "tables.md", _tables_md(comparison, rank_rows, parts))
     paths["tables"] = folder / "tables.md"
     return paths

@@ -15,12 +15,12 @@ from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.manifest import now
+from sparq_replay.online import online_evals, run_online
 from sparq_replay.pool import TaskPool
 from sparq_replay.replay.frontier import FrontierStore, run_frontier
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.validate.analysis import compare, decompose, outcomes, ranks, source_name
-from sparq_replay.validate.online import online_evals, run_online
 from sparq_replay.validate.plan import ValidationError, ValidationPlan
 from sparq_replay.validate.report import write_validation_report
 
@@ -78,7 +78,7 @@ def validate(plan: ValidationPlan, log: ReplayLog, folder: Path, runner: CellRun
     runs = plan.online_runs(log, folder.resolve())  # absolute: a task's working folder may differ
     run_online(runs, pool, lambda done, total, _run: report("online runs", done, total))
     for r in online_evals(runs):
-        curves.append({**r, "source": source_name("online", r["cubes"])})
+        curves.append({**r, "source": source_name("online", r["arm"])})
     rows = outcomes(curves, plan.last_k)
     comparison = compare(rows, plan.replays, plan.cubes, plan.policies, plan.budgets)
     rank_rows = ranks(comparison)

@@ -1,6 +1,6 @@
-"""The explainer's report: findings (one sentence with its number and CI, a chart, the chart's data) written
-as HTML that opens offline (charts as inline SVG, no script needed), as Markdown (PNG beside it), and every
-figure as a Vega-Lite JSON spec with its data inlined."""
+"""A report of findings, below both ``explain`` and ``validate``: each finding one sentence with its number and
+interval, a chart and the chart's data, written as HTML that opens offline (charts as inline SVG, no script
+needed), as Markdown (PNG beside it), and every figure as a Vega-Lite JSON spec with its data inlined."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from typing import Any
 import altair as alt
 import vl_convert as vlc
 
-from sparq_replay.log.atomic import atomic_path, write_json
+from sparq_replay.log.atomic import atomic_path, write_json, write_text
 
 
 @dataclass(frozen=True)
@@ -27,11 +27,6 @@ class Finding:
     numbers: dict[str, Any] = field(default_factory=dict)
 
 
-def _write_text(path: Path, text: str) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(text)
-
-
 def write_report(findings: list[Finding], folder: Path, title: str, preamble: str) -> dict[str, Path]:
     """Write report.html, report.md, findings.json and figures/<key>.{json,svg,png}; returns the main paths."""
     figures = folder / "figures"
@@ -41,9 +36,9 @@ def write_report(findings: list[Finding], folder: Path, title: str, preamble: st
         svg = ""
         if f.chart is not None:
             spec = f.chart.to_dict()
-            _write_text(figures / f"{f.key}.json", json.dumps(spec, indent=1, default=str))
+            write_text(figures / f"{f.key}.json", json.dumps(spec, indent=1, default=str))
             svg = vlc.vegalite_to_svg(spec)
-            _write_text(figures / f"{f.key}.svg", svg)
+            write_text(figures / f"{f.key}.svg", svg)
             png = vlc.vegalite_to_png(spec, scale=2)
             with atomic_path(figures / f"{f.key}.png") as tmp:
                 tmp.write_bytes(png)
@@ -60,8 +55,8 @@ def write_report(findings: list[Finding], folder: Path, title: str, preamble: st
 </body></html>
 """
     paths = {"html": folder / "report.html", "md": folder / "report.md", "json": folder / "findings.json"}
-    _write_text(paths["html"], page)
-    _write_text(paths["md"], "\n".join(parts_md))
+    write_text(paths["html"], page)
+    write_text(paths["md"], "\n".join(parts_md))
     write_json(paths["json"], [{"key": f.key, "title": f.title, "sentence": f.sentence, "numbers": f.numbers}
                                for f in findings])
     return paths

@@ -1,17 +1,42 @@
-"""The online ground-truth runs of a validation: ``collect`` runs on a task pool, each resumable."""
+"""Online runs as ground truth: ``collect`` runs on a task pool, each resumable.
+
+Below every command that measures against online runs (``validate``'s like-with-like runs, the explainer's
+online arms): each names its runs by an ``arm`` of its own (which cubes, which observation) beside the policy,
+budget and seed.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
 
-from sparq_replay.collect import collect_run
+from sparq_replay.collect import collect_run, run_id_for
+from sparq_replay.config import CampaignConfig
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
 from sparq_replay.pool import TaskPool
-from sparq_replay.validate.plan import OnlineRun
+
+
+@dataclass(frozen=True)
+class OnlineRun:
+    """One online run: which arm of a comparison, the policy at a budget, the learner seed, where, and how."""
+
+    arm: str
+    """The comparison's own label: ``validate``'s cubes ('log', 'fresh'), scenario (e)'s observation."""
+    policy: str
+    budget_pct: float
+    seed: int
+    folder: Path
+    """The folder its run folder goes in (``collect --out``)."""
+    config: CampaignConfig
+
+    @property
+    def run_dir(self) -> Path:
+        return self.folder / run_id_for(self.config.name, self.policy, self.seed)
 
 
 def finished(run: OnlineRun) -> bool:
@@ -48,11 +73,11 @@ def run_online(runs: Sequence[OnlineRun], pool: TaskPool,
 
 
 def online_evals(runs: Sequence[OnlineRun]) -> list[dict[str, Any]]:
-    """Every evaluation of every finished run, keyed by (cubes, policy, budget, seed)."""
+    """Every evaluation of every finished run, keyed by (arm, policy, budget, seed)."""
     rows = []
     for run in runs:
         evals: pa.Table = open_run(run.run_dir, require_complete=True).read("evals")
         for e in evals.to_pylist():
-            rows.append({"cubes": run.cubes, "policy": run.policy, "budget_pct": run.budget_pct, "seed": run.seed,
+            rows.append({"arm": run.arm, "policy": run.policy, "budget_pct": run.budget_pct, "seed": run.seed,
                          "step": e["step"], "success_rate": e["success_rate"], "mean_return": e["mean_return"]})
     return rows

@@ -24,12 +24,11 @@ size. At a zero correction the two transitions agree, so the critic's Q peaks at
 falls off with distance from it: the actor gets a gradient towards the teacher. No env reward of the
 unexecuted proposal is used (a real robot never observes it), although the log records it.
 
-Why the shadow transition at all: with only oracle-executed transitions stored (``always``), the critic never
-sees a bad action next to a good one, Q is flat in the action, and the actor cannot learn to act alone. We saw
-the first version of the shadow -- a terminal transition with reward ``lambda * f`` only -- first teach
-``always`` (87 % held-out success at 1,000 steps) and then collapse it (7 % at 2,000 steps): near the
-oracle's answer the critic saw two contradictory labels (about 2 for the executed answer, about 0 for an
-almost identical proposal). Crediting the proposal with the executed outcome removes that contradiction.
+Why the shadow transition: with only oracle-executed transitions stored (``always``), the critic never sees a
+bad action next to a good one, Q is flat in the action, and the actor cannot learn to act alone. The shadow is
+credited with the executed outcome (not a terminal ``lambda * f`` alone) so that near the oracle's answer the
+critic never sees two contradictory labels for almost the same action (the measurements behind this:
+``docs/learner.md``).
 """
 
 from __future__ import annotations
@@ -42,6 +41,7 @@ import numpy as np
 import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.logger import Logger
 
 from sparq_replay.config import LearnerConfig
 from sparq_replay.querying.base import LearnerDiagnostics
@@ -113,9 +113,14 @@ def sac_kwargs(config: LearnerConfig) -> dict[str, Any]:
 
 
 class GatedSAC(SAC):
-    """SB3 SAC whose action choice and transition storage pass through a :class:`StepHook`."""
+    """SB3 SAC whose action choice and transition storage pass through a :class:`StepHook`. Its logger writes
+    nothing (SB3's default would make an empty ``SB3-<time>`` folder in the system temp folder per run)."""
 
     hook: StepHook | None = None
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.set_logger(Logger(None, []))  # also on load: SB3's load builds the model through __init__
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "hook"]

@@ -1,0 +1,181 @@
+"""Statistics over seeds, in one place: means with 95 % bootstrap intervals, differences paired by seed, the
+verdict rule that turns an interval into words, the Pareto front, and the one formatter of "mean [low, high]".
+
+Every table, report and terminal line that prints an interval prints it with :func:`format_interval`, and every
+comparison that says "better", "agrees" or "optimistic" says it through :func:`judge` or :func:`replay_verdict`
+(the rule is written out in ``docs/explain.md``, "Verdicts", and tested on both sides of each threshold).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from scipy.stats import bootstrap
+
+#: Fewer seeds than this and a bootstrap interval says little; the outputs say so.
+MIN_SEEDS_FOR_CI = 5
+#: A difference in held-out success smaller than this is one that would not change a user's choice of policy.
+MARGIN = 0.1
+
+
+def mean_ci(values: Sequence[float], confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+    """Mean and a percentile-bootstrap CI (scipy.stats.bootstrap, 10,000 resamples) over the values.
+
+    One value gives (v, NaN, NaN); identical values give a zero-width interval; NaN values are left out.
+    """
+    x = np.asarray([v for v in values if not math.isnan(v)], dtype=np.float64)
+    if len(x) == 0:
+        return (math.nan, math.nan, math.nan)
+    mean = float(x.mean())
+    if len(x) == 1:
+        return (mean, math.nan, math.nan)
+    if np.ptp(x) == 0:
+        return (mean, mean, mean)
+    res = bootstrap((x,), np.mean, confidence_level=confidence, n_resamples=10_000, method="percentile",
+                    rng=np.random.default_rng(seed))
+    return (mean, float(res.confidence_interval.low), float(res.confidence_interval.high))
+
+
+def by_seed(rows: Iterable[Mapping[str, Any]], value: str, **where: Any) -> dict[int, float]:
+    """seed -> ``row[value]`` over the rows whose fields equal ``where`` (e.g. ``policy="random"``)."""
+    return {int(r["seed"]): r[value] for r in rows if all(r[k] == v for k, v in where.items())}
+
+
+@dataclass(frozen=True)
+class Paired:
+    """The mean of a - b over the seeds both sides have, its 95 % bootstrap interval, and how many seeds."""
+
+    mean: float
+    low: float
+    high: float
+    seeds: int
+
+    @property
+    def interval(self) -> tuple[float, float, float]:
+        return (self.mean, self.low, self.high)
+
+
+def paired(a: Mapping[int, float], b: Mapping[int, float]) -> Paired:
+    """a - b paired by seed (the seeds both have), with its bootstrap interval."""
+    seeds = sorted(set(a) & set(b))
+    return Paired(*mean_ci([a[s] - b[s] for s in seeds]), len(seeds))
+
+
+def pareto_mask(cost: Sequence[float], value: Sequence[float]) -> list[bool]:
+    """True for points no other point dominates (cost no higher and value no lower, one strictly)."""
+    c, v = np.asarray(cost, dtype=float), np.asarray(value, dtype=float)
+    out = []
+    for i in range(len(c)):
+        dominated = np.any((c <= c[i]) & (v >= v[i]) & ((c < c[i]) | (v > v[i])))
+        out.append(not bool(dominated) and not math.isnan(v[i]))
+    return out
+
+
+def _missing(x: float | None) -> bool:
+    return x is None or (isinstance(x, float) and math.isnan(x))
+
+
+def format_number(x: float | None, digits: int = 3, signed: bool = False) -> str:
+    """One number as every output prints it: ``digits`` decimals, a sign when asked, 'n/a' when missing."""
+    if _missing(x):
+        return "n/a"
+    return f"{x:+.{digits}f}" if signed else f"{x:.{digits}f}"
+
+
+def format_interval(mean: float | None, low: float | None, high: float | None, digits: int = 3,
+                    signed: bool = False, label: str = "") -> str:
+    """'0.820 [0.778, 0.858]': the one way an interval is printed. ``signed`` (a difference) signs the mean and
+    both ends; ``label`` goes inside the bracket (e.g. '95 % CI '). A missing interval (one seed) prints
+    '[n/a]' after the mean, a missing mean 'n/a'."""
+    if _missing(mean):
+        return "n/a"
+    centre = format_number(mean, digits, signed)
+    if _missing(low) or _missing(high):
+        return f"{centre} [n/a]"
+    return f"{centre} [{label}{format_number(low, digits, signed)}, {format_number(high, digits, signed)}]"
+
+
+# -- the verdict rule ------------------------------------------------------------------------------------------
+VerdictKind = Literal["better by more than the margin", "better", "worse by more than the margin", "worse",
+                      "equivalent", "undecided", "too few seeds"]
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A difference (policy minus baseline) judged from its 95 % interval by :func:`judge`."""
+
+    kind: VerdictKind
+    """'equivalent': inside the margin; 'undecided': the interval spans zero and reaches past the margin;
+    'too few seeds': no interval."""
+    mean: float
+    low: float
+    high: float
+
+    @property
+    def significant(self) -> bool:
+        """The interval excludes zero."""
+        return self.kind.startswith(("better", "worse"))
+
+    @property
+    def numbers(self) -> str:
+        """The mean and its interval, signed, as sentences print them."""
+        return format_interval(self.mean, self.low, self.high, digits=2, signed=True, label="95 % CI ")
+
+    def direction(self, above: str, below: str, level: str, undecided: str) -> str:
+        """The verdict in the caller's words: ``above`` (interval above zero), ``below``, ``level`` (within the
+        margin), ``undecided``; with one seed, that it has too few."""
+        if self.kind.startswith("better"):
+            return above
+        if self.kind.startswith("worse"):
+            return below
+        if self.kind == "equivalent":
+            return level
+        return undecided if self.kind == "undecided" else "too few seeds for an interval"
+
+    def text(self, name: str, baseline: str) -> str:
+        """``name`` against ``baseline`` in words, with the numbers."""
+        words = {
+            "better by more than the margin": f"beats {baseline} by more than {MARGIN:g}",
+            "better": f"beats {baseline} (by less than {MARGIN:g} or not shown to be more)",
+            "worse by more than the margin": f"does worse than {baseline} by more than {MARGIN:g}",
+            "worse": f"does significantly worse than {baseline}",
+            "equivalent": f"is within {MARGIN:g} of {baseline}",
+            "undecided": f"is not told apart from {baseline} by these seeds",
+            "too few seeds": f"against {baseline}: too few seeds for an interval",
+        }[self.kind]
+        return f"{name} {words} ({self.numbers})"
+
+
+def judge(mean: float, low: float, high: float) -> Verdict:
+    """The rule: a difference's 95 % interval [low, high] against zero and against +-:data:`MARGIN`.
+
+    * low > 0: better; *by more than the margin* when also mean >= MARGIN (the interval excludes zero and the
+      estimate clears the margin);
+    * high < 0: worse; *by more than the margin* when also mean <= -MARGIN;
+    * -MARGIN < low and high < MARGIN (and zero inside): equivalent;
+    * otherwise undecided; a NaN interval (one seed): too few seeds.
+    """
+    if math.isnan(mean) or math.isnan(low) or math.isnan(high):
+        return Verdict("too few seeds", mean, low, high)
+    if low > 0:
+        return Verdict("better by more than the margin" if mean >= MARGIN else "better", mean, low, high)
+    if high < 0:
+        return Verdict("worse by more than the margin" if mean <= -MARGIN else "worse", mean, low, high)
+    if low > -MARGIN and high < MARGIN:
+        return Verdict("equivalent", mean, low, high)
+    return Verdict("undecided", mean, low, high)
+
+
+ReplayVerdict = Literal["optimistic", "agrees", "pessimistic", "too few seeds"]
+
+
+def replay_verdict(low: float, high: float) -> ReplayVerdict:
+    """A replay's error (replay - online): 'agrees' when its interval holds 0, 'optimistic' above, 'pessimistic'
+    below."""
+    if math.isnan(low) or math.isnan(high):
+        return "too few seeds"
+    return "optimistic" if low > 0 else "pessimistic" if high < 0 else "agrees"
