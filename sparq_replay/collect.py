@@ -37,6 +37,7 @@ from sparq_replay.querying.gate import build_gate, oracle_executes
 from sparq_replay.querying.registry import require_online
 from sparq_replay.sim.branches import Branches, BranchWorker, InlineBranches
 from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv, as_executed
+from sparq_replay.step_log import EpisodeAccumulator, StepChoice, branch_columns, step_row
 
 
 class RunExistsError(ValueError):
@@ -55,25 +56,6 @@ class RunProgress:
     queries: int
 
 
-@dataclass
-class EpisodeAccumulator:
-    """The running totals of the current episode, written as one ``episodes`` row when it ends."""
-
-    start: int | None = None
-    """First step of the episode (None before its first step)."""
-    length: int = 0
-    ret: float = 0.0
-    """Sum of the executed branch's env rewards r."""
-    ret_eff: float = 0.0
-    """Sum of r_eff."""
-    queries: int = 0
-
-    @classmethod
-    def restore(cls, saved: EpisodeAccumulator | dict[str, Any]) -> EpisodeAccumulator:
-        """From a checkpoint (an older checkpoint holds a plain dict with these keys)."""
-        return saved if isinstance(saved, cls) else cls(**saved)  # type: ignore[arg-type]
-
-
 def cube_seed_of(config: CampaignConfig, seed: int) -> int:
     """The cube sequence a run of learner seed ``seed`` sees: the campaign's ``cube_seed``, else ``seed``."""
     return seed if config.cube_seed < 0 else config.cube_seed
@@ -82,19 +64,6 @@ def cube_seed_of(config: CampaignConfig, seed: int) -> int:
 def run_id_for(campaign: str, policy: str, seed: int) -> str:
     """A run's folder name: campaign, policy and seed (the rows carry them as columns too)."""
     return safe_name(f"{campaign}-{policy}-s{seed}")
-
-
-def _branch_row(prefix: str, action: np.ndarray | None, out: AttemptOutcome | None) -> dict[str, Any]:
-    nan = math.nan
-    if out is None or action is None:  # an abstaining teacher, or the unsimulated branch of a sparse log
-        ax, ay = (nan, nan) if action is None else (float(action[0]), float(action[1]))
-        return {f"{prefix}_ax": ax, f"{prefix}_ay": ay, f"{prefix}_reward": nan, f"{prefix}_success": None,
-                f"{prefix}_dist": nan, f"{prefix}_terminated": None, f"{prefix}_truncated": None,
-                f"{prefix}_next_obs_x": nan, f"{prefix}_next_obs_y": nan}
-    return {f"{prefix}_ax": float(action[0]), f"{prefix}_ay": float(action[1]), f"{prefix}_reward": out.reward,
-            f"{prefix}_success": out.success, f"{prefix}_dist": out.dist, f"{prefix}_terminated": out.terminated,
-            f"{prefix}_truncated": out.truncated, f"{prefix}_next_obs_x": float(out.obs[0]),
-            f"{prefix}_next_obs_y": float(out.obs[1])}
 
 
 class OnlineSession:
@@ -129,7 +98,7 @@ class OnlineSession:
         self.wall_offset = 0.0
         self.episode_acc = EpisodeAccumulator()
         self.successes = 0
-        self._pending: dict[str, Any] = {}
+        self._pending: StepChoice | None = None
         self._checkpoint_due = False
 
     # -- lifecycle -----------------------------------------------------------------------------------------
@@ -221,60 +190,43 @@ class OnlineSession:
         ctx = self.gate.context(step, self.env.episode, self.env.attempt, obs, proposal, diag)
         decision = self.gate.decide(ctx)
         oracle_exec = oracle_executes(decision, answer is not None)
-        executed = answer if oracle_exec else proposal
         other = proposal if oracle_exec else answer
         # The other action exactly as the env would have received it executed, so each branch is the outcome of
         # executing its logged action (``tests/test_state.py``); simulated here or by the branch worker.
         simulated = other is not None and self.config.log.dense
         if simulated:
             self.branches.submit(state, as_executed(other))
-        self._pending = dict(step=step, ctx=ctx, decision=decision, answer=answer, proposal=proposal, state=state,
-                             oracle_exec=oracle_exec, simulated=simulated, truth=truth,
-                             source="policy" if from_policy else "uniform", executed=executed)
-        return executed
+        self._pending = StepChoice(ctx, decision, truth, state, proposal, answer, oracle_exec, simulated,
+                                   "policy" if from_policy else "uniform")
+        return self._pending.executed
 
     def store(self, reward: float, done: bool, infos: dict[str, Any],
               next_obs: np.ndarray) -> tuple[float, list[tuple[np.ndarray, float]]]:
-        p = self._pending
-        ctx, decision, lc = p["ctx"], p["decision"], self.config.learner
+        choice, lc = self._pending, self.config.learner
+        if choice is None:
+            raise RuntimeError("store() before choose(): SB3 stored a transition the gate did not choose")
         terminated = bool(infos["success"])
         truncated = done and not terminated
         executed_out = AttemptOutcome(obs=next_obs, reward=reward, success=terminated, dist=float(infos["dist"]),
                                       terminated=terminated, truncated=truncated, aim=(math.nan, math.nan))
-        learner_out, oracle_out = (None, executed_out) if p["oracle_exec"] else (executed_out, None)
-        sr = step_rewards(reward, decision.query, p["oracle_exec"], p["proposal"], p["answer"], lc)
-        r_eff, f, r_shadow = sr.reward_eff, sr.f, sr.reward_shadow
-        shadows = [] if math.isnan(r_shadow) else [(p["proposal"], r_shadow)]
+        rewards = step_rewards(reward, choice.decision.query, choice.oracle_executes, choice.proposal, choice.answer,
+                               lc)
+        shadows = [] if math.isnan(rewards.reward_shadow) else [(choice.proposal, rewards.reward_shadow)]
         self.gate.observe(reward, float(infos["dist"]), done)
         stats = self.gate.tracker.stats()
-        row = {
-            "run_id": self.run_id, "policy": self.policy_name, "seed": self.seed, "step": ctx.step,
-            "episode": ctx.episode, "t": ctx.t, "obs_x": ctx.obs[0], "obs_y": ctx.obs[1],
-            "cube_x": p["truth"].cube_xy[0], "cube_y": p["truth"].cube_xy[1], "cube_yaw": p["state"].cube_pose[2],
-            "aim_x": p["state"].aim[0], "aim_y": p["state"].aim[1], "proposal_source": p["source"],
-            **_branch_row("learner", p["proposal"], learner_out),
-            "oracle_abstained": p["answer"] is None,
-            **_branch_row("oracle", p["answer"], oracle_out),
-            "queried": decision.query, "executed": "oracle" if p["oracle_exec"] else "learner",
-            "gate_reason": decision.reason, "f": f, "reward_eff": r_eff, "reward_shadow": r_shadow,
-            "budget_remaining": self.gate.remaining, "cooldown": decision.cooldown,
-            "progress_j": ctx.progress.j, "progress_delta_j": ctx.progress.delta_j,
-            "progress_best_j": ctx.progress.best_j,
-            "steps_since_improvement": ctx.progress.steps_since_improvement,
-            "q_min": ctx.diagnostics.q_min, "q_gap": ctx.diagnostics.q_gap, "log_prob": ctx.diagnostics.log_prob,
-            "ent_coef": ctx.diagnostics.ent_coef, "wall_time": time.perf_counter() - self._t0,
-        }
-        other = ("learner", p["proposal"]) if p["oracle_exec"] else ("oracle", p["answer"])
-        self._deferred.append((row, other[0] if p["simulated"] else None, other[1]))
+        row = step_row((self.run_id, self.policy_name, self.seed), choice, executed_out, rewards, self.gate.remaining,
+                       time.perf_counter() - self._t0)
+        prefix, action = choice.other
+        self._deferred.append((row, prefix if choice.simulated else None, action))
         self._episode_step(row, done, terminated)  # reads the executed branch only
         self._resolve(self.branches.lag)  # a worker's answer is taken when it is ready
-        steps_done = ctx.step + 1
+        steps_done = choice.ctx.step + 1
         # Checkpoint at the next step's start, once this step's gradient updates have run.
         self._checkpoint_due = done and self.writer.pending() + len(self._deferred) >= self.config.log.chunk_steps
         if self.on_progress:
             self.on_progress(RunProgress(self.run_id, steps_done, self.config.steps, self.successes,
                                       stats.episodes_done, self.gate.queries_used))
-        return r_eff, shadows
+        return rewards.reward_eff, shadows
 
     # -- internals -----------------------------------------------------------------------------------------
     def _resolve(self, keep: int) -> None:
@@ -282,28 +234,15 @@ class OnlineSession:
         while len(self._deferred) > keep:
             row, prefix, action = self._deferred.popleft()
             if prefix is not None:
-                row.update(_branch_row(prefix, action, self.branches.next()))
+                row.update(branch_columns(prefix, action, self.branches.next()))
             self.writer.add("steps", row)
 
     def _episode_step(self, row: dict[str, Any], done: bool, success: bool) -> None:
-        acc = self.episode_acc
-        if acc.start is None:
-            acc.start = row["step"]
-        acc.length += 1
-        executed = "oracle" if row["executed"] == "oracle" else "learner"
-        acc.ret += row[f"{executed}_reward"]
-        acc.ret_eff += row["reward_eff"]
-        acc.queries += int(row["queried"])
-        if not done:
-            return
-        self.successes += int(success)
-        self.writer.add("episodes", {
-            "run_id": self.run_id, "policy": self.policy_name, "seed": self.seed, "episode": row["episode"],
-            "start_step": acc.start, "length": acc.length, "success": success, "return_env": acc.ret,
-            "return_eff": acc.ret_eff, "queries": acc.queries, "final_dist": row[f"{executed}_dist"],
-            "cube_x": row["cube_x"], "cube_y": row["cube_y"],
-        })
-        self.episode_acc = EpisodeAccumulator()
+        self.episode_acc.add(row)
+        if done:
+            self.successes += int(success)
+            self.writer.add("episodes", self.episode_acc.episode_row(row, success))
+            self.episode_acc = EpisodeAccumulator()
 
     def _evaluate(self) -> None:
         result = self.evaluator.evaluate(lambda o: self.model.predict(o, deterministic=True)[0])
