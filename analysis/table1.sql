@@ -12,7 +12,7 @@ WITH st AS (
            arg_max(final_dist_mad, step) AS final_dist_mad
     FROM evals GROUP BY run_id
 )
-SELECT r.run_id, r.policy, r.seed, st.steps, st.episodes, st.total_reward, st.queries, st.successes,
+SELECT r.run_id, r.policy, r.seed, r.config.name AS campaign, to_json(r.config) AS config_json, st.steps, st.episodes, st.total_reward, st.queries, st.successes,
        last_eval.success_rate, last_eval.final_dist_median, last_eval.final_dist_mad,
        r.config.env.max_attempts AS max_attempts, r.config.learner.query_cost AS query_cost
 FROM runs r JOIN st USING (run_id) JOIN last_eval USING (run_id)

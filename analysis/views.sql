@@ -12,10 +12,15 @@ CREATE OR REPLACE VIEW steps    AS SELECT * FROM read_parquet('{runs}/*/steps/*.
 CREATE OR REPLACE VIEW episodes AS SELECT * FROM read_parquet('{runs}/*/episodes/*.parquet', union_by_name = true);
 CREATE OR REPLACE VIEW evals    AS SELECT * FROM read_parquet('{runs}/*/evals/*.parquet',    union_by_name = true);
 
--- Frontier results: each results folder's assembled tables, with the folder's name as `frontier_id`.
+-- Frontier results: each results folder's assembled tables (summary: per policy and budget, mean and CI over
+-- seeds; read from the folders that hold a frontier, not a validation's summary), with the folder's name as
+-- `frontier_id`.
 CREATE OR REPLACE VIEW frontier AS
 SELECT * EXCLUDE (filename), regexp_extract(filename, '([^/]+)/frontier\.parquet$', 1) AS frontier_id
 FROM read_parquet('{results}/*/frontier.parquet', union_by_name = true, filename = true);
+CREATE OR REPLACE VIEW summary AS
+SELECT * EXCLUDE (filename), regexp_extract(filename, '([^/]+)/summary\.parquet$', 1) AS frontier_id
+FROM read_parquet({frontier_summaries}, union_by_name = true, filename = true);
 CREATE OR REPLACE VIEW queries AS
 SELECT * EXCLUDE (filename), regexp_extract(filename, '([^/]+)/queries\.parquet$', 1) AS frontier_id
 FROM read_parquet('{results}/*/queries.parquet', union_by_name = true, filename = true);

@@ -1,21 +1,17 @@
 """A campaign: every (policy, seed) run of a config, in this process or on a task pool (local processes, Ray).
 
-Progress is one rich bar per run (steps/s, success so far, queries used). On a pool each run is a task with
-one torch thread per core (faster here than two threads in one process); the tasks report progress through
-the pool's queue.
+On a pool each run is a task with one torch thread per core (faster here than two threads in one process); the
+tasks report their progress through the pool's queue, and the caller hears it through one callback.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-from sparq_replay.bars import RateColumn
 from sparq_replay.collect import RunProgress, collect_run, prepare_run_dir, run_id_for
 from sparq_replay.config import CampaignConfig, load_campaign
 from sparq_replay.log.manifest import Manifest
@@ -30,35 +26,30 @@ def campaign_from(config: Path | None, policies: tuple[str, ...] | None = None, 
     """The campaign of a TOML file (or the defaults) with single fields overridden, validated, and every policy
     resolved and able to run online. A ``budget`` sets the policy at that budget exactly as a replay cell at it
     (:func:`~sparq_replay.querying.tuning.query_config_for`: random's p = b / 100, SPARQ's C by ``sparq_tuning``);
-    without one, the campaign's own query table applies."""
+    without one, the campaign's own query table applies. Every override of a setting (steps, budget, cube
+    sequence) is named in the campaign's name, and so in each run's id (e.g. ``quick-b5-random-s1``)."""
     campaign = load_campaign(config) if config else CampaignConfig()
     changes: dict[str, Any] = {}
+    suffix = ""  # a run's id names every setting the command line changed, so two experiments never share one
     if policies is not None:
         changes["policies"] = policies
-    if steps is not None:
-        changes["steps"] = steps
     if seeds is not None:
         changes["seeds"] = seeds
+    if steps is not None and steps != campaign.steps:
+        changes["steps"] = steps
+        suffix += f"-n{steps}"
     if budget is not None:
         changes["query"] = query_config_for(campaign.query, budget, sparq_tuning)
+        suffix += f"-b{budget:g}" + ("" if sparq_tuning == "rate" else f"-t{sparq_tuning}")
     if cube_seed is not None:
         changes["cube_seed"] = cube_seed
+        suffix += f"-cubes{cube_seed}"
+    if suffix:
+        changes["name"] = campaign.name + suffix
     campaign = dataclasses.replace(campaign, **changes).validate()
     for name in campaign.policies:
         require_online(name)
     return campaign
-
-
-def _bar(console: Console) -> Progress:
-    return Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-        RateColumn(), TextColumn("success {task.fields[success]:.2f}"),
-        TextColumn("queries {task.fields[queries]}"), TimeElapsedColumn(), console=console, transient=False,
-    )
-
-
-def _update(bar: Progress, tasks: dict[str, Any], p: RunProgress) -> None:
-    bar.update(tasks[p.run_id], completed=p.steps_done, success=p.successes / max(p.episodes, 1), queries=p.queries)
 
 
 def branch_worker_fits(pool: TaskPool) -> bool:
@@ -79,34 +70,34 @@ def _worker(out: Path, config: CampaignConfig, policy: str, seed: int, resume: b
                        branch_worker=branch_worker)
 
 
+def planned_runs(config: CampaignConfig) -> list[tuple[str, int, str]]:
+    """Every run of the campaign as (policy, seed, run id), in the order they are collected."""
+    return [(p, s, run_id_for(config.name, p, s)) for p in config.policies for s in config.seeds]
+
+
 def run_campaign(config: CampaignConfig, out: Path, resume: bool = False, force: bool = False, jobs: int = 1,
-                 console: Console | None = None, pool: TaskPool | None = None,
-                 branch_worker: bool | None = None) -> list[Manifest]:
+                 pool: TaskPool | None = None, branch_worker: bool | None = None,
+                 on_progress: Callable[[RunProgress], None] | None = None) -> list[Manifest]:
     """Collect every (policy, seed) run, ``jobs`` at a time here or on ``pool``; existing folders are checked
     before anything starts, and on a pool of other machines ``out`` must be a folder every node sees.
     ``branch_worker``: simulate each dense run's counterfactual branch in a second process (None: when
-    :func:`branch_worker_fits`)."""
-    console = console or Console(stderr=True)
+    :func:`branch_worker_fits`). ``on_progress`` hears every run's progress, in this process."""
     pool = pool or LocalPool(jobs)
     worker = branch_worker_fits(pool) if branch_worker is None else branch_worker
-    pairs = [(p, s) for p in config.policies for s in config.seeds]
+    runs = planned_runs(config)
     if not force:
-        for p, s in pairs:  # fail on the first unusable folder before spending any compute
-            prepare_run_dir(out, run_id_for(config.name, p, s), resume, force=False)
+        for _, _, run_id in runs:  # fail on the first unusable folder before spending any compute
+            prepare_run_dir(out, run_id, resume, force=False)
     if pool.remote:
         pool.require_shared(out)
     out = Path(out).resolve()  # a task's working folder may differ from ours
+    report = on_progress or (lambda _p: None)
+    if pool.slots == 1 and not pool.remote:
+        return [collect_run(out, config, p, s, resume=resume, force=force, branch_worker=worker, on_progress=report)
+                for p, s, _ in runs]
     results: dict[int, Manifest] = {}
-    with _bar(console) as bar:
-        tasks = {run_id_for(config.name, p, s): bar.add_task(run_id_for(config.name, p, s), total=config.steps,
-                                                              success=0.0, queries=0)
-                 for p, s in pairs}
-        if pool.slots == 1 and not pool.remote:
-            return [collect_run(out, config, p, s, resume=resume, force=force, branch_worker=worker,
-                                on_progress=lambda pr: _update(bar, tasks, pr)) for p, s in pairs]
-        with pool.progress_queue() as q:
-            update = lambda pr: _update(bar, tasks, pr)  # noqa: E731
-            pool.map(_worker, [(out, config, p, s, resume, force, q, pool.cpus_per_task, worker) for p, s in pairs],
-                     lambda i, manifest: results.__setitem__(i, manifest), on_idle=lambda: drain(q, update))
-            drain(q, update)
-    return [results[i] for i in range(len(pairs))]
+    with pool.progress_queue() as q:
+        pool.map(_worker, [(out, config, p, s, resume, force, q, pool.cpus_per_task, worker) for p, s, _ in runs],
+                 lambda i, manifest: results.__setitem__(i, manifest), on_idle=lambda: drain(q, report))
+        drain(q, report)
+    return [results[i] for i in range(len(runs))]

@@ -110,11 +110,15 @@ def replay_beside_online_chart(evals: pl.DataFrame, curves: pl.DataFrame) -> alt
         "Online runs beside the replay of one log", subtitle="mean over seeds; band: min to max over seeds"))
 
 
-def write_paper_figures(runs: Path, out: Path, frontier: Path | None = None) -> list[Path]:
-    """Figures 2a and 2b from the complete online runs under ``runs``, saved under ``out``; with ``frontier`` (a
-    frontier results folder), also ``figure2a-replay``: each policy's online curve beside its replay cells'."""
+def write_paper_figures(runs: Path, out: Path, frontier: Path | None = None,
+                        run_ids: tuple[str, ...] | None = None) -> list[Path]:
+    """Figures 2a and 2b from the complete online runs under ``runs`` (only ``run_ids`` if given: one cohort),
+    saved under ``out``; with ``frontier`` (a frontier results folder), also ``figure2a-replay``: each policy's
+    online curve beside its replay cells'."""
     con = connect(runs)
     complete = "run_id IN (SELECT run_id FROM runs WHERE status = 'complete')"
+    if run_ids is not None:
+        complete += " AND run_id IN (" + ", ".join("'" + r.replace("'", "''") + "'" for r in run_ids) + ")"
     evals = con.sql(f"SELECT policy, seed, step, success_rate FROM evals WHERE {complete}").pl()
     episodes = con.sql(f"SELECT policy, run_id, start_step, queries FROM episodes WHERE {complete}").pl()
     if evals.height == 0 or episodes.height == 0:

@@ -24,7 +24,7 @@ import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sparq_replay import checkpoint, faults
-from sparq_replay.config import CampaignConfig, from_dict, safe_name, to_dict
+from sparq_replay.config import CampaignConfig, from_dict, safe_name, settings_diff, to_dict
 from sparq_replay.evaluate import Evaluator
 from sparq_replay.gated_sac import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.lock import locked, run_lock
@@ -278,6 +278,18 @@ def _same_config(recorded: dict[str, Any], config: CampaignConfig) -> bool:
         return False
 
 
+def _differences(old: Manifest, config: CampaignConfig, policy: str) -> str:
+    """What a run's manifest and the asked config disagree on, in a few words."""
+    if old.policy != policy:
+        return f"policy {old.policy!r}, not {policy!r}"
+    try:
+        recorded = to_dict(from_dict(CampaignConfig, old.config, "manifest config"))
+    except (ValueError, TypeError):
+        return "a config this version cannot read"
+    differ = settings_diff(recorded, to_dict(config))
+    return "; ".join(differ[:4]) + (f"; and {len(differ) - 4} more" if len(differ) > 4 else "")
+
+
 def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[Path, str]:
     """The run folder, checked against --resume/--force; returns (folder, 'new' | 'resume' | 'complete').
 
@@ -323,8 +335,8 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
             raise RunExistsError(f"run {run_dir} has log schema version {old.schema_version}; it cannot be "
                                  f"continued by this version ({SCHEMA_VERSION}); --force replaces it")
         if old.steps_target != config.steps or old.policy != policy or not _same_config(old.config, config):
-            raise RunExistsError(f"run {run_dir} was made with other settings (policy {old.policy!r}, "
-                                 f"{old.steps_target} steps); use the same config, another --out, or --force")
+            raise RunExistsError(f"run {run_dir} was made with other settings ({_differences(old, config, policy)}); "
+                                 "use the same config, another --runs folder, or --force to replace it")
         if mode == "complete":
             if on_progress:
                 on_progress(RunProgress(old.run_id, old.steps_done, old.steps_target, 0, 0, 0))

@@ -8,6 +8,8 @@ unknown keys and ill-typed values with a one-line :class:`ConfigError`, and the 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 import re
 import tomllib
@@ -305,3 +307,31 @@ def load_campaign(path: Path) -> CampaignConfig:
         return from_dict(CampaignConfig, data, Path(path).name).validate()
     except TypeError as err:
         raise ConfigError(f"{path}: {err}") from err
+
+
+def _flat(data: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(data, dict):
+        out: dict[str, Any] = {}
+        for k, v in data.items():
+            out.update(_flat(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: data}
+
+
+def settings_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """The settings two (nested) settings dicts disagree on, one 'key: old -> new' each, dotted keys for nested
+    ones (e.g. 'query.budget_pct: 100.0 -> 5.0'); a key one side lacks shows as '(unset)'."""
+    a, b = _flat(_json_ready(old)), _flat(_json_ready(new))
+    return [f"{k}: {a.get(k, '(unset)')!r} -> {b.get(k, '(unset)')!r}" for k in sorted(set(a) | set(b))
+            if a.get(k, "(unset)") != b.get(k, "(unset)")]
+
+
+#: Fields that say which runs a campaign makes, not how one run behaves: runs differing only here are comparable.
+RUN_LIST_FIELDS = ("policies", "seeds")
+
+
+def settings_digest(config: dict[str, Any]) -> str:
+    """A short digest of a campaign's settings (a manifest's ``config``) without :data:`RUN_LIST_FIELDS`: runs of
+    one digest differ only in policy and seed, so that their numbers may be pooled over seeds."""
+    kept = {k: v for k, v in _json_ready(config).items() if k not in RUN_LIST_FIELDS}
+    return hashlib.blake2b(json.dumps(kept, sort_keys=True).encode(), digest_size=4).hexdigest()

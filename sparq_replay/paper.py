@@ -24,13 +24,16 @@ PUBLISHED: dict[str, tuple[float, float, float, float, float]] = {
 COLUMNS = ("success_rate", "budget_pct_episode", "cost_adj_return", "queries_per_success", "final_dist_median")
 
 
-def online_runs(con: duckdb.DuckDBPyConnection) -> list[dict[str, Any]]:
-    """One row per complete online run with Table 1's metrics (``analysis/table1.sql`` + :mod:`metrics`)."""
+def online_runs(con: duckdb.DuckDBPyConnection, run_ids: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
+    """One row per complete online run with Table 1's metrics (``analysis/table1.sql`` + :mod:`metrics`); only
+    ``run_ids`` if given (one :class:`~sparq_replay.cohorts.Cohort`)."""
     rel = con.execute(read_sql("table1"))
     names = [d[0] for d in rel.description]
     out = []
     for values in rel.fetchall():
         r = dict(zip(names, values, strict=True))
+        if run_ids is not None and r["run_id"] not in run_ids:
+            continue
         costs = budget_metrics(r["total_reward"], r["queries"], r["successes"], r["episodes"], r["steps"],
                                r["max_attempts"], r["query_cost"])
         out.append({**r, **dataclasses.asdict(costs)})
@@ -38,7 +41,7 @@ def online_runs(con: duckdb.DuckDBPyConnection) -> list[dict[str, Any]]:
 
 
 def summarise_online(rows: list[dict[str, Any]]) -> pa.Table:
-    """Mean and 95 % bootstrap CI over seeds, per policy."""
+    """Mean and 95 % bootstrap CI over seeds, per policy (the rows of one cohort: runs that differ in seed only)."""
     by_policy: dict[str, list[dict[str, Any]]] = {}
     for r in rows:
         by_policy.setdefault(r["policy"], []).append(r)
@@ -52,12 +55,13 @@ def summarise_online(rows: list[dict[str, Any]]) -> pa.Table:
 
 
 def frontier_for_table(folder: Path) -> pa.Table:
-    """A frontier's summary with one labelled row per (policy, budget), for :func:`~sparq_replay.tables.paper_table`."""
+    """A frontier's summary with one labelled row per (policy, budget), for :func:`~sparq_replay.tables.paper_table`;
+    the label names the budget as the replay means it (a share of the log's steps)."""
     path = Path(folder) / "summary.parquet"
     if not path.exists():
         raise ValueError(f"{folder} holds no summary.parquet (run sparq-replay frontier first)")
     rows = []
     for r in pq.read_table(path).to_pylist():
-        label = r["policy"] if r["budget_pct"] == 0 else f"{r['policy']} @ {r['budget_pct']:g}%"
+        label = r["policy"] if r["budget_pct"] == 0 else f"{r['policy']} @ {r['budget_pct']:g} % of steps"
         rows.append({**r, "label": label + ("" if r["causal"] else " (not online)")})
     return pa.Table.from_pylist(rows)

@@ -120,12 +120,20 @@ def frontier_tables(summary: pa.Table) -> Tables:
     return Tables(blocks, note)
 
 
-PAPER_COLUMNS = ("Method", "Success Rate", "paper", "Budget %", "paper", "Cost-Adj. Return", "paper",
+PAPER_COLUMNS = ("Method", "Success Rate", "paper", "Budget % (per ep.)", "paper", "Cost-Adj. Return", "paper",
                  "Queries / Success", "paper", "Final Dist (m)", "paper", "seeds")
+#: The columns of our own numbers (the paper's, the ones after each of these, are dropped by ``paper=False``).
+OURS = (0, 1, 3, 5, 7, 9, 11)
 
 
-def paper_table(summary: pa.Table, title: str) -> Tables:
-    """Our Table 1 (mean [95 % CI] over seeds) beside the paper's published numbers."""
+def _same_in_every_seed(r: dict[str, Any], metric: str) -> bool:
+    lo, hi = r.get(f"{metric}_ci_low"), r.get(f"{metric}_ci_high")
+    return r.get("seeds", 0) > 1 and lo is not None and lo == hi
+
+
+def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str = "online") -> Tables:
+    """Our Table 1 (mean [95 % CI] over seeds) beside the paper's published numbers (``paper``). ``source``:
+    'online' (runs) or 'replay' (a frontier's cells, whose training-stream columns come from the log)."""
     from sparq_replay.paper import COLUMNS, PUBLISHED
 
     cells, records = [], []
@@ -133,15 +141,88 @@ def paper_table(summary: pa.Table, title: str) -> Tables:
         label = r.get("label") or r["policy"]
         pub = PUBLISHED.get(r["policy"])
         p = [f"{pub[0]:.3f}", f"{pub[1]:.1f}%", f"{pub[2]:.1f}", f"{pub[3]:.2f}", f"{pub[4]:.3f}"] if pub else ["-"] * 5
-        cells.append([label, _ci(r, "success_rate", 3), p[0], format_number(r["budget_pct_episode"], 1) + "%", p[1],
-                      format_number(r["cost_adj_return"], 1), p[2], format_number(r["queries_per_success"], 2), p[3],
-                      f"{format_number(r['final_dist_median'], 3)} ± {format_number(r['final_dist_mad'], 3)}", p[4],
-                      str(r["seeds"])])
+        ret = format_number(r["cost_adj_return"], 1)
+        if _same_in_every_seed(r, "cost_adj_return"):
+            ret += " (every seed)"
+        row = [label, _ci(r, "success_rate", 3), p[0], format_number(r["budget_pct_episode"], 1) + "%", p[1], ret,
+               p[2], format_number(r["queries_per_success"], 2), p[3],
+               f"{format_number(r['final_dist_median'], 3)} ± {format_number(r['final_dist_mad'], 3)}", p[4],
+               str(r["seeds"])]
+        cells.append(row if paper else [row[i] for i in OURS])
         records.append(_clean({"label": label, **r, **{f"paper_{c}": (pub[i] if pub else None)
                                                        for i, c in enumerate(COLUMNS)}}))
     seeds = min((r["seeds"] for r in summary.to_pylist()), default=0)
-    note = ("Paper: 50,000 steps, one seed, mean ± std. Ours: mean [95 % bootstrap CI] over seeds; Budget % = "
-            "queries per episode / 5; Cost-Adj. Return per 100 training episodes (scale differs from the paper's).")
+    note = ("Ours: mean [95 % bootstrap CI] over seeds; Budget % = queries per episode / 5; Cost-Adj. Return per "
+            "100 training episodes (scale differs from the paper's).")
+    if paper:
+        note = "Paper: 50,000 steps, one seed, mean ± std. " + note
+    if source == "replay":
+        note += (" Replay cells: success is each cell's own learner on held-out cubes (a replay estimate, not an "
+                 "online run); Budget %, Cost-Adj. Return and Queries / Success come from the logged stream with the "
+                 "cell's queried steps, so they vary by seed only through the queries ('every seed': the same in "
+                 "all).")
     if seeds < MIN_SEEDS_FOR_CI:
         note += f" {seeds} seed(s): intervals are rough or absent."
-    return Tables([Block(title, PAPER_COLUMNS, cells, records)], note)
+    columns = PAPER_COLUMNS if paper else tuple(PAPER_COLUMNS[i] for i in OURS)
+    return Tables([Block(title, columns, cells, records)], note)
+
+
+def online_table(runs_root: Any, campaign: str | None = None, paper: bool = True) -> Tables:
+    """Table 1 from the complete online runs of one cohort under ``runs_root`` (runs that differ in policy and
+    seed only, :mod:`~sparq_replay.cohorts`)."""
+    from sparq_replay.cohorts import choose
+    from sparq_replay.db import connect
+    from sparq_replay.paper import online_runs, summarise_online
+
+    cohort = choose(runs_root, campaign)
+    rows = online_runs(connect(runs_root), cohort.run_ids)
+    if not rows:
+        raise ValueError(f"the runs of {cohort.label} in {runs_root} have no evaluations")
+    return paper_table(summarise_online(rows), f"Table 1 from online runs in {runs_root}: {cohort.label}", paper)
+
+
+def frontier_table(folder: Any, paper: bool = True) -> Tables:
+    """Table 1 from a frontier's replay cells, one row per (policy, budget)."""
+    from sparq_replay.paper import frontier_for_table
+
+    return paper_table(frontier_for_table(folder), f"Table 1 from replay cells: {folder}", paper, source="replay")
+
+
+def runs_table(summaries: list[Any], title: str) -> Tables:
+    """One row per run (:class:`~sparq_replay.summary.RunSummary`): status, steps, training and held-out success,
+    queries."""
+    columns = ("run", "status", "steps", "train success", "held-out success", "queries")
+    cells = [[s.run_id, s.status, f"{s.steps_done}/{s.steps_target}", format_number(s.train_success),
+              format_number(s.eval_success), str(s.queries)] for s in summaries]
+    records = [_clean(dict(vars(s))) for s in summaries]
+    return Tables([Block(title, columns, cells, records)], "")
+
+
+def validation_tables(comparison: list[dict[str, Any]], ranks: list[dict[str, Any]]) -> Tables:
+    """``validate``'s terminal table (final outcome; replay - online paired by seed) and its rank lines."""
+    columns = ("replay", "cubes", "policy", "budget %", "online [95% CI]", "replay [95% CI]", "difference [95% CI]",
+               "verdict", "seeds")
+    rows = [r for r in comparison if r["outcome"] == "final"]
+    cells = [[r["replay"], r["cubes"], r["policy"], f"{r['budget_pct']:g}",
+              format_interval(r["online"], r["online_ci_low"], r["online_ci_high"]),
+              format_interval(r["replay_mean"], r["replay_ci_low"], r["replay_ci_high"]),
+              format_interval(r["diff"], r["diff_ci_low"], r["diff_ci_high"], signed=True), r["verdict"],
+              str(r["paired_seeds"])] for r in rows]
+    note = "\n".join(f"{r['replay']}, {r['cubes']} cubes, {r['budget_pct']:g} %: Kendall tau "
+                     f"{format_number(r['kendall_tau'], 2, signed=True)}; online {r['order_online']}; replay "
+                     f"{r['order_replay']}" for r in ranks if r["outcome"] == "final")
+    return Tables([Block("replay against online runs (final held-out success; replay - online paired by seed)",
+                         columns, cells, [_clean(r) for r in rows])], note)
+
+
+def ceiling_tables(results: list[Any]) -> Tables:
+    """``ceiling``'s table: per budget, random and the searched placement re-measured (non-causal)."""
+    columns = ("budget %", "labels", "random", "best - random", "final mean - random", "search best", "cells", "seeds")
+    cells = [[f"{r.budget_pct:g}", str(r.labels), format_interval(*r.random),
+              format_interval(*r.best_minus_random, signed=True), format_interval(*r.mean_minus_random, signed=True),
+              format_number(r.search_best, 2), str(r.cells), str(r.seeds)] for r in results]
+    records = [_clean({"budget_pct": r.budget_pct, "labels": r.labels, "random": r.random[0],
+                       "best_minus_random": r.best_minus_random[0], "mean_minus_random": r.mean_minus_random[0],
+                       "search_best": r.search_best, "cells": r.cells, "seeds": r.seeds}) for r in results]
+    return Tables([Block("searched placement ceiling (non-causal), measured again on fresh seeds", columns, cells,
+                         records)], "\n".join(r.sentence() for r in results))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 
 import pytest
@@ -74,10 +75,39 @@ def test_existing_run_is_not_overwritten(tiny_run):
     _one_line_error(result, "exists; pass --resume")
     result = runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--out", str(tiny_run.parent), "--resume"])
     assert result.exit_code == 0  # --resume leaves a complete run as it is
-    result = runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--out", str(tiny_run.parent), "--resume",
-                                 "--budget", "50"])
-    _one_line_error(result, "other settings")
     assert (tiny_run / "manifest.json").read_text() == before
+
+
+def test_a_changed_setting_under_one_name_is_refused_and_named(tmp_path, tiny_run):
+    """The same campaign name with another setting in its TOML: the run's folder is refused, naming the setting."""
+    shutil.copytree(tiny_run, tmp_path / tiny_run.name)
+    before = (tmp_path / tiny_run.name / "manifest.json").read_text()
+    edited = tmp_path / "tiny.toml"
+    edited.write_text(TINY_TOML.read_text().replace("batch_size = 32", "batch_size = 16"))
+    result = runner.invoke(app, ["collect", "--config", str(edited), "--runs", str(tmp_path), "--resume"])
+    _one_line_error(result, "learner.batch_size: 32 -> 16")
+    assert (tmp_path / tiny_run.name / "manifest.json").read_text() == before
+
+
+def test_two_budgets_into_one_runs_folder_are_two_runs(tmp_path):
+    """``--budget 5`` and then ``--budget 10`` of one policy and seed: two experiments, two run ids, both kept."""
+    base = ["collect", "--config", str(TINY_TOML), "--runs", str(tmp_path), "--steps", "40", "--seeds", "1"]
+    for budget in ("5", "10"):
+        result = runner.invoke(app, [*base, "--budget", budget])
+        assert result.exit_code == 0, result.output
+    names = sorted(p.name for p in tmp_path.iterdir() if (p / "manifest.json").exists())
+    assert names == ["tiny-n40-b10-random-s1", "tiny-n40-b5-random-s1"]
+    budgets = {n: json.loads((tmp_path / n / "manifest.json").read_text())["config"]["query"]["budget_pct"] for n in names}
+    assert budgets == {"tiny-n40-b10-random-s1": 10.0, "tiny-n40-b5-random-s1": 5.0}
+
+
+def test_seed_lists_and_ranges():
+    from sparq_replay.campaign import campaign_from, planned_runs
+
+    assert [s for _, s, _ in planned_runs(campaign_from(TINY_TOML, None, None, (0, 1, 2)))] == [0, 1, 2]
+    for bad, fragment in (("3-1", "a <= b"), ("0-2,1", "twice"), ("x", "not a seed"), ("-1", "not a seed")):
+        _one_line_error(runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--seeds", bad, "--runs", "nowhere"]),
+                        fragment)
 
 
 def test_other_schema_version_is_refused_on_resume(tmp_path, tiny_run):
@@ -99,6 +129,19 @@ def test_runs_lists_the_tiny_run(tiny_run):
 
 def test_runs_on_missing_folder(tmp_path):
     _one_line_error(runner.invoke(app, ["runs", "--out", str(tmp_path / "none")]), "no runs folder")
+    _one_line_error(runner.invoke(app, ["runs", "--runs", str(tmp_path)]), "no runs in")
+
+
+def test_the_runs_folder_comes_from_sparq_runs(tiny_run):
+    result = runner.invoke(app, ["runs"], env={"SPARQ_RUNS": str(tiny_run.parent), "COLUMNS": "200"})
+    assert result.exit_code == 0 and "tiny-random-s0" in result.output
+
+
+def test_old_spellings_work_with_a_notice(tiny_run):
+    done = subprocess.run([*console_script(), "runs", "--out", str(tiny_run.parent)], capture_output=True, text=True,
+                          env=script_env())
+    assert done.returncode == 0 and "tiny-random-s0" in done.stdout
+    assert "note: runs --out is deprecated" in done.stderr and "use --runs" in done.stderr
 
 
 def test_console_script_runs():

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import subprocess
 from pathlib import Path
 
 import duckdb
@@ -121,6 +122,47 @@ def test_table_on_known_counts(tmp_path):
     assert "0.900" in result.output and "12.6%" in result.output and "10.0%" in result.output
 
 
+def test_table_refuses_to_pool_runs_of_two_campaigns(tmp_path):
+    """Runs of two settings in one folder (here the default campaign at 5,000 steps and a 3,000-step one): the
+    table would average them as seeds; it refuses in one line and pools one campaign when told which."""
+    from sparq_replay.config import CampaignConfig, to_dict
+
+    _known_run(tmp_path, "k-random-s0", "random", 0, 0.8)
+    _known_run(tmp_path, "k-random-s1", "random", 1, 1.0)
+    other = tmp_path / "q-random-s2"
+    shutil.copytree(tmp_path / "k-random-s0", other)
+    m = json.loads((other / "manifest.json").read_text())
+    m.update(run_id="q-random-s2", seed=2, config=to_dict(CampaignConfig(name="quick", steps=3000)))
+    (other / "manifest.json").write_text(json.dumps(m))
+    result = runner.invoke(app, ["table", "--runs", str(tmp_path)])
+    assert result.exit_code == 2 and "2 different settings" in result.output and "--campaign" in result.output
+    result = runner.invoke(app, ["table", "--runs", str(tmp_path), "--campaign", "default"], env={"COLUMNS": "250"})
+    assert result.exit_code == 0, result.output
+    assert "default (5000 steps" in result.output and "2 runs" in result.output and "0.900" in result.output
+    assert runner.invoke(app, ["table", "--runs", str(tmp_path), "--campaign", "nope"]).exit_code == 2
+
+
+def test_commands_that_find_nothing_say_so(tmp_path, tiny_frontier):
+    from .conftest import console_script, script_env
+
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "README.md").write_text("# not a run\n")
+    for args, fragment in ((["check", "README.md"], "nothing was checked"),
+                           (["check", str(tmp_path / "empty")], "nothing was checked"),
+                           (["sql", "SELECT count(*) FROM steps", "--runs", str(tmp_path / "a"), "--results",
+                             str(tmp_path / "b")], "no runs folder"),
+                           (["table", "--runs", str(tmp_path / "empty")], "no complete online runs"),
+                           (["plots", "--runs", str(tmp_path / "empty")], "no complete online runs")):
+        done = subprocess.run([*console_script(), *args], capture_output=True, text=True, env=script_env(),
+                              cwd=tmp_path if args[0] == "check" and args[1] == "README.md" else None)
+        lines = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and len(lines) == 1 and fragment in lines[0], (args, done.stderr)
+    results, _ = tiny_frontier
+    con = connect(tmp_path / "none", results)
+    n = con.execute("SELECT count(*) FROM summary WHERE frontier_id = 'frontier-tiny'").fetchone()[0]
+    assert n == len(pq.read_table(results / "frontier-tiny" / "summary.parquet"))
+
+
 def test_table_through_a_pipe_holds_every_number_and_every_format_parses(tmp_path):
     """``sparq-replay table > file``: stdout is not a terminal; no cell is cut to fit 80 columns."""
     import csv
@@ -144,13 +186,16 @@ def test_table_through_a_pipe_holds_every_number_and_every_format_parses(tmp_pat
     records = json.loads(run("--format", "json").stdout)
     assert records[0]["policy"] == "random" and records[0]["seeds"] == 2
     bad = run("--format", "xml")
-    assert bad.returncode == 2 and bad.stderr.startswith("error: --format") and len(bad.stderr.splitlines()) == 1
+    assert bad.returncode == 2 and bad.stderr.startswith("error: Invalid value for '--format'") and len(bad.stderr.splitlines()) == 1
 
 
 def test_table_from_frontier_and_plots(tiny_frontier, runs_root, tmp_path):
     results, _ = tiny_frontier
     result = runner.invoke(app, ["table", "--from-frontier", str(results / "frontier-tiny")], env={"COLUMNS": "250"})
-    assert result.exit_code == 0 and "hindsight @ 20% (not online)" in result.output
+    assert result.exit_code == 0 and "hindsight @ 20 % of steps (not online)" in result.output
+    assert "Replay cells" in result.output and "(every seed)" not in result.output  # one seed: nothing to say
+    narrow = runner.invoke(app, ["table", "--frontier", str(results / "frontier-tiny")], env={"COLUMNS": "100"})
+    assert narrow.exit_code == 0 and "…" not in narrow.output and "paper" not in narrow.output.split("\n")[1]
     assert runner.invoke(app, ["table", "--from-frontier", str(tmp_path)]).exit_code == 2
     result = runner.invoke(app, ["plots", "--runs", str(runs_root), "--out", str(tmp_path / "figs")])
     assert result.exit_code == 0, result.output

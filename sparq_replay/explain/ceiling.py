@@ -33,8 +33,9 @@ from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.querying.gate import budget_queries
 from sparq_replay.querying.offline import PLACEMENT
 from sparq_replay.replay.cell import CellResult, CellSpec
+from sparq_replay.replay.frontier import validate_budgets
 from sparq_replay.replay.runner import CellRunner
-from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.stats import judge, mean_ci
 
 TIME_BINS = 10
@@ -209,3 +210,15 @@ def search(plan: CeilingPlan, log: ReplayLog, runner: CellRunner, folder: Path,
 def default_folder(run_id: str, budget_pct: float, root: Path = Path("results")) -> Path:
     """Where the search of run ``run_id`` at one budget goes unless told otherwise."""
     return root / f"ceiling-{run_id}" / f"b{budget_pct:g}"
+
+
+def plan_ceilings(log: Path | None, runs_root: Path, results: Path, out: Path | None, budgets: tuple[float, ...],
+                  check_seeds: int, **settings: Any) -> tuple[list[tuple[CeilingPlan, Path]], ReplayLog]:
+    """What ``sparq-replay ceiling`` asks, checked: one search per budget and its folder (``out/b<budget>``, or
+    ``ceiling-<log run>/b<budget>`` under ``results``), and the log."""
+    validate_budgets(budgets)
+    log_dir, replay_log = resolve_log(log, runs_root)
+    run_id = replay_log.run.manifest.run_id
+    plans = [CeilingPlan.for_log(log_dir, replay_log, b, check_seeds, **settings) for b in budgets]
+    return [(p, Path(out) / f"b{p.budget_pct:g}" if out else default_folder(run_id, p.budget_pct, results))
+            for p in plans], replay_log

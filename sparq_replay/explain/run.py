@@ -34,11 +34,12 @@ from sparq_replay.replay.frontier import (
     FrontierStore,
     default_folder,
     read_record,
+    resolve_seeds,
     run_unfinished,
-    seeds_from,
+    validate_budgets,
 )
 from sparq_replay.replay.runner import CellRunner
-from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.report import Finding, write_report
 
 ProgressCallback = Callable[[str, int, int], None]
@@ -73,17 +74,40 @@ def default_out(run_id: str, root: Path = RESULTS_ROOT) -> Path:
 
 
 def resolve_options(log_dir: Path, log: ReplayLog, frontier: Path | None, out: Path | None,
-                    budgets: tuple[float, ...] | None, seeds: int, **settings: Any) -> ExplainOptions:
-    """The explainer's options with every default resolved: the frontier folder (the log's default one if it
-    exists), the report folder, the budgets (the frontier's, else 5, 10, 20) and the seeds (from the log's)."""
+                    budgets: tuple[float, ...] | None, seeds: int | tuple[int, ...], results: Path = RESULTS_ROOT,
+                    **settings: Any) -> ExplainOptions:
+    """The explainer's options with every default resolved: the frontier folder (the log's default one under
+    ``results`` if it exists), the report folder, the budgets (the frontier's, else 5, 10, 20) and the seeds (the
+    ones given, or that many from the log's)."""
     run_id = log.run.manifest.run_id
-    if frontier is None and (default_folder(run_id) / RECORD).exists():
-        frontier = default_folder(run_id)
+    if frontier is None and (default_folder(run_id, results) / RECORD).exists():
+        frontier = default_folder(run_id, results)
     record = read_record(frontier) if frontier is not None else None
     if budgets is None:
         budgets = tuple(float(b) for b in record["budgets"]) if record else (5.0, 10.0, 20.0)
-    return ExplainOptions(log=Path(log_dir), out=out or default_out(run_id), frontier=frontier,
-                          seeds=seeds_from(log.run.manifest.seed, seeds), requested=budgets, **settings)
+    return ExplainOptions(log=Path(log_dir), out=out or default_out(run_id, results), frontier=frontier,
+                          seeds=resolve_seeds(log.run.manifest.seed, seeds), requested=budgets, **settings)
+
+
+def plan_explain(log: Path | None, runs_root: Path, results: Path, frontier: Path | None, out: Path | None,
+                 budgets: tuple[float, ...] | None, seeds: int | tuple[int, ...], scenarios: str = "",
+                 sweep: str = "", **settings: Any) -> tuple[ExplainOptions, ReplayLog]:
+    """What ``sparq-replay explain`` asks, checked: the log, the scenarios (comma-separated keys) and sweep axes
+    (comma-separated, or 'all'), and the options with their defaults resolved."""
+    keys = tuple(k for k in scenarios.split(",") if k)
+    unknown = [k for k in keys if k not in SCENARIOS and k not in ONLINE_SCENARIOS]
+    if unknown:
+        raise ValueError(f"unknown scenario {unknown[0]!r} (known: {', '.join([*SCENARIOS, *ONLINE_SCENARIOS])})")
+    axes = tuple(AXES) if sweep == "all" else tuple(a for a in sweep.split(",") if a)
+    unknown = [a for a in axes if a not in AXES]
+    if unknown:
+        raise ValueError(f"unknown sweep axis {unknown[0]!r} (known: {', '.join(AXES)}, or all)")
+    if budgets is not None:
+        validate_budgets(budgets)
+    log_dir, replay_log = resolve_log(log, runs_root)
+    opts = resolve_options(log_dir, replay_log, frontier, out, budgets, seeds, results, scenarios=keys, sweep=axes,
+                           **settings)
+    return opts, replay_log
 
 
 def _store(opts: ExplainOptions, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...]) -> FrontierStore:
@@ -167,5 +191,15 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
     return ExplainReport(write_report(findings, opts.out, "Why does Random do so well here?", preamble), findings)
 
 
-__all__ = ["AXES", "ONLINE_SCENARIOS", "SCENARIOS", "ExplainOptions", "ExplainReport", "default_out", "explain",
-           "label_grid", "resolve_options"]
+__all__ = [
+    "AXES",
+    "ONLINE_SCENARIOS",
+    "SCENARIOS",
+    "ExplainOptions",
+    "ExplainReport",
+    "default_out",
+    "explain",
+    "label_grid",
+    "plan_explain",
+    "resolve_options",
+]

@@ -103,13 +103,17 @@ class CellSpec:
 
     @property
     def cell_id(self) -> str:
-        """Stable folder name of the cell."""
+        """Stable folder name of the cell, carrying every setting that changes its result but the log (a results
+        folder holds the cells of one log): policy, budget, seed, held-out cubes, evaluations, SPARQ's tuning when
+        not the default, replay mode when not the default, and a placement's digest."""
         mode = "" if self.replay == "logged" else f"-{self.replay}"
+        tuning = "" if self.sparq_tuning == "rate" else f"-t{self.sparq_tuning}"
         mask = ""
         if self.placement:
             digest = hashlib.blake2b(np.asarray(self.placement, dtype=np.int64).tobytes(), digest_size=6).hexdigest()
             mask = f"-m{digest}"
-        return safe_name(f"{self.policy}-b{self.budget_pct:g}-s{self.seed}{mode}{mask}")
+        evals = f"-e{self.eval_episodes}x{self.curve_points}"
+        return safe_name(f"{self.policy}-b{self.budget_pct:g}-s{self.seed}{evals}{tuning}{mode}{mask}")
 
 
 @dataclass(frozen=True)

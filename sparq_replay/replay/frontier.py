@@ -15,6 +15,7 @@ where it stopped and ends with the same tables.
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +24,7 @@ from typing import Any
 import pyarrow as pa
 
 from sparq_replay import faults
-from sparq_replay.config import to_dict
+from sparq_replay.config import settings_diff, to_dict
 from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords, IntegrityError
@@ -31,7 +32,7 @@ from sparq_replay.log.manifest import now
 from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
-from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.stats import MIN_SEEDS_FOR_CI, mean_ci, pareto_mask
 
 DEFAULT_POLICIES = ("no_oracle", "random", "always", "sparq", "uncertainty", "hindsight")
@@ -39,6 +40,8 @@ BUDGET_FREE = ("no_oracle",)
 RECORD = "frontier.json"
 """A results folder's record of what was asked (read only by :func:`read_record`)."""
 RESULTS_ROOT = Path("results")
+#: The record's settings that a reused folder must share (the cells' ids carry the rest).
+COMPARED = ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning", "replay")
 
 
 class FrontierError(ValueError):
@@ -75,15 +78,28 @@ class FrontierPlan:
         return d
 
     @classmethod
-    def for_log(cls, log_dir: Path, log: ReplayLog, budgets: tuple[float, ...], policies: tuple[str, ...], seeds: int,
-                **settings: Any) -> FrontierPlan:
-        """The plan over a log with ``seeds`` seeds per cell: s0, s0 + 1, ... from the log's own seed s0."""
-        return cls(str(Path(log_dir).resolve()), budgets, policies, seeds_from(log.run.manifest.seed, seeds), **settings)
+    def for_log(cls, log_dir: Path, log: ReplayLog, budgets: tuple[float, ...], policies: tuple[str, ...],
+                seeds: int | tuple[int, ...], **settings: Any) -> FrontierPlan:
+        """The plan over a log with the seeds given, or that many seeds per cell: s0, s0 + 1, ... from the log's
+        own seed s0."""
+        return cls(str(Path(log_dir).resolve()), budgets, policies, resolve_seeds(log.run.manifest.seed, seeds),
+                   **settings)
 
 
 def seeds_from(first: int, count: int) -> tuple[int, ...]:
     """``count`` consecutive seeds from ``first``."""
     return tuple(first + k for k in range(count))
+
+
+def resolve_seeds(first: int, seeds: int | tuple[int, ...]) -> tuple[int, ...]:
+    """The seeds asked: a tuple as given, or a count of consecutive seeds from ``first`` (a log's own seed)."""
+    if isinstance(seeds, int):
+        if seeds < 1:
+            raise FrontierError(f"give at least one seed, got {seeds}")
+        return seeds_from(first, seeds)
+    if not seeds:
+        raise FrontierError("give at least one seed")
+    return tuple(seeds)
 
 
 def default_folder(run_id: str, root: Path = RESULTS_ROOT) -> Path:
@@ -117,6 +133,25 @@ def validate_budgets(budgets: tuple[float, ...]) -> tuple[float, ...]:
     return budgets
 
 
+def plan_frontier(log: Path | None, runs_root: Path, results: Path, budgets: tuple[float, ...],
+                  policies: tuple[str, ...], seeds: int | tuple[int, ...], out: Path | None = None,
+                  force: bool = False, **settings: Any) -> FrontierStore:
+    """What ``sparq-replay frontier`` asks, checked and opened: the log (``log``, or the newest no_oracle run under
+    ``runs_root``), the plan, and its results folder (``out``, or ``frontier-<log run>`` under ``results``)."""
+    from sparq_replay.querying.registry import resolve
+
+    validate_budgets(budgets)
+    for p in policies:
+        resolve(p)
+    log_dir, replay_log = resolve_log(log, runs_root)
+    replay = settings.get("replay", "logged")
+    if replay != "logged" and not replay_log.has_state:
+        raise FrontierError(f"--replay {replay} needs a log with the pre-attempt state (schema 2); {log_dir} is "
+                            f"version {replay_log.run.manifest.schema_version}")
+    plan = FrontierPlan.for_log(log_dir, replay_log, budgets, policies, seeds, **settings)
+    return FrontierStore(out or default_folder(replay_log.run.manifest.run_id, results), plan, replay_log, force=force)
+
+
 class FrontierStore:
     """The results folder: plan record, finished cells, assembled tables."""
 
@@ -124,20 +159,30 @@ class FrontierStore:
                  record: bool = True) -> None:
         self.folder = Path(folder)
         self.plan = plan
+        self.log_run_id = log.run.manifest.run_id
         # One writer per results folder, held while this store lives (released with the process at the latest).
         lock.acquire(lock.folder_lock(self.folder), f"results folder {self.folder}")
         record_data = {"log": plan.log, "log_run_id": log.run.manifest.run_id, **plan.settings()}
         meta = self.folder / RECORD
-        if meta.exists() and not force:
+        if meta.exists():
             old = read_record(self.folder)
-            if any(old.get(k, "logged" if k == "replay" else None) != record_data[k]
-                   for k in ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning", "replay")):
-                raise FrontierError(f"{self.folder} holds a frontier of other settings (log "
-                                    f"{old.get('log_run_id')}); use another --out or --force")
+            differ = settings_diff({k: old.get(k, "logged" if k == "replay" else None) for k in COMPARED},
+                                   {k: record_data[k] for k in COMPARED})
+            if differ and not force:
+                raise FrontierError(f"{self.folder} holds a frontier of other settings ({'; '.join(differ)}); use "
+                                    "another --out, or --force to replace it")
+            if differ:
+                self._clear()
         (self.folder / "cells").mkdir(parents=True, exist_ok=True)
         self.records = FolderRecords(self.folder)
         if record or not meta.exists():  # a guest plan (the explainer's) adds cells, not its own record
             write_json(meta, {**record_data, "updated": now()})
+
+    def _clear(self) -> None:
+        """Remove what the folder holds of an earlier frontier (``--force``): its record, cells and tables."""
+        for name in (RECORD, "checksums.json", *(f"{t}.parquet" for t in (*RESULT_TABLES, "summary"))):
+            (self.folder / name).unlink(missing_ok=True)
+        shutil.rmtree(self.folder / "cells", ignore_errors=True)
 
     def _path(self, spec: CellSpec, table: str) -> Path:
         return self.folder / "cells" / f"{spec.cell_id}.{table}.parquet"

@@ -14,7 +14,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from sparq_replay.log.integrity import FolderRecords, IntegrityError
-from sparq_replay.replay.frontier import FrontierStore
+from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierStore
 from sparq_replay.validate.plan import default_folder
 
 BIAS_COLUMNS = ("validated_bias", "validated_bias_ci_low", "validated_bias_ci_high", "validated_seeds",
@@ -57,11 +57,11 @@ def attach_bias(summary: pa.Table, folder: Path, replay: str) -> pa.Table:
     return pa.Table.from_pylist(rows, schema=schema)
 
 
-def validation_of(run_id: str, given: Path | None = None) -> Path | None:
+def validation_of(run_id: str, given: Path | None = None, results: Path = RESULTS_ROOT) -> Path | None:
     """The validation folder a frontier of run ``run_id`` carries: ``given`` (which must be one), else the default
-    folder of that log if it holds a finished validation, else None."""
+    folder of that log under ``results`` if it holds a finished validation, else None."""
     if given is None:
-        found = default_folder(run_id)
+        found = default_folder(run_id, results)
         return found if (found / "summary.parquet").is_file() else None
     if not (Path(given) / "summary.parquet").is_file():
         raise ValidationReadError(f"--validation {given} is not a validation folder (no summary.parquet)")

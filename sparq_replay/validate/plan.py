@@ -33,7 +33,7 @@ from sparq_replay.online import OnlineRun
 from sparq_replay.querying.registry import reads_progress, require_online
 from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.replay.cell import REPLAY_MODES
-from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierPlan, seeds_from
+from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierPlan, resolve_seeds
 from sparq_replay.replay.stream import ReplayLog
 
 CUBES = ("log", "fresh")
@@ -65,13 +65,14 @@ class ValidationPlan:
     """Online runs on fresh cubes at these budgets only (empty: every budget)."""
 
     @classmethod
-    def for_log(cls, log_dir: Path, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...], seeds: int,
-                **settings: Any) -> ValidationPlan:
-        """Seeds s0 + 1, ..., s0 + N from the log's seed s0, so that no fresh cube sequence is the log's."""
+    def for_log(cls, log_dir: Path, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...],
+                seeds: int | tuple[int, ...], **settings: Any) -> ValidationPlan:
+        """The seeds given, or that many: s0 + 1, ..., s0 + N from the log's seed s0, so that no fresh cube
+        sequence is the log's."""
         manifest = log.run.manifest
         cube_seed = cube_seed_of(log.config, manifest.seed)
         plan = cls(str(Path(log_dir).resolve()), manifest.run_id, cube_seed, policies, budgets,
-                   seeds_from(manifest.seed + 1, seeds), **settings)
+                   resolve_seeds(manifest.seed + 1, seeds), **settings)
         return plan.check(log)
 
     def check(self, log: ReplayLog) -> ValidationPlan:
