@@ -80,9 +80,9 @@ def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, t
 
 
 def test_ctrl_c_marks_the_run_interrupted_and_resume_finishes(tmp_path):
-    cmd = [*console_script(), "collect", "--config", str(TINY_TOML), "--out", str(tmp_path), "--steps", "200"]
+    cmd = [*console_script(), "collect", "--config", str(TINY_TOML), "--runs", str(tmp_path), "--steps", "200"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=script_env())
-    run_dir = tmp_path / "tiny-random-s0"
+    run_dir = tmp_path / "tiny-n200-random-s0"  # --steps names itself in the id
     deadline = time.time() + 120
     while time.time() < deadline and not list((run_dir / "steps").glob("chunk-*.parquet")):
         time.sleep(0.05)

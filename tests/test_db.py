@@ -186,7 +186,8 @@ def test_table_through_a_pipe_holds_every_number_and_every_format_parses(tmp_pat
     records = json.loads(run("--format", "json").stdout)
     assert records[0]["policy"] == "random" and records[0]["seeds"] == 2
     bad = run("--format", "xml")
-    assert bad.returncode == 2 and bad.stderr.startswith("error: Invalid value for '--format'") and len(bad.stderr.splitlines()) == 1
+    assert bad.returncode == 2 and bad.stderr.startswith("error: Invalid value for '--format'")
+    assert len(bad.stderr.splitlines()) == 1
 
 
 def test_table_from_frontier_and_plots(tiny_frontier, runs_root, tmp_path):
