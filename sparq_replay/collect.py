@@ -8,6 +8,7 @@ Both branches land in the ``steps`` table, so a replay can evaluate any other qu
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import math
 import shutil
@@ -24,7 +25,7 @@ import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sparq_replay import checkpoint, faults
-from sparq_replay.config import CampaignConfig, from_dict, safe_name, settings_diff, to_dict
+from sparq_replay.config import RUN_LIST_FIELDS, CampaignConfig, from_dict, safe_name, settings_diff, to_dict
 from sparq_replay.evaluate import Evaluator
 from sparq_replay.gated_sac import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.lock import locked, run_lock
@@ -270,12 +271,16 @@ class OnlineSession:
 
 
 def _same_config(recorded: dict[str, Any], config: CampaignConfig) -> bool:
-    """Whether a manifest's config is ``config``: read back, so that a field added since the run was made (absent
-    from its manifest, at its default in ``config``) does not stop a resume."""
+    """Whether a manifest's config is ``config`` in every setting a run's result depends on: read back, so that a
+    field added since the run was made (absent from its manifest, at its default in ``config``) does not stop a
+    resume, and compared without the campaign's lists of policies and seeds (a run collected alone, with
+    ``--policy P --seeds S``, is the same run as that policy and seed of the whole campaign)."""
     try:
-        return from_dict(CampaignConfig, recorded, "manifest config") == config
+        old = from_dict(CampaignConfig, recorded, "manifest config")
     except (ValueError, TypeError):  # a key this version does not know: not the same settings
         return False
+    same_lists = {f: getattr(config, f) for f in RUN_LIST_FIELDS}
+    return dataclasses.replace(old, **same_lists) == config
 
 
 def _differences(old: Manifest, config: CampaignConfig, policy: str) -> str:
@@ -286,7 +291,7 @@ def _differences(old: Manifest, config: CampaignConfig, policy: str) -> str:
         recorded = to_dict(from_dict(CampaignConfig, old.config, "manifest config"))
     except (ValueError, TypeError):
         return "a config this version cannot read"
-    differ = settings_diff(recorded, to_dict(config))
+    differ = [d for d in settings_diff(recorded, to_dict(config)) if d.split(":")[0] not in RUN_LIST_FIELDS]
     return "; ".join(differ[:4]) + (f"; and {len(differ) - 4} more" if len(differ) > 4 else "")
 
 

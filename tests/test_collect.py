@@ -173,3 +173,4 @@ def test_a_manifest_without_a_field_added_since_is_the_same_config():
     assert not _same_config(older, dataclasses.replace(config, env=dataclasses.replace(config.env, shaping_scale=2.0)))
     assert not _same_config({**recorded, "from_the_future": 1}, config)
     assert not _same_config({**recorded, "steps": 241}, config)
+    assert _same_config({**recorded, "policies": ["no_oracle"], "seeds": [7]}, config)  # which runs, not how

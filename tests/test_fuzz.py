@@ -64,7 +64,7 @@ def test_every_option_parser_answers_in_one_line(command, data, tmp_path_factory
     if command in ("frontier", "validate", "explain"):
         argv += ["--log", missing]
     elif command == "collect":
-        argv += ["--resume", "--force", "--out", missing]  # refused after parsing, before any run starts
+        argv += ["--resume", "--force", "--runs", missing]  # refused after parsing, before any run starts
     elif command == "table":
         argv += ["--runs", missing]
     else:

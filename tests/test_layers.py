@@ -19,12 +19,13 @@ FLOORS: dict[str, int] = {
     "sparq_replay": 0, "config": 0, "faults": 0, "stats": 0, "bars": 0, "metrics": 0, "pool": 0,
     "log": 1, "querying": 1, "sim": 1,
     "oracle": 2, "evaluate": 2, "gated_sac": 2, "checkpoint": 2, "summary": 2, "export": 2, "report": 2,
-    "cluster": 2,
-    "collect": 3, "learners": 3,
-    "online": 4, "campaign": 4, "replay": 4,
-    "validate": 5, "explain": 5,
-    "db": 6, "paper": 7, "tables": 8, "charts": 8,
-    "cli_support": 9, "cli": 10, "__main__": 11,
+    "cluster": 2, "cohorts": 2,
+    "step_log": 3, "learners": 3,
+    "collect": 4,
+    "online": 5, "campaign": 5, "replay": 5,
+    "validate": 6, "explain": 6,
+    "db": 7, "paper": 8, "tables": 9, "charts": 9,
+    "cli_support": 10, "cli": 11, "__main__": 12,
 }
 
 
@@ -87,4 +88,4 @@ def test_the_walk_reports_upward_sideways_and_private_imports(tmp_path):
     as_log = _violations(probe, "sparq_replay.log.probe")
     assert len(as_log) == 3 and "private sparq_replay.log.atomic._x" in as_log[1]  # up, private, up
     as_explain = _violations(probe, "sparq_replay.explain.probe")
-    assert len(as_explain) == 2 and "validate.plan (floor 5) from floor 5" in as_explain[1]  # private, sideways
+    assert len(as_explain) == 2 and "validate.plan (floor 6) from floor 6" in as_explain[1]  # private, sideways

@@ -138,7 +138,7 @@ def test_frontier_cli_on_ray_local_killed_and_rerun_gives_the_same_cells(tiny_no
     """The CLI path end to end, on a cluster it starts itself: the driver SIGKILLed while it writes the 3rd cell,
     then the same command again; the cells equal the local runner's and the folder passes ``check``."""
     cmd = [*console_script(), "frontier", "--log", str(tiny_no_oracle_run), "--budgets", "10", "--policy",
-           "random,sparq", "--seeds", "2", "--curve-points", "1", "--eval-episodes", "3", "--out", str(tmp_path),
+           "random,sparq", "--n-seeds", "2", "--curve-points", "1", "--eval-episodes", "3", "--out", str(tmp_path),
            "--ray", "local"]
     killed = subprocess.run(cmd, capture_output=True, text=True, env={**script_env(), ENV: "cell:3"}, timeout=600)
     assert killed.returncode == -9, killed.stderr[-2000:]
@@ -146,7 +146,7 @@ def test_frontier_cli_on_ray_local_killed_and_rerun_gives_the_same_cells(tiny_no
     done = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     rows = pq.read_table(tmp_path / "frontier.parquet").to_pylist()
-    cell_id = lambda r: CellSpec(r["policy"], r["budget_pct"], r["seed"], "").cell_id  # noqa: E731
+    cell_id = lambda r: CellSpec(r["policy"], r["budget_pct"], r["seed"], "", 1, 3).cell_id  # noqa: E731
     assert _rows({cell_id(r): r for r in rows}) == local_rows
     assert check_paths([tmp_path]).sound
 

@@ -269,3 +269,25 @@ def test_a_results_folder_has_one_writer(tiny_no_oracle_run, tmp_path):
                            "--eval-episodes", "1"], capture_output=True, text=True, env=script_env(), timeout=120)
     assert proc.returncode == 2 and "another sparq-replay process" in proc.stderr, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and not list((folder / "cells").iterdir())
+
+
+def test_frontier_with_another_setting_is_refused_by_name_and_force_replaces(tiny_no_oracle_run, tmp_path):
+    """A folder of rate-tuned SPARQ cells asked again with ``--sparq-tuning fixed``: refused, naming the setting;
+    ``--force`` replaces the folder (before, it kept the old SPARQ cells and recorded 'fixed')."""
+    import json
+
+    out = tmp_path / "res"
+    base = ["frontier", "--log", str(tiny_no_oracle_run), "--budgets", "5", "--policy", "sparq", "--n-seeds", "1",
+            "--out", str(out), "--jobs", "1", "--curve-points", "1", "--eval-episodes", "2"]
+    assert runner.invoke(app, base).exit_code == 0
+    first = sorted(p.name for p in (out / "cells").iterdir())
+    refused = runner.invoke(app, [*base, "--sparq-tuning", "fixed"])
+    assert refused.exit_code == 2 and "sparq_tuning: 'rate' -> 'fixed'" in refused.output
+    assert sorted(p.name for p in (out / "cells").iterdir()) == first
+    replaced = runner.invoke(app, [*base, "--sparq-tuning", "fixed", "--force"])
+    assert replaced.exit_code == 0, replaced.output
+    cells = sorted(p.name for p in (out / "cells").iterdir())
+    assert cells and not set(cells) & set(first) and all("-tfixed" in c for c in cells)
+    assert json.loads((out / "frontier.json").read_text())["sparq_tuning"] == "fixed"
+    row = pq.read_table(out / "frontier.parquet").to_pylist()[0]
+    assert row["sparq_cooldown"] == load_replay_log(tiny_no_oracle_run).config.query.cooldown  # the log's C

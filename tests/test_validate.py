@@ -115,10 +115,13 @@ def test_bad_requests_are_one_line_errors(tiny_no_oracle_run, tmp_path):
 def test_a_frontier_carries_the_bias_its_validation_measured(validation, tmp_path):
     from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier
     from sparq_replay.tables import frontier_tables
+    from sparq_replay.validate.bias import attach_to_frontier
 
     log, plan, folder, result = validation
     fplan = FrontierPlan(plan.log, (20.0,), ("random", "always"), (0,), curve_points=1, eval_episodes=2)
-    _, summary = run_frontier(FrontierStore(tmp_path / "f", fplan, log), LocalRunner(1), validation=folder)
+    store = FrontierStore(tmp_path / "f", fplan, log)
+    _, summary = run_frontier(store, LocalRunner(1))
+    summary = attach_to_frontier(store, summary, folder)
     rows = {(r["policy"], r["budget_pct"]): r for r in summary.to_pylist()}
     (measured,) = [c for c in result.comparison if (c["replay"], c["cubes"], c["outcome"], c["policy"])
                    == ("logged", "log", "final", "random")]

@@ -1,0 +1,105 @@
+"""The README's runnable commands, run as shown (with tiny settings where they would be long).
+
+Every fenced block marked ``<!-- runnable (...) -->`` is run: the first (the main job) in a fresh folder with the
+shipped campaigns made tiny, every later one in a fresh copy of the folder the main job left, as a user on a fresh
+clone would. The rewriting only shrinks sizes (steps, seeds, held-out cubes); the commands, their options and the
+paths they read are the README's.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import duckdb
+import pytest
+
+from .conftest import TINY_TOML, console_script, script_env
+
+ROOT = Path(__file__).resolve().parents[1]
+MARK = "<!-- runnable (tests/test_readme_commands.py) -->"
+
+
+def runnable_blocks() -> list[tuple[str, list[str]]]:
+    """(language, lines) of every marked fenced block, in README order."""
+    lines = (ROOT / "README.md").read_text().splitlines()
+    blocks = []
+    for i, line in enumerate(lines):
+        if line.strip() == MARK:
+            lang = lines[i + 1].strip().removeprefix("```")
+            end = next(j for j in range(i + 2, len(lines)) if lines[j].startswith("```"))
+            blocks.append((lang, lines[i + 2:end]))
+    return blocks
+
+
+SMALL = [  # (pattern, replacement): sizes only
+    (r"--steps \d+", "--steps 60"),
+    (r"--n-seeds \d+", "--n-seeds 1"),
+]
+FRONTIER_SMALL = " --n-seeds 1 --curve-points 1 --eval-episodes 2"
+
+
+def shell_command(line: str) -> str:
+    """One README line as this test runs it: the installed console script and interpreter, tiny sizes."""
+    cmd = line.split(" # ")[0].strip()
+    cmd = cmd.replace("python3 -m venv .venv && .venv/bin/pip install -e . && ", "")  # installed already
+    script = console_script()[0]
+    cmd = re.sub(r"(\.venv/bin/)?sparq-replay ", f"{script} ", cmd)
+    cmd = re.sub(r"^python ", f"{sys.executable} ", cmd)
+    for pattern, repl in SMALL:
+        cmd = re.sub(pattern, repl, cmd)
+    parts = cmd.split(" && ")
+    parts = [p + FRONTIER_SMALL if f"{script} frontier" in p and "--n-seeds" not in p else p for p in parts]
+    return " && ".join(parts)
+
+
+def tiny_campaigns(folder: Path) -> None:
+    """The shipped campaigns, each with the tiny test campaign's sizes under its own name and policies."""
+    shutil.copytree(ROOT / "campaigns", folder / "campaigns")
+    tiny = TINY_TOML.read_text()
+    for name, policies in (("quick", '["no_oracle"]'), ("paper", '["no_oracle", "random", "always", "sparq"]')):
+        text = tiny.replace('name = "tiny"', f'name = "{name}"').replace('policies = ["random"]', f"policies = {policies}")
+        text = text.replace("steps = 240", "steps = 110").replace("episodes = 4", "episodes = 2")
+        (folder / "campaigns" / f"{name}.toml").write_text(text)
+
+
+@pytest.fixture(scope="module")
+def after_main_job(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("readme") / "clone"
+    folder.mkdir()
+    tiny_campaigns(folder)
+    lang, lines = runnable_blocks()[0]
+    assert lang == "bash" and "frontier" in lines[0], "the first runnable block is the main job"
+    for line in lines:
+        _run(line, folder)
+    return folder
+
+
+def _run(line: str, cwd: Path) -> None:
+    done = subprocess.run(shell_command(line), shell=True, cwd=cwd, capture_output=True, text=True,
+                          env={**script_env(), "COLUMNS": "200"}, timeout=600)
+    assert done.returncode == 0, f"README command failed: {line}\n{done.stderr[-2000:]}"
+
+
+def test_there_are_runnable_blocks():
+    assert len(runnable_blocks()) >= 4
+
+
+@pytest.mark.parametrize("index", range(1, len(runnable_blocks())))
+def test_a_readme_block_runs_after_the_main_job(index, after_main_job, tmp_path):
+    lang, lines = runnable_blocks()[index]
+    folder = tmp_path / "clone"
+    shutil.copytree(after_main_job, folder)
+    if lang == "sql":
+        con = duckdb.connect()
+        with pytest.MonkeyPatch.context() as mp:
+            mp.chdir(folder)
+            assert con.execute("\n".join(lines)).fetchall(), "the README's SQL returned no rows"
+        return
+    assert lang == "bash"
+    for line in lines:
+        if line.strip() and not line.startswith("#"):
+            _run(line, folder)
