@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 
 from sparq_replay.db import read_sql
 from sparq_replay.metrics import budget_metrics
-from sparq_replay.stats import mean_ci
+from sparq_replay.stats import grouped, mean_ci
 
 #: Table 1 of the paper (50k steps, one seed): success, budget %, cost-adjusted return, queries/success, dist.
 PUBLISHED: dict[str, tuple[float, float, float, float, float]] = {
@@ -42,11 +42,8 @@ def online_runs(con: duckdb.DuckDBPyConnection, run_ids: tuple[str, ...] | None 
 
 def summarise_online(rows: list[dict[str, Any]]) -> pa.Table:
     """Mean and 95 % bootstrap CI over seeds, per policy (the rows of one cohort: runs that differ in seed only)."""
-    by_policy: dict[str, list[dict[str, Any]]] = {}
-    for r in rows:
-        by_policy.setdefault(r["policy"], []).append(r)
     out = []
-    for policy, runs in sorted(by_policy.items()):
+    for (policy,), runs in grouped([{k: v for k, v in r.items() if k != "config_json"} for r in rows], ("policy",)):
         s: dict[str, Any] = {"policy": policy, "seeds": len(runs), "steps": runs[0]["steps"]}
         for m in (*COLUMNS, "final_dist_mad", "budget_pct_steps"):
             s[m], s[f"{m}_ci_low"], s[f"{m}_ci_high"] = mean_ci([r[m] for r in runs])

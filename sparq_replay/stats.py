@@ -179,3 +179,18 @@ def replay_verdict(low: float, high: float) -> ReplayVerdict:
     if math.isnan(low) or math.isnan(high):
         return "too few seeds"
     return "optimistic" if low > 0 else "pessimistic" if high < 0 else "agrees"
+
+
+def grouped(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> list[tuple[tuple[Any, ...], list[dict[str, Any]]]]:
+    """The rows grouped by ``keys`` (polars), groups in key order, rows in their order within each group."""
+    if not rows:
+        return []
+    import polars as pl
+
+    frame = pl.DataFrame([dict(r) for r in rows], infer_schema_length=None).with_row_index("_order")
+    parts = frame.partition_by(list(keys), as_dict=True, maintain_order=True)
+    out = []
+    for key, part in parts.items():
+        records = part.sort("_order").drop("_order").to_dicts()
+        out.append((tuple(key), records))
+    return sorted(out, key=lambda kv: kv[0])

@@ -33,7 +33,7 @@ from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
 from sparq_replay.replay.stream import ReplayLog, resolve_log
-from sparq_replay.stats import MIN_SEEDS_FOR_CI, mean_ci, pareto_mask
+from sparq_replay.stats import MIN_SEEDS_FOR_CI, grouped, mean_ci, pareto_mask
 
 DEFAULT_POLICIES = ("no_oracle", "random", "always", "sparq", "uncertainty", "hindsight")
 BUDGET_FREE = ("no_oracle",)
@@ -226,12 +226,8 @@ SUMMARY_METRICS = ("success_rate", "budget_pct_steps", "budget_pct_episode", "co
 
 def summarise(frontier: pa.Table) -> pa.Table:
     """Per (policy, budget): mean and 95 % bootstrap CI over seeds of each metric, and the Pareto front."""
-    rows = frontier.to_pylist()
-    groups: dict[tuple[str, float], list[dict[str, Any]]] = {}
-    for r in rows:
-        groups.setdefault((r["policy"], r["budget_pct"]), []).append(r)
     out = []
-    for (policy, budget), cells in sorted(groups.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+    for (budget, policy), cells in grouped(frontier.to_pylist(), ("budget_pct", "policy")):
         s: dict[str, Any] = {"policy": policy, "budget_pct": budget, "causal": cells[0]["causal"],
                              "seeds": len(cells), "ci_reliable": len(cells) >= MIN_SEEDS_FOR_CI}
         for m in SUMMARY_METRICS:

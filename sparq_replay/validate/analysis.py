@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import kendalltau
 
-from sparq_replay.stats import by_seed, mean_ci, replay_verdict
+from sparq_replay.stats import by_seed, grouped, mean_ci, replay_verdict
 from sparq_replay.stats import paired as paired_by_seed
 
 OUTCOMES = ("final", "steady")
@@ -33,13 +33,9 @@ def source_name(kind: str, variant: str) -> str:
 def outcomes(curves: Sequence[dict[str, Any]], last_k: int) -> list[dict[str, Any]]:
     """One row per (source, policy, budget, seed) from its evaluation rows (``source``, ``step``,
     ``success_rate``): the final and the steady outcome, and how many evaluations the steady one averages."""
-    groups: dict[tuple[str, str, float, int], list[tuple[int, float]]] = {}
-    for r in curves:
-        groups.setdefault((r["source"], r["policy"], r["budget_pct"], r["seed"]), []).append(
-            (r["step"], r["success_rate"]))
     rows = []
-    for (source, policy, budget, seed), evals in sorted(groups.items()):
-        evals.sort()
+    for (source, policy, budget, seed), group in grouped(curves, ("source", "policy", "budget_pct", "seed")):
+        evals = sorted((r["step"], r["success_rate"]) for r in group)
         tail = [v for _, v in evals[-last_k:]]
         rows.append({"source": source, "policy": policy, "budget_pct": budget, "seed": seed,
                      "final": evals[-1][1], "steady": float(np.mean(tail)), "steady_evals": len(tail),
@@ -92,11 +88,8 @@ def _sd(values: Any) -> float:
 def ranks(comparison: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per (replay mode, cubes, budget, outcome): Kendall's tau between the policies' replay and online means,
     and whether both name the same best policy."""
-    groups: dict[tuple[str, str, float, str], list[dict[str, Any]]] = {}
-    for r in comparison:
-        groups.setdefault((r["replay"], r["cubes"], r["budget_pct"], r["outcome"]), []).append(r)
     out = []
-    for (replay, c, b, o), rs in sorted(groups.items()):
+    for (replay, c, b, o), rs in grouped(comparison, ("replay", "cubes", "budget_pct", "outcome")):
         on, re = [r["online"] for r in rs], [r["replay_mean"] for r in rs]
         tau = math.nan
         if len(rs) >= 2 and np.ptp(on) > 0 and np.ptp(re) > 0:
