@@ -82,6 +82,8 @@ def run_campaign(config: CampaignConfig, out: Path, resume: bool = False, force:
     before anything starts, and on a pool of other machines ``out`` must be a folder every node sees.
     ``branch_worker``: simulate each dense run's counterfactual branch in a second process (None: when
     :func:`branch_worker_fits`). ``on_progress`` hears every run's progress, in this process."""
+    if Path(out).exists() and not Path(out).is_dir():
+        raise ValueError(f"the runs folder {out} is not a folder")
     pool = pool or LocalPool(jobs)
     worker = branch_worker_fits(pool) if branch_worker is None else branch_worker
     runs = planned_runs(config)

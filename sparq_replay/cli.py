@@ -342,6 +342,9 @@ def check(
     targets = paths or [p for p in (runs_root, results) if p.exists()]
     if not targets:
         fail(f"nothing to check: no {runs_root}/ or {results}/ here; give a path")
+    missing = [p for p in targets if not p.exists()]
+    if missing:
+        fail(f"{missing[0]} does not exist")
     report = check_paths(targets)
     for problem in report.problems:
         sys.stdout.write(f"problem: {problem}\n")
@@ -364,15 +367,15 @@ def sql(
     """Run a DuckDB query with every view registered; print a table or write CSV, JSON or Parquet."""
     import duckdb
 
-    from sparq_replay.db import connect
+    from sparq_replay.db import connect, holds_data
     from sparq_replay.export import write_result
 
     if fmt == "parquet" and output is None:
         fail("--format parquet needs --output FILE")
     if output is not None and output.exists():
         fail(f"{output} exists; choose another --output (nothing is overwritten)")
-    if not runs_root.is_dir() and not results.is_dir():
-        fail(f"no runs folder {runs_root} and no results folder {results} here (give --runs/--results or set "
+    if not holds_data(runs_root, results):
+        fail(f"no runs in {runs_root} and no results in {results} (give --runs/--results or set "
              "SPARQ_RUNS/SPARQ_RESULTS)")
     try:
         rel = connect(runs_root, results).sql(query)

@@ -69,6 +69,13 @@ def _has_files(runs: Path, results: Path, view: str) -> bool:
     return any(results.glob(f"*/{RESULT_FILES[view]}"))
 
 
+def holds_data(runs: Path | str, results: Path | str) -> bool:
+    """Whether there is anything to query: a run under ``runs`` or a results table under ``results``."""
+    runs, results = Path(runs), Path(results)
+    return (runs.is_dir() and any(runs.glob("*/manifest.json"))) or (
+        results.is_dir() and any(results.glob("*/*.parquet")))
+
+
 def _empty(view: str) -> pa.Table:
     if view == "runs":
         return pa.table({"run_id": pa.array([], pa.string()), "policy": pa.array([], pa.string()),

@@ -147,3 +147,35 @@ def test_old_spellings_work_with_a_notice(tiny_run):
 def test_console_script_runs():
     done = subprocess.run([*console_script(), "--help"], capture_output=True, text=True, env=script_env())
     assert done.returncode == 0 and "collect" in done.stdout
+
+
+EMPTY_AND_WRONG = {  # command -> the arguments that point it at a folder (the folder's path is appended)
+    "runs": ["--runs"], "frontier": ["--runs"], "explain": ["--runs"], "validate": ["--runs"], "ceiling": ["--runs"],
+    "table": ["--runs"], "plots": ["--runs"], "check": [], "sql": ["SELECT count(*) FROM steps", "--results",
+                                                                   "/nonexistent-results", "--runs"],
+}
+
+
+@pytest.mark.parametrize("kind", ["empty", "wrong"])
+@pytest.mark.parametrize("command", sorted(EMPTY_AND_WRONG))
+def test_every_command_on_an_empty_and_a_wrong_folder(command, kind, tmp_path):
+    """An empty folder, or one that does not exist: one line, exit 2, nothing created."""
+    folder = tmp_path / "empty"
+    if kind == "empty":
+        folder.mkdir()
+    else:
+        folder = tmp_path / "no-such-folder"
+    result = runner.invoke(app, [command, *EMPTY_AND_WRONG[command], str(folder)])
+    assert result.exit_code == 2, (command, kind, result.output)
+    lines = [ln for ln in result.output.strip().splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and "Traceback" not in result.output, result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == (["empty"] if kind == "empty" else [])
+    if kind == "empty":
+        assert not any(folder.iterdir())
+
+
+def test_collect_into_a_file_is_one_line(tmp_path):
+    file = tmp_path / "a-file"
+    file.write_text("not a folder\n")
+    _one_line_error(runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--runs", str(file)]), "not a folder")
+    assert file.read_text() == "not a folder\n"

@@ -150,7 +150,7 @@ def test_commands_that_find_nothing_say_so(tmp_path, tiny_frontier):
     for args, fragment in ((["check", "README.md"], "nothing was checked"),
                            (["check", str(tmp_path / "empty")], "nothing was checked"),
                            (["sql", "SELECT count(*) FROM steps", "--runs", str(tmp_path / "a"), "--results",
-                             str(tmp_path / "b")], "no runs folder"),
+                             str(tmp_path / "b")], "no runs in"),
                            (["table", "--runs", str(tmp_path / "empty")], "no complete online runs"),
                            (["plots", "--runs", str(tmp_path / "empty")], "no complete online runs")):
         done = subprocess.run([*console_script(), *args], capture_output=True, text=True, env=script_env(),
