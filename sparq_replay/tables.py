@@ -117,6 +117,13 @@ def frontier_tables(summary: pa.Table) -> Tables:
     seeds = min((r["seeds"] for r in rows), default=0)
     note = (f"{seeds} seeds per cell: bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough."
             if seeds < MIN_SEEDS_FOR_CI else f"{seeds} seeds per cell.")
+    validated = "validated_bias" in summary.column_names and any(r.get("validated_bias") is not None for r in rows)
+    note += (" Success rates are replay estimates of online runs, not online runs"
+             + (": the last column is the replay's error that validate measured on this log (replay - online, "
+                "paired by seed), where it was measured." if validated else
+                "; this log is not validated, and on this task the replay's measured error has been larger than the "
+                "differences between policies (docs/fidelity.md): `sparq-replay validate --log <this log>` measures "
+                "it against online runs."))
     return Tables(blocks, note)
 
 
