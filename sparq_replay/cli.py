@@ -63,6 +63,8 @@ NSeedsOption = Annotated[int | None, typer.Option("--n-seeds", help="N seeds cou
 OutOption = Annotated[Path | None, typer.Option("--out", help="The folder this command writes (default: under "
                                                 "--results, named after the log).")]
 EvalEpisodesOption = Annotated[int, typer.Option("--eval-episodes", help="Held-out cubes per evaluation.")]
+CampaignOption = Annotated[str | None, typer.Option("--campaign", help="The campaign whose runs to use, when the runs "
+                                                    "folder holds several.")]
 
 
 def _summaries(runs_root: Path, run_ids: list[str]) -> list[object]:
@@ -394,8 +396,7 @@ def sql(
 def paper_table_command(
     runs_root: RunsOption = RUNS,
     frontier: FrontierOption = None,
-    campaign: Annotated[str | None, typer.Option("--campaign", help="The campaign whose runs to tabulate, when the "
-                                                 "runs folder holds several.")] = None,
+    campaign: CampaignOption = None,
     paper: Annotated[bool | None, typer.Option("--paper/--no-paper", help="The paper's published numbers beside "
                                                "ours (default: when the terminal is wide enough).")] = None,
     fmt: FormatOption = OutputFormat.table,
@@ -423,8 +424,7 @@ def plots(
                                              "plots under --results).")] = None,
     frontier: Annotated[Path | None, typer.Option("--frontier", help="A frontier results folder: also draw each "
                                                   "policy's online curve beside its replay cells' (figure2a-replay).")] = None,
-    campaign: Annotated[str | None, typer.Option("--campaign", help="The campaign whose runs to draw, when the runs "
-                                                 "folder holds several.")] = None,
+    campaign: CampaignOption = None,
 ) -> None:
     """Figure 2a (success vs timesteps) and 2b (queries per episode vs timesteps) from online runs."""
     from sparq_replay.charts import write_paper_figures

@@ -27,10 +27,14 @@ import typer
 from rich.console import Console
 
 from sparq_replay.config import ConfigError
+from sparq_replay.export import SQL_FORMATS
+from sparq_replay.learners.base import LEARNERS
 from sparq_replay.log.manifest import ManifestError
 from sparq_replay.log.reader import LogError
 from sparq_replay.querying.registry import PolicyLoadError
+from sparq_replay.querying.tuning import SPARQ_TUNINGS
 from sparq_replay.replay.frontier import FrontierError
+from sparq_replay.tables import FORMATS
 
 
 def out_console() -> Console:
@@ -48,42 +52,16 @@ EXPECTED_ERRORS: tuple[type[Exception], ...] = (ConfigError, FrontierError, LogE
                                                 ValueError)
 
 
-# -- choices, declared once ---------------------------------------------------------------------------------
-class SparqTuning(StrEnum):
-    """How SPARQ's cooldown follows a budget (``querying/tuning.py``)."""
-
-    rate = "rate"
-    fixed = "fixed"
+# -- choices, declared once: each from the library's own list, so that a new choice needs no CLI change ------
+def _choices(name: str, values: tuple[str, ...]) -> type[StrEnum]:
+    return StrEnum(name, {v: v for v in values})  # type: ignore[return-value]
 
 
-class LearnerKind(StrEnum):
-    """Which SAC trains the replay's cells (``learners/``)."""
-
-    batched = "batched"
-    sb3 = "sb3"
-
-
-class ReplayMode(StrEnum):
-    """What a frontier cell's unqueried step executes (``replay/cell.py``)."""
-
-    logged = "logged"
-    own = "own"
-
-
-class OutputFormat(StrEnum):
-    """How a command prints its tables."""
-
-    table = "table"
-    markdown = "markdown"
-    csv = "csv"
-    json = "json"
-
-
-class SqlFormat(StrEnum):
-    table = "table"
-    csv = "csv"
-    json = "json"
-    parquet = "parquet"
+SparqTuning = _choices("SparqTuning", SPARQ_TUNINGS)
+LearnerKind = _choices("LearnerKind", LEARNERS)
+ReplayMode = _choices("ReplayMode", ("logged", "own"))  # a frontier's; validate takes every mode of REPLAY_MODES
+OutputFormat = _choices("OutputFormat", FORMATS)
+SqlFormat = _choices("SqlFormat", SQL_FORMATS)
 
 
 # -- shared options -----------------------------------------------------------------------------------------

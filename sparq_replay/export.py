@@ -34,6 +34,10 @@ def _flat(table: pa.Table) -> pa.Table:
     return pa.Table.from_arrays(cols, names=table.column_names)
 
 
+#: What ``sparq-replay sql`` writes: a terminal table, CSV, JSON, or Parquet (to a file only).
+SQL_FORMATS = ("table", "csv", "json", "parquet")
+
+
 def write_result(table: pa.Table, fmt: str, output: Path | None) -> object | None:
     """Render ``table`` as ``fmt``; to ``output`` if given (returns None), else returns what to print."""
     if fmt == "parquet":
