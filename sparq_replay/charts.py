@@ -11,6 +11,8 @@ import pyarrow as pa
 from sparq_replay.db import connect
 
 NOT_ONLINE = "hindsight: non-causal (it knows the whole log), not achievable online"
+REPLAY_NOTE = ("replay estimates of online runs, not online runs: sparq-replay validate measures their error "
+               "(docs/fidelity.md)")
 
 
 def save_chart(chart: alt.TopLevelMixin, stem: Path) -> list[Path]:
@@ -49,8 +51,8 @@ def frontier_chart(summary: pa.Table) -> alt.LayerChart:
                      "validated_bias_ci_high", "validated_seeds", "validated_verdict"]))
     return alt.layer(*layers).properties(
         width=560, height=340,
-        title=alt.TitleParams("Success vs. budget (95 % bootstrap CI over seeds; diamonds: Pareto front)",
-                              subtitle=[NOT_ONLINE + " (dashed)"] + (
+        title=alt.TitleParams("Success vs. budget in the replay (95 % bootstrap CI over seeds; diamonds: Pareto front)",
+                              subtitle=[REPLAY_NOTE, NOT_ONLINE + " (dashed)"] + (
                                   ["triangles: minus the replay bias validate measured against online runs"]
                                   if len(layers) > 3 else [])),
     )
