@@ -49,11 +49,11 @@ def main() -> None:
     rng = random.Random(args.seed)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        ref = [*CLI, "collect", "--config", str(TINY_TOML), "--out", str(out / "ref")]
+        ref = [*CLI, "collect", "--config", str(TINY_TOML), "--runs", str(out / "ref")]
         t0 = time.perf_counter()
         subprocess.run(ref, check=True, capture_output=True)
         full = time.perf_counter() - t0
-        cmd = [*CLI, "collect", "--config", str(TINY_TOML), "--out", str(out / "faults"), "--resume"]
+        cmd = [*CLI, "collect", "--config", str(TINY_TOML), "--runs", str(out / "faults"), "--resume"]
         outcomes = []
         for k in range(args.kills):
             after = rng.uniform(2.0, full)
@@ -66,7 +66,7 @@ def main() -> None:
         print(f"collect: {outcomes.count('killed')} kills landed of {args.kills}; resumed log equals the reference: "
               f"{same}; check sound: {sound}")
         log = out / "ref" / "tiny-random-s0"
-        fargs = ["frontier", "--log", str(log), "--budgets", "10,20", "--policy", "random,sparq", "--seeds", "2",
+        fargs = ["frontier", "--log", str(log), "--budgets", "10,20", "--policy", "random,sparq", "--n-seeds", "2",
                  "--curve-points", "1", "--eval-episodes", "2", "--jobs", "1"]
         t0 = time.perf_counter()
         subprocess.run([*CLI, *fargs, "--out", str(out / "fa")], check=True, capture_output=True)
