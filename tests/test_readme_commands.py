@@ -21,17 +21,19 @@ from .conftest import TINY_TOML, console_script, script_env
 
 ROOT = Path(__file__).resolve().parents[1]
 MARK = "<!-- runnable (tests/test_readme_commands.py) -->"
+SLOW_MARK = "<!-- runnable, slow (tests/test_readme_commands.py) -->"
+"""A block that takes a minute even at tiny sizes (several collects, a frontier): run under ``-m slow``."""
 
 
-def runnable_blocks() -> list[tuple[str, list[str]]]:
-    """(language, lines) of every marked fenced block, in README order."""
+def runnable_blocks() -> list[tuple[str, list[str], bool]]:
+    """(language, lines, slow) of every marked fenced block, in README order."""
     lines = (ROOT / "README.md").read_text().splitlines()
     blocks = []
     for i, line in enumerate(lines):
-        if line.strip() == MARK:
+        if line.strip() in (MARK, SLOW_MARK):
             lang = lines[i + 1].strip().removeprefix("```")
             end = next(j for j in range(i + 2, len(lines)) if lines[j].startswith("```"))
-            blocks.append((lang, lines[i + 2:end]))
+            blocks.append((lang, lines[i + 2:end], line.strip() == SLOW_MARK))
     return blocks
 
 
@@ -71,7 +73,7 @@ def after_main_job(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("readme") / "clone"
     folder.mkdir()
     tiny_campaigns(folder)
-    lang, lines = runnable_blocks()[0]
+    lang, lines, _ = runnable_blocks()[0]
     assert lang == "bash" and "frontier" in lines[0], "the first runnable block is the main job"
     for line in lines:
         _run(line, folder)
@@ -88,9 +90,10 @@ def test_there_are_runnable_blocks():
     assert len(runnable_blocks()) >= 4
 
 
-@pytest.mark.parametrize("index", range(1, len(runnable_blocks())))
+@pytest.mark.parametrize("index", [pytest.param(i, marks=[pytest.mark.slow] if block[2] else [])
+                                   for i, block in enumerate(runnable_blocks()) if i > 0])
 def test_a_readme_block_runs_after_the_main_job(index, after_main_job, tmp_path):
-    lang, lines = runnable_blocks()[index]
+    lang, lines, _ = runnable_blocks()[index]
     folder = tmp_path / "clone"
     shutil.copytree(after_main_job, folder)
     if lang == "sql":
