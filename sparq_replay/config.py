@@ -47,8 +47,8 @@ class EnvConfig:
     observe_aim: bool = False
     """Forgetting's variant: the observation also holds the last aim point (normalised like the cube) and the
     attempt index (attempts made / ``max_attempts``), so the shaped reward, whose potential depends on the last
-    aim point, is a function of what the learner sees. Such a log is measured online only: the log's
-    observation columns hold the cube's two coordinates, so it cannot be replayed."""
+    aim point, is a function of what the learner sees. The log's observation columns hold the cube's two
+    coordinates; the replay rebuilds the other three from the logged pre-attempt state (``replay/stream.py``)."""
 
 
 @dataclass(frozen=True)

@@ -52,16 +52,29 @@ def test_an_episode_reports_the_attempt_index_and_the_last_aim():
     env.close()
 
 
-def test_a_log_of_the_variant_is_refused_by_the_replay(tmp_path):
+def test_a_log_of_the_variant_replays_its_own_run_exactly(tmp_path):
+    """A scenario (e) log (the learner observes the aim point and attempt index, which the log's observation
+    columns do not hold): the replay rebuilds the 5-number observations from the logged state, and the cell of
+    the log's own policy and seed, proposing for itself (``own``), is the logged run: the same evaluation."""
     from sparq_replay.collect import collect_run
-    from sparq_replay.log.reader import LogError
+    from sparq_replay.log.reader import open_run
+    from sparq_replay.replay.cell import CellSpec, run_cell
     from sparq_replay.replay.stream import load_replay_log
 
-    config = tiny_config(steps=40, env=EnvConfig(observe_aim=True),
-                         eval=dataclasses.replace(tiny_config().eval, every=40, episodes=2))
+    config = tiny_config(steps=150, env=EnvConfig(observe_aim=True),
+                         eval=dataclasses.replace(tiny_config().eval, every=150, episodes=3))
     manifest = collect_run(tmp_path, config, "no_oracle", 0)
-    with pytest.raises(LogError, match="observe_aim"):
-        load_replay_log(tmp_path / manifest.run_id)
+    run_dir = tmp_path / manifest.run_id
+    log = load_replay_log(run_dir)
+    assert log.obs.shape == (150, 5) and log.learner.next_obs.shape == (150, 5)
+    steps = open_run(run_dir).read("steps").sort_by("step").to_pylist()
+    assert all(log.obs[i, 4] == np.float32(min(r["t"], 5) / 5) for i, r in enumerate(steps))
+    result, _ = run_cell(CellSpec("no_oracle", 0.0, 0, str(run_dir), curve_points=1, eval_episodes=3, replay="own"),
+                         log)
+    (online,) = open_run(run_dir).read("evals").to_pylist()
+    (replayed,) = result.curve
+    for key in ("success_rate", "mean_return", "final_dist_median", "first_attempt_success"):
+        assert replayed[key] == online[key], key
 
 
 def test_the_online_finding_measures_its_runs(tmp_path):

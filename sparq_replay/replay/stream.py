@@ -8,6 +8,7 @@ the log goes on with the logged cube), which an off-policy learner does not requ
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,7 +16,7 @@ import numpy as np
 
 from sparq_replay.config import CampaignConfig, from_dict
 from sparq_replay.log.reader import LogError, RunLog, list_runs, open_run
-from sparq_replay.sim.env import AttemptState
+from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
 
 
 @dataclass(frozen=True)
@@ -101,9 +102,6 @@ def load_replay_log(path: Path) -> ReplayLog:
     if not config.log.dense:
         raise LogError(f"{path} is not a dense log (log.dense = false: only the executed branch was simulated); "
                        "a replay needs both branches")
-    if config.env.observe_aim:
-        raise LogError(f"{path}: its learner observed the aim point and attempt index (env.observe_aim), which the "
-                       "log's two observation columns do not hold; such a run is measured online, not replayed")
     steps = run.read("steps").sort_by("step")
     if steps.num_rows != run.manifest.steps_done or steps.num_rows == 0:
         raise LogError(f"{path}: {steps.num_rows} step rows, manifest says {run.manifest.steps_done}")
@@ -112,7 +110,7 @@ def load_replay_log(path: Path) -> ReplayLog:
         raise LogError(f"{path}: steps are not 0..{steps.num_rows - 1} without gaps")
     for name in ("oracle_success", "oracle_terminated", "oracle_truncated"):  # null where the teacher abstained
         cols[name] = np.where(cols["oracle_abstained"], False, cols[name]).astype(bool)
-    return ReplayLog(
+    log = ReplayLog(
         run=run, config=config, obs=np.stack([cols["obs_x"], cols["obs_y"]], axis=1).astype(np.float32),
         episode=cols["episode"].astype(np.int64), t=cols["t"].astype(np.int64),
         abstained=cols["oracle_abstained"].astype(bool), learner=_branch(cols, "learner"),
@@ -120,6 +118,41 @@ def load_replay_log(path: Path) -> ReplayLog:
         cube_pose=np.stack([_floats(cols[c]) for c in ("cube_x", "cube_y", "cube_yaw")], axis=1),
         aim=np.stack([_floats(cols["aim_x"]), _floats(cols["aim_y"])], axis=1),
     )
+    return _with_aim_observed(log) if config.env.observe_aim else log
+
+
+def _with_aim_observed(log: ReplayLog) -> ReplayLog:
+    """A log whose learner also observed the aim point and attempt index (``env.observe_aim``, scenario e): the
+    observations rebuilt from the logged pre-attempt state, and each branch's next observation from its attempt
+    simulated again from that state (the log's two observation columns hold the cube part only). Each rebuilt
+    observation's cube part is checked against the logged one; a mismatch is a :class:`LogError`."""
+    path = log.run.path
+    if not log.has_state:
+        raise LogError(f"{path}: its learner observed the aim point (env.observe_aim) but the log has no pre-attempt "
+                       "state to rebuild that observation from (schema version 1)")
+    env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
+    try:
+        obs = np.stack([env.observe_state(log.state(i)) for i in range(log.steps)]).astype(np.float32)
+        nexts = {}
+        for name, branch in (("learner", log.learner), ("oracle", log.oracle)):
+            rows = []
+            for i in range(log.steps):
+                if name == "oracle" and log.abstained[i]:  # no answer, no attempt: never a stored transition
+                    rows.append(np.concatenate([branch.next_obs[i], np.zeros(3, dtype=np.float32)]))
+                    continue
+                rows.append(env.attempt_from(log.state(i), as_executed(branch.action[i])).obs)
+            nexts[name] = np.stack(rows).astype(np.float32)
+    finally:
+        env.close()
+    if not np.array_equal(obs[:, :2], log.obs):
+        raise LogError(f"{path}: the observations rebuilt from the logged state differ from the logged ones")
+    for name, branch in (("learner", log.learner), ("oracle", log.oracle)):
+        answered = ~log.abstained if name == "oracle" else np.ones(log.steps, dtype=bool)
+        if not np.array_equal(nexts[name][answered, :2], branch.next_obs[answered]):
+            raise LogError(f"{path}: the {name} branch simulated again from the logged state differs from the log")
+    return dataclasses.replace(
+        log, obs=obs, learner=dataclasses.replace(log.learner, next_obs=nexts["learner"]),
+        oracle=dataclasses.replace(log.oracle, next_obs=nexts["oracle"]))
 
 
 def _floats(column: np.ndarray) -> np.ndarray:

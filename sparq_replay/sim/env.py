@@ -149,6 +149,16 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         finally:
             self.episode, self.attempt, self._cube_pose, self._aim = saved
 
+    def observe_state(self, state: AttemptState) -> np.ndarray:
+        """What the learner sees before an attempt from ``state`` (as ``reset``/``step`` would return it)."""
+        saved = (self.episode, self.attempt, self._cube_pose, self._aim)
+        self.episode, self.attempt, self._cube_pose, self._aim = (state.episode, state.attempt, state.cube_pose,
+                                                                  state.aim)
+        try:
+            return self._observe()
+        finally:
+            self.episode, self.attempt, self._cube_pose, self._aim = saved
+
     def cube_xy(self) -> tuple[float, float]:
         """Ground truth: the cube's committed (x, y) in metres (the oracle's privileged access)."""
         return (self._cube_pose[0], self._cube_pose[1])
