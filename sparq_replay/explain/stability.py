@@ -5,11 +5,12 @@ does not observe: the same (observation, action) gets different shaped rewards a
 so the reward is not a function of what the learner sees. Scenario (e) adds the aim point and the attempt index
 to the observation (``EnvConfig.observe_aim``) and changes nothing else.
 
-Forgetting is an online phenomenon the replay does not reproduce (finding 6), so both arms are online runs, the same policies, budget and
-seeds in each, through the task pool (``validate``'s runs). Per run: the drop from its best held-out evaluation to
-its last, and its steadier final success (the mean of its last ``LAST_K`` evaluations). Per arm: Random's parity
-(each policy minus random, paired by seed). Across arms: what the variant does to each policy's drop and final
-success (paired by policy and seed). Every comparison goes through the verdict rule.
+Forgetting is an online phenomenon the replay does not reproduce (finding 6), so both arms are online runs, the
+same policies, budget and seeds in each, through the task pool (``validate``'s runs). Per run: the drop from its
+best held-out evaluation to its last, and its steadier final success (the mean of its last ``LAST_K``
+evaluations). Per arm: Random's parity (each policy minus random, paired by seed). Across arms: what the variant
+does to each policy's drop and final success (paired by policy and seed). Every comparison goes through the
+verdict rule.
 """
 
 from __future__ import annotations
