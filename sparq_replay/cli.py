@@ -171,6 +171,14 @@ def frontier(
     validation: Annotated[Path | None, typer.Option("--validation", help="A validate folder of this log whose "
                                                     "measured replay bias the outputs carry (default: its default "
                                                     "folder under --results, if it exists).")] = None,
+    online: Annotated[bool, typer.Option("--online", help="Every cell an online run of the log's config instead of "
+                                         "a replay, seeds added in rounds until each policy's verdict against "
+                                         "random is decided (anytime-valid intervals).")] = False,
+    first_seeds: Annotated[int, typer.Option("--first-seeds", help="With --online: seeds every cell starts with.")] = 3,
+    round_seeds: Annotated[int, typer.Option("--round-seeds", help="With --online: seeds an undecided pair gets "
+                                             "per round.")] = 2,
+    max_seeds: Annotated[int, typer.Option("--max-seeds", help="With --online: the most seeds a cell gets.")] = 20,
+    cubes: Annotated[str, typer.Option("--cubes", help="With --online: the log's cubes ('log') or fresh ones.")] = "log",
 ) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
     from sparq_replay.charts import frontier_chart, save_chart
@@ -179,6 +187,11 @@ def frontier(
     from sparq_replay.tables import frontier_tables
     from sparq_replay.validate.bias import attach_to_frontier, validation_of
 
+    if online:
+        _online_frontier(log, runs_root, results, budgets, policy, out, jobs, ray, ray_cpus, force, fmt,
+                         first_seeds=first_seeds, round_seeds=round_seeds, max_seeds=max_seeds, cubes=cubes,
+                         sparq_tuning=str(sparq_tuning))
+        return
     if curve_points < 1 or eval_episodes < 1:
         fail("--curve-points and --eval-episodes must be >= 1")
     chosen = seeds_or_count(seeds, n_seeds, 10)
@@ -198,6 +211,27 @@ def frontier(
     (out_console() if fmt == "table" else err_console()).print(
         f"results: {store.folder}/ (frontier, summary, queries, curves .parquet); chart: "
         + ", ".join(str(p) for p in paths), highlight=False)
+
+
+def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str, out: Path | None,
+                     jobs: int, ray: str | None, ray_cpus: int, force: bool, fmt: OutputFormat, **settings: object) -> None:
+    """``frontier --online``: online cells, seeds in rounds until decided."""
+    from sparq_replay.online_frontier import default_folder, plan_online_frontier, run_online_frontier
+    from sparq_replay.querying.registry import is_causal
+    from sparq_replay.tables import online_frontier_tables
+
+    names = parse_list(policy, str, "--policy")
+    if policy == ALL_POLICIES:  # the replay's default set less what cannot run online
+        names = tuple(p for p in names if is_causal(p))
+    plan, replay_log = guarded(lambda: plan_online_frontier(log, runs_root, parse_list(budgets, float, "--budgets"),
+                                                            names, **settings))
+    folder = out or default_folder(plan.log_run_id, results)
+    with (interruptible(f"finished online runs are kept in {folder}; run the same command to resume"),
+          task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
+        result = guarded(lambda: run_online_frontier(plan, replay_log, folder, pool, force, labelled(bar)))
+    print_tables(online_frontier_tables(result, plan), str(fmt))
+    (out_console() if fmt == "table" else err_console()).print(f"results: {folder}/ (runs, verdicts .parquet)",
+                                                                highlight=False)
 
 
 @app.command()

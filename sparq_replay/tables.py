@@ -233,3 +233,19 @@ def ceiling_tables(results: list[Any]) -> Tables:
                        "search_best": r.search_best, "cells": r.cells, "seeds": r.seeds}) for r in results]
     return Tables([Block("searched placement ceiling (non-causal), measured again on fresh seeds", columns, cells,
                          records)], "\n".join(r.sentence() for r in results))
+
+
+def online_frontier_tables(result: Any, plan: Any) -> Tables:
+    """The online frontier's verdicts: per budget and policy, the paired difference with random over the seeds it
+    took, its anytime-valid interval, the verdict, and what the frontier cost against a fixed-seed design."""
+    columns = ("budget %", "policy", "minus random [anytime 95% CI]", "verdict", "seeds", "runs")
+    cells = [[f"{v['budget_pct']:g}", v["policy"], format_interval(v["diff"], v["diff_low"], v["diff_high"], signed=True),
+              v["verdict"], str(v["seeds"]), str(v["runs"])] for v in result.verdicts]
+    undecided = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if not v["decided"]]
+    note = (f"Online runs, not replay estimates: {result.runs_spent} runs in {result.rounds} round(s), against "
+            f"{result.fixed_cost(plan)} for a fixed design of {plan.max_seeds} seeds a cell with the same guarantee. "
+            "Intervals are anytime-valid (valid although seeds were added while looking), each at 95 % on its own. "
+            + (f"Still undecided at --max-seeds {plan.max_seeds}: {', '.join(undecided)}." if undecided else
+               "Every verdict is decided."))
+    return Tables([Block(f"online frontier of {plan.log_run_id} ({plan.cubes} cubes)", columns, cells,
+                         [_clean(v) for v in result.verdicts])], note)

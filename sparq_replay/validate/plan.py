@@ -29,9 +29,8 @@ from typing import Any
 
 from sparq_replay.collect import cube_seed_of
 from sparq_replay.config import CampaignConfig, ConfigError, safe_name
-from sparq_replay.online import OnlineRun
+from sparq_replay.online import OnlineRun, online_config
 from sparq_replay.querying.registry import reads_progress, require_online
-from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.replay.cell import REPLAY_MODES
 from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierPlan, resolve_seeds
 from sparq_replay.replay.stream import ReplayLog
@@ -108,15 +107,11 @@ class ValidationPlan:
 
     def online_config(self, log: ReplayLog, cubes: str, budget: float, policy: str, seed: int) -> CampaignConfig:
         """An online run's campaign: the log's, with the policy at the budget, the cubes, and a sparse log."""
-        base = log.config
         try:
-            query = query_config_for(base.query, budget, self.sparq_tuning)
+            return online_config(log.config, log.steps, self.log_cube_seed if cubes == "log" else -1, budget, policy,
+                                 seed, self.sparq_tuning)
         except ConfigError as err:
             raise ValidationError(str(err)) from err
-        return dataclasses.replace(
-            base, steps=log.steps, policies=(policy,), seeds=(seed,), query=query,
-            cube_seed=self.log_cube_seed if cubes == "log" else -1,
-            log=dataclasses.replace(base.log, dense=False)).validate()
 
     def online_runs(self, log: ReplayLog, folder: Path) -> list[OnlineRun]:
         out = []

@@ -1,0 +1,221 @@
+"""The frontier online: every cell an online run, seeds added in rounds until each verdict is decided.
+
+The question a user asks of a frontier is, at each budget, whether a policy beats random (and by more than the
+margin of ``stats.judge``). Here every (policy, budget) cell is a set of online runs of the log's config (the rule
+``online.online_config``: the same policy at the same budget as the replay's cell, on the log's cubes or fresh
+ones), learner seeds from the log's seed + 1 on. Every cell starts with ``first_seeds`` seeds; after each round
+the verdict of each policy against random at each budget is judged on the paired difference of final held-out
+success, with its **anytime-valid** 95 % interval (``sequential.anytime_interval`` on [-1, 1]), so that the rule
+"add seeds only where the verdict is still undecided" keeps the interval valid. Undecided pairs get
+``round_seeds`` more seeds (and random at that budget with them), until every verdict is decided or
+``max_seeds`` is reached. Each verdict's interval holds at 95 % on its own (not all of them at once).
+
+Layout of a folder::
+
+    online-frontier.json          what was asked
+    online/<cubes>/b<budget>/<run>/  the online runs (resumable ``collect`` runs; ``validate`` lays its runs out
+                                  the same way, so ``--out`` a validation folder reuses its runs)
+    runs.parquet                  one row per run: policy, budget, seed, final success, queries
+    verdicts.parquet              per budget and policy: the paired difference with random, its interval, verdict
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+
+from sparq_replay.collect import cube_seed_of
+from sparq_replay.config import safe_name, settings_diff
+from sparq_replay.log import lock
+from sparq_replay.log.atomic import write_json
+from sparq_replay.log.integrity import FolderRecords
+from sparq_replay.log.manifest import now
+from sparq_replay.log.reader import open_run
+from sparq_replay.online import OnlineRun, online_config, run_online
+from sparq_replay.pool import TaskPool
+from sparq_replay.querying.registry import require_online
+from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, FrontierError, validate_budgets
+from sparq_replay.replay.stream import ReplayLog, resolve_log
+from sparq_replay.sequential import anytime_interval
+from sparq_replay.stats import Verdict, judge
+
+RECORD = "online-frontier.json"
+BASELINE = "random"
+UNDECIDED = ("undecided", "too few seeds")
+
+
+@dataclass(frozen=True)
+class OnlinePlan:
+    """What an online frontier asks."""
+
+    log: str
+    log_run_id: str
+    budgets: tuple[float, ...]
+    policies: tuple[str, ...]
+    first_seed: int
+    first_seeds: int = 3
+    round_seeds: int = 2
+    max_seeds: int = 20
+    cubes: str = "log"
+    sparq_tuning: str = "rate"
+
+    def check(self) -> OnlinePlan:
+        validate_budgets(self.budgets)
+        for p in self.policies:
+            require_online(p)
+        if BASELINE not in self.policies:
+            raise FrontierError(f"the online frontier judges every policy against {BASELINE}: include it in --policy")
+        if not 1 <= self.first_seeds <= self.max_seeds or self.round_seeds < 1:
+            raise FrontierError(f"need 1 <= first seeds ({self.first_seeds}) <= max seeds ({self.max_seeds}) and "
+                                f"round seeds >= 1 ({self.round_seeds})")
+        if self.cubes not in ("log", "fresh"):
+            raise FrontierError(f"--cubes must be 'log' or 'fresh' for the online frontier, got {self.cubes!r}")
+        return self
+
+    def cells(self) -> list[tuple[str, float]]:
+        """(policy, budget) of every cell; a budget-free policy (no_oracle) has one, at budget 0."""
+        return [(p, 0.0) if p in BUDGET_FREE else (p, b) for p in self.policies
+                for b in ((0.0,) if p in BUDGET_FREE else self.budgets)]
+
+    def pairs(self) -> list[tuple[str, float, float]]:
+        """(policy, its cell's budget, the budget of the random cell it is judged against)."""
+        return [(p, 0.0 if p in BUDGET_FREE else b, b) for b in self.budgets for p in self.policies if p != BASELINE]
+
+    def seeds(self, n: int) -> tuple[int, ...]:
+        return tuple(self.first_seed + k for k in range(n))
+
+
+def plan_online_frontier(log: Path | None, runs_root: Path, budgets: tuple[float, ...], policies: tuple[str, ...],
+                         **settings: Any) -> tuple[OnlinePlan, ReplayLog]:
+    """What ``sparq-replay frontier --online`` asks, checked: the plan and the log whose config it runs."""
+    log_dir, replay_log = resolve_log(log, runs_root)
+    m = replay_log.run.manifest
+    plan = OnlinePlan(str(Path(log_dir).resolve()), m.run_id, budgets, policies, m.seed + 1, **settings).check()
+    return plan, replay_log
+
+
+def default_folder(run_id: str, root: Path = RESULTS_ROOT) -> Path:
+    return Path(root) / f"online-frontier-{run_id}"
+
+
+@dataclass(frozen=True)
+class OnlineFrontier:
+    """What an online frontier found: every run's outcome, every verdict, and what it cost."""
+
+    folder: Path
+    runs: list[dict[str, Any]]
+    verdicts: list[dict[str, Any]]
+    rounds: int
+
+    @property
+    def runs_spent(self) -> int:
+        return len(self.runs)
+
+    def fixed_cost(self, plan: OnlinePlan) -> int:
+        """Runs a fixed-seed design with the same guarantee would take: every cell at ``max_seeds``, chosen before
+        any run, since a fixed design cannot stop early where the answer is clear."""
+        return len(plan.cells()) * plan.max_seeds
+
+
+def _run_of(plan: OnlinePlan, log: ReplayLog, folder: Path, policy: str, budget: float, seed: int) -> OnlineRun:
+    cube_seed = cube_seed_of(log.config, log.run.manifest.seed) if plan.cubes == "log" else -1
+    config = online_config(log.config, log.steps, cube_seed, budget, policy, seed, plan.sparq_tuning)
+    where = Path(folder).resolve() / "online" / plan.cubes / safe_name(f"b{budget:g}")
+    return OnlineRun(plan.cubes, policy, budget, seed, where, config)
+
+
+def _final(run: OnlineRun) -> dict[str, Any]:
+    handle = open_run(run.run_dir, require_complete=True)
+    evals = sorted(handle.read("evals").to_pylist(), key=lambda e: e["step"])
+    queried = handle.read("steps").column("queried").to_pylist()
+    return {"policy": run.policy, "budget_pct": run.budget_pct, "seed": run.seed, "cubes": run.arm,
+            "run_id": run.run_dir.name, "final_success": evals[-1]["success_rate"], "final_step": evals[-1]["step"],
+            "queries": int(sum(queried)), "budget_pct_steps": 100.0 * sum(queried) / max(len(queried), 1)}
+
+
+def judge_pairs(plan: OnlinePlan, outcomes: dict[tuple[str, float, int], float]) -> list[dict[str, Any]]:
+    """Each policy against random at each budget: the paired difference of final success over the seeds both
+    have, its anytime-valid 95 % interval on [-1, 1], and the verdict of ``stats.judge`` on it."""
+    out = []
+    for policy, own_budget, budget in plan.pairs():
+        seeds = sorted(s for (p, b, s) in outcomes if p == policy and b == own_budget
+                       and (BASELINE, budget, s) in outcomes)
+        diffs = [outcomes[(policy, own_budget, s)] - outcomes[(BASELINE, budget, s)] for s in seeds]
+        nan = float("nan")
+        verdict = judge(*anytime_interval(diffs, lo=-1.0, hi=1.0)) if diffs else Verdict("too few seeds", nan, nan, nan)
+        out.append({"policy": policy, "budget_pct": budget, "baseline": BASELINE, "seeds": len(seeds),
+                    "runs": 2 * len(seeds), "diff": verdict.mean, "diff_low": verdict.low, "diff_high": verdict.high,
+                    "verdict": verdict.kind, "decided": verdict.kind not in UNDECIDED})
+    return out
+
+
+def next_seeds(plan: OnlinePlan, seeds: dict[tuple[str, float], int],
+               verdicts: list[dict[str, Any]]) -> dict[tuple[str, float], int]:
+    """The seeds each cell has after the next round: ``round_seeds`` more (up to ``max_seeds``) for each policy
+    whose verdict is undecided, and for random at that budget; the others keep theirs."""
+    grown = dict(seeds)
+    for v in verdicts:
+        if v["decided"]:
+            continue
+        own = 0.0 if v["policy"] in BUDGET_FREE else v["budget_pct"]
+        for cell in ((v["policy"], own), (BASELINE, v["budget_pct"])):
+            grown[cell] = max(grown[cell], min(seeds[cell] + plan.round_seeds, plan.max_seeds))
+    return grown
+
+
+def _record(folder: Path, plan: OnlinePlan, force: bool) -> None:
+    settings = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(plan).items()}
+    meta = folder / RECORD
+    if meta.exists():
+        try:
+            old = json.loads(meta.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise FrontierError(f"{meta} is unreadable: {err}") from err
+        keys = ("log_run_id", "cubes", "sparq_tuning")
+        differ = settings_diff({k: old.get(k) for k in keys}, {k: settings[k] for k in keys})
+        if differ and not force:
+            raise FrontierError(f"{folder} holds an online frontier of other settings ({'; '.join(differ)}); use "
+                                "another --out, or --force to replace it")
+        if differ:
+            for child in folder.iterdir():
+                if child != lock.folder_lock(folder):
+                    shutil.rmtree(child) if child.is_dir() else child.unlink()
+    write_json(meta, {**settings, "updated": now()})
+
+
+def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: TaskPool, force: bool = False,
+                        on_progress: Callable[[str, int, int], None] | None = None) -> OnlineFrontier:
+    """Run rounds of online runs until every verdict is decided or every undecided pair has ``max_seeds``; each
+    run resumes, so an interrupted frontier continues where it stopped. Writes ``runs`` and ``verdicts``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    lock.acquire(lock.folder_lock(folder), f"online frontier folder {folder}")
+    _record(folder, plan, force)
+    seeds = {cell: plan.first_seeds for cell in plan.cells()}
+    rounds = 0
+    while True:
+        rounds += 1
+        runs = [_run_of(plan, log, folder, p, b, s) for (p, b), n in seeds.items() for s in plan.seeds(n)]
+        label = f"online round {rounds}"
+        run_online(runs, pool, lambda done, total, _r, label=label: on_progress(label, done, total)
+                   if on_progress else None)
+        finals = [_final(r) for r in runs]
+        outcomes = {(f["policy"], f["budget_pct"], f["seed"]): f["final_success"] for f in finals}
+        verdicts = judge_pairs(plan, outcomes)
+        grown = next_seeds(plan, seeds, verdicts)
+        if grown == seeds:
+            break
+        seeds = grown
+    for v in verdicts:
+        v["rounds"] = rounds
+    records = FolderRecords(folder)
+    records.write(folder / "runs.parquet", pa.Table.from_pylist(finals))
+    records.write(folder / "verdicts.parquet", pa.Table.from_pylist(verdicts))
+    return OnlineFrontier(folder, finals, verdicts, rounds)
