@@ -22,8 +22,6 @@ Layout of a folder::
 from __future__ import annotations
 
 import dataclasses
-import json
-import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,12 +30,11 @@ from typing import Any
 import pyarrow as pa
 
 from sparq_replay.collect import cube_seed_of
-from sparq_replay.config import safe_name, settings_diff
+from sparq_replay.config import safe_name
 from sparq_replay.log import lock
-from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords
-from sparq_replay.log.manifest import now
 from sparq_replay.log.reader import open_run
+from sparq_replay.log.record import claim
 from sparq_replay.online import OnlineRun, online_config, run_online
 from sparq_replay.pool import TaskPool
 from sparq_replay.querying.registry import require_online
@@ -170,26 +167,6 @@ def next_seeds(plan: OnlinePlan, seeds: dict[tuple[str, float], int],
     return grown
 
 
-def _record(folder: Path, plan: OnlinePlan, force: bool) -> None:
-    settings = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(plan).items()}
-    meta = folder / RECORD
-    if meta.exists():
-        try:
-            old = json.loads(meta.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-            raise FrontierError(f"{meta} is unreadable: {err}") from err
-        keys = ("log_run_id", "cubes", "sparq_tuning")
-        differ = settings_diff({k: old.get(k) for k in keys}, {k: settings[k] for k in keys})
-        if differ and not force:
-            raise FrontierError(f"{folder} holds an online frontier of other settings ({'; '.join(differ)}); use "
-                                "another --out, or --force to replace it")
-        if differ:
-            for child in folder.iterdir():
-                if child != lock.folder_lock(folder):
-                    shutil.rmtree(child) if child.is_dir() else child.unlink()
-    write_json(meta, {**settings, "updated": now()})
-
-
 def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: TaskPool, force: bool = False,
                         on_progress: Callable[[str, int, int], None] | None = None) -> OnlineFrontier:
     """Run rounds of online runs until every verdict is decided or every undecided pair has ``max_seeds``; each
@@ -197,7 +174,8 @@ def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: Ta
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     lock.acquire(lock.folder_lock(folder), f"online frontier folder {folder}")
-    _record(folder, plan, force)
+    settings = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(plan).items()}
+    claim(folder, RECORD, settings, ("log_run_id", "cubes", "sparq_tuning"), force, "an online frontier")
     seeds = {cell: plan.first_seeds for cell in plan.cells()}
     rounds = 0
     while True:

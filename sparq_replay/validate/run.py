@@ -3,8 +3,6 @@ and the report. Every part resumes: finished cells and complete online runs are 
 
 from __future__ import annotations
 
-import json
-import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,18 +10,16 @@ from typing import Any
 
 import pyarrow as pa
 
-from sparq_replay.config import settings_diff
 from sparq_replay.log import lock
-from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords
-from sparq_replay.log.manifest import now
+from sparq_replay.log.record import claim
 from sparq_replay.online import online_evals, run_online
 from sparq_replay.pool import TaskPool
 from sparq_replay.replay.frontier import FrontierStore, run_frontier, validate_budgets
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.validate.analysis import compare, decompose, outcomes, ranks, source_name
-from sparq_replay.validate.plan import ValidationError, ValidationPlan, default_folder
+from sparq_replay.validate.plan import ValidationPlan, default_folder
 from sparq_replay.validate.report import write_validation_report
 
 RECORD = "validation.json"
@@ -43,28 +39,6 @@ class ValidationResult:
     paths: dict[str, Path]
 
 
-def _record(folder: Path, plan: ValidationPlan, force: bool) -> None:
-    """Write what was asked; a folder of other settings is refused (naming them), or with ``force`` emptied."""
-    meta = folder / RECORD
-    settings = plan.settings()
-    if meta.exists():
-        try:
-            old = json.loads(meta.read_text())
-        except (OSError, json.JSONDecodeError) as err:
-            raise ValidationError(f"{meta} is unreadable: {err}") from err
-        keys = ("log_run_id", "sparq_tuning", "last_k")
-        differ = settings_diff({k: old.get(k) for k in keys}, {k: settings[k] for k in keys})
-        if differ and not force:
-            raise ValidationError(f"{folder} holds a validation of other settings ({'; '.join(differ)}); use "
-                                  "another --out, or --force to replace it")
-        if differ:
-            for child in folder.iterdir():
-                if child != lock.folder_lock(folder):
-                    shutil.rmtree(child) if child.is_dir() else child.unlink()
-    folder.mkdir(parents=True, exist_ok=True)
-    write_json(meta, {**settings, "updated": now()})
-
-
 def plan_validation(log: Path | None, runs_root: Path, results: Path, out: Path | None, policies: tuple[str, ...],
                     budgets: tuple[float, ...], seeds: int | tuple[int, ...],
                     **settings: Any) -> tuple[ValidationPlan, ReplayLog, Path]:
@@ -82,7 +56,7 @@ def validate(plan: ValidationPlan, log: ReplayLog, folder: Path, runner: CellRun
     report."""
     folder = Path(folder)
     lock.acquire(lock.folder_lock(folder), f"validation folder {folder}")
-    _record(folder, plan, force)
+    claim(folder, RECORD, plan.settings(), ("log_run_id", "sparq_tuning", "last_k"), force, "a validation")
     report = on_progress or (lambda label, done, total: None)
     curves: list[dict[str, Any]] = []
     for mode in plan.replays:
