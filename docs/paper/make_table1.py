@@ -5,7 +5,8 @@ them is their tables in this folder: ``table1-seed0.csv`` (one row per policy, s
 ``table1-seeds0-1-partial.csv`` (the mean of seeds 0 and 1 for no_oracle, random and always), from which seed 1's
 rows follow exactly (2 x mean - seed 0). Every other run is read from a runs folder (``--runs``) with the
 package's own Table 1 query. The result: ``table1-runs.csv`` (one row per run) and ``table1-seeds0-2.csv`` (mean
-and 95 % bootstrap interval over the seeds each policy has), and the table in Markdown on stdout.
+and 95 % bootstrap interval over the seeds each policy has), Figure 2a over every run's evaluations
+(``evals-paper-<policy>-s<seed>.csv``, ``figure2a-50k-seeds.png``), and the table in Markdown on stdout.
 
     python docs/paper/make_table1.py --runs /root/sparq-runs
 """
@@ -16,8 +17,10 @@ import argparse
 import csv
 from pathlib import Path
 
+import polars as pl
 import pyarrow.csv as pacsv
 
+from sparq_replay.charts import learning_curves_chart, save_chart
 from sparq_replay.cohorts import choose
 from sparq_replay.db import connect
 from sparq_replay.paper import online_runs, summarise_online
@@ -67,6 +70,10 @@ def main() -> None:
     seeds = {p: sorted(int(r["seed"]) for r in rows if r["policy"] == p) for p in {str(r["policy"]) for r in rows}}
     title = "Table 1 at 50,000 steps; seeds per policy: " + "; ".join(f"{p} {s}" for p, s in sorted(seeds.items()))
     print(paper_table(summary, title).render("markdown"))
+    evals = pl.concat([pl.read_csv(f) for f in sorted(HERE.glob("evals-paper-*-s*.csv"))], how="diagonal_relaxed")
+    save_chart(learning_curves_chart(evals.select("policy", "seed", "step", "success_rate")), HERE / "figure2a-50k-seeds")
+    for stem in ("html", "svg"):
+        (HERE / f"figure2a-50k-seeds.{stem}").unlink()  # the PNG is the figure the docs show
 
 
 if __name__ == "__main__":
