@@ -231,8 +231,9 @@ def ceiling_tables(results: list[Any]) -> Tables:
     records = [_clean({"budget_pct": r.budget_pct, "labels": r.labels, "random": r.random[0],
                        "best_minus_random": r.best_minus_random[0], "mean_minus_random": r.mean_minus_random[0],
                        "search_best": r.search_best, "cells": r.cells, "seeds": r.seeds}) for r in results]
-    return Tables([Block("searched placement ceiling (non-causal), measured again on fresh seeds", columns, cells,
-                         records)], "\n".join(r.sentence() for r in results))
+    note = ("Replay cells (estimates of online runs, not online runs), measured again on fresh SAC seeds.\n"
+            + "\n".join(r.sentence() for r in results))
+    return Tables([Block("searched placement ceiling (non-causal), in the replay", columns, cells, records)], note)
 
 
 def online_frontier_tables(result: Any, plan: Any) -> Tables:

@@ -41,6 +41,7 @@ from sparq_replay.replay.frontier import (
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.report import Finding, write_report
+from sparq_replay.stats import MIN_SEEDS_FOR_CI
 
 ProgressCallback = Callable[[str, int, int], None]
 """(label, done, total) for each group of cells."""
@@ -184,9 +185,12 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
                                       opts.eval_episodes, {"population": population, "elite": elite,
                                                            "generations": generations}, progress))
     preamble = (f"Log {log.run.manifest.run_id}: {n} steps, {log.episodes} episodes. Seeds per cell: "
-                f"{len(opts.seeds)} (bootstrap intervals over fewer than 5 seeds are rough). Each sentence is "
-                f"measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the held-out cubes) "
-                f"or from the log itself. 'hindsight' knows the whole log: not achievable online.")
+                f"{len(opts.seeds)} (bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough). Each "
+                "sentence is measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the "
+                "held-out cubes), from the log itself, or, for scenario (e), from online runs (its sentence gives "
+                "their seeds). Replay numbers are estimates of online runs, not online runs: sparq-replay validate "
+                "measures their error for this log (docs/fidelity.md). 'hindsight' knows the whole log: not "
+                "achievable online.")
     opts.out.mkdir(parents=True, exist_ok=True)
     return ExplainReport(write_report(findings, opts.out, "Why does Random do so well here?", preamble), findings)
 
