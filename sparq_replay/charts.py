@@ -13,6 +13,7 @@ from sparq_replay.db import connect
 NOT_ONLINE = "hindsight: non-causal (it knows the whole log), not achievable online"
 REPLAY_NOTE = ("replay estimates of online runs, not online runs: sparq-replay validate measures their error "
                "(docs/fidelity.md)")
+ONLINE_NOTE = "online runs of the log's config, seeds added where a verdict against random was undecided"
 
 
 def save_chart(chart: alt.TopLevelMixin, stem: Path) -> list[Path]:
@@ -24,8 +25,9 @@ def save_chart(chart: alt.TopLevelMixin, stem: Path) -> list[Path]:
     return paths
 
 
-def frontier_chart(summary: pa.Table) -> alt.LayerChart:
-    """Held-out success against queries spent, per policy, with 95 % CI bands and the Pareto front marked."""
+def frontier_chart(summary: pa.Table, source: str = "replay") -> alt.LayerChart:
+    """Held-out success against queries spent, per policy, with 95 % CI bands and the Pareto front marked.
+    ``source``: 'replay' (a frontier's cells) or 'online' (an online frontier's runs: anytime-valid bands)."""
     df = pl.from_arrow(summary).with_columns(
         pl.when(pl.col("causal")).then(pl.col("policy")).otherwise(pl.col("policy") + " (not achievable online)")
         .alias("label"))
@@ -36,7 +38,7 @@ def frontier_chart(summary: pa.Table) -> alt.LayerChart:
         y=alt.Y("success_rate:Q", title="held-out success (mean over seeds)", scale=alt.Scale(domain=[0, 1])),
         strokeDash=alt.condition("datum.causal", alt.value([1, 0]), alt.value([5, 4])),
         tooltip=["policy", "budget_pct", "success_rate", "success_rate_ci_low", "success_rate_ci_high",
-                 "budget_pct_steps", "seeds"],
+                 "budget_pct_steps", "seeds", *(["action_gap"] if "action_gap" in df.columns else [])],
     )
     front = alt.Chart(df.filter(pl.col("pareto"))).mark_point(shape="diamond", size=220, filled=False,
                                                                color="black", strokeWidth=2).encode(
@@ -51,8 +53,11 @@ def frontier_chart(summary: pa.Table) -> alt.LayerChart:
                      "validated_bias_ci_high", "validated_seeds", "validated_verdict"]))
     return alt.layer(*layers).properties(
         width=560, height=340,
-        title=alt.TitleParams("Success vs. budget in the replay (95 % bootstrap CI over seeds; diamonds: Pareto front)",
-                              subtitle=[REPLAY_NOTE, NOT_ONLINE + " (dashed)"] + (
+        title=alt.TitleParams("Success vs. budget online (anytime-valid 95 % CI over seeds; diamonds: Pareto front)"
+                              if source == "online" else
+                              "Success vs. budget in the replay (95 % bootstrap CI over seeds; diamonds: Pareto front)",
+                              subtitle=[ONLINE_NOTE if source == "online" else REPLAY_NOTE,
+                                        *([] if source == "online" else [NOT_ONLINE + " (dashed)"])] + (
                                   ["triangles: minus the replay bias validate measured against online runs"]
                                   if len(layers) > 3 else [])),
     )

@@ -179,6 +179,8 @@ def frontier(
                                              "per round.")] = 2,
     max_seeds: Annotated[int, typer.Option("--max-seeds", help="With --online: the most seeds a cell gets.")] = 20,
     cubes: Annotated[str, typer.Option("--cubes", help="With --online: the log's cubes ('log') or fresh ones.")] = "log",
+    screen: Annotated[Path | None, typer.Option("--screen", help="With --online: a replay frontier folder of the same "
+                                                "log; pairs it calls worse than random keep their first seeds.")] = None,
 ) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
     from sparq_replay.charts import frontier_chart, save_chart
@@ -190,7 +192,7 @@ def frontier(
     if online:
         _online_frontier(log, runs_root, results, budgets, policy, out, jobs, ray, ray_cpus, force, fmt,
                          first_seeds=first_seeds, round_seeds=round_seeds, max_seeds=max_seeds, cubes=cubes,
-                         sparq_tuning=str(sparq_tuning))
+                         sparq_tuning=str(sparq_tuning), screen=str(screen.resolve()) if screen else "")
         return
     if curve_points < 1 or eval_episodes < 1:
         fail("--curve-points and --eval-episodes must be >= 1")
@@ -216,6 +218,7 @@ def frontier(
 def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str, out: Path | None,
                      jobs: int, ray: str | None, ray_cpus: int, force: bool, fmt: OutputFormat, **settings: object) -> None:
     """``frontier --online``: online cells, seeds in rounds until decided."""
+    from sparq_replay.charts import frontier_chart, save_chart
     from sparq_replay.online_frontier import default_folder, plan_online_frontier, run_online_frontier
     from sparq_replay.querying.registry import is_causal
     from sparq_replay.tables import online_frontier_tables
@@ -229,9 +232,11 @@ def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     with (interruptible(f"finished online runs are kept in {folder}; run the same command to resume"),
           task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
         result = guarded(lambda: run_online_frontier(plan, replay_log, folder, pool, force, labelled(bar)))
+    paths = save_chart(frontier_chart(result.summary, source="online"), Path(folder) / "frontier")
     print_tables(online_frontier_tables(result, plan), str(fmt))
-    (out_console() if fmt == "table" else err_console()).print(f"results: {folder}/ (runs, verdicts .parquet)",
-                                                                highlight=False)
+    (out_console() if fmt == "table" else err_console()).print(
+        f"results: {folder}/ (runs, summary, verdicts .parquet); chart: " + ", ".join(str(p) for p in paths),
+        highlight=False)
 
 
 @app.command()

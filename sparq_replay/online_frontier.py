@@ -15,8 +15,18 @@ Layout of a folder::
     online-frontier.json          what was asked
     online/<cubes>/b<budget>/<run>/  the online runs (resumable ``collect`` runs; ``validate`` lays its runs out
                                   the same way, so ``--out`` a validation folder reuses its runs)
-    runs.parquet                  one row per run: policy, budget, seed, final success, queries
+    runs.parquet                  one row per run: policy, budget, seed, final success, Table 1's metrics
+    summary.parquet               per cell, the replay frontier's summary columns (success with its anytime-valid
+                                  interval), so that the frontier's tables and chart draw it (``source`` 'online')
     verdicts.parquet              per budget and policy: the paired difference with random, its interval, verdict
+    frontier.html/.png/.svg       the chart (written by the command)
+
+The three tables are written again after every round, so an interrupted frontier shows where it stood.
+
+**The replay as a screen** (``screen``): a replay frontier of the same log judges each policy against random on
+its own cells; a pair the replay calls worse than random keeps its first seeds and is not grown (its online
+verdict stays what those seeds say, and the table marks it screened). A screen saves runs only where the replay
+says "worse"; whether it misled is measured by running the unscreened frontier too (``docs/online-frontier.md``).
 """
 
 from __future__ import annotations
@@ -27,7 +37,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
+import pyarrow.parquet as pq
 
 from sparq_replay.collect import cube_seed_of
 from sparq_replay.config import safe_name
@@ -35,13 +47,14 @@ from sparq_replay.log import lock
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.reader import open_run
 from sparq_replay.log.record import claim
+from sparq_replay.metrics import budget_metrics
 from sparq_replay.online import OnlineRun, online_config, run_online
 from sparq_replay.pool import TaskPool
 from sparq_replay.querying.registry import require_online
-from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, FrontierError, validate_budgets
+from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, FrontierError, summarise, validate_budgets
 from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.sequential import anytime_interval
-from sparq_replay.stats import Verdict, judge
+from sparq_replay.stats import Verdict, judge, mean_ci
 
 RECORD = "online-frontier.json"
 BASELINE = "random"
@@ -62,6 +75,9 @@ class OnlinePlan:
     max_seeds: int = 20
     cubes: str = "log"
     sparq_tuning: str = "rate"
+    screen: str = ""
+    """A replay frontier folder of the same log whose 'worse than random' verdicts hold pairs at their first
+    seeds (empty: no screen)."""
 
     def check(self) -> OnlinePlan:
         validate_budgets(self.budgets)
@@ -95,6 +111,7 @@ def plan_online_frontier(log: Path | None, runs_root: Path, budgets: tuple[float
     log_dir, replay_log = resolve_log(log, runs_root)
     m = replay_log.run.manifest
     plan = OnlinePlan(str(Path(log_dir).resolve()), m.run_id, budgets, policies, m.seed + 1, **settings).check()
+    replay_screen(plan)  # a screen that cannot be read is refused before any run
     return plan, replay_log
 
 
@@ -110,6 +127,11 @@ class OnlineFrontier:
     runs: list[dict[str, Any]]
     verdicts: list[dict[str, Any]]
     rounds: int
+
+    @property
+    def summary(self) -> pa.Table:
+        """The online cells in the replay frontier's summary shape (:func:`online_summary`)."""
+        return online_summary(self.runs)
 
     @property
     def runs_spent(self) -> int:
@@ -129,12 +151,64 @@ def _run_of(plan: OnlinePlan, log: ReplayLog, folder: Path, policy: str, budget:
 
 
 def _final(run: OnlineRun) -> dict[str, Any]:
+    """One run's row: its last held-out evaluation and Table 1's training-stream columns, defined as for a replay
+    cell (the executed branch of every step)."""
     handle = open_run(run.run_dir, require_complete=True)
     evals = sorted(handle.read("evals").to_pylist(), key=lambda e: e["step"])
-    queried = handle.read("steps").column("queried").to_pylist()
+    steps = handle.read("steps").to_pydict()
+    oracle = np.asarray(steps["executed"]) == "oracle"
+    queried = np.asarray(steps["queried"], dtype=bool)
+    reward = np.where(oracle, steps["oracle_reward"], steps["learner_reward"])
+    success = np.where(oracle, steps["oracle_success"], steps["learner_success"])
+    config = handle.manifest.config
+    costs = budget_metrics(float(reward.sum()), int(queried.sum()), int(success.sum()),
+                           len(set(steps["episode"])), len(queried), config["env"]["max_attempts"],
+                           config["learner"]["query_cost"])
+    last = evals[-1]
     return {"policy": run.policy, "budget_pct": run.budget_pct, "seed": run.seed, "cubes": run.arm,
-            "run_id": run.run_dir.name, "final_success": evals[-1]["success_rate"], "final_step": evals[-1]["step"],
-            "queries": int(sum(queried)), "budget_pct_steps": 100.0 * sum(queried) / max(len(queried), 1)}
+            "run_id": run.run_dir.name, "causal": True, "final_success": last["success_rate"],
+            "success_rate": last["success_rate"], "final_step": last["step"],
+            "final_dist_median": last["final_dist_median"], "final_dist_mad": last["final_dist_mad"],
+            "queries": int(queried.sum()), **dataclasses.asdict(costs)}
+
+
+def online_summary(finals: list[dict[str, Any]]) -> pa.Table:
+    """The replay frontier's summary of online cells: per (policy, budget) the mean over seeds of every column,
+    the Pareto front, and for success the **anytime-valid** interval (the seeds were added while looking);
+    the other columns keep bootstrap intervals, which the tables do not print."""
+    summary = summarise(pa.Table.from_pylist(finals)).to_pylist()
+    for s in summary:
+        values = [f["success_rate"] for f in finals if f["policy"] == s["policy"] and f["budget_pct"] == s["budget_pct"]]
+        s["success_rate"], s["success_rate_ci_low"], s["success_rate_ci_high"] = anytime_interval(values)
+        s["source"] = "online"
+    return pa.Table.from_pylist(summary)
+
+
+def replay_screen(plan: OnlinePlan) -> dict[tuple[str, float], dict[str, Any]]:
+    """Each pair's replay verdict against random from the replay frontier ``plan.screen`` (paired by seed, bootstrap
+    95 % CI over the replay's seeds); empty without a screen. Refuses a frontier of another log, or one that lacks
+    a pair's cells."""
+    if not plan.screen:
+        return {}
+    path = Path(plan.screen) / "frontier.parquet"
+    if not path.exists():
+        raise FrontierError(f"--screen {plan.screen}: no frontier.parquet there (a replay frontier folder)")
+    cells = pq.read_table(path).to_pylist()
+    logs = {c["log_run_id"] for c in cells}
+    if logs != {plan.log_run_id}:
+        raise FrontierError(f"--screen {plan.screen} is a frontier of {', '.join(sorted(logs))}, not of "
+                            f"{plan.log_run_id}")
+    by = {(c["policy"], c["budget_pct"], c["seed"]): c["success_rate"] for c in cells}
+    out = {}
+    for policy, own, budget in plan.pairs():
+        seeds = sorted(s for (p, b, s) in by if p == policy and b == own and (BASELINE, budget, s) in by)
+        if not seeds:
+            raise FrontierError(f"--screen {plan.screen} has no cells of {policy} @ {own:g} % paired with "
+                                f"{BASELINE} @ {budget:g} %")
+        verdict = judge(*mean_ci([by[(policy, own, s)] - by[(BASELINE, budget, s)] for s in seeds]))
+        out[(policy, budget)] = {"replay_diff": verdict.mean, "replay_verdict": verdict.kind,
+                                 "replay_seeds": len(seeds), "screened": verdict.kind.startswith("worse")}
+    return out
 
 
 def judge_pairs(plan: OnlinePlan, outcomes: dict[tuple[str, float, int], float]) -> list[dict[str, Any]]:
@@ -156,10 +230,10 @@ def judge_pairs(plan: OnlinePlan, outcomes: dict[tuple[str, float, int], float])
 def next_seeds(plan: OnlinePlan, seeds: dict[tuple[str, float], int],
                verdicts: list[dict[str, Any]]) -> dict[tuple[str, float], int]:
     """The seeds each cell has after the next round: ``round_seeds`` more (up to ``max_seeds``) for each policy
-    whose verdict is undecided, and for random at that budget; the others keep theirs."""
+    whose verdict is undecided and not screened, and for random at that budget; the others keep theirs."""
     grown = dict(seeds)
     for v in verdicts:
-        if v["decided"]:
+        if v["decided"] or v.get("screened"):
             continue
         own = 0.0 if v["policy"] in BUDGET_FREE else v["budget_pct"]
         for cell in ((v["policy"], own), (BASELINE, v["budget_pct"])):
@@ -176,7 +250,9 @@ def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: Ta
     lock.acquire(lock.folder_lock(folder), f"online frontier folder {folder}")
     settings = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(plan).items()}
     claim(folder, RECORD, settings, ("log_run_id", "cubes", "sparq_tuning"), force, "an online frontier")
+    screen = replay_screen(plan)
     seeds = {cell: plan.first_seeds for cell in plan.cells()}
+    records = FolderRecords(folder)
     rounds = 0
     while True:
         rounds += 1
@@ -186,14 +262,17 @@ def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: Ta
                    if on_progress else None)
         finals = [_final(r) for r in runs]
         outcomes = {(f["policy"], f["budget_pct"], f["seed"]): f["final_success"] for f in finals}
-        verdicts = judge_pairs(plan, outcomes)
+        verdicts = [{**v, **screen.get((v["policy"], v["budget_pct"]), {}), "rounds": rounds}
+                    for v in judge_pairs(plan, outcomes)]
+        _write(records, folder, finals, verdicts)
         grown = next_seeds(plan, seeds, verdicts)
         if grown == seeds:
             break
         seeds = grown
-    for v in verdicts:
-        v["rounds"] = rounds
-    records = FolderRecords(folder)
-    records.write(folder / "runs.parquet", pa.Table.from_pylist(finals))
-    records.write(folder / "verdicts.parquet", pa.Table.from_pylist(verdicts))
     return OnlineFrontier(folder, finals, verdicts, rounds)
+
+
+def _write(records: FolderRecords, folder: Path, finals: list[dict[str, Any]], verdicts: list[dict[str, Any]]) -> None:
+    records.write(folder / "runs.parquet", pa.Table.from_pylist(finals))
+    records.write(folder / "summary.parquet", online_summary(finals))
+    records.write(folder / "verdicts.parquet", pa.Table.from_pylist(verdicts))

@@ -94,8 +94,9 @@ FRONTIER_COLUMNS = ("Method", "Success Rate [95% CI]", "Budget % (steps)", "Budg
                     "Queries / Success", "Final Dist (m)", "Pareto")
 
 
-def frontier_tables(summary: pa.Table) -> Tables:
-    """One Table 1 block per budget (budget-free policies, e.g. no_oracle, in every block)."""
+def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
+    """One Table 1 block per budget (budget-free policies, e.g. no_oracle, in every block). ``source``: 'replay'
+    (a frontier's cells) or 'online' (an online frontier's runs, whose success intervals are anytime-valid)."""
     rows = summary.to_pylist()
     free = [r for r in rows if r["budget_pct"] == 0]
     budgets = sorted({r["budget_pct"] for r in rows if r["budget_pct"] > 0})
@@ -110,13 +111,23 @@ def frontier_tables(summary: pa.Table) -> Tables:
                           format_number(r["budget_pct_episode"], 1), format_number(r["cost_adj_return"], 1),
                           format_number(r["queries_per_success"], 2),
                           f"{format_number(r['final_dist_median'], 3)} ± {format_number(r['final_dist_mad'], 3)}",
-                          "*" if r["pareto"] else "", *([_bias(r)] if validated else [])])
-        columns = (*FRONTIER_COLUMNS, "Replay bias (validated)") if validated else FRONTIER_COLUMNS
+                          "*" if r["pareto"] else "",
+                          *([format_number(r.get("action_gap"), 2)] if source == "replay" else []),
+                          *([_bias(r)] if validated else [])])
+        columns = (*FRONTIER_COLUMNS, *(("Action gap",) if source == "replay" else ()),
+                   *(("Replay bias (validated)",) if validated else ()))
         blocks.append(Block(f"budget {b:g} % of steps", columns, cells,
                             [_clean({**r, "block_budget_pct": b}) for r in chosen]))
     seeds = min((r["seeds"] for r in rows), default=0)
+    if source == "online":
+        most = max((r["seeds"] for r in rows), default=0)
+        return Tables(blocks, f"Online runs, {seeds} to {most} seeds per cell (seeds added where a verdict was "
+                              "undecided); success intervals are anytime-valid 95 % confidence sequences.")
     note = (f"{seeds} seeds per cell: bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough."
             if seeds < MIN_SEEDS_FOR_CI else f"{seeds} seeds per cell.")
+    note += (" Action gap: the mean distance between each cell's own proposals and the logged actions it trains "
+             "on (0: its data is what it would have done; large: another policy's data, where the replay errs "
+             "more).")
     validated = "validated_bias" in summary.column_names and any(r.get("validated_bias") is not None for r in rows)
     note += (" Success rates are replay estimates of online runs, not online runs"
              + (": the last column is the replay's error that validate measured on this log (replay - online, "
@@ -238,15 +249,31 @@ def ceiling_tables(results: list[Any]) -> Tables:
 
 def online_frontier_tables(result: Any, plan: Any) -> Tables:
     """The online frontier's verdicts: per budget and policy, the paired difference with random over the seeds it
-    took, its anytime-valid interval, the verdict, and what the frontier cost against a fixed-seed design."""
-    columns = ("budget %", "policy", "minus random [anytime 95% CI]", "verdict", "seeds", "runs")
-    cells = [[f"{v['budget_pct']:g}", v["policy"], format_interval(v["diff"], v["diff_low"], v["diff_high"], signed=True),
-              v["verdict"], str(v["seeds"]), str(v["runs"])] for v in result.verdicts]
+    took, its anytime-valid interval, the verdict, and what the frontier cost against a fixed-seed design; with a
+    screen, the replay's own difference and whether it held the pair at its first seeds. Then its Table 1 blocks
+    (:func:`frontier_tables` of the online cells)."""
+    screened = any("screened" in v for v in result.verdicts)
+    columns = ("budget %", "policy", "minus random [anytime 95% CI]", "verdict", "seeds", "runs",
+               *(("replay: minus random", "screened") if screened else ()))
+    cells = []
+    for v in result.verdicts:
+        row = [f"{v['budget_pct']:g}", v["policy"], format_interval(v["diff"], v["diff_low"], v["diff_high"],
+                                                                    signed=True),
+               v["verdict"], str(v["seeds"]), str(v["runs"])]
+        if screened:
+            row += [f"{format_number(v['replay_diff'], 3, signed=True)} ({v['replay_verdict']})",
+                    "yes" if v["screened"] else ""]
+        cells.append(row)
     undecided = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if not v["decided"]]
+    held = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if v.get("screened")]
     note = (f"Online runs, not replay estimates: {result.runs_spent} runs in {result.rounds} round(s), against "
             f"{result.fixed_cost(plan)} for a fixed design of {plan.max_seeds} seeds a cell with the same guarantee. "
             "Intervals are anytime-valid (valid although seeds were added while looking), each at 95 % on its own. "
             + (f"Still undecided at --max-seeds {plan.max_seeds}: {', '.join(undecided)}." if undecided else
-               "Every verdict is decided."))
-    return Tables([Block(f"online frontier of {plan.log_run_id} ({plan.cubes} cubes)", columns, cells,
-                         [_clean(v) for v in result.verdicts])], note)
+               "Every verdict is decided.")
+            + (f" Held at {plan.first_seeds} seeds by the replay's screen (the replay called them worse than "
+               f"random): {', '.join(held)}." if held else ""))
+    verdicts = Block(f"online frontier of {plan.log_run_id} ({plan.cubes} cubes)", columns, cells,
+                     [_clean(v) for v in result.verdicts])
+    table1 = frontier_tables(result.summary, source="online")
+    return Tables([verdicts, *table1.blocks], note + "\n" + table1.note)

@@ -74,3 +74,54 @@ def test_online_frontier_end_to_end_and_resumed(tmp_path):
     assert pq.read_table(out / "verdicts.parquet").to_pylist() == [verdict]
     bad = runner.invoke(app, [*args, "--cubes", "fresh"])
     assert bad.exit_code == 2 and "cubes: 'log' -> 'fresh'" in bad.output
+    assert (out / "frontier.html").exists() and "Success vs. budget online" in result.output + (
+        out / "frontier.html").read_text()
+    summary = pq.read_table(out / "summary.parquet").to_pylist()
+    assert {(s["policy"], s["seeds"], s["source"]) for s in summary} == {("always", 2, "online"),
+                                                                          ("random", 2, "online")}
+    for s in summary:  # the anytime interval of the cell's own finals, not a bootstrap one
+        from sparq_replay.sequential import anytime_interval
+
+        finals = [r["success_rate"] for r in runs if r["policy"] == s["policy"]]
+        assert (s["success_rate"], s["success_rate_ci_low"], s["success_rate_ci_high"]) == anytime_interval(finals)
+    assert "Online runs, 2 to 2 seeds per cell" in result.output
+
+
+def _fake_replay_frontier(folder, log_run_id, rows):
+    """A replay frontier's ``frontier.parquet`` with chosen cells: a fake, so that the replay's verdict the screen
+    reads is certain (a real frontier of a tiny log says whatever its few cells say)."""
+    import pyarrow as pa
+
+    folder.mkdir(parents=True)
+    cells = [{"policy": p, "budget_pct": b, "seed": s, "success_rate": v, "log_run_id": log_run_id}
+             for p, b, s, v in rows]
+    pq.write_table(pa.Table.from_pylist(cells), folder / "frontier.parquet")
+    return folder
+
+
+def test_the_screen_holds_what_the_replay_calls_worse_at_its_first_seeds(tmp_path):
+    """The replay calls `always` far worse than random and no_oracle level with it: online, always keeps its one
+    first seed while no_oracle (undecided) and random get a second; the table says which pair was screened."""
+    from sparq_replay.collect import collect_run
+
+    log = tmp_path / "runs" / collect_run(tmp_path / "runs", tiny_config(steps=60), "no_oracle", 0).run_id
+    seeds = range(4)
+    screen = _fake_replay_frontier(tmp_path / "replay", log.name,
+                                   [("random", 20.0, s, 0.8 + 0.01 * s) for s in seeds]
+                                   + [("always", 20.0, s, 0.1 + 0.01 * s) for s in seeds]
+                                   + [("no_oracle", 0.0, s, 0.8 + 0.01 * ((s + 1) % 4)) for s in seeds])
+    out = tmp_path / "online"
+    args = ["frontier", "--online", "--log", str(log), "--budgets", "20", "--policy", "random,always,no_oracle",
+            "--first-seeds", "1", "--round-seeds", "1", "--max-seeds", "2", "--out", str(out), "--jobs", "1",
+            "--screen", str(screen)]
+    result = runner.invoke(app, args, env={"COLUMNS": "250"})
+    assert result.exit_code == 0, result.output
+    runs = sorted((r["policy"], r["seed"]) for r in pq.read_table(out / "runs.parquet").to_pylist())
+    assert runs == [("always", 1), ("no_oracle", 1), ("no_oracle", 2), ("random", 1), ("random", 2)]
+    verdicts = {v["policy"]: v for v in pq.read_table(out / "verdicts.parquet").to_pylist()}
+    assert verdicts["always"]["screened"] and verdicts["always"]["replay_verdict"] == "worse by more than the margin"
+    assert not verdicts["no_oracle"]["screened"] and verdicts["no_oracle"]["seeds"] == 2
+    assert "Held at 1 seeds by the replay's screen" in result.output and "always @ 20 %" in result.output
+    other = _fake_replay_frontier(tmp_path / "other", "another-log", [("random", 20.0, 0, 0.5)])
+    bad = runner.invoke(app, [*args[:-1], str(other)])
+    assert bad.exit_code == 2 and "not of" in bad.output

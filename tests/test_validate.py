@@ -130,3 +130,23 @@ def test_a_frontier_carries_the_bias_its_validation_measured(validation, tmp_pat
     md = frontier_tables(summary).render("markdown")
     assert "Replay bias (validated)" in md and "(2 seeds)" in md
     assert pq.read_table(tmp_path / "f" / "summary.parquet").column("validated_bias").null_count == 1
+
+
+def test_the_rank_correlation_of_the_trust_diagnostic_knows_its_answers():
+    from sparq_replay.validate.trust import rank_correlation, trust_points
+
+    up = rank_correlation([0.1, 0.2, 0.3, 0.4, 0.5, 0.6], [0.0, 0.05, 0.04, 0.2, 0.3, 0.31])
+    assert up.rho == pytest.approx(0.9428571, abs=1e-6) and up.points == 6 and up.low <= up.rho <= up.high
+    assert rank_correlation([1, 2, 3, 4], [4, 3, 2, 1]).rho == pytest.approx(-1.0)
+    assert math.isnan(rank_correlation([1, 2], [1, 2]).rho) and math.isnan(rank_correlation([1, 1, 1], [1, 2, 3]).rho)
+    assert rank_correlation([1, float("nan"), 3, 4], [1, 5, 3, 4]).points == 3
+    comparison = [{"outcome": "final", "replay": "logged", "cubes": "log", "policy": "random", "budget_pct": 5.0,
+                   "online": 0.7, "replay_mean": 0.73, "diff": 0.03, "diff_ci_low": -0.02, "diff_ci_high": 0.08,
+                   "paired_seeds": 6},
+                  {"outcome": "steady", "replay": "logged", "cubes": "log", "policy": "random", "budget_pct": 5.0,
+                   "online": 0.7, "replay_mean": 0.9, "diff": 0.2, "diff_ci_low": 0.1, "diff_ci_high": 0.3,
+                   "paired_seeds": 6}]
+    cells = [{"policy": "random", "budget_pct": 5.0, "action_gap": g} for g in (0.2, 0.4)]
+    (point,) = trust_points(comparison, cells, {"reward": "shaping"})
+    assert point["action_gap"] == pytest.approx(0.3) and point["close"] and not point["shown_close"]
+    assert point["reward"] == "shaping" and point["error"] == 0.03

@@ -5,6 +5,13 @@ the same typed context, built from the replay stream: the observation and the lo
 the *counterfactual* learner's own critic diagnostics at that state, and progress statistics from the
 counterfactual stream (a queried step counts the oracle branch's outcome). A fresh SAC with the log's own
 learner config, seeded by the cell, learns from the stream on the online schedule.
+
+Every cell also measures its **action gap**, a trust diagnostic at no extra cost: the mean distance (in the
+stored [-1, 1] action scale) between the action its own learner draws at a step and the logged learner's action
+there, over the steps after ``learning_starts`` that execute the learner's branch. It is 0 for the cell of a log's
+own run (its learner draws what the log holds); a large gap says that the cell trains on another policy's actions
+(off-policy data that its own policy would not have produced), where the replay's error is expected to grow.
+How well it predicts the error is measured in ``docs/fidelity.md``.
 """
 
 from __future__ import annotations
@@ -33,6 +40,12 @@ from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
 from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
 from sparq_replay.sim.env import PickCubeEnv, as_executed
+
+REPLAY_VERSION = 2
+"""The cells' machinery, recorded with every frontier folder (a folder of another version is refused): 2 draws
+every member's proposal in every mode, as the online learner does, so that the cell of a log's own policy, budget
+and seed is the logged run (``tests/test_self_replay.py``); 1 (before) drew none in ``logged`` mode, and its
+learners' noise drifted from the online run's."""
 
 REPLAY_MODES = ("logged", "own-actions", "own")
 """What an unqueried step of a cell executes and what its policy's progress statistics see:
@@ -163,6 +176,7 @@ class _Member:
         self.reasons: list[str] = []
         self.curve: list[dict[str, Any]] = []
         self.stream_return, self.stream_successes = 0.0, 0
+        self.gap_sum, self.gap_steps = 0.0, 0
 
 
 def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: str = DEFAULT_LEARNER,
@@ -203,8 +217,10 @@ def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
     everyone = np.arange(len(members))
     for i in range(n):
         obs = log.obs[i]
-        proposals = model.propose(np.tile(obs, (len(members), 1)), i) if resim else \
-            np.tile(log.learner.action[i], (len(members), 1))
+        # Every mode draws each member's proposal, as its online learner would have drawn it, so that the
+        # members' generators advance as online; ``logged`` then executes the log's learner branch instead.
+        drawn = model.propose(np.tile(obs, (len(members), 1)), i)
+        proposals = drawn if resim else np.tile(log.learner.action[i], (len(members), 1))
         diags = model.diagnostics(obs, proposals) if any_reads else [UNREAD] * len(members)
         shadow: list[tuple[int, np.ndarray, float, _Outcome]] = []
         executed: list[tuple[np.ndarray, float, _Outcome]] = []
@@ -223,6 +239,9 @@ def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
             if not math.isnan(sr.reward_shadow):  # the shadow first, as SB3 stores it online
                 shadow.append((k, proposal, sr.reward_shadow, out))
             executed.append((log.oracle.action[i] if oracle_exec else proposal, sr.reward_eff, out))
+            if not oracle_exec and i >= lc.learning_starts:
+                m.gap_sum += float(np.linalg.norm(drawn[k] - log.learner.action[i]))
+                m.gap_steps += 1
             seen = logged if mode == "own-actions" else out
             m.gate.observe(seen.reward, seen.dist, bool(over[i]))
             m.stream_return += out.reward
@@ -274,6 +293,7 @@ def _result(m: _Member, log: ReplayLog, final: EvalResult, wall_time: float) -> 
         "queries_used": nq, "budget_queries": m.budget, **dataclasses.asdict(costs),
         "stream_successes": m.stream_successes, "query_cost": lc.query_cost,
         "sparq_cooldown": m.qc.cooldown if spec.policy == "sparq" else -1,
+        "action_gap": m.gap_sum / m.gap_steps if m.gap_steps else math.nan,
         "wall_time": wall_time,
     }
     return CellResult(row, m.queries, m.curve, m.reasons)

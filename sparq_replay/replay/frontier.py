@@ -15,6 +15,7 @@ where it stopped and ends with the same tables.
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,7 +30,7 @@ from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords, IntegrityError
 from sparq_replay.log.manifest import now
-from sparq_replay.replay.cell import CellResult, CellSpec
+from sparq_replay.replay.cell import REPLAY_VERSION, CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
 from sparq_replay.replay.stream import ReplayLog, resolve_log
@@ -41,7 +42,9 @@ RECORD = "frontier.json"
 """A results folder's record of what was asked (read only by :func:`read_record`)."""
 RESULTS_ROOT = Path("results")
 #: The record's settings that a reused folder must share (the cells' ids carry the rest).
-COMPARED = ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning", "replay")
+COMPARED = ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning", "replay", "replay_version")
+#: What a record without a setting holds: the defaults of the releases that did not write it.
+OLD_DEFAULTS = {"replay": "logged", "replay_version": 1}
 
 
 class FrontierError(ValueError):
@@ -162,11 +165,12 @@ class FrontierStore:
         self.log_run_id = log.run.manifest.run_id
         # One writer per results folder, held while this store lives (released with the process at the latest).
         lock.acquire(lock.folder_lock(self.folder), f"results folder {self.folder}")
-        record_data = {"log": plan.log, "log_run_id": log.run.manifest.run_id, **plan.settings()}
+        record_data = {"log": plan.log, "log_run_id": log.run.manifest.run_id, **plan.settings(),
+                       "replay_version": REPLAY_VERSION}
         meta = self.folder / RECORD
         if meta.exists():
             old = read_record(self.folder)
-            differ = settings_diff({k: old.get(k, "logged" if k == "replay" else None) for k in COMPARED},
+            differ = settings_diff({k: old.get(k, OLD_DEFAULTS.get(k)) for k in COMPARED},
                                    {k: record_data[k] for k in COMPARED})
             if differ and not force:
                 raise FrontierError(f"{self.folder} holds a frontier of other settings ({'; '.join(differ)}); use "
@@ -221,7 +225,7 @@ class FrontierStore:
 
 
 SUMMARY_METRICS = ("success_rate", "budget_pct_steps", "budget_pct_episode", "cost_adj_return",
-                   "queries_per_success", "final_dist_median", "final_dist_mad")
+                   "queries_per_success", "final_dist_median", "final_dist_mad", "action_gap")
 
 
 def summarise(frontier: pa.Table) -> pa.Table:
@@ -231,7 +235,7 @@ def summarise(frontier: pa.Table) -> pa.Table:
         s: dict[str, Any] = {"policy": policy, "budget_pct": budget, "causal": cells[0]["causal"],
                              "seeds": len(cells), "ci_reliable": len(cells) >= MIN_SEEDS_FOR_CI}
         for m in SUMMARY_METRICS:
-            mean, lo, hi = mean_ci([c[m] for c in cells])
+            mean, lo, hi = mean_ci([c.get(m, math.nan) for c in cells])  # online cells have no action gap
             s[m], s[f"{m}_ci_low"], s[f"{m}_ci_high"] = mean, lo, hi
         out.append(s)
     causal = [s for s in out if s["causal"]]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-RESULTS_VERSION = 1
+RESULTS_VERSION = 2
 _f, _i, _s, _b = pa.float64(), pa.int64(), pa.string(), pa.bool_()
 _key = [pa.field("policy", _s), pa.field("budget_pct", _f), pa.field("seed", _i)]
 
@@ -14,7 +14,7 @@ FRONTIER = pa.schema([
     pa.field("final_dist_mad", _f), pa.field("queries_used", _i), pa.field("budget_queries", _i),
     pa.field("budget_pct_steps", _f), pa.field("budget_pct_episode", _f), pa.field("cost_adj_return", _f),
     pa.field("queries_per_success", _f), pa.field("stream_successes", _i), pa.field("query_cost", _f),
-    pa.field("sparq_cooldown", _i), pa.field("wall_time", _f),
+    pa.field("sparq_cooldown", _i), pa.field("action_gap", _f), pa.field("wall_time", _f),
 ])
 
 QUERIES = pa.schema([*_key, pa.field("step", _i), pa.field("reason", _s)])
