@@ -18,8 +18,6 @@ from typing import Any
 import numpy as np
 from scipy.stats import spearmanr
 
-
-
 BAND = 0.05
 """A replay error within +-BAND counts as close (the error map's line between trusted and not)."""
 
