@@ -36,7 +36,7 @@ link_runs() {  # link_runs <from online/ folder> <validation folder>: complete r
 }
 
 mkdir -p configs
-for campaign in quick fidelity_no_shaping scenario_e_aim_observed; do
+for campaign in fidelity_no_shaping scenario_e_aim_observed quick; do
   config="$here/campaigns/$campaign.toml"
   name="$(sed -n 's/^name = "\(.*\)"/\1/p' "$config")"
   # The random base at 10 % through its campaign's own query table, not `--budget 10`: that would rename the
