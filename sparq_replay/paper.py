@@ -21,6 +21,8 @@ PUBLISHED: dict[str, tuple[float, float, float, float, float]] = {
     "random": (1.000, 12.6, 196.6, 0.63, 0.003),
     "sparq": (1.000, 13.2, 192.4, 0.66, 0.002),
 }
+#: The policy the others are judged against (rliable's probability of improvement, the verdicts).
+BASELINE = "random"
 COLUMNS = ("success_rate", "budget_pct_episode", "cost_adj_return", "queries_per_success", "final_dist_median")
 
 
@@ -41,14 +43,30 @@ def online_runs(con: duckdb.DuckDBPyConnection, run_ids: tuple[str, ...] | None 
 
 
 def summarise_online(rows: list[dict[str, Any]]) -> pa.Table:
-    """Mean and 95 % bootstrap CI over seeds, per policy (the rows of one cohort: runs that differ in seed only)."""
+    """Mean and 95 % bootstrap CI over seeds, per policy (the rows of one cohort: runs that differ in seed only),
+    and rliable's interquartile mean of final success and probability of beating random (:mod:`aggregate`)."""
     out = []
-    for (policy,), runs in grouped([{k: v for k, v in r.items() if k != "config_json"} for r in rows], ("policy",)):
+    groups = grouped([{k: v for k, v in r.items() if k != "config_json"} for r in rows], ("policy",))
+    finals = {policy: [r["success_rate"] for r in runs] for (policy,), runs in groups}
+    for (policy,), runs in groups:
         s: dict[str, Any] = {"policy": policy, "seeds": len(runs), "steps": runs[0]["steps"]}
         for m in (*COLUMNS, "final_dist_mad", "budget_pct_steps"):
             s[m], s[f"{m}_ci_low"], s[f"{m}_ci_high"] = mean_ci([r[m] for r in runs])
+        s.update(rliable_columns(finals[policy], finals.get(BASELINE) if policy != BASELINE else None))
         out.append(s)
     return pa.Table.from_pylist(out)
+
+
+def rliable_columns(finals: list[float], baseline: list[float] | None) -> dict[str, float]:
+    """``success_iqm`` with its interval and, against a baseline's runs, ``p_beats_baseline`` with its interval."""
+    from sparq_replay.aggregate import iqm, probability_of_improvement
+
+    out: dict[str, float] = dict(zip(("success_iqm", "success_iqm_ci_low", "success_iqm_ci_high"), iqm(finals),
+                                     strict=True))
+    nan = float("nan")
+    p = probability_of_improvement(finals, baseline) if baseline else (nan, nan, nan)
+    out.update(zip(("p_beats_baseline", "p_beats_baseline_ci_low", "p_beats_baseline_ci_high"), p, strict=True))
+    return out
 
 
 def frontier_for_table(folder: Path) -> pa.Table:

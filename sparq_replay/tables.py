@@ -152,9 +152,10 @@ def _same_in_every_seed(r: dict[str, Any], metric: str) -> bool:
 def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str = "online") -> Tables:
     """Our Table 1 (mean [95 % CI] over seeds) beside the paper's published numbers (``paper``). ``source``:
     'online' (runs) or 'replay' (a frontier's cells, whose training-stream columns come from the log)."""
-    from sparq_replay.paper import COLUMNS, PUBLISHED
+    from sparq_replay.paper import BASELINE, COLUMNS, PUBLISHED
 
     cells, records = [], []
+    rliable = "success_iqm" in summary.column_names
     for r in summary.to_pylist():
         label = r.get("label") or r["policy"]
         pub = PUBLISHED.get(r["policy"])
@@ -166,7 +167,11 @@ def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str =
                p[2], format_number(r["queries_per_success"], 2), p[3],
                f"{format_number(r['final_dist_median'], 3)} ± {format_number(r['final_dist_mad'], 3)}", p[4],
                str(r["seeds"])]
-        cells.append(row if paper else [row[i] for i in OURS])
+        row = row if paper else [row[i] for i in OURS]
+        if rliable:
+            row += [_ci(r, "success_iqm", 3),
+                    "-" if r["policy"] == BASELINE else _ci(r, "p_beats_baseline", 2)]
+        cells.append(row)
         records.append(_clean({"label": label, **r, **{f"paper_{c}": (pub[i] if pub else None)
                                                        for i, c in enumerate(COLUMNS)}}))
     seeds = min((r["seeds"] for r in summary.to_pylist()), default=0)
@@ -182,6 +187,11 @@ def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str =
     if seeds < MIN_SEEDS_FOR_CI:
         note += f" {seeds} seed(s): intervals are rough or absent."
     columns = PAPER_COLUMNS if paper else tuple(PAPER_COLUMNS[i] for i in OURS)
+    if rliable:
+        columns = (*columns, "IQM (rliable)", f"P(> {BASELINE})")
+        note += (f" IQM: rliable's interquartile mean of final success; P(> {BASELINE}): rliable's probability that "
+                 f"a run of the policy ends above a run of {BASELINE} (ties half); both with stratified-bootstrap "
+                 "95 % intervals over the same seeds.")
     return Tables([Block(title, columns, cells, records)], note)
 
 

@@ -17,6 +17,7 @@ ROOT = Path(sparq_replay.__file__).parent
 #: nothing but what sits below them).
 FLOORS: dict[str, int] = {
     "sparq_replay": 0, "config": 0, "faults": 0, "stats": 0, "sequential": 0, "bars": 0, "metrics": 0, "pool": 0,
+    "aggregate": 0,
     "log": 1, "querying": 1, "sim": 1,
     "oracle": 2, "evaluate": 2, "gated_sac": 2, "checkpoint": 2, "summary": 2, "export": 2, "report": 2,
     "cluster": 2, "cohorts": 2,
