@@ -266,19 +266,27 @@ def explain(
     grid_points: Annotated[int, typer.Option("--grid-points", help="Label counts on the log grid.")] = 7,
     headroom_points: Annotated[int, typer.Option("--headroom-points", help="Budgets at and below n95.")] = 2,
     eval_episodes: EvalEpisodesOption = 50,
+    interventions: Annotated[int, typer.Option("--interventions", help="Online interventions (where labels go: "
+                                               "attempt, time in training, SPARQ's placement) with N seeds an arm "
+                                               "(9 arms; use 10); 0: not run.")] = 0,
+    intervention_budget: Annotated[float, typer.Option("--intervention-budget", help="The interventions' budget, "
+                                                       "% of steps.")] = 10.0,
 ) -> None:
     """Measure why Random does so well on this task, and where it stops; writes an offline HTML/Markdown report."""
     from sparq_replay.explain.run import explain as run_explain
-    from sparq_replay.explain.run import plan_explain
+    from sparq_replay.explain.run import intervention_cost, plan_explain
     from sparq_replay.replay.runner import PoolRunner
 
-    if window < 1 or grid_points < 2 or headroom_points < 1 or eval_episodes < 1:
-        fail("--window, --headroom-points and --eval-episodes must be >= 1, --grid-points >= 2")
+    if window < 1 or grid_points < 2 or headroom_points < 1 or eval_episodes < 1 or interventions < 0:
+        fail("--window, --headroom-points and --eval-episodes must be >= 1, --grid-points >= 2, --interventions >= 0")
     requested = parse_list(budgets, float, "--budgets") if budgets else None
     chosen = seeds_or_count(seeds, n_seeds, 3)
     opts, replay_log = guarded(lambda: plan_explain(
         log, runs_root, results, frontier_dir, out, requested, chosen, scenarios=scenarios, sweep=sweep,
-        grid_points=grid_points, headroom_points=headroom_points, window=window, eval_episodes=eval_episodes))
+        grid_points=grid_points, headroom_points=headroom_points, window=window, eval_episodes=eval_episodes,
+        interventions=interventions, intervention_budget=intervention_budget))
+    if opts.intervention_seeds:
+        err_console().print(intervention_cost(opts, replay_log), highlight=False)
     with (interruptible("finished cells are kept; run the same command to resume"),
           task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
         report = guarded(lambda: run_explain(opts, replay_log, PoolRunner(pool), labelled(bar), pool))

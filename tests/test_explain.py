@@ -258,3 +258,41 @@ def test_sweep_verdicts_follow_the_rule(monkeypatch, tmp_path):
     assert kinds[("2 % of cubes", "ceiling")] == "better by more than the margin"
     f = sweep.sweep_finding(("shift",), tmp_path, (0, 1, 2), None, 3, {})
     assert f.sentence.startswith("No point breaks Random's parity")
+
+
+def test_the_interventions_run_online_and_judge_each_pair_from_the_runs_files(tmp_path):
+    """Two arms of the episode intervention online on a small log (2 seeds, 120 steps): the runs are the online
+    frontier's layout and config, every label of an arm falls where the arm allows, and the comparison's numbers
+    are recomputed here from the runs' own evaluations; a second call runs nothing."""
+    from sparq_replay.collect import collect_run
+    from sparq_replay.explain.interventions import measure, plan_runs
+    from sparq_replay.log.reader import open_run
+    from sparq_replay.online import run_online
+    from sparq_replay.pool import LocalPool
+    from sparq_replay.stats import paired
+    from tests.conftest import tiny_config
+
+    config = tiny_config(steps=120, learner=dataclasses.replace(tiny_config().learner, learning_starts=40),
+                         eval=dataclasses.replace(tiny_config().eval, every=60, episodes=3))
+    log_dir = tmp_path / "runs" / collect_run(tmp_path / "runs", config, "no_oracle", 0).run_id
+    log = load_replay_log(log_dir)
+    runs = plan_runs(log, tmp_path / "iv", 20.0, (1, 2), arms=("first-attempts", "late-attempts"))
+    run_online(runs, LocalPool(2))
+    assert all(r.run_dir.parent == (tmp_path / "iv" / "online" / "log" / "b20").resolve() for r in runs)
+    finals = {}
+    for r in runs:
+        steps = open_run(r.run_dir, require_complete=True).read("steps").to_pylist()
+        attempts = {s["t"] for s in steps if s["queried"]}
+        assert attempts and (attempts == {0} if r.policy == "first-attempts" else min(attempts) >= 3)
+        evals = sorted(open_run(r.run_dir).read("evals").to_pylist(), key=lambda e: e["step"])
+        finals[(r.policy, r.seed)] = evals[-1]["success_rate"]
+    numbers = measure(runs)
+    (c,) = numbers["comparisons"]
+    expected = paired({s: finals[("first-attempts", s)] for s in (1, 2)},
+                      {s: finals[("late-attempts", s)] for s in (1, 2)})
+    assert (c["arm"], c["against"], c["final"]["seeds"]) == ("first-attempts", "late-attempts", 2)
+    assert c["final"]["diff"] == pytest.approx(expected.mean)
+    assert numbers["arms"]["first-attempts"]["label_attempt"] == 0.0
+    mtimes = [(r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs]
+    run_online(runs, LocalPool(2))
+    assert mtimes == [(r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs]

@@ -13,6 +13,7 @@ from scipy.stats import binomtest
 from sparq_replay.config import QueryConfig
 from sparq_replay.querying import REGISTRY, LearnerDiagnostics, PolicyLoadError, QueryGate, make_policy
 from sparq_replay.querying.gate import budget_queries
+from sparq_replay.querying.interventions import INTERVENTIONS
 from sparq_replay.querying.progress import ProgressTracker
 
 DIAG = LearnerDiagnostics(0.0, 0.0, 0.0, 0.1)
@@ -34,7 +35,7 @@ def make_gate(name: str, budget: int, steps: int, config: QueryConfig | None = N
                      np.random.default_rng(seed))
 
 
-@pytest.mark.parametrize("name", list(REGISTRY))
+@pytest.mark.parametrize("name", [*REGISTRY, *INTERVENTIONS])
 @pytest.mark.parametrize("budget", [0, 7, 50])
 def test_no_policy_exceeds_the_budget(name, budget):
     gate = make_gate(name, budget, 400, QueryConfig(random_p=0.9, patience=1, cooldown=0))
@@ -156,3 +157,49 @@ def test_every_policy_says_whether_it_reads_diagnostics(name):
     policy = make_policy(name, QueryConfig())
     assert hasattr(type(policy), "reads_diagnostics")
     assert reads_diagnostics(policy) == (name == "uncertainty")
+
+
+def _episodes_of_varied_length(steps: int, seed: int = 5) -> list[tuple[int, int]]:
+    """(episode, attempt index) of a stream whose episodes end after 1 to 5 attempts, as a learning run's do."""
+    rng, out, episode = np.random.default_rng(seed), [], 0
+    while len(out) < steps:
+        out += [(episode, t) for t in range(int(rng.integers(1, 6)))]
+        episode += 1
+    return out[:steps]
+
+
+@pytest.mark.parametrize("name", ["any-attempt", "first-attempts", "late-attempts", "front-loaded", "back-loaded"])
+def test_an_intervention_spends_its_budget_on_its_eligible_steps_only(name):
+    """3,000 steps at a 10 % budget: every query falls on an eligible step, and the arm spends nearly the whole
+    budget (the rate rule spreads it over the eligible steps expected to remain), so arms compare at one count."""
+    from sparq_replay.querying.interventions import LATE, WINDOW
+
+    steps, budget = 3000, 300
+    stream = _episodes_of_varied_length(steps)
+    gate = make_gate(name, budget, steps, seed=3)
+    chosen = []
+    for step, (episode, t) in enumerate(stream):
+        if gate.decide(gate.context(step, episode, t, np.zeros(2), np.zeros(2), DIAG)).query:
+            chosen.append((step, t))
+        gate.observe(0.0, 0.1, step + 1 == steps or stream[step + 1][0] != episode)
+    rule = {"any-attempt": lambda s, t: True, "first-attempts": lambda s, t: t == 0,
+            "late-attempts": lambda s, t: t >= LATE, "front-loaded": lambda s, t: s < WINDOW * steps,
+            "back-loaded": lambda s, t: s >= (1 - WINDOW) * steps}[name]
+    assert all(rule(s, t) for s, t in chosen)
+    assert 0.9 * budget <= len(chosen) <= budget
+    if name in ("any-attempt", "first-attempts", "late-attempts"):  # spread over training, not spent early
+        assert 0.35 < sum(s < steps / 2 for s, _ in chosen) / len(chosen) < 0.65
+
+
+def test_sparq_first_places_sparq_queries_on_first_attempts_only():
+    config = QueryConfig(patience=3, cooldown=2)
+    first, plain = make_gate("sparq-first", 100, 600, config), make_gate("sparq", 100, 600, config)
+    stream = _episodes_of_varied_length(600)
+    placed = {"sparq-first": [], "sparq": []}
+    for gate, name in ((first, "sparq-first"), (plain, "sparq")):
+        for step, (episode, t) in enumerate(stream):
+            if gate.decide(gate.context(step, episode, t, np.zeros(2), np.zeros(2), DIAG)).query:
+                placed[name].append(t)
+            gate.observe(0.0, 0.1, step + 1 == 600 or stream[step + 1][0] != episode)
+    assert placed["sparq-first"] and set(placed["sparq-first"]) == {0}
+    assert set(placed["sparq"]) - {0}  # plain SPARQ also queries later attempts on this stream

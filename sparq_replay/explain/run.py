@@ -23,9 +23,12 @@ from sparq_replay.explain.findings import (
     sparq_anatomy,
     temporal_allocation,
 )
+from sparq_replay.explain.interventions import interventions_finding
+from sparq_replay.explain.interventions import plan_runs as plan_intervention_runs
 from sparq_replay.explain.scenarios import SCENARIOS, campaigns_dir, scenario_finding
 from sparq_replay.explain.stability import load_base, stability_finding
 from sparq_replay.explain.sweep import AXES, sweep_finding
+from sparq_replay.online import finished
 from sparq_replay.pool import LocalPool, TaskPool
 from sparq_replay.replay.frontier import (
     RECORD,
@@ -67,6 +70,9 @@ class ExplainOptions:
     """Axes of the boundary sweep (``sweep.AXES``)."""
     sweep_ceiling: tuple[int, int, int] = (8, 2, 2)
     """The sweep's ceiling search at each point: population, elite, generations."""
+    intervention_seeds: tuple[int, ...] = ()
+    """Learner seeds of the online interventions (``explain/interventions.py``); none: not run."""
+    intervention_budget: float = 10.0
 
 
 def default_out(run_id: str, root: Path = RESULTS_ROOT) -> Path:
@@ -92,7 +98,8 @@ def resolve_options(log_dir: Path, log: ReplayLog, frontier: Path | None, out: P
 
 def plan_explain(log: Path | None, runs_root: Path, results: Path, frontier: Path | None, out: Path | None,
                  budgets: tuple[float, ...] | None, seeds: int | tuple[int, ...], scenarios: str = "",
-                 sweep: str = "", **settings: Any) -> tuple[ExplainOptions, ReplayLog]:
+                 sweep: str = "", interventions: int = 0, intervention_budget: float = 10.0,
+                 **settings: Any) -> tuple[ExplainOptions, ReplayLog]:
     """What ``sparq-replay explain`` asks, checked: the log, the scenarios (comma-separated keys) and sweep axes
     (comma-separated, or 'all'), and the options with their defaults resolved."""
     keys = tuple(k for k in scenarios.split(",") if k)
@@ -105,10 +112,28 @@ def plan_explain(log: Path | None, runs_root: Path, results: Path, frontier: Pat
         raise ValueError(f"unknown sweep axis {unknown[0]!r} (known: {', '.join(AXES)}, or all)")
     if budgets is not None:
         validate_budgets(budgets)
+    validate_budgets((intervention_budget,))
     log_dir, replay_log = resolve_log(log, runs_root)
+    first = replay_log.run.manifest.seed + 1  # as validate's and the online frontier's runs, so they are shared
     opts = resolve_options(log_dir, replay_log, frontier, out, budgets, seeds, results, scenarios=keys, sweep=axes,
-                           **settings)
+                           intervention_seeds=tuple(range(first, first + interventions)),
+                           intervention_budget=intervention_budget, **settings)
     return opts, replay_log
+
+
+SECONDS_PER_ONLINE_STEP = 0.017
+"""Measured here: 82 online runs of the quick log's config (3,000 steps) took 48 s of training each on average
+(38 to 78 s, the other core busy), so about 17 ms a step."""
+
+
+def intervention_cost(opts: ExplainOptions, log: ReplayLog) -> str:
+    """What the interventions will cost, said before they start: the runs not yet made and the time they take."""
+    runs = plan_intervention_runs(log, opts.out / "interventions", opts.intervention_budget, opts.intervention_seeds)
+    todo = sum(not finished(r) for r in runs)
+    hours = todo * log.steps * SECONDS_PER_ONLINE_STEP / 3600
+    return (f"interventions: {todo} of {len(runs)} online runs of {log.steps} steps to make, about {hours:.1f} "
+            f"hours on one core (measured here: about {1000 * SECONDS_PER_ONLINE_STEP:.0f} ms a step); they resume "
+            "if interrupted")
 
 
 def _store(opts: ExplainOptions, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...]) -> FrontierStore:
@@ -179,6 +204,9 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
     if "e" in opts.scenarios:
         findings.append(stability_finding(load_base(campaigns_dir()), opts.out / "scenarios" / "e", low,
                                           tuple(opts.seeds), pool or LocalPool(1), progress))
+    if opts.intervention_seeds:
+        findings.append(interventions_finding(log, opts.out / "interventions", opts.intervention_budget,
+                                              opts.intervention_seeds, pool or LocalPool(1), progress))
     if opts.sweep:
         population, elite, generations = opts.sweep_ceiling
         findings.append(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds), runner,
@@ -187,10 +215,10 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
     preamble = (f"Log {log.run.manifest.run_id}: {n} steps, {log.episodes} episodes. Seeds per cell: "
                 f"{len(opts.seeds)} (bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough). Each "
                 "sentence is measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the "
-                "held-out cubes), from the log itself, or, for scenario (e), from online runs (its sentence gives "
-                "their seeds). Replay numbers are estimates of online runs, not online runs: sparq-replay validate "
-                "measures their error for this log (docs/fidelity.md). 'hindsight' knows the whole log: not "
-                "achievable online.")
+                "held-out cubes), from the log itself, or, for scenario (e) and the interventions, from online runs "
+                "(their sentences give the seeds). Replay numbers are estimates of online runs, not online runs: "
+                "sparq-replay validate measures their error for this log (docs/fidelity.md). 'hindsight' knows the "
+                "whole log: not achievable online.")
     opts.out.mkdir(parents=True, exist_ok=True)
     return ExplainReport(write_report(findings, opts.out, "Why does Random do so well here?", preamble), findings)
 
@@ -203,6 +231,7 @@ __all__ = [
     "ExplainReport",
     "default_out",
     "explain",
+    "intervention_cost",
     "label_grid",
     "plan_explain",
     "resolve_options",

@@ -10,6 +10,7 @@ import numpy as np
 
 from sparq_replay.config import QueryConfig
 from sparq_replay.querying.base import NeedsLog, QueryPolicy
+from sparq_replay.querying.interventions import INTERVENTIONS
 from sparq_replay.querying.offline import Hindsight, Uncertainty
 from sparq_replay.querying.policies import Always, NoOracle, RandomQuery, Sparq
 
@@ -31,8 +32,11 @@ def resolve(name: str) -> Callable[[QueryConfig], QueryPolicy]:
     """The factory for a registered name or a ``module:Class`` path."""
     if name in REGISTRY:
         return REGISTRY[name]
+    if name in INTERVENTIONS:
+        return INTERVENTIONS[name]
     if ":" not in name:
-        raise PolicyLoadError(f"unknown query policy {name!r} (known: {', '.join(REGISTRY)}, or module:Class)")
+        raise PolicyLoadError(f"unknown query policy {name!r} (known: {', '.join(REGISTRY)}; the explainer's "
+                              f"interventions: {', '.join(INTERVENTIONS)}; or module:Class)")
     module_name, _, attr = name.partition(":")
     try:
         module = importlib.import_module(module_name)
