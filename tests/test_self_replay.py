@@ -103,3 +103,21 @@ def test_a_cell_of_another_seed_has_an_action_gap(own_logs):
     curve, _, evals, _, row = _self_cell(own_logs["random"], "random", "logged", seed=SEED + 1)
     assert row["action_gap"] > 0.05
     assert [c["mean_return"] for c in curve] != [e["mean_return"] for e in evals]
+
+
+def test_a_cells_episode_ends_where_its_own_executed_outcome_ends_it(own_logs):
+    """On a no_oracle log, a cell that asks the teacher sees each answered success end its episode, although the
+    log's learner went on with the same cube: `always` counts more episodes than the log, no_oracle exactly the
+    log's (and so does the log's own cell, in the test above, whose evaluations are the run's)."""
+    log_dir = own_logs["no_oracle"]
+    log = load_replay_log(log_dir)
+    rows = {}
+    for policy in ("no_oracle", "always"):
+        result, _ = run_cell(CellSpec(policy, 0.0 if policy == "no_oracle" else BUDGET, SEED, str(log_dir),
+                                      curve_points=1, eval_episodes=1), log)
+        rows[policy] = result.row
+    assert rows["no_oracle"]["episodes"] == log.episodes
+    answered_ends = sum(1 for i in range(log.steps) if i < 72 and log.oracle.terminated[i]
+                        and not log.episode_over()[i])
+    assert answered_ends > 0
+    assert rows["always"]["episodes"] == log.episodes + answered_ends

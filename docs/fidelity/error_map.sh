@@ -4,7 +4,8 @@
 #   rewards   the paper's shaping (campaigns/quick.toml), no shaping (campaigns/fidelity_no_shaping.toml),
 #             the aim observed (campaigns/scenario_e_aim_observed.toml): the same setup but for the reward
 #   base logs no_oracle, and random at 10 % (a labelled log: its executed branch is sometimes the teacher's;
-#             run id <name>-random-s0, its config's query table at budget 10 %, p = 0.1)
+#             run id <name>-random-s0, its config's query table at budget 10 %, p = 0.1), and always at 10 %
+#             (<name>-always-s0: the teacher executes the first 10 % of the steps)
 #   cells     random, always, sparq at 5 and 10 %, learner seeds 1-6, the log's cubes, the default replay
 #
 # Every step resumes: run it again to continue. Online runs do not depend on the base log (the same config, seeds
@@ -39,17 +40,18 @@ mkdir -p configs
 for campaign in fidelity_no_shaping scenario_e_aim_observed quick; do
   config="$here/campaigns/$campaign.toml"
   name="$(sed -n 's/^name = "\(.*\)"/\1/p' "$config")"
-  # The random base at 10 % through its campaign's own query table, not `--budget 10`: that would rename the
+  # The labelled bases at 10 % through its campaign's own query table, not `--budget 10`: that would rename the
   # campaign (`<name>-b10`), and the online runs made from its config would not be the no_oracle base's.
   sed -e 's/^budget_pct = .*/budget_pct = 10.0/' -e 's/^random_p = .*/random_p = 0.1/' "$config" \
     > "configs/$campaign-random10.toml"
   "$SPARQ" collect --config "$config" --policy no_oracle --seeds 0 --runs runs --resume
   "$SPARQ" collect --config "configs/$campaign-random10.toml" --policy random --seeds 0 --runs runs --resume
+  "$SPARQ" collect --config "configs/$campaign-random10.toml" --policy always --seeds 0 --runs runs --resume
   base="results/validate-$name-no_oracle-s0"
   if [ "$campaign" = quick ] && [ -n "${ONLINE_RUNS:-}" ]; then
     link_runs "$ONLINE_RUNS" "$base"
   fi
-  for log in "$name-no_oracle-s0" "$name-random-s0"; do
+  for log in "$name-no_oracle-s0" "$name-random-s0" "$name-always-s0"; do
     out="results/validate-$log"
     [ "$out" != "$base" ] && link_runs "$base/online" "$out"
     "$SPARQ" validate --log "runs/$log" --budgets 5,10 --policy random,always,sparq --n-seeds 6 --cubes log \

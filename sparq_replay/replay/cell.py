@@ -41,11 +41,13 @@ from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
 from sparq_replay.sim.env import PickCubeEnv, as_executed
 
-REPLAY_VERSION = 2
-"""The cells' machinery, recorded with every frontier folder (a folder of another version is refused): 2 draws
-every member's proposal in every mode, as the online learner does, so that the cell of a log's own policy, budget
-and seed is the logged run (``tests/test_self_replay.py``); 1 (before) drew none in ``logged`` mode, and its
-learners' noise drifted from the online run's."""
+REPLAY_VERSION = 3
+"""The cells' machinery, recorded with every frontier folder (a folder of another version is refused). 3: a
+cell's episode also ends where its own executed outcome ends it (a queried success the log's learner did not
+have), for its policy's progress statistics and its per-episode columns; 2: every member's proposal is drawn in
+every mode, as the online learner draws it, so that the cell of a log's own policy, budget and seed is the logged
+run (``tests/test_self_replay.py``); 1 (before): no draws in ``logged`` mode, and the learners' noise drifted
+from the online run's."""
 
 REPLAY_MODES = ("logged", "own-actions", "own")
 """What an unqueried step of a cell executes and what its policy's progress statistics see:
@@ -177,6 +179,8 @@ class _Member:
         self.curve: list[dict[str, Any]] = []
         self.stream_return, self.stream_successes = 0.0, 0
         self.gap_sum, self.gap_steps = 0.0, 0
+        self.episodes = 0
+        """Episodes as the cell's stream ends them (the log's ends, and its own executed outcomes')."""
 
 
 def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: str = DEFAULT_LEARNER,
@@ -243,7 +247,11 @@ def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
                 m.gap_sum += float(np.linalg.norm(drawn[k] - log.learner.action[i]))
                 m.gap_steps += 1
             seen = logged if mode == "own-actions" else out
-            m.gate.observe(seen.reward, seen.dist, bool(over[i]))
+            # The episode ends where the log's does or where the cell's own executed outcome ends it: a cell that
+            # queried a step the log's learner failed sees the teacher's success end its episode, as online.
+            ended = bool(over[i]) or seen.terminated or seen.truncated
+            m.gate.observe(seen.reward, seen.dist, ended)
+            m.episodes += int(ended)
             m.stream_return += out.reward
             m.stream_successes += int(out.success)
         if shadow:
@@ -283,11 +291,11 @@ def _add(model: Learner, members: np.ndarray, obs: np.ndarray,
 def _result(m: _Member, log: ReplayLog, final: EvalResult, wall_time: float) -> CellResult:
     spec, cfg, lc, n = m.spec, log.config, log.config.learner, log.steps
     nq = len(m.queries)
-    costs = budget_metrics(m.stream_return, nq, m.stream_successes, log.episodes, n, cfg.env.max_attempts,
+    costs = budget_metrics(m.stream_return, nq, m.stream_successes, m.episodes, n, cfg.env.max_attempts,
                            lc.query_cost)
     row = {
         "policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed, "causal": is_causal(spec.policy),
-        "log_run_id": log.run.manifest.run_id, "steps": n, "episodes": log.episodes,
+        "log_run_id": log.run.manifest.run_id, "steps": n, "episodes": m.episodes,
         "success_rate": final.success_rate, "first_attempt_success": final.first_attempt_success,
         "final_dist_median": final.final_dist_median, "final_dist_mad": final.final_dist_mad,
         "queries_used": nq, "budget_queries": m.budget, **dataclasses.asdict(costs),
