@@ -1,0 +1,69 @@
+"""The interventions of docs/explain.md alone (without the rest of the explainer's report), online and resumable.
+
+    python docs/explain/interventions.py --log runs/quick-no_oracle-s0 --folder <results> [--seeds 10] [--budget 10]
+        [--link <an online frontier or validate folder whose online/ runs to reuse>]
+
+Runs ``explain/interventions.py``'s arms (the same finding ``sparq-replay explain --interventions`` writes), links
+the complete runs of ``--link`` first (hard links: random, always and SPARQ at the same budget, seeds and cubes
+are the same runs), and writes ``interventions.json`` (the finding's numbers and sentence) and
+``interventions.png`` beside this file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+from pathlib import Path
+
+import vl_convert as vlc
+
+from sparq_replay.explain.interventions import interventions_finding
+from sparq_replay.log.manifest import Manifest
+from sparq_replay.pool import LocalPool
+from sparq_replay.replay.stream import load_replay_log
+
+HERE = Path(__file__).parent
+
+
+def link_complete_runs(source: Path, folder: Path) -> int:
+    """Hard-link every complete run under ``source/online`` into ``folder/online`` (never over a run there)."""
+    linked = 0
+    for manifest in sorted((source / "online").glob("*/*/*/manifest.json")):
+        run = manifest.parent
+        if Manifest.load(run).status != "complete":
+            continue
+        target = folder / "online" / run.relative_to(source / "online")
+        if target.exists():
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copytree(run, target, copy_function=os.link)
+        linked += 1
+    return linked
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--log", type=Path, required=True)
+    ap.add_argument("--folder", type=Path, required=True)
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--budget", type=float, default=10.0)
+    ap.add_argument("--link", type=Path, default=None)
+    ap.add_argument("--jobs", type=int, default=1)
+    args = ap.parse_args()
+    if args.link:
+        print(f"linked {link_complete_runs(args.link, args.folder)} complete runs from {args.link}")
+    log = load_replay_log(args.log)
+    first = log.run.manifest.seed + 1
+    finding = interventions_finding(log, args.folder, args.budget, tuple(range(first, first + args.seeds)),
+                                    LocalPool(args.jobs), lambda label, done, total: print(f"{label}: {done}/{total}",
+                                                                                           flush=True))
+    numbers = {k: v for k, v in finding.numbers.items() if k != "curves"}
+    (HERE / "interventions.json").write_text(json.dumps({"sentence": finding.sentence, **numbers}, indent=1))
+    (HERE / "interventions.png").write_bytes(vlc.vegalite_to_png(finding.chart.to_dict(), scale=2))
+    print(finding.sentence)
+
+
+if __name__ == "__main__":
+    main()
