@@ -12,7 +12,7 @@
 # and cubes), so the random base's validation reuses the no_oracle base's runs (hard links), and the paper
 # reward's reuses an online frontier's where one is given (ONLINE_RUNS=<its online/ folder>).
 #
-#   SPARQ=<sparq-replay executable> DATA=<folder> docs/fidelity/error_map.sh
+#   SPARQ=<sparq-replay executable> DATA=<folder> [ONLY="<campaign> ..."] docs/fidelity/error_map.sh
 # then: python docs/fidelity/error_map.py --data <folder>   (the table and chart of docs/fidelity.md)
 set -euo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
@@ -37,7 +37,7 @@ link_runs() {  # link_runs <from online/ folder> <validation folder>: complete r
 }
 
 mkdir -p configs
-for campaign in fidelity_no_shaping scenario_e_aim_observed quick; do
+for campaign in ${ONLY:-fidelity_no_shaping scenario_e_aim_observed quick}; do
   config="$here/campaigns/$campaign.toml"
   name="$(sed -n 's/^name = "\(.*\)"/\1/p' "$config")"
   # The labelled bases at 10 % through its campaign's own query table, not `--budget 10`: that would rename the
