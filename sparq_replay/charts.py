@@ -13,7 +13,7 @@ from sparq_replay.db import connect
 NOT_ONLINE = "hindsight: non-causal (it knows the whole log), not achievable online"
 REPLAY_NOTE = ("replay estimates of online runs, not online runs: sparq-replay validate measures their error "
                "(docs/fidelity.md)")
-ONLINE_NOTE = "online runs of the log's config, seeds added where a verdict against random was undecided"
+ONLINE_NOTE = "online runs of the log's config, not replay estimates"
 
 
 def save_chart(chart: alt.TopLevelMixin, stem: Path) -> list[Path]:
@@ -27,7 +27,9 @@ def save_chart(chart: alt.TopLevelMixin, stem: Path) -> list[Path]:
 
 def frontier_chart(summary: pa.Table, source: str = "replay") -> alt.LayerChart:
     """Held-out success against queries spent, per policy, with 95 % CI bands and the Pareto front marked.
-    ``source``: 'replay' (a frontier's cells) or 'online' (an online frontier's runs: anytime-valid bands)."""
+    ``source``: 'replay' (a frontier's cells), 'online' (a sequential online frontier's runs: anytime-valid bands)
+    or 'online-fixed' (a fixed design's runs)."""
+    online = source.startswith("online")
     df = pl.from_arrow(summary).with_columns(
         pl.when(pl.col("causal")).then(pl.col("policy")).otherwise(pl.col("policy") + " (not achievable online)")
         .alias("label"))
@@ -53,11 +55,14 @@ def frontier_chart(summary: pa.Table, source: str = "replay") -> alt.LayerChart:
                      "validated_bias_ci_high", "validated_seeds", "validated_verdict"]))
     return alt.layer(*layers).properties(
         width=560, height=340,
-        title=alt.TitleParams("Success vs. budget online (anytime-valid 95 % CI over seeds; diamonds: Pareto front)"
-                              if source == "online" else
-                              "Success vs. budget in the replay (95 % bootstrap CI over seeds; diamonds: Pareto front)",
-                              subtitle=[ONLINE_NOTE if source == "online" else REPLAY_NOTE,
-                                        *([] if source == "online" else [NOT_ONLINE + " (dashed)"])] + (
+        title=alt.TitleParams({"online": "Success vs. budget online (anytime-valid 95 % CI over seeds; diamonds: "
+                                         "Pareto front)",
+                               "online-fixed": "Success vs. budget online (95 % bootstrap CI over a fixed number of "
+                                               "seeds; diamonds: Pareto front)"}.get(
+                                  source, "Success vs. budget in the replay (95 % bootstrap CI over seeds; diamonds: "
+                                          "Pareto front)"),
+                              subtitle=[ONLINE_NOTE if online else REPLAY_NOTE,
+                                        *([] if online else [NOT_ONLINE + " (dashed)"])] + (
                                   ["triangles: minus the replay bias validate measured against online runs"]
                                   if len(layers) > 3 else [])),
     )

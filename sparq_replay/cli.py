@@ -181,6 +181,9 @@ def frontier(
     cubes: Annotated[str, typer.Option("--cubes", help="With --online: the log's cubes ('log') or fresh ones.")] = "log",
     screen: Annotated[Path | None, typer.Option("--screen", help="With --online: a replay frontier folder of the same "
                                                 "log; pairs it calls worse than random keep their first seeds.")] = None,
+    design: Annotated[str, typer.Option("--design", help="With --online: 'sequential' (seeds in rounds, anytime-valid "
+                                        "intervals) or 'fixed' (--max-seeds a cell, one round, fixed-n "
+                                        "intervals).")] = "sequential",
 ) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
     from sparq_replay.charts import frontier_chart, save_chart
@@ -192,7 +195,8 @@ def frontier(
     if online:
         _online_frontier(log, runs_root, results, budgets, policy, out, jobs, ray, ray_cpus, force, fmt,
                          first_seeds=first_seeds, round_seeds=round_seeds, max_seeds=max_seeds, cubes=cubes,
-                         sparq_tuning=str(sparq_tuning), screen=str(screen.resolve()) if screen else "")
+                         sparq_tuning=str(sparq_tuning), screen=str(screen.resolve()) if screen else "",
+                         design=design)
         return
     if curve_points < 1 or eval_episodes < 1:
         fail("--curve-points and --eval-episodes must be >= 1")
@@ -232,7 +236,8 @@ def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     with (interruptible(f"finished online runs are kept in {folder}; run the same command to resume"),
           task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
         result = guarded(lambda: run_online_frontier(plan, replay_log, folder, pool, force, labelled(bar)))
-    paths = save_chart(frontier_chart(result.summary, source="online"), Path(folder) / "frontier")
+    paths = save_chart(frontier_chart(result.summary, source="online" if result.design == "sequential"
+                                      else "online-fixed"), Path(folder) / "frontier")
     print_tables(online_frontier_tables(result, plan), str(fmt))
     (out_console() if fmt == "table" else err_console()).print(
         f"results: {folder}/ (runs, summary, verdicts .parquet); chart: " + ", ".join(str(p) for p in paths),

@@ -59,6 +59,7 @@ from sparq_replay.stats import Verdict, judge, mean_ci
 RECORD = "online-frontier.json"
 BASELINE = "random"
 UNDECIDED = ("undecided", "too few seeds")
+DESIGNS = ("sequential", "fixed")
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,9 @@ class OnlinePlan:
     screen: str = ""
     """A replay frontier folder of the same log whose 'worse than random' verdicts hold pairs at their first
     seeds (empty: no screen)."""
+    design: str = "sequential"
+    """'sequential': seeds in rounds, anytime-valid intervals; 'fixed': ``max_seeds`` a cell chosen before any run,
+    one round, fixed-n bootstrap intervals (valid because n was not chosen by looking)."""
 
     def check(self) -> OnlinePlan:
         validate_budgets(self.budgets)
@@ -88,6 +92,8 @@ class OnlinePlan:
         if not 1 <= self.first_seeds <= self.max_seeds or self.round_seeds < 1:
             raise FrontierError(f"need 1 <= first seeds ({self.first_seeds}) <= max seeds ({self.max_seeds}) and "
                                 f"round seeds >= 1 ({self.round_seeds})")
+        if self.design not in DESIGNS:
+            raise FrontierError(f"--design must be one of {', '.join(DESIGNS)}, got {self.design!r}")
         if self.cubes not in ("log", "fresh"):
             raise FrontierError(f"--cubes must be 'log' or 'fresh' for the online frontier, got {self.cubes!r}")
         return self
@@ -127,11 +133,12 @@ class OnlineFrontier:
     runs: list[dict[str, Any]]
     verdicts: list[dict[str, Any]]
     rounds: int
+    design: str = "sequential"
 
     @property
     def summary(self) -> pa.Table:
         """The online cells in the replay frontier's summary shape (:func:`online_summary`)."""
-        return online_summary(self.runs)
+        return online_summary(self.runs, self.design)
 
     @property
     def runs_spent(self) -> int:
@@ -172,15 +179,19 @@ def _final(run: OnlineRun) -> dict[str, Any]:
             "queries": int(queried.sum()), **dataclasses.asdict(costs)}
 
 
-def online_summary(finals: list[dict[str, Any]]) -> pa.Table:
+def online_summary(finals: list[dict[str, Any]], design: str = "sequential") -> pa.Table:
     """The replay frontier's summary of online cells: per (policy, budget) the mean over seeds of every column,
-    the Pareto front, and for success the **anytime-valid** interval (the seeds were added while looking);
-    the other columns keep bootstrap intervals, which the tables do not print."""
+    the Pareto front, and for success the **anytime-valid** interval of the sequential design (the seeds were
+    added while looking; the fixed design keeps the bootstrap one); the other columns keep bootstrap intervals,
+    which the tables do not print."""
     summary = summarise(pa.Table.from_pylist(finals)).to_pylist()
     for s in summary:
-        values = [f["success_rate"] for f in finals if f["policy"] == s["policy"] and f["budget_pct"] == s["budget_pct"]]
-        s["success_rate"], s["success_rate_ci_low"], s["success_rate_ci_high"] = anytime_interval(values)
+        if design == "sequential":
+            values = [f["success_rate"] for f in finals
+                      if f["policy"] == s["policy"] and f["budget_pct"] == s["budget_pct"]]
+            s["success_rate"], s["success_rate_ci_low"], s["success_rate_ci_high"] = anytime_interval(values)
         s["source"] = "online"
+        s["design"] = design
     return pa.Table.from_pylist(summary)
 
 
@@ -213,17 +224,24 @@ def replay_screen(plan: OnlinePlan) -> dict[tuple[str, float], dict[str, Any]]:
 
 def judge_pairs(plan: OnlinePlan, outcomes: dict[tuple[str, float, int], float]) -> list[dict[str, Any]]:
     """Each policy against random at each budget: the paired difference of final success over the seeds both
-    have, its anytime-valid 95 % interval on [-1, 1], and the verdict of ``stats.judge`` on it."""
+    have, its 95 % interval, and the verdict of ``stats.judge`` on it. The interval is anytime-valid on [-1, 1]
+    for the sequential design, the fixed-n bootstrap one for the fixed design. A sequential pair that reached
+    ``max_seeds`` also gets ``fixed_*``: what a fixed design of ``max_seeds`` would have said from the same runs
+    (the same seeds, chosen in advance there)."""
     out = []
+    nan = float("nan")
     for policy, own_budget, budget in plan.pairs():
         seeds = sorted(s for (p, b, s) in outcomes if p == policy and b == own_budget
                        and (BASELINE, budget, s) in outcomes)
         diffs = [outcomes[(policy, own_budget, s)] - outcomes[(BASELINE, budget, s)] for s in seeds]
-        nan = float("nan")
-        verdict = judge(*anytime_interval(diffs, lo=-1.0, hi=1.0)) if diffs else Verdict("too few seeds", nan, nan, nan)
+        interval = anytime_interval(diffs, lo=-1.0, hi=1.0) if plan.design == "sequential" else mean_ci(diffs)
+        verdict = judge(*interval) if diffs else Verdict("too few seeds", nan, nan, nan)
+        fixed = judge(*mean_ci(diffs)) if plan.design == "sequential" and len(seeds) == plan.max_seeds else None
         out.append({"policy": policy, "budget_pct": budget, "baseline": BASELINE, "seeds": len(seeds),
                     "runs": 2 * len(seeds), "diff": verdict.mean, "diff_low": verdict.low, "diff_high": verdict.high,
-                    "verdict": verdict.kind, "decided": verdict.kind not in UNDECIDED})
+                    "verdict": verdict.kind, "decided": verdict.kind not in UNDECIDED, "design": plan.design,
+                    "fixed_low": fixed.low if fixed else nan, "fixed_high": fixed.high if fixed else nan,
+                    "fixed_verdict": fixed.kind if fixed else ""})
     return out
 
 
@@ -251,7 +269,7 @@ def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: Ta
     settings = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(plan).items()}
     claim(folder, RECORD, settings, ("log_run_id", "cubes", "sparq_tuning"), force, "an online frontier")
     screen = replay_screen(plan)
-    seeds = {cell: plan.first_seeds for cell in plan.cells()}
+    seeds = {cell: plan.max_seeds if plan.design == "fixed" else plan.first_seeds for cell in plan.cells()}
     records = FolderRecords(folder)
     rounds = 0
     while True:
@@ -264,15 +282,16 @@ def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: Ta
         outcomes = {(f["policy"], f["budget_pct"], f["seed"]): f["final_success"] for f in finals}
         verdicts = [{**v, **screen.get((v["policy"], v["budget_pct"]), {}), "rounds": rounds}
                     for v in judge_pairs(plan, outcomes)]
-        _write(records, folder, finals, verdicts)
+        _write(records, folder, finals, verdicts, plan.design)
         grown = next_seeds(plan, seeds, verdicts)
-        if grown == seeds:
+        if plan.design == "fixed" or grown == seeds:
             break
         seeds = grown
-    return OnlineFrontier(folder, finals, verdicts, rounds)
+    return OnlineFrontier(folder, finals, verdicts, rounds, plan.design)
 
 
-def _write(records: FolderRecords, folder: Path, finals: list[dict[str, Any]], verdicts: list[dict[str, Any]]) -> None:
+def _write(records: FolderRecords, folder: Path, finals: list[dict[str, Any]], verdicts: list[dict[str, Any]],
+           design: str) -> None:
     records.write(folder / "runs.parquet", pa.Table.from_pylist(finals))
-    records.write(folder / "summary.parquet", online_summary(finals))
+    records.write(folder / "summary.parquet", online_summary(finals, design))
     records.write(folder / "verdicts.parquet", pa.Table.from_pylist(verdicts))

@@ -96,7 +96,8 @@ FRONTIER_COLUMNS = ("Method", "Success Rate [95% CI]", "Budget % (steps)", "Budg
 
 def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
     """One Table 1 block per budget (budget-free policies, e.g. no_oracle, in every block). ``source``: 'replay'
-    (a frontier's cells) or 'online' (an online frontier's runs, whose success intervals are anytime-valid)."""
+    (a frontier's cells), 'online' (a sequential online frontier's runs, whose success intervals are
+    anytime-valid) or 'online-fixed' (a fixed design's runs)."""
     rows = summary.to_pylist()
     free = [r for r in rows if r["budget_pct"] == 0]
     budgets = sorted({r["budget_pct"] for r in rows if r["budget_pct"] > 0})
@@ -123,6 +124,8 @@ def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
         most = max((r["seeds"] for r in rows), default=0)
         return Tables(blocks, f"Online runs, {seeds} to {most} seeds per cell (seeds added where a verdict was "
                               "undecided); success intervals are anytime-valid 95 % confidence sequences.")
+    if source == "online-fixed":
+        return Tables(blocks, f"Online runs, {seeds} seeds per cell chosen in advance; 95 % bootstrap intervals.")
     note = (f"{seeds} seeds per cell: bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough."
             if seeds < MIN_SEEDS_FOR_CI else f"{seeds} seeds per cell.")
     note += (" Action gap: the mean distance between each cell's own proposals and the logged actions it trains "
@@ -263,8 +266,11 @@ def online_frontier_tables(result: Any, plan: Any) -> Tables:
     screen, the replay's own difference and whether it held the pair at its first seeds. Then its Table 1 blocks
     (:func:`frontier_tables` of the online cells)."""
     screened = any("screened" in v for v in result.verdicts)
-    columns = ("budget %", "policy", "minus random [anytime 95% CI]", "verdict", "seeds", "runs",
-               *(("replay: minus random", "screened") if screened else ()))
+    fixed = any(v.get("fixed_verdict") for v in result.verdicts)
+    sequential = result.design == "sequential"
+    columns = ("budget %", "policy", f"minus random [{'anytime' if sequential else 'fixed-n'} 95% CI]", "verdict",
+               "seeds", "runs", *(("replay: minus random", "screened") if screened else ()),
+               *((f"fixed design of {plan.max_seeds} seeds [95% CI]",) if fixed else ()))
     cells = []
     for v in result.verdicts:
         row = [f"{v['budget_pct']:g}", v["policy"], format_interval(v["diff"], v["diff_low"], v["diff_high"],
@@ -273,17 +279,28 @@ def online_frontier_tables(result: Any, plan: Any) -> Tables:
         if screened:
             row += [f"{format_number(v['replay_diff'], 3, signed=True)} ({v['replay_verdict']})",
                     "yes" if v["screened"] else ""]
+        if fixed:
+            row += [f"{format_interval(v['diff'], v['fixed_low'], v['fixed_high'], signed=True)} {v['fixed_verdict']}"
+                    if v.get("fixed_verdict") else ""]
         cells.append(row)
-    undecided = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if not v["decided"]]
+    undecided = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts
+                 if not v["decided"] and not v.get("screened")]
     held = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if v.get("screened")]
-    note = (f"Online runs, not replay estimates: {result.runs_spent} runs in {result.rounds} round(s), against "
-            f"{result.fixed_cost(plan)} for a fixed design of {plan.max_seeds} seeds a cell with the same guarantee. "
-            "Intervals are anytime-valid (valid although seeds were added while looking), each at 95 % on its own. "
-            + (f"Still undecided at --max-seeds {plan.max_seeds}: {', '.join(undecided)}." if undecided else
-               "Every verdict is decided.")
-            + (f" Held at {plan.first_seeds} seeds by the replay's screen (the replay called them worse than "
-               f"random): {', '.join(held)}." if held else ""))
+    if sequential:
+        note = (f"Online runs, not replay estimates: {result.runs_spent} runs in {result.rounds} round(s), against "
+                f"{result.fixed_cost(plan)} for a fixed design of {plan.max_seeds} seeds a cell. Intervals are "
+                "anytime-valid (valid although seeds were added while looking), each at 95 % on its own. "
+                + (f"The last column: the fixed-n bootstrap interval that a design of {plan.max_seeds} seeds chosen "
+                   "in advance would report from the same runs (valid for that design, not for this one). "
+                   if fixed else ""))
+    else:
+        note = (f"Online runs, not replay estimates: a fixed design, {plan.max_seeds} seeds a cell chosen before "
+                f"any run ({result.runs_spent} runs); fixed-n 95 % bootstrap intervals, each on its own. ")
+    note += (f"Still undecided at {plan.max_seeds} seeds: {', '.join(undecided)}." if undecided else
+             "Every verdict is decided.")
+    note += (f" Held at {plan.first_seeds} seeds by the replay's screen (the replay called them worse than "
+             f"random): {', '.join(held)}." if held else "")
     verdicts = Block(f"online frontier of {plan.log_run_id} ({plan.cubes} cubes)", columns, cells,
                      [_clean(v) for v in result.verdicts])
-    table1 = frontier_tables(result.summary, source="online")
+    table1 = frontier_tables(result.summary, source="online" if sequential else "online-fixed")
     return Tables([verdicts, *table1.blocks], note + "\n" + table1.note)

@@ -85,6 +85,17 @@ def test_online_frontier_end_to_end_and_resumed(tmp_path):
         finals = [r["success_rate"] for r in runs if r["policy"] == s["policy"]]
         assert (s["success_rate"], s["success_rate_ci_low"], s["success_rate_ci_high"]) == anytime_interval(finals)
     assert "Online runs, 2 to 2 seeds per cell" in result.output
+    fixed = runner.invoke(app, [*args, "--design", "fixed"], env={"COLUMNS": "200"})  # the same runs, judged once
+    assert fixed.exit_code == 0, fixed.output
+    assert sorted(p.stat().st_mtime_ns for p in (out / "online").rglob("manifest.json")) == made
+    (v,) = pq.read_table(out / "verdicts.parquet").to_pylist()
+    from sparq_replay.stats import mean_ci
+
+    diffs = [f["success_rate"] - r["success_rate"] for f in runs for r in runs
+             if f["policy"] == "always" and r["policy"] == "random" and f["seed"] == r["seed"]]
+    assert (v["design"], v["rounds"]) == ("fixed", 1) and (v["diff"], v["diff_low"], v["diff_high"]) == mean_ci(diffs)
+    assert "a fixed design, 2 seeds a cell chosen before any run" in fixed.output
+    assert verdict["fixed_verdict"] and verdict["design"] == "sequential"  # it reached max seeds: the fixed view
 
 
 def _fake_replay_frontier(folder, log_run_id, rows):
