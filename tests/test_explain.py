@@ -261,7 +261,7 @@ def test_sweep_verdicts_follow_the_rule(monkeypatch, tmp_path):
 
 
 def test_the_interventions_run_online_and_judge_each_pair_from_the_runs_files(tmp_path):
-    """Two arms of the episode intervention online on a small log (2 seeds, 120 steps): the runs are the online
+    """Two arms of the episode intervention online on a small log (2 seeds, 80 steps): the runs are the online
     frontier's layout and config, every label of an arm falls where the arm allows, and the comparison's numbers
     are recomputed here from the runs' own evaluations; a second call runs nothing."""
     from sparq_replay.collect import collect_run
@@ -272,8 +272,8 @@ def test_the_interventions_run_online_and_judge_each_pair_from_the_runs_files(tm
     from sparq_replay.stats import paired
     from tests.conftest import tiny_config
 
-    config = tiny_config(steps=120, learner=dataclasses.replace(tiny_config().learner, learning_starts=40),
-                         eval=dataclasses.replace(tiny_config().eval, every=60, episodes=3))
+    config = tiny_config(steps=80, learner=dataclasses.replace(tiny_config().learner, learning_starts=30),
+                         eval=dataclasses.replace(tiny_config().eval, every=40, episodes=2))
     log_dir = tmp_path / "runs" / collect_run(tmp_path / "runs", config, "no_oracle", 0).run_id
     log = load_replay_log(log_dir)
     runs = plan_runs(log, tmp_path / "iv", 20.0, (1, 2), arms=("first-attempts", "late-attempts"))

@@ -29,7 +29,9 @@ def own_logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     from sparq_replay.collect import collect_run
 
     out = tmp_path_factory.mktemp("own-logs")
-    base = tiny_config()
+    tiny = tiny_config()  # shorter than the tiny campaign: learning, queries and two evaluations all happen
+    base = tiny_config(steps=160, learner=dataclasses.replace(tiny.learner, learning_starts=60),
+                       eval=dataclasses.replace(tiny.eval, every=80, episodes=3))
     logs = {}
     for policy in ("no_oracle", "random", "always", "sparq"):
         budget = 0.0 if policy == "no_oracle" else BUDGET
@@ -117,7 +119,8 @@ def test_a_cells_episode_ends_where_its_own_executed_outcome_ends_it(own_logs):
                                       curve_points=1, eval_episodes=1), log)
         rows[policy] = result.row
     assert rows["no_oracle"]["episodes"] == log.episodes
-    answered_ends = sum(1 for i in range(log.steps) if i < 72 and log.oracle.terminated[i]
+    budget = int(BUDGET / 100 * log.steps)  # always asks the first steps until its budget is spent
+    answered_ends = sum(1 for i in range(log.steps) if i < budget and log.oracle.terminated[i]
                         and not log.episode_over()[i])
     assert answered_ends > 0
     assert rows["always"]["episodes"] == log.episodes + answered_ends
