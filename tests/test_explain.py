@@ -296,3 +296,13 @@ def test_the_interventions_run_online_and_judge_each_pair_from_the_runs_files(tm
     mtimes = [(r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs]
     run_online(runs, LocalPool(2))
     assert mtimes == [(r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs]
+    from sparq_replay.explain.interventions import replay_view
+    from sparq_replay.replay.cell import CellSpec, walk_cells
+
+    specs = [CellSpec(a, 20.0, s, str(log_dir), curve_points=1, eval_episodes=2)
+             for a in ("first-attempts", "late-attempts") for s in (0, 1)]
+    cells = [r.row for r in walk_cells(specs, log)[0]]
+    (view,) = replay_view(numbers, cells)["comparisons"]
+    by = {(c["policy"], c["seed"]): c["success_rate"] for c in cells}
+    assert view["diff"] == pytest.approx(paired({s: by[("first-attempts", s)] for s in (0, 1)},
+                                                {s: by[("late-attempts", s)] for s in (0, 1)}).mean)

@@ -19,9 +19,11 @@ from pathlib import Path
 
 import vl_convert as vlc
 
-from sparq_replay.explain.interventions import interventions_finding
+from sparq_replay.explain.interventions import ARMS, interventions_finding
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.pool import LocalPool
+from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_unfinished
+from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log
 
 HERE = Path(__file__).parent
@@ -51,14 +53,21 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=10.0)
     ap.add_argument("--link", type=Path, default=None)
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--replay-seeds", type=int, default=10, help="the arms' replay cells beside (0: none)")
     args = ap.parse_args()
     if args.link:
         print(f"linked {link_complete_runs(args.link, args.folder)} complete runs from {args.link}")
     log = load_replay_log(args.log)
     first = log.run.manifest.seed + 1
+    report = lambda label, done, total: print(f"{label}: {done}/{total}", flush=True)  # noqa: E731
+    cells = None
+    if args.replay_seeds:
+        plan = FrontierPlan(str(args.log.resolve()), (args.budget,), ARMS, tuple(range(args.replay_seeds)), 1)
+        store = FrontierStore(args.folder / "replay", plan, log)
+        run_unfinished(store, LocalRunner(args.jobs), lambda done, total, _s: report("replay cells", done, total))
+        cells = store.load("frontier").to_pylist()
     finding = interventions_finding(log, args.folder, args.budget, tuple(range(first, first + args.seeds)),
-                                    LocalPool(args.jobs), lambda label, done, total: print(f"{label}: {done}/{total}",
-                                                                                           flush=True))
+                                    LocalPool(args.jobs), report, cells)
     numbers = {k: v for k, v in finding.numbers.items() if k != "curves"}
     (HERE / "interventions.json").write_text(json.dumps({"sentence": finding.sentence, **numbers}, indent=1))
     (HERE / "interventions.png").write_bytes(vlc.vegalite_to_png(finding.chart.to_dict(), scale=2))

@@ -102,6 +102,24 @@ def measure(runs: list[OnlineRun]) -> dict[str, Any]:
     return out
 
 
+def replay_view(numbers: dict[str, Any], cells: list[dict[str, Any]]) -> dict[str, Any]:
+    """The same comparisons in the replay (``cells``: frontier rows of the arms at the budget, final held-out
+    success), labelled as replay estimates: per arm its mean, per comparison the paired difference and verdict."""
+    by = {(c["policy"], c["seed"]): c["success_rate"] for c in cells}
+    out: dict[str, Any] = {"arms": {}, "comparisons": []}
+    for arm in {a for a, _ in by}:
+        out["arms"][arm] = list(mean_ci([v for (a, _), v in by.items() if a == arm]))
+    for c in numbers["comparisons"]:
+        sides = [{s: v for (a, s), v in by.items() if a == arm} for arm in (c["arm"], c["against"])]
+        if not sides[0] or not sides[1]:
+            continue
+        d = paired(*sides)
+        v = judge(*d.interval)
+        out["comparisons"].append({"arm": c["arm"], "against": c["against"], "diff": v.mean, "low": v.low,
+                                   "high": v.high, "seeds": d.seeds, "verdict": v.kind})
+    return out
+
+
 def _sentence(numbers: dict[str, Any], budget: float, steps: int) -> str:
     arms = numbers["arms"]
     seeds = sorted({a["seeds"] for a in arms.values()})
@@ -112,17 +130,26 @@ def _sentence(numbers: dict[str, Any], budget: float, steps: int) -> str:
         parts.append(f"{c['arm']} minus {c['against']} ({c['question']}): {v.kind} ({v.numbers}, {f['seeds']} seeds)")
     placed = "; ".join(f"{a} {arms[a]['labels']:.0f} labels at attempt {arms[a]['label_attempt']:.2f}, "
                        f"{100 * arms[a]['label_position']:.0f} % into training" for a in arms)
+    replay = numbers.get("replay", {}).get("comparisons", [])
+    beside = ("; ".join(f"{r['arm']} minus {r['against']} {judge(r['diff'], r['low'], r['high']).numbers} "
+                        f"({r['verdict']})" for r in replay))
     return (f"Online at {budget:g} % of {steps} steps on the log's cubes, {'-'.join(map(str, seeds))} seeds per arm. "
             "Each arm differs from the one it is judged against only in which steps may get labels (final held-out "
-            "success, paired by seed): " + "; ".join(parts) + f". Where the labels went (means over seeds): {placed}.")
+            "success, paired by seed): " + "; ".join(parts) + f". Where the labels went (means over seeds): {placed}."
+            + (f" The same comparisons in the replay (estimates of online runs, not online runs): {beside}."
+               if replay else ""))
 
 
 def interventions_finding(log: ReplayLog, folder: Path, budget: float, seeds: tuple[int, ...], pool: TaskPool,
-                          progress: Callable[[str, int, int], None] | None = None) -> Finding:
-    """Run (or resume) every arm online and state what each intervention does."""
+                          progress: Callable[[str, int, int], None] | None = None,
+                          replay_cells: list[dict[str, Any]] | None = None) -> Finding:
+    """Run (or resume) every arm online and state what each intervention does; ``replay_cells`` (the arms' replay
+    cells at the budget) add the replay's view, labelled as such."""
     runs = plan_runs(log, folder, budget, seeds)
     run_online(runs, pool, lambda d, t, _r: progress("interventions (online)", d, t) if progress else None)
     numbers = measure(runs)
+    if replay_cells:
+        numbers["replay"] = replay_view(numbers, replay_cells)
     chart = alt.Chart(pl.DataFrame(numbers["curves"])).mark_line(point=True).encode(
         x=alt.X("step:Q"), y=alt.Y("mean(success):Q", title="held-out success (mean over seeds)",
                                    scale=alt.Scale(domain=[0, 1])),

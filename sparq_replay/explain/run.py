@@ -23,6 +23,7 @@ from sparq_replay.explain.findings import (
     sparq_anatomy,
     temporal_allocation,
 )
+from sparq_replay.explain.interventions import ARMS as INTERVENTION_ARMS
 from sparq_replay.explain.interventions import interventions_finding
 from sparq_replay.explain.interventions import plan_runs as plan_intervention_runs
 from sparq_replay.explain.scenarios import SCENARIOS, campaigns_dir, scenario_finding
@@ -205,8 +206,10 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
         findings.append(stability_finding(load_base(campaigns_dir()), opts.out / "scenarios" / "e", low,
                                           tuple(opts.seeds), pool or LocalPool(1), progress))
     if opts.intervention_seeds:
+        replayed_arms, _ = _cells(_store(opts, log, INTERVENTION_ARMS, (opts.intervention_budget,)), runner,
+                                  "interventions (replay)", progress)
         findings.append(interventions_finding(log, opts.out / "interventions", opts.intervention_budget,
-                                              opts.intervention_seeds, pool or LocalPool(1), progress))
+                                              opts.intervention_seeds, pool or LocalPool(1), progress, replayed_arms))
     if opts.sweep:
         population, elite, generations = opts.sweep_ceiling
         findings.append(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds), runner,
