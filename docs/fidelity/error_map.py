@@ -76,12 +76,13 @@ def main() -> None:
                                          .alias("cell"))
     base = alt.Chart(df).encode(
         x=alt.X("action_gap:Q", title="mean action gap of the replay cells (its own diagnostic)"),
-        y=alt.Y("error:Q", title="replay - online, final held-out success"),
-        color=alt.Color("reward:N"), shape=alt.Shape("base:N", title="base log"))
+        color=alt.Color("reward:N"))
     chart = alt.layer(
-        base.mark_rule(opacity=0.4).encode(y="error_low:Q", y2="error_high:Q"),
-        base.mark_point(size=70, filled=True).encode(tooltip=["reward", "base", "cell", "online", "replay", "error",
-                                                              "seeds", "action_gap"]),
+        base.mark_rule(opacity=0.4).encode(y=alt.Y("error_low:Q", title="replay - online, final held-out success"),
+                                           y2="error_high:Q"),
+        base.mark_point(size=70, filled=True).encode(
+            y="error:Q", shape=alt.Shape("base:N", title="base log"),
+            tooltip=["reward", "base", "cell", "online", "replay", "error", "seeds", "action_gap"]),
         alt.Chart(pl.DataFrame({"y": [-BAND, BAND]})).mark_rule(strokeDash=[4, 4], color="gray").encode(y="y:Q"),
     ).properties(width=520, height=320, title=alt.TitleParams(
         "The replay's error against its action gap", subtitle=[
