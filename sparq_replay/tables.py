@@ -213,10 +213,20 @@ def online_table(runs_root: Any, campaign: str | None = None, paper: bool = True
 
 
 def frontier_table(folder: Any, paper: bool = True) -> Tables:
-    """Table 1 from a frontier's replay cells, one row per (policy, budget)."""
+    """Table 1 from a frontier's cells, one row per (policy, budget): replay cells, or an online frontier's runs
+    (its summary says ``source`` 'online')."""
     from sparq_replay.paper import frontier_for_table
 
-    return paper_table(frontier_for_table(folder), f"Table 1 from replay cells: {folder}", paper, source="replay")
+    summary = frontier_for_table(folder)
+    if "source" in summary.column_names and set(summary.column("source").to_pylist()) == {"online"}:
+        tables = paper_table(summary, f"Table 1 from an online frontier's runs: {folder}", paper, source="online")
+        sequential = "design" not in summary.column_names or "sequential" in summary.column("design").to_pylist()
+        if sequential:
+            tables = Tables(tables.blocks, tables.note.replace(
+                "Ours: mean [95 % bootstrap CI] over seeds", "Ours: mean [95 % CI] over seeds, anytime-valid for success "
+                "(the seeds were added while looking)"))
+        return tables
+    return paper_table(summary, f"Table 1 from replay cells: {folder}", paper, source="replay")
 
 
 def runs_table(summaries: list[Any], title: str) -> Tables:

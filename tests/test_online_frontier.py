@@ -85,6 +85,9 @@ def test_online_frontier_end_to_end_and_resumed(tmp_path):
         finals = [r["success_rate"] for r in runs if r["policy"] == s["policy"]]
         assert (s["success_rate"], s["success_rate_ci_low"], s["success_rate_ci_high"]) == anytime_interval(finals)
     assert "Online runs, 2 to 2 seeds per cell" in result.output
+    table = runner.invoke(app, ["table", "--frontier", str(out), "--no-paper"], env={"COLUMNS": "200"})
+    assert table.exit_code == 0 and "Table 1 from an online frontier's runs" in table.output, table.output
+    assert "anytime-valid for success" in table.output and "replay estimate" not in table.output
     fixed = runner.invoke(app, [*args, "--design", "fixed"], env={"COLUMNS": "200"})  # the same runs, judged once
     assert fixed.exit_code == 0, fixed.output
     assert sorted(p.stat().st_mtime_ns for p in (out / "online").rglob("manifest.json")) == made
