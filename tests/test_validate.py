@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 
@@ -150,3 +151,17 @@ def test_the_rank_correlation_of_the_trust_diagnostic_knows_its_answers():
     (point,) = trust_points(comparison, cells, {"reward": "shaping"})
     assert point["action_gap"] == pytest.approx(0.3) and point["close"] and not point["shown_close"]
     assert point["reward"] == "shaping" and point["error"] == 0.03
+
+
+def test_the_error_maps_rewards_are_the_quick_setup_but_for_the_reward():
+    """The map's three rewards differ from quick.toml only in what they say (the reward; and 1,000 steps for the two
+    that saturate at 3,000): learner, query table and teacher are the same."""
+    from sparq_replay.config import load_campaign
+    from sparq_replay.explain.scenarios import campaigns_dir
+
+    quick = load_campaign(campaigns_dir() / "quick.toml")
+    for name, env in (("fidelity_no_shaping.toml", dataclasses.replace(quick.env, shaping_scale=0.0)),
+                      ("fidelity_aim_observed.toml", dataclasses.replace(quick.env, observe_aim=True))):
+        c = load_campaign(campaigns_dir() / name)
+        assert c.env == env and (c.learner, c.query, c.oracle) == (quick.learner, quick.query, quick.oracle), name
+        assert (c.steps, c.eval.every, c.eval.episodes) == (1000, 250, quick.eval.episodes), name

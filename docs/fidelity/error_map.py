@@ -22,7 +22,7 @@ from sparq_replay.charts import save_chart
 from sparq_replay.stats import format_interval, format_number
 from sparq_replay.validate.trust import BAND, rank_correlation, trust_points
 
-REWARDS = {"quick": "paper's shaping", "quick-sparse-1k": "no shaping (1,000 steps)", "scen-e": "aim observed"}
+REWARDS = {"quick": "paper's shaping", "quick-sparse-1k": "no shaping (1,000 steps)", "aim-1k": "aim observed (1,000 steps)"}
 BASES = {"no_oracle-s0": "no_oracle", "random-s0": "random 10 %", "always-s0": "always 10 %"}
 
 

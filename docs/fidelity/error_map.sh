@@ -2,7 +2,8 @@
 # The error map of docs/fidelity.md: `validate` over reward x base log x policy x budget, 6 seeds a side.
 #
 #   rewards   the paper's shaping (campaigns/quick.toml), no shaping (campaigns/fidelity_no_shaping.toml),
-#             the aim observed (campaigns/scenario_e_aim_observed.toml): the same setup but for the reward
+#             the aim observed (campaigns/fidelity_aim_observed.toml): the quick setup but for the reward (the
+#             last two at 1,000 steps: at 3,000 every cell of theirs ends at 1.000, measured)
 #   base logs no_oracle, and random at 10 % (a labelled log: its executed branch is sometimes the teacher's;
 #             run id <name>-random-s0, its config's query table at budget 10 %, p = 0.1), and always at 10 %
 #             (<name>-always-s0: the teacher executes the first 10 % of the steps)
@@ -37,7 +38,7 @@ link_runs() {  # link_runs <from online/ folder> <validation folder>: complete r
 }
 
 mkdir -p configs
-for campaign in ${ONLY:-fidelity_no_shaping scenario_e_aim_observed quick}; do
+for campaign in ${ONLY:-fidelity_no_shaping fidelity_aim_observed quick}; do
   config="$here/campaigns/$campaign.toml"
   name="$(sed -n 's/^name = "\(.*\)"/\1/p' "$config")"
   # The labelled bases at 10 % through its campaign's own query table, not `--budget 10`: that would rename the
