@@ -54,10 +54,9 @@ from sparq_replay.querying.registry import require_online
 from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, FrontierError, summarise, validate_budgets
 from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.sequential import anytime_interval
-from sparq_replay.stats import Verdict, judge, mean_ci
+from sparq_replay.stats import BASELINE, Verdict, judge, mean_ci
 
 RECORD = "online-frontier.json"
-BASELINE = "random"
 UNDECIDED = ("undecided", "too few seeds")
 DESIGNS = ("sequential", "fixed")
 
@@ -145,8 +144,8 @@ class OnlineFrontier:
         return len(self.runs)
 
     def fixed_cost(self, plan: OnlinePlan) -> int:
-        """Runs a fixed-seed design with the same guarantee would take: every cell at ``max_seeds``, chosen before
-        any run, since a fixed design cannot stop early where the answer is clear."""
+        """Runs a fixed design of ``max_seeds`` a cell takes (chosen before any run, it cannot stop early where the
+        answer is clear; its fixed-n intervals are narrower, see ``judge_pairs``)."""
         return len(plan.cells()) * plan.max_seeds
 
 

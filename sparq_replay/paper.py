@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 
 from sparq_replay.db import read_sql
 from sparq_replay.metrics import budget_metrics
-from sparq_replay.stats import grouped, mean_ci
+from sparq_replay.stats import BASELINE, grouped, mean_ci
 
 #: Table 1 of the paper (50k steps, one seed): success, budget %, cost-adjusted return, queries/success, dist.
 PUBLISHED: dict[str, tuple[float, float, float, float, float]] = {
@@ -21,8 +21,6 @@ PUBLISHED: dict[str, tuple[float, float, float, float, float]] = {
     "random": (1.000, 12.6, 196.6, 0.63, 0.003),
     "sparq": (1.000, 13.2, 192.4, 0.66, 0.002),
 }
-#: The policy the others are judged against (rliable's probability of improvement, the verdicts).
-BASELINE = "random"
 COLUMNS = ("success_rate", "budget_pct_episode", "cost_adj_return", "queries_per_success", "final_dist_median")
 
 

@@ -20,6 +20,8 @@ from scipy.stats import bootstrap
 MIN_SEEDS_FOR_CI = 5
 #: A difference in held-out success smaller than this is one that would not change a user's choice of policy.
 MARGIN = 0.1
+#: The policy every other is judged against (the verdicts, rliable's probability of improvement).
+BASELINE = "random"
 
 
 def mean_ci(values: Sequence[float], confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:

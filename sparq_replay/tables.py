@@ -155,7 +155,8 @@ def _same_in_every_seed(r: dict[str, Any], metric: str) -> bool:
 def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str = "online") -> Tables:
     """Our Table 1 (mean [95 % CI] over seeds) beside the paper's published numbers (``paper``). ``source``:
     'online' (runs) or 'replay' (a frontier's cells, whose training-stream columns come from the log)."""
-    from sparq_replay.paper import BASELINE, COLUMNS, PUBLISHED
+    from sparq_replay.paper import COLUMNS, PUBLISHED
+    from sparq_replay.stats import BASELINE
 
     cells, records = [], []
     rliable = "success_iqm" in summary.column_names
