@@ -1,12 +1,12 @@
 """The interventions of docs/explain.md alone (without the rest of the explainer's report), online and resumable.
 
     python docs/explain/interventions.py --log runs/quick-no_oracle-s0 --folder <results> [--seeds 10] [--budget 10]
-        [--link <an online frontier or validate folder whose online/ runs to reuse>]
+        [--link <an online frontier or validate folder whose online/ runs to reuse>] [--name interventions]
 
 Runs ``explain/interventions.py``'s arms (the same finding ``sparq-replay explain --interventions`` writes), links
 the complete runs of ``--link`` first (hard links: random, always and SPARQ at the same budget, seeds and cubes
-are the same runs), and writes ``interventions.json`` (the finding's numbers and sentence) and
-``interventions.png`` beside this file.
+are the same runs), and writes ``<name>.json`` (the finding's numbers and sentence) and ``<name>.png`` beside
+this file (``--name``: another log's interventions beside the quick log's).
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=10.0)
     ap.add_argument("--link", type=Path, default=None)
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--name", default="interventions", help="the file names written beside this script")
     ap.add_argument("--replay-seeds", type=int, default=10, help="the arms' replay cells beside (0: none)")
     args = ap.parse_args()
     if args.link:
@@ -69,8 +70,8 @@ def main() -> None:
     finding = interventions_finding(log, args.folder, args.budget, tuple(range(first, first + args.seeds)),
                                     LocalPool(args.jobs), report, cells)
     numbers = {k: v for k, v in finding.numbers.items() if k != "curves"}
-    (HERE / "interventions.json").write_text(json.dumps({"sentence": finding.sentence, **numbers}, indent=1))
-    (HERE / "interventions.png").write_bytes(vlc.vegalite_to_png(finding.chart.to_dict(), scale=2))
+    (HERE / f"{args.name}.json").write_text(json.dumps({"sentence": finding.sentence, **numbers}, indent=1))
+    (HERE / f"{args.name}.png").write_bytes(vlc.vegalite_to_png(finding.chart.to_dict(), scale=2))
     print(finding.sentence)
 
 
