@@ -129,15 +129,17 @@ def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
     note = (f"{seeds} seeds per cell: bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough."
             if seeds < MIN_SEEDS_FOR_CI else f"{seeds} seeds per cell.")
     note += (" Action gap: the mean distance between each cell's own proposals and the logged actions it trains "
-             "on (0: its data is what it would have done; large: another policy's data, where the replay errs "
-             "more).")
+             "on (0: its data is what it would have done; large: another policy's data). Compare it between the "
+             "cells of one frontier only: in the error map (docs/fidelity.md) it ranked the replay's errors within "
+             "a reward but not across rewards, and no value of it marked a cell as within 0.05 of its online runs, "
+             "so no cell is exempt from what follows.")
     validated = "validated_bias" in summary.column_names and any(r.get("validated_bias") is not None for r in rows)
     note += (" Success rates are replay estimates of online runs, not online runs"
              + (": the last column is the replay's error that validate measured on this log (replay - online, "
                 "paired by seed), where it was measured." if validated else
                 "; this log is not validated, and on this task the replay's measured error has been larger than the "
                 "differences between policies (docs/fidelity.md): `sparq-replay validate --log <this log>` measures "
-                "it against online runs."))
+                "it against online runs, and `sparq-replay frontier --online` maps the frontier from online runs."))
     return Tables(blocks, note)
 
 
