@@ -276,22 +276,28 @@ def explain(
                                                "(9 arms; use 10); 0: not run.")] = 0,
     intervention_budget: Annotated[float, typer.Option("--intervention-budget", help="The interventions' budget, "
                                                        "% of steps.")] = 10.0,
+    online_counterparts: Annotated[int, typer.Option("--online-counterparts", help="Label efficiency, placement "
+                                                     "headroom and forgetting measured again by online runs, N "
+                                                     "seeds a cell (use 10), beside the replay's; 0: not run.")] = 0,
 ) -> None:
     """Measure why Random does so well on this task, and where it stops; writes an offline HTML/Markdown report."""
     from sparq_replay.explain.run import explain as run_explain
-    from sparq_replay.explain.run import intervention_cost, plan_explain
+    from sparq_replay.explain.run import online_cost, plan_explain
     from sparq_replay.replay.runner import PoolRunner
 
-    if window < 1 or grid_points < 2 or headroom_points < 1 or eval_episodes < 1 or interventions < 0:
-        fail("--window, --headroom-points and --eval-episodes must be >= 1, --grid-points >= 2, --interventions >= 0")
+    if window < 1 or grid_points < 2 or headroom_points < 1 or eval_episodes < 1 or min(interventions,
+                                                                                       online_counterparts) < 0:
+        fail("--window, --headroom-points and --eval-episodes must be >= 1, --grid-points >= 2, --interventions "
+             "and --online-counterparts >= 0")
     requested = parse_list(budgets, float, "--budgets") if budgets else None
     chosen = seeds_or_count(seeds, n_seeds, 3)
     opts, replay_log = guarded(lambda: plan_explain(
         log, runs_root, results, frontier_dir, out, requested, chosen, scenarios=scenarios, sweep=sweep,
         grid_points=grid_points, headroom_points=headroom_points, window=window, eval_episodes=eval_episodes,
-        interventions=interventions, intervention_budget=intervention_budget))
-    if opts.intervention_seeds:
-        err_console().print(intervention_cost(opts, replay_log), highlight=False)
+        interventions=interventions, intervention_budget=intervention_budget,
+        online_counterparts=online_counterparts))
+    if opts.intervention_seeds or opts.counterpart_seeds:
+        err_console().print(online_cost(opts, replay_log), highlight=False)
     with (interruptible("finished cells are kept; run the same command to resume"),
           task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
         report = guarded(lambda: run_explain(opts, replay_log, PoolRunner(pool), labelled(bar), pool))

@@ -8,6 +8,8 @@ budget and seed.
 from __future__ import annotations
 
 import dataclasses
+import os
+import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -94,3 +96,21 @@ def online_evals(runs: Sequence[OnlineRun]) -> list[dict[str, Any]]:
             rows.append({"arm": run.arm, "policy": run.policy, "budget_pct": run.budget_pct, "seed": run.seed,
                          "step": e["step"], "success_rate": e["success_rate"], "mean_return": e["mean_return"]})
     return rows
+
+
+def link_complete_runs(source: Path, folder: Path) -> int:
+    """Hard-link every complete run under ``source/online`` into ``folder/online`` (never over a run there): two
+    folders of the online layout (``validate``, ``frontier --online``, the explainer's online parts) then share
+    the runs they have in common without running them twice."""
+    linked = 0
+    for manifest in sorted((Path(source) / "online").glob("*/*/*/manifest.json")):
+        run = manifest.parent
+        if Manifest.load(run).status != "complete":
+            continue
+        target = Path(folder) / "online" / run.relative_to(Path(source) / "online")
+        if target.exists():
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copytree(run, target, copy_function=os.link)
+        linked += 1
+    return linked

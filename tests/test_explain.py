@@ -306,3 +306,99 @@ def test_the_interventions_run_online_and_judge_each_pair_from_the_runs_files(tm
     by = {(c["policy"], c["seed"]): c["success_rate"] for c in cells}
     assert view["diff"] == pytest.approx(paired({s: by[("first-attempts", s)] for s in (0, 1)},
                                                 {s: by[("late-attempts", s)] for s in (0, 1)}).mean)
+
+
+def test_the_replay_minus_online_gap_resamples_each_side_on_its_own():
+    from sparq_replay.explain.online_counterparts import gap, online_grid
+
+    g = gap([1.0, 1.0, 1.0], [0.0, 0.0])
+    assert (g.diff, g.low, g.high, g.verdict) == (1.0, 1.0, 1.0, "optimistic")
+    g = gap([0.6, 0.8, 0.7, 0.9], [0.7, 0.8, 0.6, 0.9, 0.75])
+    assert g.diff == pytest.approx(0.75 - 0.75) and g.low < 0 < g.high and g.verdict == "agrees"
+    assert (g.replay_seeds, g.online_seeds) == (4, 5)
+    assert gap([0.5], [0.4]).verdict == "too few seeds"
+    assert online_grid((5.0, 10.0, 20.0)) == (1.0, 2.5, 5.0, 10.0, 20.0)
+
+
+def test_the_online_counterparts_run_the_replay_findings_designs_online_and_set_them_beside_the_replay(tmp_path):
+    """Label efficiency, headroom and forgetting on a small log (80 steps, 2 seeds, one requested budget): every
+    design cell is an online run in the shared layout, each number both sides have is recomputed here from the
+    runs' and cells' own tables, and a second call runs nothing."""
+    from sparq_replay.collect import collect_run
+    from sparq_replay.explain.online_counterparts import counterparts_finding, designs, plan_runs
+    from sparq_replay.log.reader import open_run
+    from sparq_replay.pool import LocalPool
+    from sparq_replay.replay.cell import CellSpec, walk_cells
+    from sparq_replay.stats import paired
+    from tests.conftest import tiny_config
+
+    config = tiny_config(steps=80, learner=dataclasses.replace(tiny_config().learner, learning_starts=30),
+                         eval=dataclasses.replace(tiny_config().eval, every=40, episodes=2))
+    log_dir = tmp_path / "runs" / collect_run(tmp_path / "runs", config, "no_oracle", 0).run_id
+    log = load_replay_log(log_dir)
+    requested = (20.0,)
+    cells = designs(requested)
+    assert cells == [("no_oracle", 0.0), ("random", 1.0), ("random", 2.5), ("always", 20.0), ("random", 20.0),
+                     ("sparq", 20.0), ("uncertainty", 20.0)]
+    specs = [CellSpec(p, b, s, str(log_dir), curve_points=2, eval_episodes=2) for p, b in cells for s in (0, 1)]
+    walked = walk_cells(specs, log)
+    rows = [r.row for r in walked[0]]
+    replay = {"rows": rows, "curves": [c for r in walked[0] for c in r.curve],
+              "queries": [{"policy": r.row["policy"], "budget_pct": r.row["budget_pct"], "seed": r.row["seed"],
+                           "step": q} for r in walked[0] for q in r.queries]}
+    f = counterparts_finding(log, tmp_path / "cp", requested, (1, 2), replay, LocalPool(2))
+    runs = plan_runs(log, tmp_path / "cp", requested, (1, 2))
+    assert len(runs) == 14
+    final, evals = {}, {}
+    for r in runs:
+        assert r.run_dir.parent == (tmp_path / "cp" / "online" / "log" / f"b{r.budget_pct:g}").resolve()
+        ev = sorted((e["step"], e["success_rate"]) for e in open_run(r.run_dir).read("evals").to_pylist())
+        final[(r.policy, r.budget_pct, r.seed)] = ev[-1][1]
+        evals[(r.policy, r.budget_pct, r.seed)] = ev
+    by = {(c["policy"], c["budget_pct"], c["seed"]): c["success_rate"] for c in rows}
+    top = f.numbers["grid"][-1]
+    assert (top["policy"], top["budget_pct"]) == ("random", 20.0)
+    want = (np.mean([by[("random", 20.0, s)] for s in (0, 1)]) - np.mean([final[("random", 20.0, s)] for s in (1, 2)]))
+    assert top["diff"] == pytest.approx(want)
+    (sparq,) = [h for h in f.numbers["headroom"] if h["policy"] == "sparq"]
+    assert sparq["online"]["diff"] == pytest.approx(paired({s: final[("sparq", 20.0, s)] for s in (1, 2)},
+                                                           {s: final[("random", 20.0, s)] for s in (1, 2)}).mean)
+    (always,) = [x for x in f.numbers["forgetting"] if x["policy"] == "always"]
+    drops = [max(v for _, v in evals[("always", 20.0, s)]) - evals[("always", 20.0, s)][-1][1] for s in (1, 2)]
+    assert always["online"] == pytest.approx(np.mean(drops))
+    assert f.numbers["label_efficiency"]["online"]["labels"] == [0, 0, 2, 16]  # budget_queries rounds down
+    assert "Replay numbers are estimates" in f.sentence
+    mtimes = [(r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs]
+    counterparts_finding(log, tmp_path / "cp", requested, (1, 2), replay, LocalPool(2))
+    assert mtimes == [(r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs]
+
+
+def test_online_counterparts_open_the_report_and_say_their_cost_first(report, tiny_no_oracle_run, tiny_frontier,
+                                                                     monkeypatch, tmp_path):
+    """The wiring only: ``counterparts_finding`` is replaced by a recorder (its runs are real and checked in the
+    test above); the cost line comes before any run, the replay side holds every design cell, the finding leads."""
+    import sparq_replay.explain.run as run_mod
+    from sparq_replay.explain.online_counterparts import designs
+    from sparq_replay.report import Finding
+
+    _, store = tiny_frontier
+    out = tmp_path / "explain"
+    seen = {}
+
+    def recorder(log, folder, requested, seeds, replay, pool, progress=None):
+        seen.update(folder=folder, requested=requested, seeds=seeds,
+                    cells={(r["policy"], r["budget_pct"]) for r in replay["rows"]})
+        return Finding("online_counterparts", "online", "recorded")
+
+    monkeypatch.setattr(run_mod, "counterparts_finding", recorder)
+    result = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(store.folder),
+                                 "--out", str(out), "--seeds", "1", "--grid-points", "3", "--headroom-points", "1",
+                                 "--jobs", "2", "--window", "20", "--budgets", "5,20", "--online-counterparts", "2"],
+                           env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    n = 2 * len(designs((5.0, 20.0)))  # no_oracle, random at 1, 2.5, 5, 20, two policies at 5 and 20, always at 5
+    assert n == 20 and f"online runs of 240 steps to make: online counterparts {n} of {n} ({n} in all)" in result.output
+    assert seen["folder"] == out / "online" and seen["seeds"] == (1, 2) and seen["requested"] == (5.0, 20.0)
+    assert seen["cells"] == set(designs((5.0, 20.0)))
+    keys = [f["key"] for f in json.loads((out / "findings.json").read_text())]
+    assert keys[0] == "online_counterparts"

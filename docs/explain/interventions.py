@@ -13,36 +13,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
 from pathlib import Path
 
 import vl_convert as vlc
 
 from sparq_replay.explain.interventions import ARMS, interventions_finding
-from sparq_replay.log.manifest import Manifest
+from sparq_replay.online import link_complete_runs
 from sparq_replay.pool import LocalPool
 from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_unfinished
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log
 
 HERE = Path(__file__).parent
-
-
-def link_complete_runs(source: Path, folder: Path) -> int:
-    """Hard-link every complete run under ``source/online`` into ``folder/online`` (never over a run there)."""
-    linked = 0
-    for manifest in sorted((source / "online").glob("*/*/*/manifest.json")):
-        run = manifest.parent
-        if Manifest.load(run).status != "complete":
-            continue
-        target = folder / "online" / run.relative_to(source / "online")
-        if target.exists():
-            continue
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copytree(run, target, copy_function=os.link)
-        linked += 1
-    return linked
 
 
 def main() -> None:

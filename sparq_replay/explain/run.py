@@ -26,10 +26,12 @@ from sparq_replay.explain.findings import (
 from sparq_replay.explain.interventions import ARMS as INTERVENTION_ARMS
 from sparq_replay.explain.interventions import interventions_finding
 from sparq_replay.explain.interventions import plan_runs as plan_intervention_runs
+from sparq_replay.explain.online_counterparts import counterparts_finding, replay_groups
+from sparq_replay.explain.online_counterparts import plan_runs as plan_counterpart_runs
 from sparq_replay.explain.scenarios import SCENARIOS, campaigns_dir, scenario_finding
 from sparq_replay.explain.stability import load_base, stability_finding
 from sparq_replay.explain.sweep import AXES, sweep_finding
-from sparq_replay.online import finished
+from sparq_replay.online import finished, link_complete_runs
 from sparq_replay.pool import LocalPool, TaskPool
 from sparq_replay.replay.frontier import (
     RECORD,
@@ -74,6 +76,9 @@ class ExplainOptions:
     intervention_seeds: tuple[int, ...] = ()
     """Learner seeds of the online interventions (``explain/interventions.py``); none: not run."""
     intervention_budget: float = 10.0
+    counterpart_seeds: tuple[int, ...] = ()
+    """Learner seeds of the replay findings' online counterparts (``explain/online_counterparts.py``); none: not
+    run."""
 
 
 def default_out(run_id: str, root: Path = RESULTS_ROOT) -> Path:
@@ -100,7 +105,7 @@ def resolve_options(log_dir: Path, log: ReplayLog, frontier: Path | None, out: P
 def plan_explain(log: Path | None, runs_root: Path, results: Path, frontier: Path | None, out: Path | None,
                  budgets: tuple[float, ...] | None, seeds: int | tuple[int, ...], scenarios: str = "",
                  sweep: str = "", interventions: int = 0, intervention_budget: float = 10.0,
-                 **settings: Any) -> tuple[ExplainOptions, ReplayLog]:
+                 online_counterparts: int = 0, **settings: Any) -> tuple[ExplainOptions, ReplayLog]:
     """What ``sparq-replay explain`` asks, checked: the log, the scenarios (comma-separated keys) and sweep axes
     (comma-separated, or 'all'), and the options with their defaults resolved."""
     keys = tuple(k for k in scenarios.split(",") if k)
@@ -118,7 +123,8 @@ def plan_explain(log: Path | None, runs_root: Path, results: Path, frontier: Pat
     first = replay_log.run.manifest.seed + 1  # as validate's and the online frontier's runs, so they are shared
     opts = resolve_options(log_dir, replay_log, frontier, out, budgets, seeds, results, scenarios=keys, sweep=axes,
                            intervention_seeds=tuple(range(first, first + interventions)),
-                           intervention_budget=intervention_budget, **settings)
+                           intervention_budget=intervention_budget,
+                           counterpart_seeds=tuple(range(first, first + online_counterparts)), **settings)
     return opts, replay_log
 
 
@@ -127,14 +133,29 @@ SECONDS_PER_ONLINE_STEP = 0.017
 (38 to 78 s, the other core busy), so about 17 ms a step."""
 
 
-def intervention_cost(opts: ExplainOptions, log: ReplayLog) -> str:
-    """What the interventions will cost, said before they start: the runs not yet made and the time they take."""
-    runs = plan_intervention_runs(log, opts.out / "interventions", opts.intervention_budget, opts.intervention_seeds)
-    todo = sum(not finished(r) for r in runs)
-    hours = todo * log.steps * SECONDS_PER_ONLINE_STEP / 3600
-    return (f"interventions: {todo} of {len(runs)} online runs of {log.steps} steps to make, about {hours:.1f} "
-            f"hours on one core (measured here: about {1000 * SECONDS_PER_ONLINE_STEP:.0f} ms a step); they resume "
-            "if interrupted")
+def _online_plans(opts: ExplainOptions, log: ReplayLog) -> dict[str, list]:
+    plans = {}
+    if opts.intervention_seeds:
+        plans["interventions"] = plan_intervention_runs(log, opts.out / "interventions", opts.intervention_budget,
+                                                        opts.intervention_seeds)
+    if opts.counterpart_seeds:
+        plans["online counterparts"] = plan_counterpart_runs(log, opts.out / "online", opts.requested,
+                                                             opts.counterpart_seeds)
+    return plans
+
+
+def online_cost(opts: ExplainOptions, log: ReplayLog) -> str:
+    """What the online parts (interventions, online counterparts) will cost, said before they start: the runs
+    not yet made and the time they take. A run both parts share (same policy, budget and seed) is counted once."""
+    parts, todo = [], set()
+    for name, runs in _online_plans(opts, log).items():
+        mine = {(r.policy, r.budget_pct, r.seed) for r in runs if not finished(r)}
+        parts.append(f"{name} {len(mine)} of {len(runs)}")
+        todo |= mine
+    hours = len(todo) * log.steps * SECONDS_PER_ONLINE_STEP / 3600
+    return (f"online runs of {log.steps} steps to make: {'; '.join(parts)} ({len(todo)} in all), about "
+            f"{hours:.1f} hours on one core (measured here: about {1000 * SECONDS_PER_ONLINE_STEP:.0f} ms a step); "
+            "they resume if interrupted")
 
 
 def _store(opts: ExplainOptions, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...]) -> FrontierStore:
@@ -175,6 +196,30 @@ ONLINE_SCENARIOS = {"e": "aim observed (online)"}
 """Scenarios measured by online runs rather than replay cells (``explain/stability.py``)."""
 
 
+def _online_counterparts(opts: ExplainOptions, log: ReplayLog, runner: CellRunner, pool: TaskPool,
+                         progress: ProgressCallback | None) -> Finding:
+    """The counterparts' replay cells (the explainer's seeds), then their online runs, which first take the
+    interventions' finished runs of the same policy, budget and seed (hard links)."""
+    replay: dict[str, list[dict[str, Any]]] = {"frontier": [], "curves": [], "queries": []}
+    seen: set[tuple[Any, ...]] = set()
+    for policies, budgets in replay_groups(opts.requested):
+        store = _store(opts, log, policies, budgets)
+        run_unfinished(store, runner, lambda d, t, _s: progress("online counterparts (replay)", d, t)
+                       if progress else None)
+        for table, rows in replay.items():
+            for r in store.load(table).to_pylist():
+                key = (table, r["policy"], r["budget_pct"], r["seed"], r.get("step"))
+                if key not in seen:
+                    seen.add(key)
+                    rows.append(r)
+    folder = opts.out / "online"
+    if (opts.out / "interventions").exists():
+        link_complete_runs(opts.out / "interventions", folder)
+    return counterparts_finding(log, folder, opts.requested, opts.counterpart_seeds,
+                                {"rows": replay["frontier"], "curves": replay["curves"],
+                                 "queries": replay["queries"]}, pool, progress)
+
+
 def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
             progress: ProgressCallback | None = None, pool: TaskPool | None = None) -> ExplainReport:
     """Compute every finding and write the report under ``opts.out``; online scenarios run on ``pool`` (default:
@@ -210,6 +255,8 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
                                   "interventions (replay)", progress)
         findings.append(interventions_finding(log, opts.out / "interventions", opts.intervention_budget,
                                               opts.intervention_seeds, pool or LocalPool(1), progress, replayed_arms))
+    if opts.counterpart_seeds:
+        findings.insert(0, _online_counterparts(opts, log, runner, pool or LocalPool(1), progress))
     if opts.sweep:
         population, elite, generations = opts.sweep_ceiling
         findings.append(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds), runner,
@@ -218,10 +265,10 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
     preamble = (f"Log {log.run.manifest.run_id}: {n} steps, {log.episodes} episodes. Seeds per cell: "
                 f"{len(opts.seeds)} (bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough). Each "
                 "sentence is measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the "
-                "held-out cubes), from the log itself, or, for scenario (e) and the interventions, from online runs "
-                "(their sentences give the seeds). Replay numbers are estimates of online runs, not online runs: "
-                "sparq-replay validate measures their error for this log (docs/fidelity.md). 'hindsight' knows the "
-                "whole log: not achievable online.")
+                "held-out cubes), from the log itself, or, for scenario (e), the interventions and the online "
+                "counterparts, from online runs (their sentences give the seeds). Replay numbers are estimates of "
+                "online runs, not online runs: sparq-replay validate measures their error for this log "
+                "(docs/fidelity.md). 'hindsight' knows the whole log: not achievable online.")
     opts.out.mkdir(parents=True, exist_ok=True)
     return ExplainReport(write_report(findings, opts.out, "Why does Random do so well here?", preamble), findings)
 
@@ -234,8 +281,8 @@ __all__ = [
     "ExplainReport",
     "default_out",
     "explain",
-    "intervention_cost",
     "label_grid",
+    "online_cost",
     "plan_explain",
     "resolve_options",
 ]
