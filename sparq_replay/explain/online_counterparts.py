@@ -21,7 +21,7 @@ The designs, fixed before any run:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,6 +37,8 @@ from sparq_replay.explain.findings import forgetting, label_efficiency
 from sparq_replay.log.reader import open_run
 from sparq_replay.online import OnlineRun, online_config, online_evals, run_online
 from sparq_replay.pool import TaskPool
+from sparq_replay.replay.frontier import FrontierStore, run_unfinished
+from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.report import Finding
 from sparq_replay.stats import BASELINE, by_seed, format_interval, format_number, judge, paired, replay_verdict
@@ -60,6 +62,23 @@ def replay_groups(requested: Sequence[float]) -> list[tuple[tuple[str, ...], tup
     return [(("no_oracle", "random"), online_grid(requested)),
             ((BASELINE, *HEADROOM_POLICIES), headroom_budgets(requested)),
             (FORGETTING_POLICIES, (float(min(requested)),))]
+
+
+def replay_side(stores: Iterable[FrontierStore], runner: CellRunner,
+                progress: Callable[[int, int], None] | None = None) -> dict[str, list[dict[str, Any]]]:
+    """The replay's side: each store's missing cells run, then their ``rows`` (frontier rows), ``curves`` and
+    ``queries``, each cell once however many stores hold it."""
+    out: dict[str, list[dict[str, Any]]] = {"rows": [], "curves": [], "queries": []}
+    seen: set[tuple[Any, ...]] = set()
+    for store in stores:
+        run_unfinished(store, runner, lambda d, t, _s: progress(d, t) if progress else None)
+        for key, table in (("rows", "frontier"), ("curves", "curves"), ("queries", "queries")):
+            for r in store.load(table).to_pylist():
+                mark = (key, r["policy"], r["budget_pct"], r["seed"], r.get("step"))
+                if mark not in seen:
+                    seen.add(mark)
+                    out[key].append(r)
+    return out
 
 
 def designs(requested: Sequence[float]) -> list[tuple[str, float]]:

@@ -26,7 +26,7 @@ from sparq_replay.explain.findings import (
 from sparq_replay.explain.interventions import ARMS as INTERVENTION_ARMS
 from sparq_replay.explain.interventions import interventions_finding
 from sparq_replay.explain.interventions import plan_runs as plan_intervention_runs
-from sparq_replay.explain.online_counterparts import counterparts_finding, replay_groups
+from sparq_replay.explain.online_counterparts import counterparts_finding, replay_groups, replay_side
 from sparq_replay.explain.online_counterparts import plan_runs as plan_counterpart_runs
 from sparq_replay.explain.scenarios import SCENARIOS, campaigns_dir, scenario_finding
 from sparq_replay.explain.stability import load_base, stability_finding
@@ -200,24 +200,12 @@ def _online_counterparts(opts: ExplainOptions, log: ReplayLog, runner: CellRunne
                          progress: ProgressCallback | None) -> Finding:
     """The counterparts' replay cells (the explainer's seeds), then their online runs, which first take the
     interventions' finished runs of the same policy, budget and seed (hard links)."""
-    replay: dict[str, list[dict[str, Any]]] = {"frontier": [], "curves": [], "queries": []}
-    seen: set[tuple[Any, ...]] = set()
-    for policies, budgets in replay_groups(opts.requested):
-        store = _store(opts, log, policies, budgets)
-        run_unfinished(store, runner, lambda d, t, _s: progress("online counterparts (replay)", d, t)
-                       if progress else None)
-        for table, rows in replay.items():
-            for r in store.load(table).to_pylist():
-                key = (table, r["policy"], r["budget_pct"], r["seed"], r.get("step"))
-                if key not in seen:
-                    seen.add(key)
-                    rows.append(r)
+    replay = replay_side((_store(opts, log, policies, budgets) for policies, budgets in replay_groups(opts.requested)),
+                         runner, lambda d, t: progress("online counterparts (replay)", d, t) if progress else None)
     folder = opts.out / "online"
     if (opts.out / "interventions").exists():
         link_complete_runs(opts.out / "interventions", folder)
-    return counterparts_finding(log, folder, opts.requested, opts.counterpart_seeds,
-                                {"rows": replay["frontier"], "curves": replay["curves"],
-                                 "queries": replay["queries"]}, pool, progress)
+    return counterparts_finding(log, folder, opts.requested, opts.counterpart_seeds, replay, pool, progress)
 
 
 def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
