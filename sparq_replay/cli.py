@@ -12,6 +12,7 @@ from typing import Annotated
 
 import typer
 
+from sparq_replay.cli_label import label, relabel, teacher
 from sparq_replay.cli_support import (
     ForceOption,
     FormatOption,
@@ -495,6 +496,11 @@ def plots(
     cohort = guarded(lambda: choose(runs_root, campaign))
     paths = guarded(lambda: write_paper_figures(runs_root, out or results / "plots", frontier, cohort.run_ids))
     out_console().print(f"runs: {cohort.label}\nwrote " + ", ".join(str(p) for p in paths), highlight=False)
+
+
+app.command()(label)
+app.command()(relabel)
+app.command()(teacher)
 
 
 def main(argv: list[str] | None = None) -> None:

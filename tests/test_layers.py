@@ -24,9 +24,9 @@ FLOORS: dict[str, int] = {
     "step_log": 3, "learners": 3,
     "collect": 4,
     "online": 5, "campaign": 5, "replay": 5,
-    "validate": 6, "explain": 6, "online_frontier": 6,
+    "validate": 6, "explain": 6, "online_frontier": 6, "label": 6,
     "db": 7, "paper": 8, "tables": 9, "charts": 9,
-    "cli_support": 10, "cli": 11, "__main__": 12,
+    "cli_support": 10, "cli_label": 11, "cli": 12, "__main__": 13,
 }
 
 

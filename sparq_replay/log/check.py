@@ -20,6 +20,9 @@ from sparq_replay.log.manifest import MANIFEST, Manifest, ManifestError
 from sparq_replay.log.schema import TABLES, version_1
 
 RESULT_RECORDS = ("frontier.json", "validation.json")
+HUMAN, ANSWERS = "human", "answers"
+"""A run's person-given answers (``label/answers.py``): ``<run>/human/answers/*.parquet``, recorded in
+``<run>/human/checksums.json``."""
 MAX_DEPTH = 5
 
 
@@ -98,6 +101,27 @@ def check_run(run_dir: Path, report: CheckReport) -> None:
             report.problems.append(f"{run_dir}: {rows} {table} rows, the manifest says {m.rows[table]}")
     if len(report.problems) == start:  # sound files: their steps must be whole too
         _check_steps(run_dir, m, report)
+    _check_human(run_dir / HUMAN, report)
+
+
+def _check_human(folder: Path, report: CheckReport) -> None:
+    """The answer table's chunks against their records, if the run has one."""
+    if not folder.exists():
+        return
+    records: dict[str, dict] = {}
+    try:
+        records = json.loads((folder / CHECKSUMS).read_text())
+    except FileNotFoundError:
+        pass
+    except (OSError, json.JSONDecodeError) as err:
+        report.problems.append(f"{folder / CHECKSUMS}: unreadable ({err})")
+        return
+    for f in sorted((folder / ANSWERS).glob("*.parquet")):
+        _check_file(f, records, f"{ANSWERS}/{f.name}", str(folder / CHECKSUMS), report)
+    for rel in records:
+        if not (folder / rel).exists():
+            report.problems.append(f"{folder / rel}: recorded but missing (an answer never acknowledged, if the "
+                                   "label server was killed: reopening the session drops its record)")
 
 
 def _check_steps(run_dir: Path, m: Manifest, report: CheckReport) -> None:

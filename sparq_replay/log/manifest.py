@@ -60,6 +60,9 @@ class Manifest:
     budget: int = 0
     schema_version: int = SCHEMA_VERSION
     packages: dict[str, str] = field(default_factory=package_versions)
+    source: dict[str, Any] = field(default_factory=dict)
+    """A derived log's origin (``sparq-replay relabel``: the source log and answer table, by digest); empty for a
+    collected run."""
     created: str = field(default_factory=now)
     updated: str = field(default_factory=now)
 
