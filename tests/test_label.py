@@ -240,7 +240,7 @@ def _browser(tmp_path: Path):
     opts = webdriver.ChromeOptions()
     opts.binary_location = chromium
     for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=900,900",
+                "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=900,1000",
                 f"--user-data-dir={tmp_path / 'profile'}"):
         opts.add_argument(arg)
     return webdriver.Chrome(service=Service(driver), options=opts)
