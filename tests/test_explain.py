@@ -402,3 +402,27 @@ def test_online_counterparts_open_the_report_and_say_their_cost_first(report, ti
     assert seen["cells"] == set(designs((5.0, 20.0)))
     keys = [f["key"] for f in json.loads((out / "findings.json").read_text())]
     assert keys[0] == "online_counterparts"
+
+
+def test_the_headline_states_only_the_links_the_online_runs_decide():
+    from sparq_replay.explain.headline import headline
+    from sparq_replay.report import Finding
+
+    def comp(arm, against, diff, low, high):
+        return {"question": "q", "arm": arm, "against": against,
+                "final": {"diff": diff, "low": low, "high": high, "seeds": 10}}
+
+    arms = {a: {"final": [m, m - 0.05, m + 0.05], "label_attempt": t, "label_position": 0.5, "labels": 300.0,
+                "seeds": 10} for a, m, t in [("random", 0.7, 1.3), ("sparq", 0.7, 1.8), ("always", 0.9, 0.0)]}
+    numbers = {"arms": arms, "comparisons": [comp("first-attempts", "any-attempt", 0.19, 0.13, 0.27),
+                                             comp("front-loaded", "back-loaded", 0.03, -0.06, 0.12),
+                                             comp("any-attempt", "random", -0.05, -0.14, 0.04)],
+               "replay": {"comparisons": [{"arm": "front-loaded", "against": "back-loaded", "diff": 0.13,
+                                           "low": 0.09, "high": 0.18, "verdict": "better by more than the margin"}]}}
+    h = headline([Finding("label_efficiency", "1", "s"), Finding("interventions", "8", "s", None, numbers)])
+    assert h.key == "headline" and len(h.numbers["supported"]) == 1
+    assert h.numbers["supported"][0].startswith("labels on first attempts are worth more")
+    assert h.numbers["not_decided"] == ["front-loaded − back-loaded +0.03 [95 % CI -0.06, +0.12] (undecided, 10 seeds)"]
+    assert h.numbers["replay_only"][0].startswith("front-loaded − back-loaded +0.13")
+    assert "later in the episode, where the interventions say labels count least" in h.sentence
+    assert headline([Finding("label_efficiency", "1", "s")]) is None

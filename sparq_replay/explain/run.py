@@ -23,6 +23,7 @@ from sparq_replay.explain.findings import (
     sparq_anatomy,
     temporal_allocation,
 )
+from sparq_replay.explain.headline import headline
 from sparq_replay.explain.interventions import ARMS as INTERVENTION_ARMS
 from sparq_replay.explain.interventions import interventions_finding
 from sparq_replay.explain.interventions import plan_runs as plan_intervention_runs
@@ -250,6 +251,9 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
         findings.append(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds), runner,
                                       opts.eval_episodes, {"population": population, "elite": elite,
                                                            "generations": generations}, progress))
+    head = headline(findings)
+    if head is not None:
+        findings.insert(0, head)
     preamble = (f"Log {log.run.manifest.run_id}: {n} steps, {log.episodes} episodes. Seeds per cell: "
                 f"{len(opts.seeds)} (bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough). Each "
                 "sentence is measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the "
