@@ -39,8 +39,9 @@ def main() -> None:
     ap.add_argument("--log", type=Path, required=True)
     ap.add_argument("--every", type=int, default=10)
     ap.add_argument("--screenshot", type=Path, default=None)
+    ap.add_argument("--keep", type=Path, default=None, help="keep the labelled and the relabelled log under here")
     args = ap.parse_args()
-    work = Path(tempfile.mkdtemp(prefix="bench-label-"))
+    work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench-label-"))
     log_dir = work / "runs" / args.log.name
     shutil.copytree(args.log, log_dir)
     shutil.rmtree(log_dir / "human", ignore_errors=True)
@@ -75,14 +76,11 @@ def main() -> None:
                                                              round(row - p.size / 2)).click().perform()
             following = steps[k + 1] if k + 1 < len(steps) else "done"
             try:
-                WebDriverWait(driver, 60, poll_frequency=0.01).until(lambda d, s=following: body.get_attribute("data-step") == str(s)
-                                                and (s == "done" or pic.get_attribute("data-ready") == "1"))
+                WebDriverWait(driver, 60, poll_frequency=0.01).until(
+                    lambda d, s=following: body.get_attribute("data-step") == str(s)
+                    and (s == "done" or pic.get_attribute("data-ready") == "1"))
             except Exception:
                 status = driver.find_element(By.ID, "status").text
-                driver.save_screenshot("/tmp/fail.png")
-                print(driver.execute_script("const r=document.getElementById('pic').getBoundingClientRect();"
-                                            "return [r.top, r.left, r.width, r.height, window.innerHeight, "
-                                            "window.scrollY]"))
                 raise SystemExit(f"answer {k} (step {step}, click {col:.1f}, {row:.1f}) not taken: {status!r}, "
                                  f"page at step {body.get_attribute('data-step')}") from None
             per_answer.append(time.perf_counter() - t0)
@@ -106,7 +104,10 @@ def main() -> None:
     print(f"stored answer - cube centre: median {1000 * np.median(off):.2f} mm, max {1000 * max(off):.2f} mm")
     print(f"relabel: {m.source['answered']} answers into {back.steps} steps in {relabel_s:.1f} s; teacher branch "
           f"success at answered steps {float(back.oracle.success[sorted(answers)].mean()):.3f}")
-    shutil.rmtree(work, ignore_errors=True)
+    if args.keep:
+        print(f"kept: {work / 'runs'}")
+    else:
+        shutil.rmtree(work, ignore_errors=True)
 
 
 if __name__ == "__main__":
