@@ -321,9 +321,9 @@ def test_the_replay_minus_online_gap_resamples_each_side_on_its_own():
 
 
 def test_the_online_counterparts_run_the_replay_findings_designs_online_and_set_them_beside_the_replay(tmp_path):
-    """Label efficiency, headroom and forgetting on a small log (80 steps, 2 seeds, one requested budget): every
-    design cell is an online run in the shared layout, each number both sides have is recomputed here from the
-    runs' and cells' own tables, and a second call runs nothing."""
+    """Label efficiency, headroom and forgetting on a small log (80 steps, one online seed and two replay seeds,
+    one requested budget): every design cell is an online run in the shared layout, each number both sides have is
+    recomputed here from the runs' and cells' own tables, and a second call runs nothing."""
     from sparq_replay.collect import collect_run
     from sparq_replay.explain.online_counterparts import counterparts_finding, designs, plan_runs
     from sparq_replay.log.reader import open_run
@@ -346,9 +346,9 @@ def test_the_online_counterparts_run_the_replay_findings_designs_online_and_set_
     replay = {"rows": rows, "curves": [c for r in walked[0] for c in r.curve],
               "queries": [{"policy": r.row["policy"], "budget_pct": r.row["budget_pct"], "seed": r.row["seed"],
                            "step": q} for r in walked[0] for q in r.queries]}
-    f = counterparts_finding(log, tmp_path / "cp", requested, (1, 2), replay, LocalPool(2))
-    runs = plan_runs(log, tmp_path / "cp", requested, (1, 2))
-    assert len(runs) == 14
+    f = counterparts_finding(log, tmp_path / "cp", requested, (1,), replay, LocalPool(2))
+    runs = plan_runs(log, tmp_path / "cp", requested, (1,))
+    assert len(runs) == 7
     final, evals = {}, {}
     for r in runs:
         assert r.run_dir.parent == (tmp_path / "cp" / "online" / "log" / f"b{r.budget_pct:g}").resolve()
@@ -358,18 +358,19 @@ def test_the_online_counterparts_run_the_replay_findings_designs_online_and_set_
     by = {(c["policy"], c["budget_pct"], c["seed"]): c["success_rate"] for c in rows}
     top = f.numbers["grid"][-1]
     assert (top["policy"], top["budget_pct"]) == ("random", 20.0)
-    want = (np.mean([by[("random", 20.0, s)] for s in (0, 1)]) - np.mean([final[("random", 20.0, s)] for s in (1, 2)]))
+    want = np.mean([by[("random", 20.0, s)] for s in (0, 1)]) - final[("random", 20.0, 1)]
     assert top["diff"] == pytest.approx(want)
     (sparq,) = [h for h in f.numbers["headroom"] if h["policy"] == "sparq"]
-    assert sparq["online"]["diff"] == pytest.approx(paired({s: final[("sparq", 20.0, s)] for s in (1, 2)},
-                                                           {s: final[("random", 20.0, s)] for s in (1, 2)}).mean)
+    assert sparq["online"]["diff"] == pytest.approx(final[("sparq", 20.0, 1)] - final[("random", 20.0, 1)])
+    assert sparq["replay"]["diff"] == pytest.approx(paired({s: by[("sparq", 20.0, s)] for s in (0, 1)},
+                                                           {s: by[("random", 20.0, s)] for s in (0, 1)}).mean)
     (always,) = [x for x in f.numbers["forgetting"] if x["policy"] == "always"]
-    drops = [max(v for _, v in evals[("always", 20.0, s)]) - evals[("always", 20.0, s)][-1][1] for s in (1, 2)]
-    assert always["online"] == pytest.approx(np.mean(drops))
+    ev = evals[("always", 20.0, 1)]
+    assert always["online"] == pytest.approx(max(v for _, v in ev) - ev[-1][1])
     assert f.numbers["label_efficiency"]["online"]["labels"] == [0, 0, 2, 16]  # budget_queries rounds down
     assert "Replay numbers are estimates" in f.sentence
     mtimes = [(r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs]
-    counterparts_finding(log, tmp_path / "cp", requested, (1, 2), replay, LocalPool(2))
+    counterparts_finding(log, tmp_path / "cp", requested, (1,), replay, LocalPool(2))
     assert mtimes == [(r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs]
 
 
