@@ -79,6 +79,7 @@ def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, t
     assert pc.sum(open_run(run_dir).read("episodes").column("length")).as_py() <= 240
 
 
+@pytest.mark.slow  # about 25 s; the SIGKILL and fault-point tests keep resume in the default suite
 def test_ctrl_c_marks_the_run_interrupted_and_resume_finishes(tmp_path):
     cmd = [*console_script(), "collect", "--config", str(TINY_TOML), "--runs", str(tmp_path), "--steps", "200"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=script_env())
@@ -118,6 +119,7 @@ def _small_disk(folder: Path, size: str) -> bool:
                           capture_output=True).returncode == 0
 
 
+@pytest.mark.slow  # about 30 s (a tmpfs or RLIMIT_FSIZE run, twice); run with -m slow
 def test_a_full_disk_stops_cleanly_and_resume_ends_with_the_uninterrupted_log(tmp_path):
     """Collect onto a disk that fills up (a 400 KiB tmpfs as root, else a 100 KiB file-size limit): one-line error,
     exit 2, the run marked interrupted, everything written before verified sound; with space freed, --resume ends

@@ -142,6 +142,7 @@ def test_table_refuses_to_pool_runs_of_two_campaigns(tmp_path):
     assert runner.invoke(app, ["table", "--runs", str(tmp_path), "--campaign", "nope"]).exit_code == 2
 
 
+@pytest.mark.slow  # about 20 s; test_cli's empty and wrong folders keep the one-line errors in the default suite
 def test_commands_that_find_nothing_say_so(tmp_path, tiny_frontier):
     from .conftest import console_script, script_env
 

@@ -13,10 +13,10 @@ from sparq_replay.log.manifest import Manifest
 
 from .conftest import TINY_TOML, console_script, script_env, tables_without_wall_time
 
-#: In the default suite: a kill between a compaction's two renames (it found a run doubled on resume) and one in
-#: the middle of a checkpoint swap. The others run with ``-m slow``.
-FAST = ["compact-mid-swap:2", "checkpoint-mid-swap:2"]
-SLOW = ["manifest:3", "compact-before-swap:1", "after-compact"]
+#: In the default suite: a kill between a compaction's two renames (it found a run doubled on resume). The others,
+#: the middle of a checkpoint swap among them, run with ``-m slow`` (about 20 s each).
+FAST = ["compact-mid-swap:2"]
+SLOW = ["checkpoint-mid-swap:2", "manifest:3", "compact-before-swap:1", "after-compact"]
 POINTS = [*FAST, *(pytest.param(p, marks=pytest.mark.slow) for p in SLOW)]
 
 

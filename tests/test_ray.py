@@ -134,6 +134,7 @@ def test_without_ray_the_error_names_the_extra(monkeypatch):
         pass
 
 
+@pytest.mark.slow  # about 30 s; the two other Ray tests keep a real cluster in the default suite
 def test_frontier_cli_on_ray_local_killed_and_rerun_gives_the_same_cells(tiny_no_oracle_run, local_rows, tmp_path):
     """The CLI path end to end, on a cluster it starts itself: the driver SIGKILLed while it writes the 3rd cell,
     then the same command again; the cells equal the local runner's and the folder passes ``check``."""
