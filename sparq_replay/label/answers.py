@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.check import ANSWERS, HUMAN
@@ -154,11 +153,3 @@ def save_session(run_dir: Path, session: dict[str, Any]) -> dict[str, Any]:
     path.parent.mkdir(parents=True, exist_ok=True)
     write_json(path, session)
     return session
-
-
-def answer_chunks(run_dir: Path) -> list[Path]:
-    return sorted((Path(run_dir) / HUMAN / ANSWERS).glob("chunk-*.parquet"))
-
-
-def answer_rows(run_dir: Path) -> int:
-    return sum(pq.ParquetFile(p).metadata.num_rows for p in answer_chunks(run_dir))
