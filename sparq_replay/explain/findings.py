@@ -195,6 +195,18 @@ def temporal_allocation(queries: list[dict[str, Any]], steps: int, budget: float
     return Finding("temporal_allocation", "5. Temporal allocation", sentence, chart, numbers)
 
 
+def drops_by_seed(curves: list[dict[str, Any]], budget: float) -> dict[str, dict[int, float]]:
+    """policy -> seed -> the drop from the cell's best held-out evaluation to its last, at ``budget``."""
+    per: dict[tuple[str, int], list[tuple[int, float]]] = {}
+    for c in curves:
+        if c["budget_pct"] == budget:
+            per.setdefault((c["policy"], int(c["seed"])), []).append((c["step"], c["success_rate"]))
+    out: dict[str, dict[int, float]] = {}
+    for (policy, seed), curve in per.items():
+        out.setdefault(policy, {})[seed] = max(v for _, v in curve) - max(curve)[1]
+    return out
+
+
 def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], steps: int, budget: float) -> Finding:
     """Held-out success after the labels stop: per cell, the drop from its best evaluation to its last, and the
     steps between its last label and its last evaluation; per policy, the seed means with intervals, and the
@@ -207,11 +219,10 @@ def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], step
     for q in queries:
         if q["budget_pct"] == budget and (q["policy"], q["seed"]) in per_cell:
             per_cell[(q["policy"], q["seed"])]["queries"].append(q["step"])
-    points, drops, since = [], {}, {}
+    points, drops, since = [], drops_by_seed(curves, budget), {}
     for (policy, seed), cell in per_cell.items():
         curve = sorted(cell["curve"])
         last = max(cell["queries"]) if cell["queries"] else -1
-        drops.setdefault(policy, {})[seed] = max(v for _, v in curve) - curve[-1][1]
         since.setdefault(policy, []).append(100.0 * (curve[-1][0] - last - 1) / steps)
         points += [{"policy": policy, "seed": seed, "since_last_label": s - last - 1, "success": v}
                    for s, v in curve if s > last]

@@ -33,7 +33,7 @@ from scipy.stats import bootstrap
 
 from sparq_replay.collect import cube_seed_of
 from sparq_replay.config import safe_name
-from sparq_replay.explain.findings import forgetting, label_efficiency
+from sparq_replay.explain.findings import drops_by_seed, forgetting, label_efficiency
 from sparq_replay.log.reader import open_run
 from sparq_replay.online import OnlineRun, online_config, online_evals, run_online
 from sparq_replay.pool import TaskPool
@@ -102,12 +102,11 @@ def online_side(runs: Sequence[OnlineRun]) -> dict[str, list[dict[str, Any]]]:
     """Finished runs as the replay's tables are: ``rows`` (policy, budget, seed, final success), ``curves`` (every
     evaluation) and ``queries`` (every queried step)."""
     curves = online_evals(runs)
+    by_cell = _by_cell(curves)
     rows, queries = [], []
     for run in runs:
-        mine = sorted((c["step"], c["success_rate"]) for c in curves
-                      if (c["policy"], c["budget_pct"], c["seed"]) == (run.policy, run.budget_pct, run.seed))
-        rows.append({"policy": run.policy, "budget_pct": run.budget_pct, "seed": run.seed,
-                     "success_rate": mine[-1][1]})
+        last = max(by_cell[(run.policy, run.budget_pct, run.seed)])
+        rows.append({"policy": run.policy, "budget_pct": run.budget_pct, "seed": run.seed, "success_rate": last[1]})
         steps = open_run(run.run_dir, require_complete=True).read("steps").select(["step", "queried"]).to_pydict()
         queries += [{"policy": run.policy, "budget_pct": run.budget_pct, "seed": run.seed, "step": s}
                     for s, q in zip(steps["step"], steps["queried"], strict=True) if q]
@@ -158,14 +157,6 @@ def _values(rows: list[dict[str, Any]], policy: str, budget: float) -> list[floa
     return list(by_seed(rows, "success_rate", policy=policy, budget_pct=budget).values())
 
 
-def _drops(curves: list[dict[str, Any]], policy: str, budget: float) -> dict[int, float]:
-    per: dict[int, list[tuple[int, float]]] = {}
-    for c in curves:
-        if (c["policy"], c["budget_pct"]) == (policy, budget):
-            per.setdefault(int(c["seed"]), []).append((c["step"], c["success_rate"]))
-    return {s: max(v for _, v in cv) - sorted(cv)[-1][1] for s, cv in per.items()}
-
-
 def compare(online: dict[str, list[dict[str, Any]]], replay: dict[str, list[dict[str, Any]]], steps: int,
             requested: Sequence[float]) -> dict[str, Any]:
     """Every number both sides have: success on the label grid, the headroom differences, the forgetting drops."""
@@ -189,7 +180,7 @@ def compare(online: dict[str, list[dict[str, Any]]], replay: dict[str, list[dict
             out["headroom"].append({"policy": policy, "budget_pct": b, "replay": sides["replay"],
                                     "online": sides["online"], "replay_minus_online": g.as_dict()})
     for policy in FORGETTING_POLICIES:
-        r, o = _drops(replay["curves"], policy, low), _drops(online["curves"], policy, low)
+        r, o = (drops_by_seed(side["curves"], low).get(policy, {}) for side in (replay, online))
         out["forgetting"].append({"policy": policy, "budget_pct": low, **gap(list(r.values()), list(o.values()))
                                   .as_dict()})
     return out
@@ -259,14 +250,15 @@ def counterparts_finding(log: ReplayLog, folder: Path, requested: Sequence[float
         eff, _ = label_efficiency(side["rows"], log.steps, grid, tuple(requested))
         numbers["label_efficiency"][name] = eff.numbers
         numbers[f"forgetting_{name}"] = forgetting(side["curves"], side["queries"], log.steps, min(requested)).numbers
-    numbers["evaluations"] = {name: max((len(v) for v in _counts(side["curves"]).values()), default=0)
+    numbers["evaluations"] = {name: max((len(v) for v in _by_cell(side["curves"]).values()), default=0)
                               for name, side in (("online", online), ("replay", replay))}
     return Finding("online_counterparts", "1–6 online: the replay findings measured again online",
                    _sentence(numbers, log.steps), _chart(online, replay, log.steps, tuple(grid)), numbers)
 
 
-def _counts(curves: list[dict[str, Any]]) -> dict[tuple[str, float, int], list[int]]:
-    out: dict[tuple[str, float, int], list[int]] = {}
+def _by_cell(curves: list[dict[str, Any]]) -> dict[tuple[str, float, int], list[tuple[int, float]]]:
+    """(policy, budget, seed) -> its evaluations as (step, success)."""
+    out: dict[tuple[str, float, int], list[tuple[int, float]]] = {}
     for c in curves:
-        out.setdefault((c["policy"], c["budget_pct"], c["seed"]), []).append(c["step"])
+        out.setdefault((c["policy"], c["budget_pct"], c["seed"]), []).append((c["step"], c["success_rate"]))
     return out

@@ -80,10 +80,7 @@ class AnswerTable:
             self.records.save()
 
     def _read(self) -> list[dict[str, Any]]:
-        rows = []
-        for path in sorted(self.chunks.glob("chunk-*.parquet")):
-            rows += self.records.read(path, schema=SCHEMA).to_pylist()
-        return sorted(rows, key=lambda r: r["seq"])
+        return _rows(self.folder, self.records)
 
     def append(self, row: dict[str, Any]) -> dict[str, Any]:
         """Write one row (``seq`` is given here) as its own chunk, record first; returns the row written."""
@@ -122,12 +119,17 @@ def read_answers(run_dir: Path) -> dict[int, Answer]:
     if not (Path(run_dir) / HUMAN / CHECKSUMS).exists():
         return {}
     folder = Path(run_dir) / HUMAN
-    records = FolderRecords(folder)
+    return _effective(_rows(folder, FolderRecords(folder)))
+
+
+def _rows(folder: Path, records: FolderRecords) -> list[dict[str, Any]]:
+    """Every recorded chunk's row, checksums verified, in the session's order (a chunk without a record was
+    never committed by a writer: ``check`` names it, and it is not read)."""
     rows = []
     for path in sorted((folder / ANSWERS).glob("chunk-*.parquet")):
         if records.get(path) is not None:
             rows += records.read(path, schema=SCHEMA).to_pylist()
-    return _effective(sorted(rows, key=lambda r: r["seq"]))
+    return sorted(rows, key=lambda r: r["seq"])
 
 
 def answers_digest(run_dir: Path) -> str:

@@ -8,6 +8,7 @@ a :class:`Refused` that carries the HTTP status the page gets; a refused request
 
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -76,7 +77,7 @@ class LabelSession:
     # -- what the page asks --------------------------------------------------------------------------------
     def progress(self) -> Progress:
         live = [a for s, a in self.table.effective().items() if s in self._asked]
-        spent = sum(a.seconds for a in live if a.seconds == a.seconds)
+        spent = sum(a.seconds for a in live if not math.isnan(a.seconds))
         per_minute = 60.0 * len(live) / spent if spent > 0 else float("nan")
         left = len(self.asked) - len(live)
         return Progress(len(live), len(self.asked), per_minute, left * spent / len(live) if live else float("nan"))
