@@ -29,35 +29,20 @@ def label(
                                             "login name).")] = None,
 ) -> None:
     """Serve a page where a person answers the log's states (a click where the gripper should close)."""
-    from sparq_replay.label.server import bind, new_token, serve
-    from sparq_replay.label.session import LabelSession
-    from sparq_replay.log.lock import acquire, release, run_lock
+    from sparq_replay.label.server import label_run
     from sparq_replay.replay.stream import default_log
 
     path = Path(log) if log is not None else guarded(lambda: default_log(runs_root))
     if port < 0 or port > 65535:
         fail(f"--port must be in 0..65535, got {port}")
-    lock = run_lock(path.parent, path.name)
-    guarded(lambda: acquire(lock, f"run {path.name}"))
-    try:
-        session = guarded(lambda: LabelSession(path, every, sample, seed, who or getpass.getuser()))
-        try:
-            try:
-                sock = bind(host, port)
-            except OSError as err:
-                fail(f"cannot bind {host}:{port}: {err.strerror or err}")
-            token = new_token()
-            shown = f"[{host}]" if ":" in host else host
-            q = session.question()
-            err_console().print(f"{q['answered']} of {q['asked']} asked steps answered; answers go to "
-                                f"{path}/human/", highlight=False)
-            out_console().print(f"http://{shown}:{sock.getsockname()[1]}/?token={token}", highlight=False,
-                                soft_wrap=True)
-            serve(session, token, sock)
-        finally:
-            session.close()
-    finally:
-        release(lock)
+
+    def announce(url: str, question: dict) -> None:
+        err_console().print(f"{question['answered']} of {question['asked']} asked steps answered; answers go to "
+                            f"{path}/human/", highlight=False)
+        out_console().print(url, highlight=False, soft_wrap=True)
+
+    guarded(lambda: label_run(path, host, port, announce, every=every, sample=sample, seed=seed,
+                              who=who or getpass.getuser()))
 
 
 def relabel(

@@ -22,6 +22,7 @@ import secrets
 import socket
 from collections.abc import Awaitable, Callable
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 from starlette.applications import Starlette
@@ -133,3 +134,25 @@ def serve(session: LabelSession, token: str, sock: socket.socket) -> None:
 
     server = uvicorn.Server(uvicorn.Config(build_app(session, token), log_level="warning", access_log=False))
     server.run(sockets=[sock])
+
+
+def label_run(run_dir: Path, host: str, port: int, announce: Callable[[str, dict[str, Any]], None],
+              **session: Any) -> None:
+    """``sparq-replay label``: hold the run's lock, open its session, bind, ``announce`` the page's URL and the
+    first question, and serve until interrupted; the session and the lock are released however it ends."""
+    from sparq_replay.log.lock import locked, run_lock
+
+    run_dir = Path(run_dir)
+    with locked(run_lock(run_dir.parent, run_dir.name), f"run {run_dir.name}"):
+        labelling = LabelSession(run_dir, **session)
+        try:
+            try:
+                sock = bind(host, port)
+            except OSError as err:
+                raise ValueError(f"cannot bind {host}:{port}: {err.strerror or err}") from None
+            token = new_token()
+            shown = f"[{host}]" if ":" in host else host
+            announce(f"http://{shown}:{sock.getsockname()[1]}/?token={token}", labelling.question())
+            serve(labelling, token, sock)
+        finally:
+            labelling.close()
