@@ -1,4 +1,4 @@
--- The paper's Table 1 from online runs, one row per (policy, seed); sparq_replay.paper averages over seeds.
+-- The paper's Table 1 from online runs, one row per (policy, seed); sparq_replay.report.paper averages over seeds.
 -- Training-stream totals per run, defined as for a replay cell (every step, the executed branch), and the
 -- run's last held-out evaluation.
 WITH st AS (

@@ -27,10 +27,10 @@ import torch
 from _hotspots import print_hotspots
 from stable_baselines3 import SAC
 
-from sparq_replay.collect import collect_run
 from sparq_replay.config import CampaignConfig, EvalConfig
-from sparq_replay.gated_sac import sac_kwargs
+from sparq_replay.learners.gated_sac import sac_kwargs
 from sparq_replay.log.reader import open_run
+from sparq_replay.online.collect import collect_run
 from sparq_replay.sim.env import PickCubeEnv
 
 

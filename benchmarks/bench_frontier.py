@@ -29,8 +29,8 @@ from gymnasium import spaces
 from stable_baselines3.common.logger import configure
 
 from sparq_replay.config import EnvConfig, LearnerConfig
-from sparq_replay.gated_sac import GatedSAC, sac_kwargs
 from sparq_replay.learners.batched import BatchedSAC
+from sparq_replay.learners.gated_sac import GatedSAC, sac_kwargs
 from sparq_replay.sim.env import PickCubeEnv
 
 FILL = 2000  # transitions in every buffer before timing

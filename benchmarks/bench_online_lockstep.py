@@ -26,12 +26,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from sparq_replay.collect import collect_run
 from sparq_replay.config import load_campaign
-from sparq_replay.gated_sac import GatedSAC
 from sparq_replay.learners.batched import BatchedSAC
+from sparq_replay.learners.gated_sac import GatedSAC
 from sparq_replay.log.reader import open_run
-from sparq_replay.online import online_config
+from sparq_replay.online.collect import collect_run
+from sparq_replay.online.runs import online_config
 from sparq_replay.sim.env import PickCubeEnv
 
 ROOT = Path(__file__).resolve().parents[1]

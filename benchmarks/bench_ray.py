@@ -15,8 +15,8 @@ import os
 import time
 from pathlib import Path
 
-from sparq_replay.cluster import RayPool
-from sparq_replay.pool import LocalPool
+from sparq_replay.cluster.pool import LocalPool
+from sparq_replay.cluster.ray_pool import RayPool
 from sparq_replay.replay.frontier import FrontierPlan
 from sparq_replay.replay.runner import PoolRunner
 from sparq_replay.replay.stream import load_replay_log

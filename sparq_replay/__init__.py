@@ -1,3 +1,56 @@
-"""sparq-replay: dense human-in-the-loop RL logs for the SPARQ cube-picking task, replayable under any query policy."""
+"""sparq-replay: dense human-in-the-loop RL logs for the SPARQ cube-picking task, replayable under any query policy.
+
+The public surface, what a user may import from ``sparq_replay`` (everything else may move between releases):
+
+* a query policy of one's own: :class:`QueryPolicy` (the Protocol), :class:`StepContext` (what it sees each
+  step), :class:`Decision`, :data:`REGISTRY` (the names ``--policy`` knows) and :func:`resolve` /
+  :func:`make_policy` (a name or ``module:Class`` to a policy);
+* the log: :func:`open_run` (a run folder, checksums verified), :func:`list_runs`, the Parquet schemas
+  :data:`STEPS`, :data:`EPISODES`, :data:`EVALS` and :data:`SCHEMA_VERSION`;
+* :func:`connect`: a DuckDB connection with every view over ``runs/`` and ``results/`` registered;
+* the configuration: :class:`CampaignConfig` and its parts (:class:`EnvConfig`, :class:`OracleConfig`,
+  :class:`LearnerConfig`, :class:`QueryConfig`, :class:`EvalConfig`, :class:`LogConfig`), :func:`load_campaign`.
+
+The names load lazily (PEP 562), so ``import sparq_replay`` stays cheap: torch, PyBullet and DuckDB load only when
+a name that needs them is first used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 __version__ = "0.1.0"
+
+#: Each public name and the module that defines it.
+_HOMES: dict[str, str] = {
+    "QueryPolicy": "sparq_replay.querying.base", "StepContext": "sparq_replay.querying.base",
+    "Decision": "sparq_replay.querying.base", "ProgressStats": "sparq_replay.querying.base",
+    "LearnerDiagnostics": "sparq_replay.querying.base",
+    "REGISTRY": "sparq_replay.querying.registry", "resolve": "sparq_replay.querying.registry",
+    "make_policy": "sparq_replay.querying.registry", "PolicyLoadError": "sparq_replay.querying.registry",
+    "open_run": "sparq_replay.log.reader", "list_runs": "sparq_replay.log.reader", "RunLog": "sparq_replay.log.reader",
+    "LogError": "sparq_replay.log.reader",
+    "STEPS": "sparq_replay.log.schema", "EPISODES": "sparq_replay.log.schema", "EVALS": "sparq_replay.log.schema",
+    "SCHEMA_VERSION": "sparq_replay.log.schema",
+    "connect": "sparq_replay.db",
+    "CampaignConfig": "sparq_replay.config", "EnvConfig": "sparq_replay.config", "OracleConfig": "sparq_replay.config",
+    "LearnerConfig": "sparq_replay.config", "QueryConfig": "sparq_replay.config", "EvalConfig": "sparq_replay.config",
+    "LogConfig": "sparq_replay.config", "ConfigError": "sparq_replay.config", "load_campaign": "sparq_replay.config",
+}
+
+__all__ = ["__version__", *_HOMES]
+
+
+def __getattr__(name: str) -> Any:
+    """Load a public name from its home module on first use."""
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module 'sparq_replay' has no attribute {name!r}")
+    value = getattr(importlib.import_module(home), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOMES))

@@ -53,7 +53,7 @@ def script_env() -> dict[str, str]:
 @pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A complete `random` run of 240 steps (budget 30 %, p = 0.5, so the budget cap binds)."""
-    from sparq_replay.collect import collect_run
+    from sparq_replay.online.collect import collect_run
 
     out = tmp_path_factory.mktemp("runs")
     manifest = collect_run(out, tiny_config(), "random", 0)
@@ -63,7 +63,7 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def tiny_no_oracle_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A complete `no_oracle` run of 240 steps: the replay engine's base log in the tests."""
-    from sparq_replay.collect import collect_run
+    from sparq_replay.online.collect import collect_run
 
     out = tmp_path_factory.mktemp("runs")
     manifest = collect_run(out, tiny_config(), "no_oracle", 0)

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from sparq_replay.aggregate import iqm, performance_profiles, probability_of_improvement
+from sparq_replay.stats.aggregate import iqm, performance_profiles, probability_of_improvement
 
 
 def test_the_interquartile_mean_trims_a_quarter_each_side():

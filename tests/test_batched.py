@@ -12,8 +12,8 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 
 from sparq_replay.config import LearnerConfig
-from sparq_replay.gated_sac import GatedSAC, sac_kwargs
 from sparq_replay.learners.batched import BatchedSAC
+from sparq_replay.learners.gated_sac import GatedSAC, sac_kwargs
 from sparq_replay.querying import REGISTRY
 from sparq_replay.replay.cell import CellSpec, run_cell, walk_cells
 from sparq_replay.replay.stream import load_replay_log

@@ -6,8 +6,8 @@ import dataclasses
 
 import numpy as np
 
-from sparq_replay.collect import collect_run
 from sparq_replay.config import EnvConfig
+from sparq_replay.online.collect import collect_run
 from sparq_replay.sim.branches import BranchWorker, InlineBranches
 from sparq_replay.sim.env import PickCubeEnv, as_executed
 

@@ -102,7 +102,7 @@ def test_two_budgets_into_one_runs_folder_are_two_runs(tmp_path):
 
 
 def test_seed_lists_and_ranges():
-    from sparq_replay.campaign import campaign_from, planned_runs
+    from sparq_replay.online.campaign import campaign_from, planned_runs
 
     assert [s for _, s, _ in planned_runs(campaign_from(TINY_TOML, None, None, (0, 1, 2)))] == [0, 1, 2]
     for bad, fragment in (("3-1", "a <= b"), ("0-2,1", "twice"), ("x", "not a seed"), ("-1", "not a seed")):

@@ -13,11 +13,11 @@ import duckdb
 import pyarrow.compute as pc
 import pytest
 
-from sparq_replay.collect import collect_run
 from sparq_replay.config import load_campaign
 from sparq_replay.log.lock import FolderLockedError
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
+from sparq_replay.online.collect import collect_run
 
 from .conftest import TINY_TOML, console_script, rows_of, script_env, tiny_config
 
@@ -164,8 +164,8 @@ def test_a_full_disk_stops_cleanly_and_resume_ends_with_the_uninterrupted_log(tm
 
 def test_a_manifest_without_a_field_added_since_is_the_same_config():
     """A run made before a config field existed resumes under the field's default, and only then."""
-    from sparq_replay.collect import _same_config
     from sparq_replay.config import to_dict
+    from sparq_replay.online.collect import _same_config
 
     config = tiny_config()
     recorded = to_dict(config)

@@ -18,7 +18,7 @@ from sparq_replay.db import connect
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.schema import TABLES
 from sparq_replay.log.writer import RunWriter
-from sparq_replay.paper import online_runs, summarise_online
+from sparq_replay.report.paper import online_runs, summarise_online
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()

@@ -7,9 +7,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from sparq_replay.config import EvalConfig
-from sparq_replay.evaluate import Evaluator
-from sparq_replay.oracle import GroundTruth, ScriptedOracle
 from sparq_replay.sim.env import PickCubeEnv
+from sparq_replay.sim.evaluate import Evaluator
+from sparq_replay.sim.oracle import GroundTruth, ScriptedOracle
 from sparq_replay.sim.task import CUBE_REST_Z, LIFT_HEIGHT, spawn_position
 
 

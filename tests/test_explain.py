@@ -120,7 +120,7 @@ def test_scenario_e_joins_the_report_with_the_explainers_pool_budget_and_seeds(r
     """The wiring only: ``stability_finding`` is replaced by a recorder (its own runs are real and tested in
     tests/test_stability.py; here they would cost 8 online runs a seed), and the finding must reach the report."""
     import sparq_replay.explain.run as run_mod
-    from sparq_replay.report import Finding
+    from sparq_replay.report.writer import Finding
 
     _, store = tiny_frontier  # ``report`` first: its cells are reused, so only the report is written here
     out = tmp_path / "explain"
@@ -264,12 +264,12 @@ def test_the_interventions_run_online_and_judge_each_pair_from_the_runs_files(tm
     """Two arms of the episode intervention online on a small log (2 seeds, 80 steps): the runs are the online
     frontier's layout and config, every label of an arm falls where the arm allows, and the comparison's numbers
     are recomputed here from the runs' own evaluations; a second call runs nothing."""
-    from sparq_replay.collect import collect_run
+    from sparq_replay.cluster.pool import LocalPool
     from sparq_replay.explain.interventions import measure, plan_runs
     from sparq_replay.log.reader import open_run
-    from sparq_replay.online import run_online
-    from sparq_replay.pool import LocalPool
-    from sparq_replay.stats import paired
+    from sparq_replay.online.collect import collect_run
+    from sparq_replay.online.runs import run_online
+    from sparq_replay.stats.intervals import paired
     from tests.conftest import tiny_config
 
     config = tiny_config(steps=80, learner=dataclasses.replace(tiny_config().learner, learning_starts=30),
@@ -324,12 +324,12 @@ def test_the_online_counterparts_run_the_replay_findings_designs_online_and_set_
     """Label efficiency, headroom and forgetting on a small log (80 steps, one online seed and two replay seeds,
     one requested budget): every design cell is an online run in the shared layout, each number both sides have is
     recomputed here from the runs' and cells' own tables, and a second call runs nothing."""
-    from sparq_replay.collect import collect_run
+    from sparq_replay.cluster.pool import LocalPool
     from sparq_replay.explain.online_counterparts import counterparts_finding, designs, plan_runs
     from sparq_replay.log.reader import open_run
-    from sparq_replay.pool import LocalPool
+    from sparq_replay.online.collect import collect_run
     from sparq_replay.replay.cell import CellSpec, walk_cells
-    from sparq_replay.stats import paired
+    from sparq_replay.stats.intervals import paired
     from tests.conftest import tiny_config
 
     config = tiny_config(steps=80, learner=dataclasses.replace(tiny_config().learner, learning_starts=30),
@@ -380,7 +380,7 @@ def test_online_counterparts_open_the_report_and_say_their_cost_first(report, ti
     test above); the cost line comes before any run, the replay side holds every design cell, the finding leads."""
     import sparq_replay.explain.run as run_mod
     from sparq_replay.explain.online_counterparts import designs
-    from sparq_replay.report import Finding
+    from sparq_replay.report.writer import Finding
 
     _, store = tiny_frontier
     out = tmp_path / "explain"
@@ -407,7 +407,7 @@ def test_online_counterparts_open_the_report_and_say_their_cost_first(report, ti
 
 def test_the_headline_states_only_the_links_the_online_runs_decide():
     from sparq_replay.explain.headline import headline
-    from sparq_replay.report import Finding
+    from sparq_replay.report.writer import Finding
 
     def comp(arm, against, diff, low, high):
         return {"question": "q", "arm": arm, "against": against,

@@ -12,9 +12,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sparq_replay.campaign import campaign_from
 from sparq_replay.cli import main
 from sparq_replay.config import CampaignConfig, ConfigError, load_campaign
+from sparq_replay.online.campaign import campaign_from
 from sparq_replay.querying.registry import PolicyLoadError
 
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

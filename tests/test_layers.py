@@ -4,6 +4,7 @@ imports another's private name. Walks the source with ``ast``, so a lazy import 
 from __future__ import annotations
 
 import ast
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -12,22 +13,25 @@ import sparq_replay
 
 ROOT = Path(sparq_replay.__file__).parent
 
-#: Floor of each top-level module or sub-package, lowest first. An import may reach a lower floor, or stay within
-#: its own package; never a floor above, and never a sibling on the same floor (explain and validate share
-#: nothing but what sits below them).
+#: Floor of each wing (a folder) or loose module, lowest first. An import may reach a lower floor, or stay within
+#: its own wing; never a floor above, and never a sibling on the same floor (explain and validate share nothing but
+#: what sits below them). ``docs/architecture.md`` draws the same floors for a newcomer.
 FLOORS: dict[str, int] = {
-    "sparq_replay": 0, "config": 0, "faults": 0, "stats": 0, "sequential": 0, "bars": 0, "metrics": 0, "pool": 0,
-    "aggregate": 0,
-    "log": 1, "querying": 1, "sim": 1,
-    "oracle": 2, "evaluate": 2, "gated_sac": 2, "checkpoint": 2, "summary": 2, "export": 2, "report": 2,
-    "cluster": 2, "cohorts": 2,
-    "step_log": 3, "learners": 3,
-    "collect": 4,
-    "online": 5, "campaign": 5, "replay": 5,
-    "validate": 6, "explain": 6, "online_frontier": 6, "label": 6,
-    "db": 7, "paper": 8, "tables": 9, "charts": 9,
-    "cli_support": 10, "cli_label": 11, "cli": 12, "__main__": 13,
+    "config": 0, "faults": 0,
+    "stats": 1, "log": 1, "querying": 1, "sim": 1, "cluster": 1,
+    "learners": 2,
+    "replay": 3,
+    "online": 4, "db": 4,
+    "report": 5,
+    "validate": 6, "explain": 6, "label": 6,
+    "sparq_replay": 7,  # the public surface (``__init__``): it re-exports from below, lazily
+    "cli": 8, "__main__": 9,
 }
+#: The wings: every sub-package of the package. A new folder needs a floor here and a line in docs/architecture.md.
+WINGS = {"stats", "log", "querying", "sim", "cluster", "learners", "replay", "online", "report", "validate",
+         "explain", "label", "cli"}
+#: Loose modules at the top of the package, each with a reason to stand alone.
+LOOSE = {"config", "faults", "db", "__init__", "__main__"}
 
 
 def _unit(module: str) -> str:
@@ -82,7 +86,7 @@ def test_imports_point_down_and_take_no_private_name(path: Path):
 
 
 def test_the_walk_reports_upward_sideways_and_private_imports(tmp_path):
-    """The check itself, on a probe posing as ``sparq_replay.log.probe`` (floor 1) and as explain (floor 5)."""
+    """The check itself, on a probe posing as ``sparq_replay.log.probe`` (floor 1) and as explain (floor 6)."""
     probe = tmp_path / "probe.py"
     probe.write_text("from sparq_replay.replay.frontier import FrontierPlan\nfrom sparq_replay.log.atomic import _x\n"
                      "from sparq_replay.validate.plan import ValidationPlan\nfrom sparq_replay.config import safe_name\n")
@@ -90,3 +94,94 @@ def test_the_walk_reports_upward_sideways_and_private_imports(tmp_path):
     assert len(as_log) == 3 and "private sparq_replay.log.atomic._x" in as_log[1]  # up, private, up
     as_explain = _violations(probe, "sparq_replay.explain.probe")
     assert len(as_explain) == 2 and "validate.plan (floor 6) from floor 6" in as_explain[1]  # private, sideways
+
+
+def test_the_package_is_in_wings():
+    """Every folder is a wing with a docstring saying what it owns, and nothing else stands loose at the top."""
+    folders = {p.name for p in ROOT.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    assert folders == WINGS, f"folders {sorted(folders ^ WINGS)} are not the wings of WINGS"
+    loose = {p.stem for p in ROOT.glob("*.py")}
+    assert loose == LOOSE, f"loose modules {sorted(loose - LOOSE)}: move them into a wing"
+    for wing in WINGS:
+        doc = ast.get_docstring(ast.parse((ROOT / wing / "__init__.py").read_text()))
+        assert doc and len(doc) > 80, f"{wing}/__init__.py needs a docstring saying what the wing owns"
+
+
+def _graph(key: Callable[[str], str]) -> dict[str, set[str]]:
+    graph: dict[str, set[str]] = {}
+    for path in SOURCES:
+        me = _module_of(path)
+        for target, name, _ in _imports(path):
+            if target == "sparq_replay" and name in FLOORS:
+                target = f"sparq_replay.{name}"
+            graph.setdefault(key(me), set()).add(key(target))
+    return graph
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One cycle of ``graph`` (nodes in order), or [] if it has none (a depth-first walk)."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(node: str) -> list[str]:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if nxt == node:
+                continue
+            if state.get(nxt) == 1:
+                return [*stack[stack.index(nxt):], nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        stack.pop()
+        state[node] = 2
+        return []
+
+    for node in sorted(graph):
+        if node not in state and (found := visit(node)):
+            return found
+    return []
+
+
+def test_no_circle_between_wings():
+    assert _cycle(_graph(_unit)) == []
+
+
+def test_no_circle_between_the_files_of_a_wing():
+    """Inside a wing imports are free of the floors, but not circular: each file's imports form no loop (a lazy
+    import inside a function counts too)."""
+    graph = _graph(lambda m: m)
+    for wing in WINGS:
+        inside = {m: {t for t in ts if _unit(t) == wing} for m, ts in graph.items() if _unit(m) == wing}
+        assert _cycle(inside) == [], f"a circle inside {wing}/"
+
+
+def test_the_cycle_finder_finds_one():
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": set()}) == []
+
+
+COMMAND_LINES = 40
+MODULE_LINES = 450
+
+
+def test_no_command_function_is_over_40_lines():
+    long = []
+    for path in (ROOT / "cli").glob("*.py"):
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.FunctionDef) and any("command" in ast.unparse(d) for d in node.decorator_list):
+                lines = node.end_lineno - node.lineno + 1  # type: ignore[operator]
+                if lines > COMMAND_LINES:
+                    long.append(f"{path.name}:{node.name} ({lines} lines)")
+    assert not long, "command functions over 40 lines: " + ", ".join(long)
+
+
+def test_no_module_over_450_lines_without_a_reason():
+    """A long module says why in its docstring (the words 'long because')."""
+    long = []
+    for path in SOURCES:
+        text = path.read_text()
+        doc = ast.get_docstring(ast.parse(text)) or ""
+        if len(text.splitlines()) > MODULE_LINES and "long because" not in doc:
+            long.append(f"{path.relative_to(ROOT)} ({len(text.splitlines())} lines)")
+    assert not long, "modules over 450 lines without a reason: " + ", ".join(long)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sparq_replay.config import LearnerConfig
-from sparq_replay.gated_sac import correction_feedback, effective_reward, shadow_reward
+from sparq_replay.learners.gated_sac import correction_feedback, effective_reward, shadow_reward
 
 
 def test_effective_reward_terms():
@@ -40,7 +40,7 @@ def test_replay_buffer_holds_the_oracle_action_and_the_shadow():
     import tempfile
     from pathlib import Path
 
-    from sparq_replay.collect import OnlineSession
+    from sparq_replay.online.collect import OnlineSession
 
     from .conftest import tiny_config
 

@@ -8,7 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from sparq_replay.cli import app
-from sparq_replay.online_frontier import OnlinePlan, judge_pairs, next_seeds
+from sparq_replay.online.frontier import OnlinePlan, judge_pairs, next_seeds
 
 from .conftest import tiny_config
 
@@ -51,7 +51,7 @@ def test_the_plan_refuses_what_it_cannot_answer():
 
 
 def test_online_frontier_end_to_end_and_resumed(tmp_path):
-    from sparq_replay.collect import collect_run
+    from sparq_replay.online.collect import collect_run
 
     config = tiny_config(steps=60)
     log = tmp_path / "runs" / collect_run(tmp_path / "runs", config, "no_oracle", 0).run_id
@@ -80,7 +80,7 @@ def test_online_frontier_end_to_end_and_resumed(tmp_path):
     assert {(s["policy"], s["seeds"], s["source"]) for s in summary} == {("always", 2, "online"),
                                                                           ("random", 2, "online")}
     for s in summary:  # the anytime interval of the cell's own finals, not a bootstrap one
-        from sparq_replay.sequential import anytime_interval
+        from sparq_replay.stats.sequential import anytime_interval
 
         finals = [r["success_rate"] for r in runs if r["policy"] == s["policy"]]
         assert (s["success_rate"], s["success_rate_ci_low"], s["success_rate_ci_high"]) == anytime_interval(finals)
@@ -92,7 +92,7 @@ def test_online_frontier_end_to_end_and_resumed(tmp_path):
     assert fixed.exit_code == 0, fixed.output
     assert sorted(p.stat().st_mtime_ns for p in (out / "online").rglob("manifest.json")) == made
     (v,) = pq.read_table(out / "verdicts.parquet").to_pylist()
-    from sparq_replay.stats import mean_ci
+    from sparq_replay.stats.intervals import mean_ci
 
     diffs = [f["success_rate"] - r["success_rate"] for f in runs for r in runs
              if f["policy"] == "always" and r["policy"] == "random" and f["seed"] == r["seed"]]
@@ -116,7 +116,7 @@ def _fake_replay_frontier(folder, log_run_id, rows):
 def test_the_screen_holds_what_the_replay_calls_worse_at_its_first_seeds(tmp_path):
     """The replay calls `always` far worse than random and no_oracle level with it: online, always keeps its one
     first seed while no_oracle (undecided) and random get a second; the table says which pair was screened."""
-    from sparq_replay.collect import collect_run
+    from sparq_replay.online.collect import collect_run
 
     log = tmp_path / "runs" / collect_run(tmp_path / "runs", tiny_config(steps=60), "no_oracle", 0).run_id
     seeds = range(4)

@@ -19,10 +19,10 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from sparq_replay.campaign import run_campaign
-from sparq_replay.cluster import EXTRA, ClusterError, RayPool, connect
+from sparq_replay.cluster.ray_pool import EXTRA, ClusterError, RayPool, connect
 from sparq_replay.faults import ENV
 from sparq_replay.log.check import check_paths
+from sparq_replay.online.campaign import run_campaign
 from sparq_replay.replay.cell import CellSpec
 from sparq_replay.replay.runner import LocalRunner, PoolRunner
 

@@ -1,8 +1,9 @@
-"""The README's runnable commands, run as shown (with tiny settings where they would be long).
+"""The runnable commands of the README and of the docs pages that show commands, run as shown (with tiny
+settings where they would be long).
 
-Every fenced block marked ``<!-- runnable (...) -->`` is run: the first (the main job) in a fresh folder with the
-shipped campaigns made tiny, every later one in a fresh copy of the folder the main job left, as a user on a fresh
-clone would. The rewriting only shrinks sizes (steps, seeds, held-out cubes); the commands, their options and the
+Every fenced block marked ``<!-- runnable (...) -->`` in :data:`PAGES` is run: the README's first (the main job) in
+a fresh folder with the shipped campaigns made tiny, every later one in a fresh copy of the folder the main job
+left, as a user on a fresh clone would. The getting-started page opens with the same main job (checked). The rewriting only shrinks sizes (steps, seeds, held-out cubes); the commands, their options and the
 paths they read are the README's.
 """
 
@@ -25,9 +26,12 @@ SLOW_MARK = "<!-- runnable, slow (tests/test_readme_commands.py) -->"
 """A block that takes a minute even at tiny sizes (several collects, a frontier): run under ``-m slow``."""
 
 
-def runnable_blocks() -> list[tuple[str, list[str], bool]]:
-    """(language, lines, slow) of every marked fenced block, in README order."""
-    lines = (ROOT / "README.md").read_text().splitlines()
+PAGES = ("README.md", "docs/getting-started.md", "docs/analysis.md", "docs/collect.md")
+
+
+def page_blocks(page: str) -> list[tuple[str, list[str], bool]]:
+    """(language, lines, slow) of every marked fenced block of one page, in its order."""
+    lines = (ROOT / page).read_text().splitlines()
     blocks = []
     for i, line in enumerate(lines):
         if line.strip() in (MARK, SLOW_MARK):
@@ -35,6 +39,15 @@ def runnable_blocks() -> list[tuple[str, list[str], bool]]:
             end = next(j for j in range(i + 2, len(lines)) if lines[j].startswith("```"))
             blocks.append((lang, lines[i + 2:end], line.strip() == SLOW_MARK))
     return blocks
+
+
+def runnable_blocks() -> list[tuple[str, list[str], bool]]:
+    """Every page's blocks, the README's first; the getting-started page's main job (its first) is the README's
+    and is not run twice."""
+    readme = page_blocks("README.md")
+    guide = page_blocks("docs/getting-started.md")
+    assert guide and guide[0][1] == readme[0][1], "docs/getting-started.md opens with the README's main job"
+    return readme + guide[1:] + [b for page in PAGES[2:] for b in page_blocks(page)]
 
 
 SMALL = [  # (pattern, replacement): sizes only

@@ -18,7 +18,7 @@ from sparq_replay.replay.cell import CellSpec, run_cell, walk_cells
 from sparq_replay.replay.frontier import FrontierStore, run_frontier, summarise
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log
-from sparq_replay.stats import mean_ci, pareto_mask
+from sparq_replay.stats.intervals import mean_ci, pareto_mask
 
 from .conftest import rows_of
 
@@ -110,7 +110,7 @@ def test_interrupted_frontier_resumes_to_the_same_tables(small_frontier, tmp_pat
 
 
 def test_chart_html_is_self_contained(small_frontier):
-    from sparq_replay.charts import frontier_chart, save_chart
+    from sparq_replay.report.charts import frontier_chart, save_chart
 
     store, _, summary, _ = small_frontier
     paths = save_chart(frontier_chart(summary), store.folder / "chart")
@@ -215,9 +215,9 @@ def test_frontier_bad_logs(tiny_no_oracle_run, tmp_path):
 def test_replay_of_itself_lands_inside_the_run_to_run_spread(tmp_path):
     """Quick scale (about 8 minutes): replaying no_oracle on its own log with the run's seed ends inside the
     spread of independent online no_oracle runs (seeds 0-2), widened by a binomial margin for 50 cubes."""
-    from sparq_replay.collect import collect_run
     from sparq_replay.config import load_campaign
     from sparq_replay.log.reader import open_run
+    from sparq_replay.online.collect import collect_run
 
     cfg = load_campaign(__import__("pathlib").Path(__file__).resolve().parents[1] / "collect" / "quick.toml")
     finals = []

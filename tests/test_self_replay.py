@@ -26,7 +26,7 @@ SEED = 3
 @pytest.fixture(scope="module")
 def own_logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """One tiny log per policy, collected as ``collect --budget 30`` collects (the rule cells follow)."""
-    from sparq_replay.collect import collect_run
+    from sparq_replay.online.collect import collect_run
 
     out = tmp_path_factory.mktemp("own-logs")
     tiny = tiny_config()  # shorter than the tiny campaign: learning, queries and two evaluations all happen

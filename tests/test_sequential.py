@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from sparq_replay.sequential import anytime_interval, batch_bounds, confidence_sequence
+from sparq_replay.stats.sequential import anytime_interval, batch_bounds, confidence_sequence
 
 STUDIES, FIRST, MAX_SEEDS = 2000, 3, 20
 

@@ -56,8 +56,8 @@ def test_a_log_of_the_variant_replays_its_own_run_exactly(tmp_path):
     """A scenario (e) log (the learner observes the aim point and attempt index, which the log's observation
     columns do not hold): the replay rebuilds the 5-number observations from the logged state, and the cell of
     the log's own policy and seed, proposing for itself (``own``), is the logged run: the same evaluation."""
-    from sparq_replay.collect import collect_run
     from sparq_replay.log.reader import open_run
+    from sparq_replay.online.collect import collect_run
     from sparq_replay.replay.cell import CellSpec, run_cell
     from sparq_replay.replay.stream import load_replay_log
 
@@ -80,9 +80,9 @@ def test_a_log_of_the_variant_replays_its_own_run_exactly(tmp_path):
 def test_the_online_finding_measures_its_runs(tmp_path):
     """Both arms online on 2 seeds (random and always, 120 steps): the arms differ only in observe_aim, and every
     number of the finding is recomputed here from the runs' own files; a second call trains nothing."""
+    from sparq_replay.cluster.pool import LocalPool
     from sparq_replay.explain.stability import plan_runs, stability_finding
-    from sparq_replay.pool import LocalPool
-    from sparq_replay.stats import mean_ci
+    from sparq_replay.stats.intervals import mean_ci
 
     base = tiny_config(steps=120, learner=dataclasses.replace(tiny_config().learner, learning_starts=40),
                        eval=dataclasses.replace(tiny_config().eval, every=40, episodes=3))

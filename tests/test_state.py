@@ -10,8 +10,8 @@ import shutil
 import numpy as np
 import pytest
 
-from sparq_replay.collect import RunExistsError, collect_run
 from sparq_replay.log.reader import LogError, open_run
+from sparq_replay.online.collect import RunExistsError, collect_run
 from sparq_replay.replay.stream import load_replay_log
 from sparq_replay.sim.env import PickCubeEnv, as_executed
 

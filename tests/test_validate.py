@@ -9,12 +9,12 @@ import subprocess
 import pyarrow.parquet as pq
 import pytest
 
+from sparq_replay.cluster.pool import LocalPool
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
-from sparq_replay.pool import LocalPool
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log
-from sparq_replay.stats import replay_verdict as verdict
+from sparq_replay.stats.intervals import replay_verdict as verdict
 from sparq_replay.validate.analysis import decompose, outcomes, paired, ranks
 from sparq_replay.validate.plan import ValidationError, ValidationPlan
 from sparq_replay.validate.run import validate
@@ -115,7 +115,7 @@ def test_bad_requests_are_one_line_errors(tiny_no_oracle_run, tmp_path):
 
 def test_a_frontier_carries_the_bias_its_validation_measured(validation, tmp_path):
     from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier
-    from sparq_replay.tables import frontier_tables
+    from sparq_replay.report.tables import frontier_tables
     from sparq_replay.validate.bias import attach_to_frontier
 
     log, plan, folder, result = validation

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from sparq_replay.explain.verdicts import PLATEAU_RISE, parity_broken, placement_verdict, plateau
-from sparq_replay.stats import MARGIN, judge
+from sparq_replay.stats.intervals import MARGIN, judge
 
 E = 1e-9
 NAN = math.nan

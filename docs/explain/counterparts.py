@@ -18,9 +18,9 @@ from pathlib import Path
 
 import vl_convert as vlc
 
+from sparq_replay.cluster.pool import LocalPool
 from sparq_replay.explain.online_counterparts import counterparts_finding, replay_groups, replay_side
-from sparq_replay.online import link_complete_runs
-from sparq_replay.pool import LocalPool
+from sparq_replay.online.runs import link_complete_runs
 from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, read_record
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log

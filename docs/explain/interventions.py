@@ -17,9 +17,9 @@ from pathlib import Path
 
 import vl_convert as vlc
 
+from sparq_replay.cluster.pool import LocalPool
 from sparq_replay.explain.interventions import ARMS, interventions_finding
-from sparq_replay.online import link_complete_runs
-from sparq_replay.pool import LocalPool
+from sparq_replay.online.runs import link_complete_runs
 from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_unfinished
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log

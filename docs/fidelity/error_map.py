@@ -18,8 +18,8 @@ import polars as pl
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from sparq_replay.charts import save_chart
-from sparq_replay.stats import format_interval, format_number
+from sparq_replay.report.charts import save_chart
+from sparq_replay.stats.intervals import format_interval, format_number
 from sparq_replay.validate.trust import BAND, rank_correlation, trust_points
 
 REWARDS = {"quick": "paper's shaping", "quick-sparse-1k": "no shaping (1,000 steps)", "aim-1k": "aim observed (1,000 steps)"}

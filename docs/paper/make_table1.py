@@ -20,11 +20,11 @@ from pathlib import Path
 import polars as pl
 import pyarrow.csv as pacsv
 
-from sparq_replay.charts import learning_curves_chart, save_chart
-from sparq_replay.cohorts import choose
 from sparq_replay.db import connect
-from sparq_replay.paper import online_runs, summarise_online
-from sparq_replay.tables import paper_table
+from sparq_replay.report.charts import learning_curves_chart, save_chart
+from sparq_replay.report.cohorts import choose
+from sparq_replay.report.paper import online_runs, summarise_online
+from sparq_replay.report.tables import paper_table
 
 HERE = Path(__file__).parent
 METRICS = ("success_rate", "budget_pct_episode", "cost_adj_return", "queries_per_success", "final_dist_median",

@@ -36,7 +36,7 @@ from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.frontier import validate_budgets
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, resolve_log
-from sparq_replay.stats import judge, mean_ci
+from sparq_replay.stats.intervals import judge, mean_ci
 
 TIME_BINS = 10
 SPACE_BINS = 3

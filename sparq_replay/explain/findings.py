@@ -14,8 +14,8 @@ from sparq_replay.explain.measures import allocation, n95, uniformity_index
 from sparq_replay.explain.verdicts import placement_verdict, plateau
 from sparq_replay.querying.gate import budget_queries
 from sparq_replay.replay.stream import ReplayLog
-from sparq_replay.report import Finding
-from sparq_replay.stats import MARGIN, by_seed, format_interval, judge, mean_ci
+from sparq_replay.report.writer import Finding
+from sparq_replay.stats.intervals import MARGIN, by_seed, format_interval, judge, mean_ci
 
 
 def _ci_text(mean: float, lo: float, hi: float, digits: int = 2) -> str:

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from sparq_replay.report import Finding
-from sparq_replay.stats import BASELINE, judge
+from sparq_replay.report.writer import Finding
+from sparq_replay.stats.intervals import BASELINE, judge
 
 LINKS: tuple[tuple[str, str, str, str], ...] = (
     ("first-attempts", "any-attempt", "labels on first attempts are worth more than the same labels spread over "

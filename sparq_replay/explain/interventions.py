@@ -24,14 +24,14 @@ import altair as alt
 import numpy as np
 import polars as pl
 
-from sparq_replay.collect import cube_seed_of
+from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import safe_name
 from sparq_replay.log.reader import open_run
-from sparq_replay.online import OnlineRun, online_config, run_online
-from sparq_replay.pool import TaskPool
+from sparq_replay.online.collect import cube_seed_of
+from sparq_replay.online.runs import OnlineRun, online_config, run_online
 from sparq_replay.replay.stream import ReplayLog
-from sparq_replay.report import Finding
-from sparq_replay.stats import judge, mean_ci, paired
+from sparq_replay.report.writer import Finding
+from sparq_replay.stats.intervals import judge, mean_ci, paired
 
 LAST_K = 3
 COMPARISONS: tuple[tuple[str, str, str], ...] = (

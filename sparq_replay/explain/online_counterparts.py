@@ -31,17 +31,17 @@ import numpy as np
 import polars as pl
 from scipy.stats import bootstrap
 
-from sparq_replay.collect import cube_seed_of
+from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import safe_name
 from sparq_replay.explain.findings import drops_by_seed, forgetting, label_efficiency
 from sparq_replay.log.reader import open_run
-from sparq_replay.online import OnlineRun, online_config, online_evals, run_online
-from sparq_replay.pool import TaskPool
+from sparq_replay.online.collect import cube_seed_of
+from sparq_replay.online.runs import OnlineRun, online_config, online_evals, run_online
 from sparq_replay.replay.frontier import FrontierStore, run_unfinished
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog
-from sparq_replay.report import Finding
-from sparq_replay.stats import BASELINE, by_seed, format_interval, format_number, judge, paired, replay_verdict
+from sparq_replay.report.writer import Finding
+from sparq_replay.stats.intervals import BASELINE, by_seed, format_interval, format_number, judge, paired, replay_verdict
 
 HEADROOM_POLICIES = ("sparq", "uncertainty")
 FORGETTING_POLICIES = ("random", "sparq", "uncertainty", "always")

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from sparq_replay.cluster.pool import LocalPool, TaskPool
 from sparq_replay.explain.findings import (
     forgetting,
     label_efficiency,
@@ -32,8 +33,7 @@ from sparq_replay.explain.online_counterparts import plan_runs as plan_counterpa
 from sparq_replay.explain.scenarios import SCENARIOS, campaigns_dir, scenario_finding
 from sparq_replay.explain.stability import load_base, stability_finding
 from sparq_replay.explain.sweep import AXES, sweep_finding
-from sparq_replay.online import finished, link_complete_runs
-from sparq_replay.pool import LocalPool, TaskPool
+from sparq_replay.online.runs import finished, link_complete_runs
 from sparq_replay.replay.frontier import (
     RECORD,
     RESULTS_ROOT,
@@ -47,8 +47,8 @@ from sparq_replay.replay.frontier import (
 )
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, resolve_log
-from sparq_replay.report import Finding, write_report
-from sparq_replay.stats import MIN_SEEDS_FOR_CI
+from sparq_replay.report.writer import Finding, write_report
+from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI
 
 ProgressCallback = Callable[[str, int, int], None]
 """(label, done, total) for each group of cells."""

@@ -14,14 +14,14 @@ from typing import Any
 import altair as alt
 import polars as pl
 
-from sparq_replay.collect import collect_run
 from sparq_replay.config import load_campaign
 from sparq_replay.explain.verdicts import parity_broken
+from sparq_replay.online.collect import collect_run
 from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_unfinished
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
-from sparq_replay.report import Finding
-from sparq_replay.stats import judge, mean_ci
+from sparq_replay.report.writer import Finding
+from sparq_replay.stats.intervals import judge, mean_ci
 
 SCENARIOS = {
     "a": ("hard region", "scenario_a_hard_region.toml"),

@@ -24,14 +24,14 @@ import altair as alt
 import numpy as np
 import polars as pl
 
+from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import CampaignConfig, load_campaign, safe_name
 from sparq_replay.explain.verdicts import parity_broken
 from sparq_replay.log.reader import open_run
-from sparq_replay.online import OnlineRun, run_online
-from sparq_replay.pool import TaskPool
+from sparq_replay.online.runs import OnlineRun, run_online
 from sparq_replay.querying.tuning import query_config_for
-from sparq_replay.report import Finding
-from sparq_replay.stats import MARGIN, Verdict, judge, mean_ci, paired
+from sparq_replay.report.writer import Finding
+from sparq_replay.stats.intervals import MARGIN, Verdict, judge, mean_ci, paired
 
 CAMPAIGN = "scenario_e_aim_observed.toml"
 ARMS = ("paper", "aim observed")

@@ -30,8 +30,8 @@ from sparq_replay.explain.ceiling import CeilingPlan, search
 from sparq_replay.explain.scenarios import campaigns_dir, variant_cells
 from sparq_replay.explain.verdicts import parity_broken
 from sparq_replay.replay.runner import CellRunner
-from sparq_replay.report import Finding
-from sparq_replay.stats import MARGIN, Verdict, judge, mean_ci
+from sparq_replay.report.writer import Finding
+from sparq_replay.stats.intervals import MARGIN, Verdict, judge, mean_ci
 
 POLICIES = ("random", "sparq", "uncertainty", "hindsight")
 #: Verdict colours, diverging: blues where the policy beats random, reds where it does worse, greys in between.

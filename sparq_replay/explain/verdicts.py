@@ -1,4 +1,4 @@
-"""The explainer's summary sentences, each built from verdicts of the one rule (:func:`sparq_replay.stats.judge`,
+"""The explainer's summary sentences, each built from verdicts of the one rule (:func:`sparq_replay.stats.intervals.judge`,
 ``docs/explain.md``, "Verdicts"): the placement headroom, the plateau of label efficiency, Random's parity.
 
 A sentence never contradicts its numbers: it says "better" only when the interval of the difference lies above
@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sparq_replay.stats import MARGIN, Verdict, judge
+from sparq_replay.stats.intervals import MARGIN, Verdict, judge
 
 #: The label-efficiency curve has reached its plateau when the last grid step's rise is shown to be below this.
 PLATEAU_RISE = 0.05

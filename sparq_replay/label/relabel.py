@@ -26,9 +26,9 @@ from sparq_replay.log.lock import locked, run_lock
 from sparq_replay.log.manifest import MANIFEST, Manifest
 from sparq_replay.log.reader import LogError
 from sparq_replay.log.schema import TABLES
+from sparq_replay.online.step_log import branch_columns
 from sparq_replay.replay.stream import load_replay_log
 from sparq_replay.sim.env import PickCubeEnv, as_executed
-from sparq_replay.step_log import branch_columns
 
 ORACLE_COLUMNS = ("oracle_abstained", *branch_columns("oracle", None, None))
 

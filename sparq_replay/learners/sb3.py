@@ -17,7 +17,7 @@ import torch
 from stable_baselines3.common.logger import Logger
 
 from sparq_replay.config import LearnerConfig
-from sparq_replay.gated_sac import GatedSAC, sac_kwargs
+from sparq_replay.learners.gated_sac import GatedSAC, sac_kwargs
 from sparq_replay.querying.base import LearnerDiagnostics
 
 

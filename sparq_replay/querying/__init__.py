@@ -1,4 +1,9 @@
-"""Query policies: one Protocol, one typed per-step context, one registry (used by collect and replay alike)."""
+"""The query-policy wing: one Protocol (``base.QueryPolicy``), one typed per-step context
+(``base.StepContext``), one registry (``registry``: names and a user's ``module:Class``), used by collect and the
+replay alike. ``policies`` the paper's four, ``gate`` the shared budget and cooldown, ``progress`` SPARQ's
+progress proxies, ``offline`` the policies that read the log (uncertainty, hindsight), ``interventions`` the
+explainer's placement arms, ``tuning`` a policy set at a budget. A new query policy goes here.
+"""
 
 from sparq_replay.querying.base import (
     Decision,

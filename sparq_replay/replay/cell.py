@@ -30,16 +30,16 @@ import numpy as np
 import torch
 
 from sparq_replay.config import QueryConfig, safe_name
-from sparq_replay.evaluate import EvalResult, Evaluator
-from sparq_replay.gated_sac import step_rewards
 from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner, make_learner
-from sparq_replay.metrics import budget_metrics
+from sparq_replay.learners.gated_sac import step_rewards
 from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import budget_queries, build_gate, oracle_executes
 from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
 from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
 from sparq_replay.sim.env import PickCubeEnv, as_executed
+from sparq_replay.sim.evaluate import EvalResult, Evaluator
+from sparq_replay.stats.metrics import budget_metrics
 
 REPLAY_VERSION = 3
 """The cells' machinery, recorded with every frontier folder (a folder of another version is refused). 3: a

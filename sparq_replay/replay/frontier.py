@@ -34,7 +34,7 @@ from sparq_replay.replay.cell import REPLAY_VERSION, CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
 from sparq_replay.replay.stream import ReplayLog, resolve_log
-from sparq_replay.stats import MIN_SEEDS_FOR_CI, grouped, mean_ci, pareto_mask
+from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, grouped, mean_ci, pareto_mask
 
 DEFAULT_POLICIES = ("no_oracle", "random", "always", "sparq", "uncertainty", "hindsight")
 BUDGET_FREE = ("no_oracle",)

@@ -1,7 +1,7 @@
 """Running cells: one small interface, so the executor can change without touching replay.
 
-:class:`PoolRunner` runs cells on a :class:`~sparq_replay.pool.TaskPool`: this machine's processes
-(:class:`LocalRunner`) or a Ray cluster (:class:`~sparq_replay.cluster.RayPool`). With the batched learner, cells
+:class:`PoolRunner` runs cells on a :class:`~sparq_replay.cluster.pool.TaskPool`: this machine's processes
+(:class:`LocalRunner`) or a Ray cluster (:class:`~sparq_replay.cluster.ray_pool.RayPool`). With the batched learner, cells
 that share a log walk it in lockstep in chunks of up to ``chunk`` members (one task per chunk, one torch thread per
 core); with the SB3 learner, each cell is its own walk. Results come back to the caller's process, which writes them.
 """
@@ -12,8 +12,8 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
+from sparq_replay.cluster.pool import LocalPool, TaskPool
 from sparq_replay.learners.base import DEFAULT_LEARNER, LEARNERS
-from sparq_replay.pool import LocalPool, TaskPool
 from sparq_replay.replay.cell import CellResult, CellSpec, walk_cells
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
 

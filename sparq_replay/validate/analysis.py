@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 from scipy.stats import kendalltau
 
-from sparq_replay.stats import by_seed, grouped, mean_ci, replay_verdict
-from sparq_replay.stats import paired as paired_by_seed
+from sparq_replay.stats.intervals import by_seed, grouped, mean_ci, replay_verdict
+from sparq_replay.stats.intervals import paired as paired_by_seed
 
 OUTCOMES = ("final", "steady")
 
@@ -48,7 +48,7 @@ def _by_seed(rows: Sequence[dict[str, Any]], source: str, policy: str, budget: f
 
 
 def paired(a: dict[int, float], b: dict[int, float]) -> dict[str, Any]:
-    """:func:`sparq_replay.stats.paired` as a table's columns: diff, its interval, the seeds it rests on."""
+    """:func:`sparq_replay.stats.intervals.paired` as a table's columns: diff, its interval, the seeds it rests on."""
     d = paired_by_seed(a, b)
     return {"diff": d.mean, "diff_ci_low": d.low, "diff_ci_high": d.high, "paired_seeds": d.seeds}
 

@@ -13,8 +13,8 @@ import numpy as np
 import polars as pl
 
 from sparq_replay.log.atomic import write_text
-from sparq_replay.report import Finding, write_report
-from sparq_replay.stats import format_interval, format_number
+from sparq_replay.report.writer import Finding, write_report
+from sparq_replay.stats.intervals import format_interval, format_number
 from sparq_replay.validate.analysis import OUTCOMES
 from sparq_replay.validate.plan import ValidationPlan
 

@@ -10,11 +10,11 @@ from typing import Any
 
 import pyarrow as pa
 
+from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.log import lock
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.record import claim
-from sparq_replay.online import online_evals, run_online
-from sparq_replay.pool import TaskPool
+from sparq_replay.online.runs import online_evals, run_online
 from sparq_replay.replay.frontier import FrontierStore, run_frontier, validate_budgets
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, resolve_log

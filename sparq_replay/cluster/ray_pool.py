@@ -1,4 +1,4 @@
-"""Ray as a :class:`~sparq_replay.pool.TaskPool`: the same tasks as on this machine, on a cluster.
+"""Ray as a :class:`~sparq_replay.cluster.pool.TaskPool`: the same tasks as on this machine, on a cluster.
 
 ``--ray local`` starts a one-node cluster in this process (on the loopback address, this machine's cores),
 ``--ray auto`` joins the cluster ``ray start`` runs here, ``--ray HOST:PORT`` (or ``ray://HOST:PORT``) a remote one.
@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
 
-from sparq_replay.pool import POLL, LocalPool, TaskPool
+from sparq_replay.cluster.pool import POLL, LocalPool, TaskPool
 
 R = TypeVar("R")
 EXTRA = 'pip install -e ".[ray]"'

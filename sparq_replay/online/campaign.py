@@ -12,10 +12,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from sparq_replay.collect import RunProgress, collect_run, prepare_run_dir, run_id_for
+from sparq_replay.cluster.pool import LocalPool, TaskPool, drain
 from sparq_replay.config import CampaignConfig, load_campaign
 from sparq_replay.log.manifest import Manifest
-from sparq_replay.pool import LocalPool, TaskPool, drain
+from sparq_replay.online.collect import RunProgress, collect_run, prepare_run_dir, run_id_for
 from sparq_replay.querying.registry import require_online
 from sparq_replay.querying.tuning import query_config_for
 

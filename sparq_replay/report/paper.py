@@ -11,8 +11,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sparq_replay.db import read_sql
-from sparq_replay.metrics import budget_metrics
-from sparq_replay.stats import BASELINE, grouped, mean_ci
+from sparq_replay.stats.intervals import BASELINE, grouped, mean_ci
+from sparq_replay.stats.metrics import budget_metrics
 
 #: Table 1 of the paper (50k steps, one seed): success, budget %, cost-adjusted return, queries/success, dist.
 PUBLISHED: dict[str, tuple[float, float, float, float, float]] = {
@@ -26,7 +26,7 @@ COLUMNS = ("success_rate", "budget_pct_episode", "cost_adj_return", "queries_per
 
 def online_runs(con: duckdb.DuckDBPyConnection, run_ids: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
     """One row per complete online run with Table 1's metrics (``analysis/table1.sql`` + :mod:`metrics`); only
-    ``run_ids`` if given (one :class:`~sparq_replay.cohorts.Cohort`)."""
+    ``run_ids`` if given (one :class:`~sparq_replay.report.cohorts.Cohort`)."""
     rel = con.execute(read_sql("table1"))
     names = [d[0] for d in rel.description]
     out = []
@@ -57,7 +57,7 @@ def summarise_online(rows: list[dict[str, Any]]) -> pa.Table:
 
 def rliable_columns(finals: list[float], baseline: list[float] | None) -> dict[str, float]:
     """``success_iqm`` with its interval and, against a baseline's runs, ``p_beats_baseline`` with its interval."""
-    from sparq_replay.aggregate import iqm, probability_of_improvement
+    from sparq_replay.stats.aggregate import iqm, probability_of_improvement
 
     out: dict[str, float] = dict(zip(("success_iqm", "success_iqm_ci_low", "success_iqm_ci_high"), iqm(finals),
                                      strict=True))
@@ -68,7 +68,7 @@ def rliable_columns(finals: list[float], baseline: list[float] | None) -> dict[s
 
 
 def frontier_for_table(folder: Path) -> pa.Table:
-    """A frontier's summary with one labelled row per (policy, budget), for :func:`~sparq_replay.tables.paper_table`;
+    """A frontier's summary with one labelled row per (policy, budget), for :func:`~sparq_replay.report.tables.paper_table`;
     the label names the budget as the replay means it (a share of the log's steps)."""
     path = Path(folder) / "summary.parquet"
     if not path.exists():

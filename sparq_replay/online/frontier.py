@@ -41,20 +41,20 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from sparq_replay.collect import cube_seed_of
+from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import safe_name
 from sparq_replay.log import lock
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.reader import open_run
 from sparq_replay.log.record import claim
-from sparq_replay.metrics import budget_metrics
-from sparq_replay.online import OnlineRun, online_config, run_online
-from sparq_replay.pool import TaskPool
+from sparq_replay.online.collect import cube_seed_of
+from sparq_replay.online.runs import OnlineRun, online_config, run_online
 from sparq_replay.querying.registry import require_online
 from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, FrontierError, summarise, validate_budgets
 from sparq_replay.replay.stream import ReplayLog, resolve_log
-from sparq_replay.sequential import anytime_interval
-from sparq_replay.stats import BASELINE, Verdict, judge, mean_ci
+from sparq_replay.stats.intervals import BASELINE, Verdict, judge, mean_ci
+from sparq_replay.stats.metrics import budget_metrics
+from sparq_replay.stats.sequential import anytime_interval
 
 RECORD = "online-frontier.json"
 UNDECIDED = ("undecided", "too few seeds")

@@ -1,6 +1,6 @@
 """The person-in-the-loop commands: ``label`` (a browser page), ``relabel`` (answers into a log), ``teacher``.
 
-Registered on the main app by ``cli.py``; like every command here they parse, build library objects, call them
+Registered on the main app; like every command here they parse, build library objects, call them
 and format (the logic is in ``sparq_replay/label/``).
 """
 
@@ -13,9 +13,11 @@ from typing import Annotated
 
 import typer
 
-from sparq_replay.cli_support import LogOption, RunsOption, err_console, fail, guarded, out_console
+from sparq_replay.cli.app import app
+from sparq_replay.cli.words import LogOption, RunsOption, err_console, fail, guarded, out_console
 
 
+@app.command()
 def label(
     log: LogOption = None,
     runs_root: RunsOption = Path("runs"),
@@ -45,6 +47,7 @@ def label(
                               who=who or getpass.getuser()))
 
 
+@app.command()
 def relabel(
     log: Annotated[Path, typer.Option("--log", help="The labelled dense log (a no_oracle run).")],
     out: Annotated[Path, typer.Option("--out", help="The new run folder (must not exist).")],
@@ -60,6 +63,7 @@ def relabel(
                         f"{m.steps_done - s['answered']} (answers {s['answers_blake2b'][:12]}...)", highlight=False)
 
 
+@app.command()
 def teacher(
     log: Annotated[Path, typer.Argument(help="A relabelled log (sparq-replay relabel).")],
     out: Annotated[Path | None, typer.Option("--out", help="The teacher config (TOML) to write; default: "

@@ -3,7 +3,7 @@
 A :class:`TaskPool` runs independent tasks (a lockstep walk of replay cells, an online run) and hands each
 result back to the driver as it finishes, so the driver alone writes results. :class:`LocalPool` runs them in
 ``jobs`` spawned processes with one torch thread each (faster here than two threads in one process);
-:class:`~sparq_replay.cluster.RayPool` runs them on a Ray cluster. Large read-only inputs (a log's arrays) go
+:class:`~sparq_replay.cluster.ray_pool.RayPool` runs them on a Ray cluster. Large read-only inputs (a log's arrays) go
 through :meth:`TaskPool.share`: locally a worker loads them once per process from their path, on Ray they are
 put into the object store once.
 """

@@ -12,10 +12,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from sparq_replay.gated_sac import StepRewards
-from sparq_replay.oracle import GroundTruth
+from sparq_replay.learners.gated_sac import StepRewards
 from sparq_replay.querying.base import Decision, StepContext
 from sparq_replay.sim.env import AttemptOutcome, AttemptState
+from sparq_replay.sim.oracle import GroundTruth
 
 Branch = Literal["learner", "oracle"]
 

@@ -90,7 +90,7 @@ def confidence_sequence(values: Sequence[float], alpha: float = 0.05, lo: float 
 def anytime_interval(values: Sequence[float], alpha: float = 0.05, lo: float = 0.0,
                      hi: float = 1.0) -> tuple[float, float, float]:
     """Mean and the confidence sequence's interval after the last outcome: (mean, low, high), the shape of
-    :func:`sparq_replay.stats.mean_ci`, valid under optional stopping."""
+    :func:`sparq_replay.stats.intervals.mean_ci`, valid under optional stopping."""
     low, high = confidence_sequence(values, alpha, lo, hi)[-1]
     return (float(np.mean(values)), low, high)
 

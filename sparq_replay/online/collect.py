@@ -24,21 +24,22 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sparq_replay import checkpoint, faults
+from sparq_replay import faults
 from sparq_replay.config import RUN_LIST_FIELDS, CampaignConfig, from_dict, safe_name, settings_diff, to_dict
-from sparq_replay.evaluate import Evaluator
-from sparq_replay.gated_sac import GatedSAC, sac_kwargs, step_rewards
+from sparq_replay.learners.gated_sac import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.lock import locked, run_lock
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.schema import SCHEMA_VERSION
 from sparq_replay.log.writer import RunWriter
-from sparq_replay.oracle import GroundTruth, build_oracle
+from sparq_replay.online import checkpoint
+from sparq_replay.online.step_log import EpisodeAccumulator, StepChoice, branch_columns, step_row
 from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import build_gate, oracle_executes
 from sparq_replay.querying.registry import require_online
 from sparq_replay.sim.branches import Branches, BranchWorker, InlineBranches
 from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv, as_executed
-from sparq_replay.step_log import EpisodeAccumulator, StepChoice, branch_columns, step_row
+from sparq_replay.sim.evaluate import Evaluator
+from sparq_replay.sim.oracle import GroundTruth, build_oracle
 
 
 class RunExistsError(ValueError):

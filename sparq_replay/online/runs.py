@@ -17,11 +17,11 @@ from typing import Any
 
 import pyarrow as pa
 
-from sparq_replay.collect import collect_run, run_id_for
+from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import CampaignConfig
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
-from sparq_replay.pool import TaskPool
+from sparq_replay.online.collect import collect_run, run_id_for
 from sparq_replay.querying.tuning import query_config_for
 
 

@@ -1,6 +1,6 @@
 """The command line's shared parts: consoles, the options several commands take (declared once, with their
 choices), the one-line error rule, Ctrl-C, the pool of --jobs/--ray, the progress bars, and the notices of
-deprecated spellings. ``cli.py`` holds the commands.
+deprecated spellings. The commands are in the modules beside it, one per command group.
 
 One word, one meaning, in every command:
 
@@ -27,14 +27,14 @@ import typer
 from rich.console import Console
 
 from sparq_replay.config import ConfigError
-from sparq_replay.export import SQL_FORMATS
 from sparq_replay.learners.base import LEARNERS
 from sparq_replay.log.manifest import ManifestError
 from sparq_replay.log.reader import LogError
 from sparq_replay.querying.registry import PolicyLoadError
 from sparq_replay.querying.tuning import SPARQ_TUNINGS
 from sparq_replay.replay.frontier import FrontierError
-from sparq_replay.tables import FORMATS
+from sparq_replay.report.export import SQL_FORMATS
+from sparq_replay.report.tables import FORMATS
 
 
 def out_console() -> Console:
@@ -88,6 +88,19 @@ TuningOption = Annotated[SparqTuning, typer.Option("--sparq-tuning", help="SPARQ
                                                    "config's C).")]
 ForceOption = Annotated[bool, typer.Option("--force", help="Replace what the output folder holds (of other "
                                            "settings too).")]
+# -- the words several command groups share ----------------------------------------------------------------
+RUNS, RESULTS = Path("runs"), Path("results")
+PolicyOption = Annotated[str, typer.Option("--policy", "-p", help="Policies, comma-separated (registry names or "
+                                           "module:Class).")]
+BudgetsOption = Annotated[str, typer.Option("--budgets", help="Budgets in % of the log's steps, comma-separated, "
+                                            "each in (0, 100].")]
+NSeedsOption = Annotated[int | None, typer.Option("--n-seeds", help="N seeds counted from the log's own seed.")]
+OutOption = Annotated[Path | None, typer.Option("--out", help="The folder this command writes (default: under "
+                                                "--results, named after the log).")]
+EvalEpisodesOption = Annotated[int, typer.Option("--eval-episodes", help="Held-out cubes per evaluation.")]
+CampaignOption = Annotated[str | None, typer.Option("--campaign", help="The campaign whose runs to use, when the runs "
+                                                    "folder holds several.")]
+
 # Old spellings, kept for one release: each is hidden from --help and prints a notice when used.
 OldOutRunsOption = Annotated[Path | None, typer.Option("--out", hidden=True, help="Deprecated: --runs.")]
 OldFromFrontierOption = Annotated[Path | None, typer.Option("--from-frontier", hidden=True,
@@ -209,7 +222,7 @@ def seeds_or_count(seeds: str | None, n_seeds: int | None, default: int) -> tupl
 @contextmanager
 def task_pool(jobs: int, ray: str | None, cpus_per_task: int) -> Iterator[Any]:
     """The pool of --jobs or --ray, entered (a cluster that cannot be used is a one-line error)."""
-    from sparq_replay.cluster import pool_for
+    from sparq_replay.cluster.ray_pool import pool_for
 
     if cpus_per_task < 1:
         fail(f"--ray-cpus-per-task must be >= 1, got {cpus_per_task}")
@@ -220,7 +233,7 @@ def task_pool(jobs: int, ray: str | None, cpus_per_task: int) -> Iterator[Any]:
 
 
 def print_tables(tables: Any, fmt: str) -> None:
-    """A :class:`~sparq_replay.tables.Tables` on stdout: rich for 'table', plain text otherwise."""
+    """A :class:`~sparq_replay.report.tables.Tables` on stdout: rich for 'table', plain text otherwise."""
     if fmt == "table":
         out_console().print(tables.render(fmt))
     else:
@@ -232,7 +245,7 @@ def progress_bar(console: Console, label: str | None = None) -> Any:
     bar, done/total, items per minute, the last finished item, the elapsed time."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from sparq_replay.bars import PerMinuteColumn
+    from sparq_replay.cli.bars import PerMinuteColumn
 
     return Progress(TextColumn(label or "{task.description}"), BarColumn(), MofNCompleteColumn(), PerMinuteColumn(),
                     TextColumn("{task.fields[last]}"), TimeElapsedColumn(), console=console)
@@ -242,7 +255,7 @@ def run_bars(console: Console) -> Any:
     """The progress display of ``collect``: one bar per run, steps/s, success so far, queries used."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from sparq_replay.bars import RateColumn
+    from sparq_replay.cli.bars import RateColumn
 
     return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), RateColumn(),
                     TextColumn("success {task.fields[success]:.2f}"), TextColumn("queries {task.fields[queries]}"),
@@ -272,3 +285,9 @@ def cell_progress(bar: Any, total: int) -> Callable[[int, int, Any], None]:
             bar.update(task, completed=done, last=getattr(spec, "cell_id", ""))
 
     return progress
+
+
+def say(text: str, fmt: str = "table") -> None:
+    """A closing line (where results went): on stdout for the terminal format, on stderr when stdout carries a
+    table in another format (so that a pipe gets the table alone)."""
+    (out_console() if fmt == "table" else err_console()).print(text, highlight=False)

@@ -15,7 +15,7 @@ import pyarrow as pa
 from rich.console import Group
 from rich.table import Table
 
-from sparq_replay.stats import MIN_SEEDS_FOR_CI, format_interval, format_number
+from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, format_interval, format_number
 
 FORMATS = ("table", "markdown", "csv", "json")
 
@@ -157,8 +157,8 @@ def _same_in_every_seed(r: dict[str, Any], metric: str) -> bool:
 def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str = "online") -> Tables:
     """Our Table 1 (mean [95 % CI] over seeds) beside the paper's published numbers (``paper``). ``source``:
     'online' (runs) or 'replay' (a frontier's cells, whose training-stream columns come from the log)."""
-    from sparq_replay.paper import COLUMNS, PUBLISHED
-    from sparq_replay.stats import BASELINE
+    from sparq_replay.report.paper import COLUMNS, PUBLISHED
+    from sparq_replay.stats.intervals import BASELINE
 
     cells, records = [], []
     rliable = "success_iqm" in summary.column_names
@@ -203,10 +203,10 @@ def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str =
 
 def online_table(runs_root: Any, campaign: str | None = None, paper: bool = True) -> Tables:
     """Table 1 from the complete online runs of one cohort under ``runs_root`` (runs that differ in policy and
-    seed only, :mod:`~sparq_replay.cohorts`)."""
-    from sparq_replay.cohorts import choose
+    seed only, :mod:`~sparq_replay.report.cohorts`)."""
     from sparq_replay.db import connect
-    from sparq_replay.paper import online_runs, summarise_online
+    from sparq_replay.report.cohorts import choose
+    from sparq_replay.report.paper import online_runs, summarise_online
 
     cohort = choose(runs_root, campaign)
     rows = online_runs(connect(runs_root), cohort.run_ids)
@@ -218,7 +218,7 @@ def online_table(runs_root: Any, campaign: str | None = None, paper: bool = True
 def frontier_table(folder: Any, paper: bool = True) -> Tables:
     """Table 1 from a frontier's cells, one row per (policy, budget): replay cells, or an online frontier's runs
     (its summary says ``source`` 'online')."""
-    from sparq_replay.paper import frontier_for_table
+    from sparq_replay.report.paper import frontier_for_table
 
     summary = frontier_for_table(folder)
     if "source" in summary.column_names and set(summary.column("source").to_pylist()) == {"online"}:
@@ -233,7 +233,7 @@ def frontier_table(folder: Any, paper: bool = True) -> Tables:
 
 
 def runs_table(summaries: list[Any], title: str) -> Tables:
-    """One row per run (:class:`~sparq_replay.summary.RunSummary`): status, steps, training and held-out success,
+    """One row per run (:class:`~sparq_replay.report.summary.RunSummary`): status, steps, training and held-out success,
     queries."""
     columns = ("run", "status", "steps", "train success", "held-out success", "queries")
     cells = [[s.run_id, s.status, f"{s.steps_done}/{s.steps_target}", format_number(s.train_success),

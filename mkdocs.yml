@@ -1,0 +1,62 @@
+site_name: sparq-replay
+site_description: Dense human-in-the-loop RL logs for SPARQ cube picking, replayable under any query policy and budget.
+docs_dir: docs
+site_dir: site
+strict: true
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    absolute_links: warn
+    unrecognized_links: warn
+markdown_extensions:
+  - tables
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.highlight
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            docstring_style: sphinx
+            show_source: false
+            show_root_heading: true
+            heading_level: 3
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Commands:
+      - "collect and runs": collect.md
+      - "frontier (replay)": replay.md
+      - "frontier --online": online-frontier.md
+      - "validate": fidelity.md
+      - "explain and ceiling": explain.md
+      - "label, relabel, teacher": label.md
+      - "sql, table, plots": analysis.md
+      - "--ray": scale.md
+      - "check and robustness": robustness.md
+      - "Shared words": cli.md
+  - Method:
+      - Task: task.md
+      - Learner: learner.md
+      - Query policies: querying.md
+      - Statistics: statistics.md
+      - Schema: schema.md
+  - Results:
+      - Paper scale: paper-results.md
+      - "The quick log's validation tables": fidelity/quick-tables.md
+  - Code:
+      - Architecture: architecture.md
+      - API reference: api.md

@@ -1,0 +1,32 @@
+"""The typer application every command registers on, and the console-script entry point."""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from sparq_replay.cli.words import err_console, flush_notices
+
+app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable under any query policy and budget.",
+                  no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point. A usage error (unknown option or command, a value of the wrong type) is one
+    line, ``error: ...``, and exit 2, like every other bad input."""
+    try:
+        code = app(argv, prog_name="sparq-replay", standalone_mode=False)
+    except typer.TyperException as err:  # the parser's errors (click's, as typer ships them)
+        if type(err).__name__ == "NoArgsIsHelpError":  # bare ``sparq-replay``: the help, as click would show it
+            sys.stdout.write(err.format_message() + "\n")
+            sys.exit(2)
+        message = " ".join(err.format_message().split()).replace("Value error, ", "")
+        err_console().print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
+        sys.exit(2)
+    except typer.Abort:
+        sys.exit(130)
+    code = code if isinstance(code, int) else 0
+    if code == 0:
+        flush_notices()
+    sys.exit(code)

@@ -1,0 +1,192 @@
+"""``frontier`` (replayed cells, or ``--online`` runs judged against random) and ``validate`` (the replay measured
+against online runs of the same policies, budgets and seeds)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from sparq_replay.cli.app import app
+from sparq_replay.cli.words import (
+    RESULTS,
+    RUNS,
+    BudgetsOption,
+    EvalEpisodesOption,
+    ForceOption,
+    FormatOption,
+    JobsOption,
+    LearnerKind,
+    LogOption,
+    NSeedsOption,
+    OutOption,
+    OutputFormat,
+    PolicyOption,
+    RayCpusOption,
+    RayOption,
+    ReplayMode,
+    ResultsOption,
+    RunsOption,
+    SeedsOption,
+    SparqTuning,
+    TuningOption,
+    cell_progress,
+    err_console,
+    fail,
+    guarded,
+    interruptible,
+    labelled,
+    out_console,
+    parse_list,
+    print_tables,
+    progress_bar,
+    say,
+    seeds_or_count,
+    task_pool,
+)
+from sparq_replay.replay.frontier import DEFAULT_POLICIES
+
+ALL_POLICIES = ",".join(DEFAULT_POLICIES)
+CurvePointsOption = Annotated[int, typer.Option("--curve-points", help="Evaluations per cell (the last is final).")]
+LearnerOption = Annotated[LearnerKind, typer.Option("--learner", help="'batched': every cell's SAC trained at once in "
+                                                    "stacked tensors, bit-equal to SB3's; 'sb3': one "
+                                                    "stable-baselines3 SAC per cell (the reference).")]
+ReplayOption = Annotated[ReplayMode, typer.Option("--replay", help="What an unqueried step executes: 'logged' (the "
+                                                  "log's learner branch, fast) or 'own' (each cell's own proposal, "
+                                                  "simulated again from the logged state, about 10 ms of physics per "
+                                                  "cell-step; docs/fidelity.md).")]
+ValidationOption = Annotated[Path | None, typer.Option("--validation", help="A validate folder of this log whose "
+                                                       "measured replay bias the outputs carry (default: its default "
+                                                       "folder under --results, if it exists).")]
+OnlineOption = Annotated[bool, typer.Option("--online", help="Every cell an online run of the log's config instead of "
+                                            "a replay, seeds added in rounds until each policy's verdict against "
+                                            "random is decided (anytime-valid intervals).")]
+FirstSeedsOption = Annotated[int, typer.Option("--first-seeds", help="With --online: seeds every cell starts with.")]
+RoundSeedsOption = Annotated[int, typer.Option("--round-seeds", help="With --online: seeds an undecided pair gets "
+                                               "per round.")]
+MaxSeedsOption = Annotated[int, typer.Option("--max-seeds", help="With --online: the most seeds a cell gets.")]
+CubesOption = Annotated[str, typer.Option("--cubes", help="With --online: the log's cubes ('log') or fresh ones.")]
+ScreenOption = Annotated[Path | None, typer.Option("--screen", help="With --online: a replay frontier folder of the "
+                                                   "same log; pairs it calls worse than random keep their first "
+                                                   "seeds.")]
+DesignOption = Annotated[str, typer.Option("--design", help="With --online: 'sequential' (seeds in rounds, "
+                                           "anytime-valid intervals) or 'fixed' (--max-seeds a cell, one round, "
+                                           "fixed-n intervals).")]
+
+
+@app.command()
+def frontier(budgets: BudgetsOption = "5,10,20", log: LogOption = None, runs_root: RunsOption = RUNS,
+             results: ResultsOption = RESULTS, policy: PolicyOption = ALL_POLICIES, seeds: SeedsOption = None,
+             n_seeds: NSeedsOption = None, out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None,
+             ray_cpus: RayCpusOption = 1, curve_points: CurvePointsOption = 4, eval_episodes: EvalEpisodesOption = 50,
+             sparq_tuning: TuningOption = SparqTuning.rate, force: ForceOption = False,
+             learner: LearnerOption = LearnerKind.batched, replay: ReplayOption = ReplayMode.logged,
+             fmt: FormatOption = OutputFormat.table, validation: ValidationOption = None, online: OnlineOption = False,
+             first_seeds: FirstSeedsOption = 3, round_seeds: RoundSeedsOption = 2, max_seeds: MaxSeedsOption = 20,
+             cubes: CubesOption = "log", screen: ScreenOption = None, design: DesignOption = "sequential") -> None:
+    """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
+    where = (jobs, ray, ray_cpus)
+    if online:
+        return _online_frontier(log, runs_root, results, budgets, policy, out, where, force, fmt,
+                                first_seeds=first_seeds, round_seeds=round_seeds, max_seeds=max_seeds, cubes=cubes,
+                                sparq_tuning=str(sparq_tuning), screen=str(screen.resolve()) if screen else "",
+                                design=design)
+    if curve_points < 1 or eval_episodes < 1:
+        fail("--curve-points and --eval-episodes must be >= 1")
+    chosen = seeds_or_count(seeds, n_seeds, 10)
+    return _replay_frontier(log, runs_root, results, budgets, policy, chosen, out, where, force, fmt, validation,
+                            str(learner), curve_points=curve_points, eval_episodes=eval_episodes,
+                            sparq_tuning=str(sparq_tuning), replay=str(replay))
+
+
+def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str,
+                     chosen: tuple[int, ...] | int, out: Path | None, where: tuple[int, str | None, int], force: bool,
+                     fmt: OutputFormat, validation: Path | None, learner: str, **settings: object) -> None:
+    """``frontier``: replayed cells, the chart, Table 1's blocks."""
+    from sparq_replay.replay.frontier import plan_frontier, run_frontier
+    from sparq_replay.replay.runner import PoolRunner
+    from sparq_replay.report.charts import frontier_chart, save_chart
+    from sparq_replay.report.tables import frontier_tables
+    from sparq_replay.validate.bias import attach_to_frontier, validation_of
+
+    store = guarded(lambda: plan_frontier(log, runs_root, results, parse_list(budgets, float, "--budgets"),
+                                          parse_list(policy, str, "--policy"), chosen, out, force, **settings))
+    found = guarded(lambda: validation_of(store.log_run_id, validation, results))
+    with (interruptible(f"finished cells are kept in {store.folder}; run the same command to resume"),
+          task_pool(*where) as pool, progress_bar(err_console(), "frontier cells") as bar):
+        progress = cell_progress(bar, len(store.plan.cells()))
+        _, summary = guarded(lambda: run_frontier(store, PoolRunner(pool, learner), progress))
+    if found is not None:
+        summary = guarded(lambda: attach_to_frontier(store, summary, found))
+    paths = save_chart(frontier_chart(summary), store.folder / "frontier")
+    print_tables(frontier_tables(summary), fmt)
+    say(f"results: {store.folder}/ (frontier, summary, queries, curves .parquet); chart: "
+        + ", ".join(str(p) for p in paths), str(fmt))
+
+
+def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str, out: Path | None,
+                     where: tuple[int, str | None, int], force: bool, fmt: OutputFormat, **settings: object) -> None:
+    """``frontier --online``: online cells, seeds in rounds until decided."""
+    from sparq_replay.online.frontier import default_folder, plan_online_frontier, run_online_frontier
+    from sparq_replay.querying.registry import is_causal
+    from sparq_replay.report.charts import frontier_chart, save_chart
+    from sparq_replay.report.tables import online_frontier_tables
+
+    names = parse_list(policy, str, "--policy")
+    if policy == ALL_POLICIES:  # the replay's default set less what cannot run online
+        names = tuple(p for p in names if is_causal(p))
+    plan, replay_log = guarded(lambda: plan_online_frontier(log, runs_root, parse_list(budgets, float, "--budgets"),
+                                                            names, **settings))
+    folder = out or default_folder(plan.log_run_id, results)
+    with (interruptible(f"finished online runs are kept in {folder}; run the same command to resume"),
+          task_pool(*where) as pool, progress_bar(err_console()) as bar):
+        result = guarded(lambda: run_online_frontier(plan, replay_log, folder, pool, force, labelled(bar)))
+    paths = save_chart(frontier_chart(result.summary, source="online" if result.design == "sequential"
+                                      else "online-fixed"), Path(folder) / "frontier")
+    print_tables(online_frontier_tables(result, plan), str(fmt))
+    say(f"results: {folder}/ (runs, summary, verdicts .parquet); chart: " + ", ".join(str(p) for p in paths), str(fmt))
+
+
+ValidatePolicyOption = Annotated[str, typer.Option("--policy", "-p", help="Causal policies, comma-separated.")]
+ValidateSeedsOption = Annotated[int | None, typer.Option("--n-seeds", help="N seeds a side, counted from the log's "
+                                                         "seed + 1 (so that no fresh cube sequence is the log's).")]
+ValidateCubesOption = Annotated[str, typer.Option("--cubes", help="Online runs on the log's cubes ('log': like with "
+                                                  "like) and/or on fresh cubes ('fresh': what a user predicts).")]
+ValidateReplayOption = Annotated[str, typer.Option("--replay", help="Replay modes: 'logged' (the default replay), "
+                                                   "'own' (own proposals simulated again from the logged states), "
+                                                   "'own-actions' (own proposals, logged progress statistics).")]
+LastKOption = Annotated[int, typer.Option("--last-k", help="The steadier outcome: mean over the last k evaluations.")]
+FreshSeedsOption = Annotated[int, typer.Option("--fresh-seeds", help="Online runs on fresh cubes for the first N "
+                                               "seeds only (0: all).")]
+FreshBudgetsOption = Annotated[str | None, typer.Option("--fresh-budgets", help="Online runs on fresh cubes at these "
+                                                        "budgets only (default: every budget).")]
+
+
+@app.command()
+def validate(log: LogOption = None, runs_root: RunsOption = RUNS, results: ResultsOption = RESULTS,
+             budgets: BudgetsOption = "5,10", policy: ValidatePolicyOption = "random,always,sparq",
+             seeds: SeedsOption = None, n_seeds: ValidateSeedsOption = None, cubes: ValidateCubesOption = "log,fresh",
+             replay: ValidateReplayOption = "logged,own", sparq_tuning: TuningOption = SparqTuning.rate,
+             last_k: LastKOption = 3, fresh_seeds: FreshSeedsOption = 0, fresh_budgets: FreshBudgetsOption = None,
+             out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1,
+             force: ForceOption = False) -> None:
+    """Measure the replay against online runs of the same policies, budgets and seeds; decompose its error."""
+    from sparq_replay.replay.runner import PoolRunner
+    from sparq_replay.report.tables import validation_tables
+    from sparq_replay.validate.run import plan_validation
+    from sparq_replay.validate.run import validate as run_validate
+
+    if last_k < 1 or fresh_seeds < 0:
+        fail("--last-k must be >= 1, --fresh-seeds >= 0")
+    chosen = seeds_or_count(seeds, n_seeds, 5)
+    plan, replay_log, folder = guarded(lambda: plan_validation(
+        log, runs_root, results, out, parse_list(policy, str, "--policy"), parse_list(budgets, float, "--budgets"),
+        chosen, cubes=parse_list(cubes, str, "--cubes"), replays=parse_list(replay, str, "--replay"),
+        sparq_tuning=str(sparq_tuning), last_k=last_k, fresh_seeds=fresh_seeds,
+        fresh_budgets=parse_list(fresh_budgets, float, "--fresh-budgets") if fresh_budgets else ()))
+    with (interruptible(f"finished cells and runs are kept in {folder}; run the same command to resume"),
+          task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
+        result = guarded(lambda: run_validate(plan, replay_log, folder, PoolRunner(pool), pool, labelled(bar), force))
+    print_tables(validation_tables(result.comparison, result.ranks), "table")
+    out_console().print("report: " + ", ".join(str(p) for p in result.paths.values()), highlight=False)

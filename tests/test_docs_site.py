@@ -1,0 +1,28 @@
+"""The documentation site builds with ``mkdocs build --strict``: a broken link, a missing picture or a page
+outside the nav fails it, and the API reference renders the public surface from the docstrings."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_site_builds_strict_with_the_api_reference(tmp_path):
+    mkdocs = Path(sys.executable).with_name("mkdocs")
+    site = tmp_path / "site"
+    done = subprocess.run([str(mkdocs), "build", "--strict", "--site-dir", str(site)], cwd=ROOT, capture_output=True,
+                          text=True, env={"NO_MKDOCS_2_WARNING": "1", "PATH": "/usr/bin:/bin"}, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    api = (site / "api" / "index.html").read_text()
+    for name in ("open_run", "StepContext", "QueryPolicy", "connect", "CampaignConfig"):
+        assert name in api, name
+    assert (site / "getting-started" / "index.html").exists() and (site / "architecture" / "index.html").exists()
+
+
+def test_every_docs_page_is_in_the_nav():
+    nav = (ROOT / "mkdocs.yml").read_text()
+    pages = [p.relative_to(ROOT / "docs").as_posix() for p in (ROOT / "docs").rglob("*.md")]
+    assert pages and all(p in nav for p in pages), [p for p in pages if p not in nav]
