@@ -17,7 +17,41 @@ runner = CliRunner()
 
 def _plan(**changes) -> OnlinePlan:
     return OnlinePlan("log", "tiny", (5.0,), ("no_oracle", "random", "always"), 1, first_seeds=3, round_seeds=2,
-                      max_seeds=12, **changes).check()
+                      max_seeds=12, **{"design": "anytime", **changes}).check()
+
+
+def _outcomes(plan: OnlinePlan, n: int) -> dict:
+    outcomes = {}
+    for s in plan.seeds(n):
+        outcomes[("random", 5.0, s)] = 0.3 + 0.01 * (s % 3)
+        outcomes[("always", 5.0, s)] = 0.9 + 0.01 * (s % 3)
+        outcomes[("no_oracle", 0.0, s)] = 0.3 + 0.01 * ((s + 1) % 3)
+    return outcomes
+
+
+def test_the_group_design_stops_a_clear_gap_at_its_first_look_and_grows_a_tie():
+    plan = _plan(design="group", looks=(4, 8, 12))
+    assert plan.planned_looks() == (4, 8, 12)
+    verdicts = {v["policy"]: v for v in judge_pairs(plan, _outcomes(plan, 4))}
+    assert verdicts["always"]["decided"] and verdicts["always"]["verdict"] == "better by more than the margin"
+    assert not verdicts["no_oracle"]["decided"] and verdicts["always"]["design"] == "group"
+    seeds = {cell: 4 for cell in plan.cells()}
+    grown = next_seeds(plan, seeds, list(verdicts.values()))
+    assert grown == {("no_oracle", 0.0): 8, ("random", 5.0): 8, ("always", 5.0): 4}
+    assert verdicts["always"]["diff"] == pytest.approx(0.6) and verdicts["always"]["seeds"] == 4
+    last = {v["policy"]: v for v in judge_pairs(plan, _outcomes(plan, 12))}
+    assert next_seeds(plan, {cell: 12 for cell in plan.cells()}, list(last.values())) == {c: 12 for c in plan.cells()}
+
+
+def test_the_plan_refuses_looks_it_cannot_use():
+    from sparq_replay.replay.frontier import FrontierError
+
+    with pytest.raises(FrontierError, match="last look"):
+        _plan(design="group", looks=(4, 8))
+    with pytest.raises(FrontierError, match="at least 3"):
+        _plan(design="group", looks=(2, 12))
+    with pytest.raises(FrontierError, match="outcome"):
+        _plan(outcome="best")
 
 
 def test_a_clear_gap_is_decided_and_a_tie_gets_more_seeds():
@@ -57,7 +91,8 @@ def test_online_frontier_end_to_end_and_resumed(tmp_path):
     log = tmp_path / "runs" / collect_run(tmp_path / "runs", config, "no_oracle", 0).run_id
     out = tmp_path / "online"
     args = ["frontier", "--online", "--log", str(log), "--budgets", "20", "--policy", "random,always",
-            "--first-seeds", "1", "--round-seeds", "1", "--max-seeds", "2", "--out", str(out), "--jobs", "1"]
+            "--first-seeds", "1", "--round-seeds", "1", "--max-seeds", "2", "--out", str(out), "--jobs", "1",
+            "--design", "anytime"]
     result = runner.invoke(app, args, env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     assert "Online runs, not replay estimates" in result.output and "against 4 for a fixed design" in result.output
@@ -92,13 +127,13 @@ def test_online_frontier_end_to_end_and_resumed(tmp_path):
     assert fixed.exit_code == 0, fixed.output
     assert sorted(p.stat().st_mtime_ns for p in (out / "online").rglob("manifest.json")) == made
     (v,) = pq.read_table(out / "verdicts.parquet").to_pylist()
-    from sparq_replay.stats.intervals import mean_ci
+    from sparq_replay.stats.intervals import t_interval
 
     diffs = [f["success_rate"] - r["success_rate"] for f in runs for r in runs
              if f["policy"] == "always" and r["policy"] == "random" and f["seed"] == r["seed"]]
-    assert (v["design"], v["rounds"]) == ("fixed", 1) and (v["diff"], v["diff_low"], v["diff_high"]) == mean_ci(diffs)
-    assert "a fixed design, 2 seeds a cell chosen before any run" in fixed.output
-    assert verdict["fixed_verdict"] and verdict["design"] == "sequential"  # it reached max seeds: the fixed view
+    assert (v["design"], v["rounds"]) == ("fixed", 1) and (v["diff"], v["diff_low"], v["diff_high"]) == t_interval(diffs)
+    assert "A fixed design, 2 seeds a cell chosen before any run" in fixed.output
+    assert verdict["exploratory_verdict"] and verdict["design"] == "anytime"  # it reached max seeds: exploratory
 
 
 def _fake_replay_frontier(folder, log_run_id, rows):
@@ -127,7 +162,7 @@ def test_the_screen_holds_what_the_replay_calls_worse_at_its_first_seeds(tmp_pat
     out = tmp_path / "online"
     args = ["frontier", "--online", "--log", str(log), "--budgets", "20", "--policy", "random,always,no_oracle",
             "--first-seeds", "1", "--round-seeds", "1", "--max-seeds", "2", "--out", str(out), "--jobs", "1",
-            "--screen", str(screen)]
+            "--screen", str(screen), "--design", "anytime"]
     result = runner.invoke(app, args, env={"COLUMNS": "250"})
     assert result.exit_code == 0, result.output
     runs = sorted((r["policy"], r["seed"]) for r in pq.read_table(out / "runs.parquet").to_pylist())
@@ -139,3 +174,33 @@ def test_the_screen_holds_what_the_replay_calls_worse_at_its_first_seeds(tmp_pat
     other = _fake_replay_frontier(tmp_path / "other", "another-log", [("random", 20.0, 0, 0.5)])
     bad = runner.invoke(app, [*args[:-1], str(other)])
     assert bad.exit_code == 2 and "not of" in bad.output
+
+
+def test_the_group_design_end_to_end_with_its_plan(tmp_path):
+    """The default design on real tiny runs: ``--plan`` forecasts and runs nothing; the run stops each pair at its
+    first deciding look (or the last), its table names the design and the outcome, and an undecided pair gets the
+    seeds a follow-up would need."""
+    from sparq_replay.online.collect import collect_run
+
+    log = tmp_path / "runs" / collect_run(tmp_path / "runs", tiny_config(steps=60), "no_oracle", 0).run_id
+    out = tmp_path / "online"
+    args = ["frontier", "--online", "--log", str(log), "--budgets", "20", "--policy", "random,always",
+            "--looks", "3,4", "--out", str(out), "--jobs", "1", "--outcome", "last2"]
+    planned = runner.invoke(app, [*args, "--plan"], env={"COLUMNS": "250"})
+    assert planned.exit_code == 0, planned.output
+    assert "plan: group design, looks at 3, 4 seeds" in planned.output and "core-hours" in planned.output
+    assert not (out / "online").exists()  # --plan runs nothing
+    result = runner.invoke(app, args, env={"COLUMNS": "250"})
+    assert result.exit_code == 0, result.output
+    (v,) = pq.read_table(out / "verdicts.parquet").to_pylist()
+    assert v["design"] == "group" and v["outcome"] == "last2" and v["seeds"] in (3, 4)
+    assert v["seeds"] == 3 if v["decided"] else v["seeds"] == 4
+    assert "A group-sequential design: looks at 3, 4 seeds" in result.output
+    assert "outcome: mean of the last 2 evaluations" in result.output
+    if not v["decided"]:
+        assert "a new fixed-n study would decide it" in result.output
+    for bad, words in ((["--looks", "2,4"], "at least 3"), (["--looks", "3,x"], "--looks"),
+                       (["--looks", "3,4", "--max-seeds", "5"], "not the last of --looks"),
+                       (["--spending", "flat"], "--spending")):
+        refused = runner.invoke(app, [*args[:8], *args[10:14], *bad])
+        assert refused.exit_code == 2 and words in refused.output, refused.output

@@ -3,8 +3,9 @@ settings where they would be long).
 
 Every fenced block marked ``<!-- runnable (...) -->`` in :data:`PAGES` is run: the README's first (the main job) in
 a fresh folder with the shipped campaigns made tiny, every later one in a fresh copy of the folder the main job
-left, as a user on a fresh clone would. The getting-started page opens with the same main job (checked). The rewriting only shrinks sizes (steps, seeds, held-out cubes); the commands, their options and the
-paths they read are the README's.
+left, as a user on a fresh clone would. The getting-started page opens with the same main job (checked). The
+rewriting only shrinks sizes (steps, seeds, held-out cubes); the commands, their options and the paths they read
+are the pages'.
 """
 
 from __future__ import annotations

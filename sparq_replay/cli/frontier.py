@@ -32,6 +32,7 @@ from sparq_replay.cli.words import (
     SparqTuning,
     TuningOption,
     cell_progress,
+    deprecated,
     err_console,
     fail,
     guarded,
@@ -65,14 +66,26 @@ OnlineOption = Annotated[bool, typer.Option("--online", help="Every cell an onli
 FirstSeedsOption = Annotated[int, typer.Option("--first-seeds", help="With --online: seeds every cell starts with.")]
 RoundSeedsOption = Annotated[int, typer.Option("--round-seeds", help="With --online: seeds an undecided pair gets "
                                                "per round.")]
-MaxSeedsOption = Annotated[int, typer.Option("--max-seeds", help="With --online: the most seeds a cell gets.")]
+MaxSeedsOption = Annotated[int | None, typer.Option("--max-seeds", help="With --online: the most seeds a cell gets "
+                                                   "(default 20, or the last of --looks).")]
+LooksOption = Annotated[str | None, typer.Option("--looks", help="With --online --design group: the looks, seed counts "
+                                                 "(e.g. 10,20,30,40), or K for K equal looks up to --max-seeds "
+                                                 "(default 4).")]
+SpendingOption = Annotated[str, typer.Option("--spending", help="With --design group: the alpha spending, 'obf' "
+                                             "(O'Brien-Fleming type: little early) or 'pocock' (evenly).")]
+OutcomeOption = Annotated[str, typer.Option("--outcome", help="With --online: what a verdict is judged on, 'final' "
+                                            "(the last evaluation) or 'lastK' (the mean of the last K, e.g. last3).")]
+PlanOption = Annotated[bool, typer.Option("--plan", help="With --online: print the design's forecast runs and "
+                                          "core-hours, and run nothing.")]
+ExpectSdOption = Annotated[float, typer.Option("--expect-sd", help="With --online: the spread of a paired difference "
+                                               "the forecast assumes before any run (a pilot's replaces it).")]
 CubesOption = Annotated[str, typer.Option("--cubes", help="With --online: the log's cubes ('log') or fresh ones.")]
 ScreenOption = Annotated[Path | None, typer.Option("--screen", help="With --online: a replay frontier folder of the "
                                                    "same log; pairs it calls worse than random keep their first "
                                                    "seeds.")]
-DesignOption = Annotated[str, typer.Option("--design", help="With --online: 'sequential' (seeds in rounds, "
-                                           "anytime-valid intervals) or 'fixed' (--max-seeds a cell, one round, "
-                                           "fixed-n intervals).")]
+DesignOption = Annotated[str, typer.Option("--design", help="With --online: 'group' (planned looks, alpha spending, "
+                                           "repeated intervals), 'fixed' (--max-seeds a cell, one round, t "
+                                           "intervals) or 'anytime' (seeds in rounds, anytime-valid intervals).")]
 
 
 @app.command()
@@ -83,15 +96,18 @@ def frontier(budgets: BudgetsOption = "5,10,20", log: LogOption = None, runs_roo
              sparq_tuning: TuningOption = SparqTuning.rate, force: ForceOption = False,
              learner: LearnerOption = LearnerKind.batched, replay: ReplayOption = ReplayMode.logged,
              fmt: FormatOption = OutputFormat.table, validation: ValidationOption = None, online: OnlineOption = False,
-             first_seeds: FirstSeedsOption = 3, round_seeds: RoundSeedsOption = 2, max_seeds: MaxSeedsOption = 20,
-             cubes: CubesOption = "log", screen: ScreenOption = None, design: DesignOption = "sequential") -> None:
+             first_seeds: FirstSeedsOption = 3, round_seeds: RoundSeedsOption = 2, max_seeds: MaxSeedsOption = None,
+             cubes: CubesOption = "log", screen: ScreenOption = None, design: DesignOption = "group",
+             looks: LooksOption = None, spending: SpendingOption = "obf", outcome: OutcomeOption = "final",
+             plan: PlanOption = False, expect_sd: ExpectSdOption = 0.17) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
     where = (jobs, ray, ray_cpus)
     if online:
-        return _online_frontier(log, runs_root, results, budgets, policy, out, where, force, fmt,
-                                first_seeds=first_seeds, round_seeds=round_seeds, max_seeds=max_seeds, cubes=cubes,
+        chosen_max, planned = _looks(looks, max_seeds, design)
+        return _online_frontier(log, runs_root, results, budgets, policy, out, where, force, fmt, (plan, expect_sd),
+                                first_seeds=first_seeds, round_seeds=round_seeds, max_seeds=chosen_max, cubes=cubes,
                                 sparq_tuning=str(sparq_tuning), screen=str(screen.resolve()) if screen else "",
-                                design=design)
+                                design=_design(design), looks=planned, spending=spending, outcome=outcome)
     if curve_points < 1 or eval_episodes < 1:
         fail("--curve-points and --eval-episodes must be >= 1")
     chosen = seeds_or_count(seeds, n_seeds, 10)
@@ -125,13 +141,41 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
         + ", ".join(str(p) for p in paths), str(fmt))
 
 
+def _looks(looks: str | None, max_seeds: int | None, design: str) -> tuple[int, tuple[int, ...]]:
+    """--max-seeds and --looks read together: (max seeds, the looks or () for the default four)."""
+    from sparq_replay.online.frontier import default_looks
+
+    if looks is None:
+        return max_seeds or 20, ()
+    if design != "group":
+        fail("--looks is for --design group")
+    if looks.strip().isdigit():
+        k = int(looks)
+        if not 1 <= k <= 20:
+            fail(f"--looks K must be 1..20 equal looks, got {k}")
+        return max_seeds or 20, default_looks(max_seeds or 20, k)
+    planned = parse_list(looks, int, "--looks")
+    if max_seeds is not None and max_seeds != planned[-1]:
+        fail(f"--max-seeds {max_seeds} is not the last of --looks ({planned[-1]})")
+    return planned[-1], planned
+
+
+def _design(design: str) -> str:
+    if design == "sequential":
+        deprecated("--design sequential", "--design anytime")
+        return "anytime"
+    return design
+
+
 def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str, out: Path | None,
-                     where: tuple[int, str | None, int], force: bool, fmt: OutputFormat, **settings: object) -> None:
-    """``frontier --online``: online cells, seeds in rounds until decided."""
+                     where: tuple[int, str | None, int], force: bool, fmt: OutputFormat, planning: tuple[bool, float],
+                     **settings: object) -> None:
+    """``frontier --online``: the forecast, then online cells look by look until decided."""
     from sparq_replay.online.frontier import default_folder, plan_online_frontier, run_online_frontier
+    from sparq_replay.online.planner import follow_ups, plan_forecasts
     from sparq_replay.querying.registry import is_causal
     from sparq_replay.report.charts import frontier_chart, save_chart
-    from sparq_replay.report.tables import online_frontier_tables
+    from sparq_replay.report.tables import follow_up_note, online_frontier_tables, planner_tables
 
     names = parse_list(policy, str, "--policy")
     if policy == ALL_POLICIES:  # the replay's default set less what cannot run online
@@ -139,12 +183,19 @@ def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     plan, replay_log = guarded(lambda: plan_online_frontier(log, runs_root, parse_list(budgets, float, "--budgets"),
                                                             names, **settings))
     folder = out or default_folder(plan.log_run_id, results)
+    if plan.design != "anytime":
+        forecasts = guarded(lambda: plan_forecasts(plan, folder, replay_log.wall_seconds, planning[1]))
+        print_tables(planner_tables(plan, forecasts), str(fmt)) if planning[0] else err_console().print(
+            planner_tables(plan, forecasts).note, highlight=False)
+    if planning[0]:
+        return
     with (interruptible(f"finished online runs are kept in {folder}; run the same command to resume"),
           task_pool(*where) as pool, progress_bar(err_console()) as bar):
         result = guarded(lambda: run_online_frontier(plan, replay_log, folder, pool, force, labelled(bar)))
-    paths = save_chart(frontier_chart(result.summary, source="online" if result.design == "sequential"
+    paths = save_chart(frontier_chart(result.summary, source="online" if result.design == "anytime"
                                       else "online-fixed"), Path(folder) / "frontier")
     print_tables(online_frontier_tables(result, plan), str(fmt))
+    say(follow_up_note(result.verdicts, follow_ups(result.verdicts)), str(fmt))
     say(f"results: {folder}/ (runs, summary, verdicts .parquet); chart: " + ", ".join(str(p) for p in paths), str(fmt))
 
 

@@ -1,14 +1,20 @@
-"""The frontier online: every cell an online run, seeds added in rounds until each verdict is decided.
+"""The frontier online: every cell an online run, seeds added look by look until each verdict is decided.
 
 The question a user asks of a frontier is, at each budget, whether a policy beats random (and by more than the
 margin of ``stats.judge``). Here every (policy, budget) cell is a set of online runs of the log's config (the rule
 ``online.online_config``: the same policy at the same budget as the replay's cell, on the log's cubes or fresh
-ones), learner seeds from the log's seed + 1 on. Every cell starts with ``first_seeds`` seeds; after each round
-the verdict of each policy against random at each budget is judged on the paired difference of final held-out
-success, with its **anytime-valid** 95 % interval (``sequential.anytime_interval`` on [-1, 1]), so that the rule
-"add seeds only where the verdict is still undecided" keeps the interval valid. Undecided pairs get
-``round_seeds`` more seeds (and random at that budget with them), until every verdict is decided or
-``max_seeds`` is reached. Each verdict's interval holds at 95 % on its own (not all of them at once).
+ones), learner seeds from the log's seed + 1 on. Each verdict is judged on the paired difference of the outcome
+(final held-out success, or the mean of the last k evaluations) with random at the same budget, under one of three
+designs, each with the intervals valid for it:
+
+* ``group`` (the default): planned looks (e.g. 10, 20, 30, 40 seeds), Lan–DeMets alpha spending, repeated
+  confidence intervals (``stats.group_sequential``); a pair stops at the first look whose interval decides it;
+* ``fixed``: ``max_seeds`` a cell chosen before any run, one round, the fixed-n t interval;
+* ``anytime``: seeds in rounds of ``round_seeds`` from ``first_seeds``, anytime-valid confidence sequences
+  (``stats.sequential``), valid however the seeds are added; wide at a few dozen seeds.
+
+Undecided pairs get more seeds (and random at that budget with them) until every verdict is decided or the last
+look. Each verdict's interval holds at 95 % on its own (the group design's for every look of a pair at once).
 
 Layout of a folder::
 
@@ -52,13 +58,16 @@ from sparq_replay.online.runs import OnlineRun, online_config, run_online
 from sparq_replay.querying.registry import require_online
 from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, FrontierError, summarise, validate_budgets
 from sparq_replay.replay.stream import ReplayLog, resolve_log
-from sparq_replay.stats.intervals import BASELINE, Verdict, judge, mean_ci
+from sparq_replay.stats.group_sequential import SPENDINGS, DesignError, GroupDesign, collapses
+from sparq_replay.stats.intervals import BASELINE, Verdict, judge, mean_ci, t_interval
 from sparq_replay.stats.metrics import budget_metrics
 from sparq_replay.stats.sequential import anytime_interval
 
 RECORD = "online-frontier.json"
 UNDECIDED = ("undecided", "too few seeds")
-DESIGNS = ("sequential", "fixed")
+DESIGNS = ("group", "fixed", "anytime")
+#: The outcomes a verdict may be judged on: the last evaluation, or the mean of the last k ('last3').
+OUTCOMES = ("final", "last2", "last3", "last4")
 
 
 @dataclass(frozen=True)
@@ -78,9 +87,16 @@ class OnlinePlan:
     screen: str = ""
     """A replay frontier folder of the same log whose 'worse than random' verdicts hold pairs at their first
     seeds (empty: no screen)."""
-    design: str = "sequential"
-    """'sequential': seeds in rounds, anytime-valid intervals; 'fixed': ``max_seeds`` a cell chosen before any run,
-    one round, fixed-n bootstrap intervals (valid because n was not chosen by looking)."""
+    design: str = "group"
+    """'group': planned looks, alpha spending, repeated intervals; 'fixed': ``max_seeds`` a cell chosen before any
+    run, one round, the fixed-n t interval (valid because n was not chosen by looking); 'anytime': seeds in rounds,
+    anytime-valid intervals."""
+    looks: tuple[int, ...] = ()
+    """The group design's looks (seed counts, the last is ``max_seeds``); empty: four equal looks up to it."""
+    spending: str = "obf"
+    """The group design's alpha spending: 'obf' (O'Brien–Fleming type) or 'pocock'."""
+    outcome: str = "final"
+    """What a verdict is judged on: 'final' (the last held-out evaluation) or 'lastK' (the mean of the last K)."""
 
     def check(self) -> OnlinePlan:
         validate_budgets(self.budgets)
@@ -93,6 +109,17 @@ class OnlinePlan:
                                 f"round seeds >= 1 ({self.round_seeds})")
         if self.design not in DESIGNS:
             raise FrontierError(f"--design must be one of {', '.join(DESIGNS)}, got {self.design!r}")
+        if self.outcome not in OUTCOMES:
+            raise FrontierError(f"--outcome must be one of {', '.join(OUTCOMES)}, got {self.outcome!r}")
+        if self.spending not in SPENDINGS:
+            raise FrontierError(f"--spending must be one of {', '.join(SPENDINGS)}, got {self.spending!r}")
+        if self.design == "group":
+            if self.looks and self.looks[-1] != self.max_seeds:
+                raise FrontierError(f"the last look ({self.looks[-1]}) must be --max-seeds ({self.max_seeds})")
+            try:
+                self.group_design()
+            except DesignError as err:
+                raise FrontierError(f"--looks: {err}") from err
         if self.cubes not in ("log", "fresh"):
             raise FrontierError(f"--cubes must be 'log' or 'fresh' for the online frontier, got {self.cubes!r}")
         return self
@@ -108,6 +135,24 @@ class OnlinePlan:
 
     def seeds(self, n: int) -> tuple[int, ...]:
         return tuple(self.first_seed + k for k in range(n))
+
+    def planned_looks(self) -> tuple[int, ...]:
+        """The seed counts a pair is judged at: the group design's looks, the fixed design's one, the anytime
+        design's rounds."""
+        if self.design == "fixed":
+            return (self.max_seeds,)
+        if self.design == "anytime":
+            return tuple(sorted({*range(self.first_seeds, self.max_seeds, self.round_seeds), self.max_seeds}))
+        return self.looks or default_looks(self.max_seeds)
+
+    def group_design(self) -> GroupDesign:
+        return GroupDesign(self.planned_looks(), self.spending)
+
+
+def default_looks(max_seeds: int, k: int = 4) -> tuple[int, ...]:
+    """``k`` looks evenly up to ``max_seeds`` (fewer where seeds are few: every look at least 3 seeds, no two
+    alike): 20 -> 5, 10, 15, 20; 40 -> 10, 20, 30, 40."""
+    return tuple(sorted({max(3, round(max_seeds * (i + 1) / k)) for i in range(k)}))
 
 
 def plan_online_frontier(log: Path | None, runs_root: Path, budgets: tuple[float, ...], policies: tuple[str, ...],
@@ -132,7 +177,7 @@ class OnlineFrontier:
     runs: list[dict[str, Any]]
     verdicts: list[dict[str, Any]]
     rounds: int
-    design: str = "sequential"
+    design: str = "group"
 
     @property
     def summary(self) -> pa.Table:
@@ -171,21 +216,23 @@ def _final(run: OnlineRun) -> dict[str, Any]:
                            len(set(steps["episode"])), len(queried), config["env"]["max_attempts"],
                            config["learner"]["query_cost"])
     last = evals[-1]
+    lastk = {f"last{k}_success": float(np.mean([e["success_rate"] for e in evals[-k:]])) for k in (2, 3, 4)}
     return {"policy": run.policy, "budget_pct": run.budget_pct, "seed": run.seed, "cubes": run.arm,
-            "run_id": run.run_dir.name, "causal": True, "final_success": last["success_rate"],
+            "run_id": run.run_dir.name, "causal": True, "final_success": last["success_rate"], **lastk,
             "success_rate": last["success_rate"], "final_step": last["step"],
             "final_dist_median": last["final_dist_median"], "final_dist_mad": last["final_dist_mad"],
             "queries": int(queried.sum()), **dataclasses.asdict(costs)}
 
 
-def online_summary(finals: list[dict[str, Any]], design: str = "sequential") -> pa.Table:
+def online_summary(finals: list[dict[str, Any]], design: str = "group") -> pa.Table:
     """The replay frontier's summary of online cells: per (policy, budget) the mean over seeds of every column,
-    the Pareto front, and for success the **anytime-valid** interval of the sequential design (the seeds were
-    added while looking; the fixed design keeps the bootstrap one); the other columns keep bootstrap intervals,
-    which the tables do not print."""
+    the Pareto front, and for success the **anytime-valid** interval of the anytime design (the seeds were added
+    while looking; the other designs keep the per-cell bootstrap one, a description of the cell: their verdicts
+    are judged on paired differences); the other columns keep bootstrap intervals, which the tables do not
+    print."""
     summary = summarise(pa.Table.from_pylist(finals)).to_pylist()
     for s in summary:
-        if design == "sequential":
+        if design == "anytime":
             values = [f["success_rate"] for f in finals
                       if f["policy"] == s["policy"] and f["budget_pct"] == s["budget_pct"]]
             s["success_rate"], s["success_rate_ci_low"], s["success_rate_ci_high"] = anytime_interval(values)
@@ -221,41 +268,75 @@ def replay_screen(plan: OnlinePlan) -> dict[tuple[str, float], dict[str, Any]]:
     return out
 
 
-def judge_pairs(plan: OnlinePlan, outcomes: dict[tuple[str, float, int], float]) -> list[dict[str, Any]]:
-    """Each policy against random at each budget: the paired difference of final success over the seeds both
-    have, its 95 % interval, and the verdict of ``stats.judge`` on it. The interval is anytime-valid on [-1, 1]
-    for the sequential design, the fixed-n bootstrap one for the fixed design. A sequential pair that reached
-    ``max_seeds`` also gets ``fixed_*``: what a fixed design of ``max_seeds`` would have said from the same runs
-    (the same seeds, chosen in advance there)."""
+def pair_interval(plan: OnlinePlan, diffs: list[float]) -> tuple[float, float, float]:
+    """The design's interval of a pair's paired differences at a look: the group design's repeated interval,
+    the fixed design's t interval, the anytime design's confidence sequence on [-1, 1]."""
+    if plan.design == "group":
+        return plan.group_design().interval(diffs)
+    if plan.design == "fixed":
+        return t_interval(diffs)
+    return anytime_interval(diffs, lo=-1.0, hi=1.0)
+
+
+def judge_pairs(plan: OnlinePlan, outcomes: dict[tuple[str, float, int], float],
+                looks: dict[tuple[str, float], int] | None = None) -> list[dict[str, Any]]:
+    """Each policy against random at each budget: the paired difference of the outcome over the seeds of the
+    pair's look (``looks``: seeds per pair; default every seed both cells have), the design's 95 % interval
+    (:func:`pair_interval`) and the verdict of ``stats.judge`` on it. An anytime pair that reached ``max_seeds``
+    also gets ``exploratory_*``: what a fixed-n t interval would say of the same runs, labelled exploratory (a
+    second reading chosen after looking is a forking path, not a result)."""
     out = []
     nan = float("nan")
     for policy, own_budget, budget in plan.pairs():
         seeds = sorted(s for (p, b, s) in outcomes if p == policy and b == own_budget
                        and (BASELINE, budget, s) in outcomes)
+        if looks is not None:
+            seeds = seeds[: looks[(policy, budget)]]
         diffs = [outcomes[(policy, own_budget, s)] - outcomes[(BASELINE, budget, s)] for s in seeds]
-        interval = anytime_interval(diffs, lo=-1.0, hi=1.0) if plan.design == "sequential" else mean_ci(diffs)
-        verdict = judge(*interval) if diffs else Verdict("too few seeds", nan, nan, nan)
-        fixed = judge(*mean_ci(diffs)) if plan.design == "sequential" and len(seeds) == plan.max_seeds else None
+        verdict = judge(*pair_interval(plan, diffs)) if len(diffs) > 1 else Verdict("too few seeds", nan, nan, nan)
+        extra = judge(*t_interval(diffs)) if plan.design == "anytime" and len(seeds) == plan.max_seeds else None
+        flagged = collapses(diffs)
         out.append({"policy": policy, "budget_pct": budget, "baseline": BASELINE, "seeds": len(seeds),
                     "runs": 2 * len(seeds), "diff": verdict.mean, "diff_low": verdict.low, "diff_high": verdict.high,
+                    "diff_sd": float(np.std(diffs, ddof=1)) if len(diffs) > 1 else nan,
                     "verdict": verdict.kind, "decided": verdict.kind not in UNDECIDED, "design": plan.design,
-                    "fixed_low": fixed.low if fixed else nan, "fixed_high": fixed.high if fixed else nan,
-                    "fixed_verdict": fixed.kind if fixed else ""})
+                    "outcome": plan.outcome, "collapses": len(flagged),
+                    "exploratory_low": extra.low if extra else nan, "exploratory_high": extra.high if extra else nan,
+                    "exploratory_verdict": extra.kind if extra else ""})
     return out
 
 
 def next_seeds(plan: OnlinePlan, seeds: dict[tuple[str, float], int],
                verdicts: list[dict[str, Any]]) -> dict[tuple[str, float], int]:
-    """The seeds each cell has after the next round: ``round_seeds`` more (up to ``max_seeds``) for each policy
-    whose verdict is undecided and not screened, and for random at that budget; the others keep theirs."""
+    """The seeds each cell has after the next round: the next look (anytime: ``round_seeds`` more, up to
+    ``max_seeds``) for each policy whose verdict is undecided and not screened, and for random at that budget;
+    the others keep theirs."""
     grown = dict(seeds)
+    looks = plan.planned_looks()
     for v in verdicts:
         if v["decided"] or v.get("screened"):
             continue
         own = 0.0 if v["policy"] in BUDGET_FREE else v["budget_pct"]
+        later = [n for n in looks if n > v["seeds"]]
+        if not later:
+            continue
         for cell in ((v["policy"], own), (BASELINE, v["budget_pct"])):
-            grown[cell] = max(grown[cell], min(seeds[cell] + plan.round_seeds, plan.max_seeds))
+            grown[cell] = max(grown[cell], later[0])
     return grown
+
+
+def pair_looks(plan: OnlinePlan, verdicts: list[dict[str, Any]] | None) -> dict[tuple[str, float], int]:
+    """Seeds of each pair's next reading: the first look, then the next look of each undecided pair."""
+    looks = plan.planned_looks()
+    first = {(p, b): looks[0] for p, _, b in plan.pairs()}
+    if verdicts is None:
+        return first
+    out = {}
+    for v in verdicts:
+        key = (v["policy"], v["budget_pct"])
+        later = [n for n in looks if n > v["seeds"]]
+        out[key] = later[0] if not v["decided"] and not v.get("screened") and later else v["seeds"]
+    return out
 
 
 def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: TaskPool, force: bool = False,
@@ -268,24 +349,26 @@ def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: Ta
     settings = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(plan).items()}
     claim(folder, RECORD, settings, ("log_run_id", "cubes", "sparq_tuning"), force, "an online frontier")
     screen = replay_screen(plan)
-    seeds = {cell: plan.max_seeds if plan.design == "fixed" else plan.first_seeds for cell in plan.cells()}
+    seeds = {cell: plan.planned_looks()[0] for cell in plan.cells()}
+    looks = pair_looks(plan, None)
     records = FolderRecords(folder)
     rounds = 0
     while True:
         rounds += 1
         runs = [_run_of(plan, log, folder, p, b, s) for (p, b), n in seeds.items() for s in plan.seeds(n)]
-        label = f"online round {rounds}"
+        label = f"online look {rounds}" if plan.design == "group" else f"online round {rounds}"
         run_online(runs, pool, lambda done, total, _r, label=label: on_progress(label, done, total)
                    if on_progress else None)
         finals = [_final(r) for r in runs]
-        outcomes = {(f["policy"], f["budget_pct"], f["seed"]): f["final_success"] for f in finals}
+        key = "final_success" if plan.outcome == "final" else f"{plan.outcome}_success"
+        outcomes = {(f["policy"], f["budget_pct"], f["seed"]): f[key] for f in finals}
         verdicts = [{**v, **screen.get((v["policy"], v["budget_pct"]), {}), "rounds": rounds}
-                    for v in judge_pairs(plan, outcomes)]
+                    for v in judge_pairs(plan, outcomes, looks)]
         _write(records, folder, finals, verdicts, plan.design)
         grown = next_seeds(plan, seeds, verdicts)
-        if plan.design == "fixed" or grown == seeds:
+        if grown == seeds:
             break
-        seeds = grown
+        seeds, looks = grown, pair_looks(plan, verdicts)
     return OnlineFrontier(folder, finals, verdicts, rounds, plan.design)
 
 

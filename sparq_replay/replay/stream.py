@@ -70,6 +70,12 @@ class ReplayLog:
         """Logged episodes (the last one may be cut by the end of the run)."""
         return len(np.unique(self.episode))
 
+    @property
+    def wall_seconds(self) -> float:
+        """How long the logged run took on the machine that collected it (its last step's wall time, s)."""
+        steps = self.run.read("steps").column("wall_time").to_pylist()
+        return float(max(steps)) if steps else float("nan")
+
     def gain(self) -> np.ndarray:
         """Logged counterfactual gain per step: oracle-branch minus learner-branch reward (NaN if abstained)."""
         return np.where(self.abstained, np.nan, self.oracle.reward - self.learner.reward)

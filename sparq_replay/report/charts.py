@@ -57,7 +57,7 @@ def frontier_chart(summary: pa.Table, source: str = "replay") -> alt.LayerChart:
         width=560, height=340,
         title=alt.TitleParams({"online": "Success vs. budget online (anytime-valid 95 % CI over seeds; diamonds: "
                                          "Pareto front)",
-                               "online-fixed": "Success vs. budget online (95 % bootstrap CI over a fixed number of "
+                               "online-fixed": "Success vs. budget online (95 % bootstrap CI of each cell over its "
                                                "seeds; diamonds: Pareto front)"}.get(
                                   source, "Success vs. budget in the replay (95 % bootstrap CI over seeds; diamonds: "
                                           "Pareto front)"),

@@ -125,7 +125,10 @@ def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
         return Tables(blocks, f"Online runs, {seeds} to {most} seeds per cell (seeds added where a verdict was "
                               "undecided); success intervals are anytime-valid 95 % confidence sequences.")
     if source == "online-fixed":
-        return Tables(blocks, f"Online runs, {seeds} seeds per cell chosen in advance; 95 % bootstrap intervals.")
+        most = max((r["seeds"] for r in rows), default=0)
+        spread = f"{seeds} seeds per cell" if seeds == most else f"{seeds} to {most} seeds per cell (at planned looks)"
+        return Tables(blocks, f"Online runs, {spread}; each cell's 95 % bootstrap interval describes the cell, the "
+                              "verdicts above are judged on paired differences with the design's intervals.")
     note = (f"{seeds} seeds per cell: bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough."
             if seeds < MIN_SEEDS_FOR_CI else f"{seeds} seeds per cell.")
     note += (" Action gap: the mean distance between each cell's own proposals and the logged actions it trains "
@@ -223,8 +226,8 @@ def frontier_table(folder: Any, paper: bool = True) -> Tables:
     summary = frontier_for_table(folder)
     if "source" in summary.column_names and set(summary.column("source").to_pylist()) == {"online"}:
         tables = paper_table(summary, f"Table 1 from an online frontier's runs: {folder}", paper, source="online")
-        sequential = "design" not in summary.column_names or "sequential" in summary.column("design").to_pylist()
-        if sequential:
+        designs = summary.column("design").to_pylist() if "design" in summary.column_names else ["anytime"]
+        if "anytime" in designs or "sequential" in designs:
             tables = Tables(tables.blocks, tables.note.replace(
                 "Ours: mean [95 % bootstrap CI] over seeds", "Ours: mean [95 % CI] over seeds, anytime-valid for success "
                 "(the seeds were added while looking)"))
@@ -273,17 +276,21 @@ def ceiling_tables(results: list[Any]) -> Tables:
     return Tables([Block("searched placement ceiling (non-causal), in the replay", columns, cells, records)], note)
 
 
+DESIGN_WORDS = {"group": "group-sequential repeated", "fixed": "fixed-n t", "anytime": "anytime-valid"}
+
+
 def online_frontier_tables(result: Any, plan: Any) -> Tables:
     """The online frontier's verdicts: per budget and policy, the paired difference with random over the seeds it
-    took, its anytime-valid interval, the verdict, and what the frontier cost against a fixed-seed design; with a
+    took, the design's interval, the verdict, and what the frontier cost against a fixed-seed design; with a
     screen, the replay's own difference and whether it held the pair at its first seeds. Then its Table 1 blocks
     (:func:`frontier_tables` of the online cells)."""
     screened = any("screened" in v for v in result.verdicts)
-    fixed = any(v.get("fixed_verdict") for v in result.verdicts)
-    sequential = result.design == "sequential"
-    columns = ("budget %", "policy", f"minus random [{'anytime' if sequential else 'fixed-n'} 95% CI]", "verdict",
-               "seeds", "runs", *(("replay: minus random", "screened") if screened else ()),
-               *((f"fixed design of {plan.max_seeds} seeds [95% CI]",) if fixed else ()))
+    exploratory = any(v.get("exploratory_verdict") for v in result.verdicts)
+    design = result.design
+    outcome = plan.outcome if plan.outcome == "final" else f"mean of the last {plan.outcome[4:]} evaluations"
+    columns = ("budget %", "policy", f"minus random [{DESIGN_WORDS[design]} 95% CI]", "verdict", "seeds", "runs",
+               *(("replay: minus random", "screened") if screened else ()),
+               *((f"exploratory: fixed-n t of the same {plan.max_seeds} seeds",) if exploratory else ()))
     cells = []
     for v in result.verdicts:
         row = [f"{v['budget_pct']:g}", v["policy"], format_interval(v["diff"], v["diff_low"], v["diff_high"],
@@ -292,28 +299,71 @@ def online_frontier_tables(result: Any, plan: Any) -> Tables:
         if screened:
             row += [f"{format_number(v['replay_diff'], 3, signed=True)} ({v['replay_verdict']})",
                     "yes" if v["screened"] else ""]
-        if fixed:
-            row += [f"{format_interval(v['diff'], v['fixed_low'], v['fixed_high'], signed=True)} {v['fixed_verdict']}"
-                    if v.get("fixed_verdict") else ""]
+        if exploratory:
+            row += [f"{format_interval(v['diff'], v['exploratory_low'], v['exploratory_high'], signed=True)} "
+                    f"{v['exploratory_verdict']}" if v.get("exploratory_verdict") else ""]
         cells.append(row)
     undecided = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts
                  if not v["decided"] and not v.get("screened")]
     held = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if v.get("screened")]
-    if sequential:
-        note = (f"Online runs, not replay estimates: {result.runs_spent} runs in {result.rounds} round(s), against "
-                f"{result.fixed_cost(plan)} for a fixed design of {plan.max_seeds} seeds a cell. Intervals are "
-                "anytime-valid (valid although seeds were added while looking), each at 95 % on its own. "
-                + (f"The last column: the fixed-n bootstrap interval that a design of {plan.max_seeds} seeds chosen "
-                   "in advance would report from the same runs (valid for that design, not for this one). "
-                   if fixed else ""))
+    collapsed = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if v.get("collapses")]
+    note = f"Online runs, not replay estimates; outcome: {outcome}. "
+    if design == "group":
+        note += (f"A group-sequential design: looks at {', '.join(map(str, plan.planned_looks()))} seeds, "
+                 f"{'O' + chr(39) + 'Brien-Fleming' if plan.spending == 'obf' else 'Pocock'}-type alpha spending; "
+                 f"{result.runs_spent} runs in {result.rounds} look(s), against {result.fixed_cost(plan)} for a "
+                 f"fixed design of {plan.max_seeds} seeds a cell. Each pair's repeated 95 % intervals hold at all "
+                 "its looks at once, so a verdict read at any look keeps its 95 %. ")
+    elif design == "anytime":
+        note += (f"{result.runs_spent} runs in {result.rounds} round(s), against {result.fixed_cost(plan)} for a "
+                 f"fixed design of {plan.max_seeds} seeds a cell. Intervals are anytime-valid (valid although seeds "
+                 "were added while looking), each at 95 % on its own. "
+                 + ("The last column is exploratory: a fixed-n reading chosen after looking, not a result. "
+                    if exploratory else ""))
     else:
-        note = (f"Online runs, not replay estimates: a fixed design, {plan.max_seeds} seeds a cell chosen before "
-                f"any run ({result.runs_spent} runs); fixed-n 95 % bootstrap intervals, each on its own. ")
-    note += (f"Still undecided at {plan.max_seeds} seeds: {', '.join(undecided)}." if undecided else
+        note += (f"A fixed design, {plan.max_seeds} seeds a cell chosen before any run ({result.runs_spent} runs); "
+                 "fixed-n 95 % t intervals, each on its own. ")
+    note += (f"Still undecided at their last look: {', '.join(undecided)}." if undecided else
              "Every verdict is decided.")
-    note += (f" Held at {plan.first_seeds} seeds by the replay's screen (the replay called them worse than "
+    note += (f" Held at {plan.planned_looks()[0]} seeds by the replay's screen (the replay called them worse than "
              f"random): {', '.join(held)}." if held else "")
+    note += (f" A run far from the rest (beyond 5 robust sd) in {', '.join(collapsed)}: the normal model's "
+             "calibration may not cover such tails; --design anytime holds there." if collapsed else "")
     verdicts = Block(f"online frontier of {plan.log_run_id} ({plan.cubes} cubes)", columns, cells,
                      [_clean(v) for v in result.verdicts])
-    table1 = frontier_tables(result.summary, source="online" if sequential else "online-fixed")
+    table1 = frontier_tables(result.summary, source="online" if design == "anytime" else "online-fixed")
     return Tables([verdicts, *table1.blocks], note + "\n" + table1.note)
+
+
+def planner_tables(plan: Any, forecasts: list[tuple[str, Any]]) -> Tables:
+    """What a design will cost (``frontier --online --plan``, and before every online frontier): per assumption,
+    each pair's chance to be decided by its last look and expected seeds, then the runs and core-hours."""
+    columns = ("assumed", "budget %", "policy", "decided by the last look", "expected seeds", "max seeds")
+    cells, records = [], []
+    for label, f in forecasts:
+        for p in f.pairs:
+            cells.append([label, f"{p['budget_pct']:g}", p["policy"], f"{100 * p['decided_share']:.0f} %",
+                          format_number(p["expected_seeds"], 1), str(p["max_seeds"])])
+            records.append(_clean({"assumed": label, **p}))
+    totals = "; ".join(f"{label}: {f.expected_runs:.0f} runs expected ({f.expected_core_hours:.1f} core-hours), "
+                       f"{f.max_runs} at most ({f.max_core_hours:.1f})" for label, f in forecasts)
+    seconds = forecasts[0][1].seconds_per_run if forecasts else float("nan")
+    note = (f"Forecast by simulating the design (normal paired differences; {seconds:.0f} s a run measured here). "
+            f"{totals}.")
+    return Tables([Block(f"plan: {plan.design} design, looks at {', '.join(map(str, plan.planned_looks()))} seeds",
+                         columns, cells, records)], note)
+
+
+def follow_up_note(verdicts: list[dict[str, Any]], needs: dict[tuple[str, float], list[int]]) -> str:
+    """For each pair left undecided: the seeds a new fixed-n study would need to decide it with 80 / 90 %."""
+    lines = []
+    for v in verdicts:
+        key = (v["policy"], v["budget_pct"])
+        if key in needs:
+            n80, n90 = needs[key]
+            words = [f"{n} seeds" if n <= 400 else "more than 400 seeds" for n in (n80, n90)]
+            lines.append(f"{v['policy']} @ {v['budget_pct']:g} %: undecided after {v['seeds']} seeds "
+                         f"({format_number(v['diff'], 3, signed=True)}, sd {format_number(v.get('diff_sd'), 3)}); a "
+                         f"new fixed-n study would decide it with 80 % probability at {words[0]}, 90 % at {words[1]}, "
+                         "if the difference and spread are what these seeds show.")
+    return "\n".join(lines)

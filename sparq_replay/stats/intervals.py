@@ -24,10 +24,31 @@ MARGIN = 0.1
 BASELINE = "random"
 
 
+def t_interval(values: Sequence[float], confidence: float = 0.95) -> tuple[float, float, float]:
+    """Mean and Student's t interval over the values (fixed n: the seeds were chosen before looking).
+
+    Its coverage is measured in ``tests/test_group_sequential.py`` at n = 3..20 on normal, skewed-Beta and
+    resampled real paired differences (at least 0.945 within Monte Carlo error, where the percentile bootstrap
+    covered 0.930 to 0.935 at n = 20). One value gives (v, NaN, NaN); NaN values are left out.
+    """
+    x = np.asarray([v for v in values if not math.isnan(v)], dtype=np.float64)
+    if len(x) == 0:
+        return (math.nan, math.nan, math.nan)
+    mean = float(x.mean())
+    if len(x) == 1:
+        return (mean, math.nan, math.nan)
+    from scipy.stats import t as student_t
+
+    half = float(student_t.isf((1 - confidence) / 2, len(x) - 1)) * float(x.std(ddof=1)) / math.sqrt(len(x))
+    return (mean, mean - half, mean + half)
+
+
 def mean_ci(values: Sequence[float], confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
     """Mean and a percentile-bootstrap CI (scipy.stats.bootstrap, 10,000 resamples) over the values.
 
     One value gives (v, NaN, NaN); identical values give a zero-width interval; NaN values are left out.
+    The replay's summaries use it; a verdict of online runs uses :func:`t_interval` (the bootstrap under-covers
+    at the seed counts of online runs, measured).
     """
     x = np.asarray([v for v in values if not math.isnan(v)], dtype=np.float64)
     if len(x) == 0:
