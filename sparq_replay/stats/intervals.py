@@ -163,7 +163,7 @@ class Verdict:
         """``name`` against ``baseline`` in words, with the numbers."""
         words = {
             "better by more than the margin": f"beats {baseline} by more than {MARGIN:g}",
-            "better": f"beats {baseline} (by less than {MARGIN:g} or not shown to be more)",
+            "better": f"beats {baseline} (not shown to be by more than {MARGIN:g})",
             "worse by more than the margin": f"does worse than {baseline} by more than {MARGIN:g}",
             "worse": f"does significantly worse than {baseline}",
             "equivalent": f"is within {MARGIN:g} of {baseline}",
@@ -174,20 +174,21 @@ class Verdict:
 
 
 def judge(mean: float, low: float, high: float) -> Verdict:
-    """The rule: a difference's 95 % interval [low, high] against zero and against +-:data:`MARGIN`.
+    """The rule: a difference's 95 % interval [low, high] against zero and against +-:data:`MARGIN`. Every label
+    is read from the interval alone, so each has the interval's error control (a point estimate past the margin
+    is not enough):
 
-    * low > 0: better; *by more than the margin* when also mean >= MARGIN (the interval excludes zero and the
-      estimate clears the margin);
-    * high < 0: worse; *by more than the margin* when also mean <= -MARGIN;
+    * low > 0: better; *by more than the margin* when low > MARGIN;
+    * high < 0: worse; *by more than the margin* when high < -MARGIN;
     * -MARGIN < low and high < MARGIN (and zero inside): equivalent;
     * otherwise undecided; a NaN interval (one seed): too few seeds.
     """
     if math.isnan(mean) or math.isnan(low) or math.isnan(high):
         return Verdict("too few seeds", mean, low, high)
     if low > 0:
-        return Verdict("better by more than the margin" if mean >= MARGIN else "better", mean, low, high)
+        return Verdict("better by more than the margin" if low > MARGIN else "better", mean, low, high)
     if high < 0:
-        return Verdict("worse by more than the margin" if mean <= -MARGIN else "worse", mean, low, high)
+        return Verdict("worse by more than the margin" if high < -MARGIN else "worse", mean, low, high)
     if low > -MARGIN and high < MARGIN:
         return Verdict("equivalent", mean, low, high)
     return Verdict("undecided", mean, low, high)
