@@ -295,8 +295,53 @@ def safe_name(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)
 
 
-def load_campaign(path: Path) -> CampaignConfig:
-    """Read a campaign TOML file; every problem is one :class:`ConfigError` naming the file."""
+def campaigns_dir() -> Path:
+    """The shipped campaigns: the source tree's ``campaigns/`` or, in an installed wheel, the packaged copy."""
+    from importlib import resources
+
+    source = Path(__file__).resolve().parents[1] / "campaigns"
+    if (source / "quick.toml").exists():
+        return source
+    return Path(str(resources.files("sparq_replay") / "campaigns"))
+
+
+def shipped_campaigns() -> dict[str, Path]:
+    """Each shipped campaign by name (its file's stem)."""
+    return {p.stem: p for p in sorted(campaigns_dir().glob("*.toml"))}
+
+
+def campaign_path(spec: Path | str) -> Path:
+    """A ``--config`` value: a TOML file that exists, else the name of a shipped campaign (``quick``, ``paper``,
+    ...); a path that is neither is returned as given (its reader says it is not found)."""
+    path = Path(spec)
+    if path.exists() or path.suffix == ".toml" or len(path.parts) > 1:
+        if (not path.exists() and not path.is_absolute() and path.parent.name == "campaigns"
+                and path.stem in shipped_campaigns()):
+            return shipped_campaigns()[path.stem]  # campaigns/quick.toml outside the repository: the shipped one
+        return path
+    shipped = shipped_campaigns()
+    if str(spec) in shipped:
+        return shipped[str(spec)]
+    raise ConfigError(f"no campaign file or shipped campaign {str(spec)!r} (shipped: {', '.join(shipped)}; "
+                      "sparq-replay campaigns lists them)")
+
+
+def campaign_summaries() -> list[str]:
+    """One line per shipped campaign: its name, steps, policies and seeds, and its file's first comment."""
+    lines = []
+    for name, path in shipped_campaigns().items():
+        text = path.read_text()
+        comment = next((ln.lstrip("# ").strip() for ln in text.splitlines() if ln.startswith("#")), "")
+        c = load_campaign(path)
+        lines.append(f"{name:<28} {c.steps:>6,} steps  {','.join(c.policies):<32} seeds {','.join(map(str, c.seeds))}"
+                     f"  {comment}")
+    return lines
+
+
+def load_campaign(path: Path | str) -> CampaignConfig:
+    """Read a campaign TOML file, or a shipped campaign by name (:func:`campaign_path`); every problem is one
+    :class:`ConfigError` naming the file."""
+    path = campaign_path(path)
     try:
         data = tomllib.loads(Path(path).read_text())
     except FileNotFoundError as err:

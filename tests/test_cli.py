@@ -179,3 +179,34 @@ def test_collect_into_a_file_is_one_line(tmp_path):
     file.write_text("not a folder\n")
     _one_line_error(runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--runs", str(file)]), "not a folder")
     assert file.read_text() == "not a folder\n"
+
+
+def test_version_in_three_spellings():
+    from sparq_replay import __version__
+    from sparq_replay.cli import app
+
+    runner = CliRunner()
+    for args in (["--version"], ["-V"], ["version"]):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 0 and result.output.strip() == f"sparq-replay {__version__}", args
+
+
+def test_shipped_campaigns_by_name(tmp_path, monkeypatch):
+    from sparq_replay.cli import app
+    from sparq_replay.config import ConfigError, campaign_path, load_campaign
+
+    listed = CliRunner().invoke(app, ["campaigns"])
+    assert listed.exit_code == 0
+    names = [line.split()[0] for line in listed.output.splitlines()]
+    assert {"quick", "paper"} <= set(names) and all("steps" in line for line in listed.output.splitlines())
+    monkeypatch.chdir(tmp_path)  # not the repository: no campaigns/ folder here
+    assert load_campaign("quick").name == "quick" and load_campaign("paper").steps == 50_000
+    assert load_campaign("campaigns/quick.toml").name == "quick"  # the README's path, outside the repository
+    own = tmp_path / "mine.toml"
+    own.write_text('name = "mine"\nsteps = 10\n')
+    assert campaign_path(own) == own and load_campaign(own).name == "mine"
+    with pytest.raises(ConfigError, match="no campaign file or shipped campaign 'quik'"):
+        load_campaign("quik")
+    bad = CliRunner().invoke(app, ["collect", "--config", "quik", "--runs", str(tmp_path / "r")])
+    assert bad.exit_code == 2 and "shipped: " in bad.output and "Traceback" not in bad.output
+    assert not (tmp_path / "r").exists()

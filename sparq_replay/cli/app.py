@@ -12,6 +12,26 @@ app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable und
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
 
 
+def _version(value: bool) -> None:
+    if value:
+        from sparq_replay import __version__
+
+        sys.stdout.write(f"sparq-replay {__version__}\n")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", "-V", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")) -> None:
+    """Dense HiL-RL logs for SPARQ cube picking, replayable under any query policy and budget."""
+
+
+@app.command("version")
+def version_command() -> None:
+    """Print the version."""
+    _version(True)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point. A usage error (unknown option or command, a value of the wrong type) is one
     line, ``error: ...``, and exit 2, like every other bad input."""

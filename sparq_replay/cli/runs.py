@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -29,7 +30,8 @@ from sparq_replay.cli.words import (
     task_pool,
 )
 
-ConfigOption = Annotated[Path | None, typer.Option("--config", "-c", help="Campaign TOML (e.g. campaigns/quick.toml).")]
+ConfigOption = Annotated[Path | None, typer.Option("--config", "-c", help="A campaign: a TOML file, or the name of a "
+                                                  "shipped one (quick, paper, ...; sparq-replay campaigns).")]
 CollectPolicyOption = Annotated[str | None, typer.Option("--policy", "-p", help="Query policies, comma-separated "
                                                          "(registry names or module:Class).")]
 StepsOption = Annotated[int | None, typer.Option("--steps", "-n", help="Steps per run (overrides the config; named "
@@ -109,3 +111,12 @@ def runs(runs_root: RunsOption = RUNS, old_out: OldOutRunsOption = None) -> None
     if not found:
         fail(f"no runs in {runs_root}")
     print_tables(runs_table(_summaries(runs_root, [r.path.name for r in found]), f"runs in {runs_root}"), "table")
+
+
+@app.command()
+def campaigns() -> None:
+    """List the shipped campaigns, one line each (use one with --config NAME)."""
+    from sparq_replay.config import campaign_summaries
+
+    for line in campaign_summaries():
+        sys.stdout.write(line + "\n")
