@@ -12,7 +12,8 @@ The public surface, what a user may import from ``sparq_replay`` (everything els
   :class:`LearnerConfig`, :class:`QueryConfig`, :class:`EvalConfig`, :class:`LogConfig`), :func:`load_campaign`.
 
 The names load lazily (PEP 562), so ``import sparq_replay`` stays cheap: torch, PyBullet and DuckDB load only when
-a name that needs them is first used.
+a name that needs them is first used. Importing it registers the task with gymnasium as :data:`ENV_ID`
+(``gymnasium.make("sparq_replay/CubePick-v0", campaign="quick")``; ``env={...}`` overrides the env table).
 """
 
 from __future__ import annotations
@@ -39,7 +40,20 @@ _HOMES: dict[str, str] = {
     "LogConfig": "sparq_replay.config", "ConfigError": "sparq_replay.config", "load_campaign": "sparq_replay.config",
 }
 
-__all__ = ["__version__", *_HOMES]
+#: The task's gymnasium id (``sparq_replay.sim.env.make_cube_pick`` builds it).
+ENV_ID = "sparq_replay/CubePick-v0"
+
+__all__ = ["ENV_ID", "__version__", *_HOMES]
+
+
+def _register() -> None:
+    import gymnasium
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="sparq_replay.sim.env:make_cube_pick")
+
+
+_register()
 
 
 def __getattr__(name: str) -> Any:

@@ -84,3 +84,30 @@ def test_same_seed_same_trajectory_and_branch_leaves_it_unchanged():
     plain = _trajectory(branch=False)
     assert plain == _trajectory(branch=False)
     assert plain == _trajectory(branch=True)
+
+
+def test_gymnasium_builds_the_task_and_both_env_checkers_pass():
+    import warnings
+
+    import gymnasium as gym
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    import sparq_replay
+
+    env = gym.make(sparq_replay.ENV_ID, campaign="quick")
+    assert env.spec is not None and env.spec.id == "sparq_replay/CubePick-v0"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a checker's warning fails the test
+        check_env(env.unwrapped)
+        sb3_check_env(env.unwrapped)
+    aim = gym.make("sparq_replay:sparq_replay/CubePick-v0", env={"observe_aim": True})  # from anywhere
+    assert aim.observation_space.shape == (5,)
+    obs, _ = env.reset(seed=3)
+    again, _ = env.reset(seed=3)
+    assert (obs == again).all()
+    env.close()
+    aim.close()
+    from sparq_replay.config import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown key"):
+        gym.make(sparq_replay.ENV_ID, env={"no_such_field": 1})

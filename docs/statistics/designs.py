@@ -49,6 +49,25 @@ def cases(rng: np.random.Generator) -> list[tuple[str, np.ndarray, float]]:
     return out
 
 
+def fixed_n_coverage(rng: np.random.Generator, studies: int = 4000, resamples: int = 2000) -> list[dict]:
+    """Coverage of the fixed-n t interval and of the percentile bootstrap (as ``mean_ci``) at n = 3, 5, 10, 20."""
+    from scipy.stats import t as student_t
+
+    out = []
+    for name, draw, mean in cases(rng):
+        for n in (3, 5, 10, 20):
+            x = draw[:studies, :n]
+            m, s = x.mean(axis=1), x.std(axis=1, ddof=1)
+            half = student_t.isf(0.025, n - 1) * s / np.sqrt(n)
+            t_cov = float(((m - half <= mean) & (mean <= m + half)).mean())
+            idx = rng.integers(0, n, (studies, resamples, n))
+            boot = np.take_along_axis(x[:, None, :].repeat(resamples, axis=1), idx, axis=2).mean(axis=2)
+            lo, hi = np.quantile(boot, 0.025, axis=1), np.quantile(boot, 0.975, axis=1)
+            out.append({"case": name, "n": n, "t": t_cov, "bootstrap": float(((lo <= mean) & (mean <= hi)).mean()),
+                        "studies": studies})
+    return out
+
+
 def main() -> None:
     rng = np.random.default_rng(0)
     designs = {"fixed 20": lambda d, m: fixed_operating(20, d, MARGIN, m),
@@ -63,11 +82,15 @@ def main() -> None:
             op = run(draw, mean)
             rows.append({"case": name, "design": design, "decided": op.decided, "mean_seeds": op.mean_seeds,
                          "coverage": op.coverage, "studies": op.studies})
-    (Path(__file__).parent / "designs.json").write_text(json.dumps(rows, indent=1))
+    fixed_n = fixed_n_coverage(np.random.default_rng(1))
+    (Path(__file__).parent / "designs.json").write_text(json.dumps({"designs": rows, "fixed_n": fixed_n}, indent=1))
     print("| case | design | decided | mean seeds | joint coverage | studies |\n|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['case']} | {r['design']} | {100 * r['decided']:.0f} % | {r['mean_seeds']:.1f} | "
               f"{r['coverage']:.3f} | {r['studies']:,} |")
+    print("\n| case | n | t interval | percentile bootstrap | studies |\n|---|---|---|---|---|")
+    for r in fixed_n:
+        print(f"| {r['case']} | {r['n']} | {r['t']:.3f} | {r['bootstrap']:.3f} | {r['studies']:,} |")
 
 
 if __name__ == "__main__":

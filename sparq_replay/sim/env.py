@@ -205,3 +205,27 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
             dist=math.dist(aim, before),
             terminated=success, truncated=truncated, aim=aim, cube_pose=pose,
         )
+
+
+#: The task's gymnasium id: ``gymnasium.make(ENV_ID)`` after ``import sparq_replay`` (which registers it), or
+#: ``gymnasium.make("sparq_replay:sparq_replay/CubePick-v0")`` from anywhere.
+ENV_ID = "sparq_replay/CubePick-v0"
+
+
+def make_cube_pick(campaign: str | None = None, env: dict[str, Any] | EnvConfig | None = None, seed: int = 0,
+                   cube_seed: int | None = None, gamma: float | None = None) -> PickCubeEnv:
+    """The cube-picking env as ``gymnasium.make`` builds it: the env table of a campaign (a shipped name such as
+    'quick', or a TOML path) and/or an ``env`` table's fields over it (e.g. ``{"observe_aim": True}``); ``gamma``
+    is the learner's, which the distance shaping uses (default: the campaign's)."""
+    import dataclasses
+
+    from sparq_replay.config import CampaignConfig, from_dict, load_campaign, to_dict
+
+    base = load_campaign(campaign) if campaign else CampaignConfig()
+    config = base.env
+    if isinstance(env, EnvConfig):
+        config = env
+    elif env:
+        config = from_dict(EnvConfig, {**to_dict(config), **env}, "env")
+        dataclasses.replace(base, env=config).validate()  # the campaign's checks, on the new env table
+    return PickCubeEnv(config, base.learner.gamma if gamma is None else gamma, seed=seed, cube_seed=cube_seed)
