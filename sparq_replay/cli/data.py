@@ -125,3 +125,26 @@ def check(paths: PathsArgument = None, runs_root: RunsOption = RUNS, results: Re
         raise typer.Exit(2)
     if report.runs + report.results == 0:
         fail(f"no runs or results folders in {', '.join(map(str, targets))}: nothing was checked")
+
+
+RunArgument = Annotated[Path, typer.Argument(help="A dense log (a run folder).")]
+MinariOption = Annotated[bool, typer.Option("--minari", help="As a Minari dataset (Arrow backend): the executed "
+                                            "branch as episodes, the counterfactual branch and the gate in the infos.")]
+DatasetsOption = Annotated[Path | None, typer.Option("--out", help="The Minari datasets folder to write into "
+                                                     "(default: minari under --results).")]
+
+
+@app.command()
+def export(run: RunArgument, minari: MinariOption = False, out: DatasetsOption = None,
+           results: ResultsOption = RESULTS) -> None:
+    """Write a dense log in another field's format (--minari: a Minari offline-RL dataset)."""
+    from sparq_replay.report.minari_export import export_minari
+
+    if not minari:
+        fail("give the format: --minari (the only one so far)")
+    if not (run / "manifest.json").exists():
+        fail(f"{run} is not a run folder (no manifest.json)")
+    root = out or results / "minari"
+    target = guarded(lambda: export_minari(run, root))  # an existing dataset: ExportError, a ValueError: one line
+    out_console().print(f"Minari dataset: {target} (load it with MINARI_DATASETS_PATH={root} and "
+                        f"minari.load_dataset('{target.relative_to(root)}'))", highlight=False, soft_wrap=True)
