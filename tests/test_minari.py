@@ -29,6 +29,7 @@ def test_the_dataset_reads_back_with_the_logs_counts_and_returns(dataset, tiny_r
     from sparq_replay.log.reader import open_run
 
     root, output = dataset
+    assert "minari.load_dataset" in output
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
     ds = minari.load_dataset(f"sparq_replay/CubePick/{tiny_run.name}-v0")
     steps = open_run(tiny_run).read("steps").sort_by("step").to_pydict()
