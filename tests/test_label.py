@@ -179,7 +179,8 @@ class Server:
         token = self.token if token is None else token
         data = None if body is None else (body if isinstance(body, bytes) else json.dumps(body).encode())
         req = urllib.request.Request(f"{self.base}{path}?token={token}", data=data,
-                                     method="POST" if data is not None or path == "/api/undo" else "GET")
+                                     method="POST" if data is not None or path == "/api/undo" else "GET",
+                                     headers={"Content-Type": "application/json"} if data is not None else {})
         try:
             with urllib.request.urlopen(req, timeout=30) as r:
                 return r.status, json.loads(r.read())
@@ -192,6 +193,72 @@ class Server:
             self.proc.wait(timeout=30)
         self.proc.stdout.close()
         self.proc.stderr.close()
+
+
+    def raw(self, method: str, path: str, body: bytes = b"", headers: dict[str, str] | None = None,
+            token: str | None = None) -> tuple[int, dict[str, str], bytes]:
+        """A request with exactly these headers (``http.client``): status, headers, body."""
+        import http.client
+
+        port = int(self.base.rsplit(":", 1)[1])
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+        sep = "&" if "?" in path else "?"
+        try:
+            conn.putrequest(method, f"{path}{sep}token={self.token if token is None else token}", skip_host=True)
+            for k, v in {"Host": f"127.0.0.1:{port}", "Content-Length": str(len(body)), **(headers or {})}.items():
+                conn.putheader(k, v)
+            conn.endheaders()
+            try:
+                conn.send(body)
+            except (BrokenPipeError, ConnectionResetError):
+                pass  # the server answered before the whole body was sent (a body over its limit)
+            r = conn.getresponse()
+            return r.status, {k.lower(): v for k, v in r.getheaders()}, r.read()
+        finally:
+            conn.close()
+
+
+JSON = {"Content-Type": "application/json"}
+
+
+def test_the_page_refuses_bad_requests_with_a_4xx_in_json_and_keeps_the_table(log_copy):
+    """The probes of an audit: huge integers, deep nesting, oversized bodies, a click one past the last pixel, a
+    foreign Host or Origin, a text/plain post, unknown routes and methods; each gets its 4xx and a JSON reason,
+    and the answer table's files are unchanged. Every response carries the security headers."""
+    server = Server(log_copy, "--every", "3")
+    try:
+        status, headers, _ = server.raw("GET", "/api/question")
+        assert status == 200
+        for name, value in (("content-security-policy", "frame-ancestors 'none'"), ("x-frame-options", "DENY"),
+                            ("referrer-policy", "no-referrer"), ("cache-control", "no-store")):
+            assert value in headers.get(name, ""), name
+        status, _, _ = server.raw("POST", "/api/answer", json.dumps({"step": 0, "col": 5.0, "row": 5.0,
+                                                                      "seconds": 1.0}).encode(), JSON)
+        assert status == 200  # one real answer, so the table has a file to keep unchanged
+        chunks = {p.name: p.read_bytes() for p in (log_copy / "human" / "answers").iterdir()}
+        answer = {"step": 3, "col": 10.0, "row": 10.0, "seconds": 1.0}
+        probes = [
+            ("POST", "/api/answer", ('{"step": 3, "col": ' + "9" * 4000 + ', "row": 1, "seconds": 1}').encode(), JSON, 400),
+            ("POST", "/api/answer", ('{"step": ' + "9" * 5000 + "}").encode(), JSON, 413),
+            ("POST", "/api/answer", b"[" * 2000 + b"]" * 2000, JSON, 400),
+            ("POST", "/api/answer", b'{"step": 3, "seconds": NaN}', JSON, 400),
+            ("POST", "/api/answer", json.dumps({**answer, "pad": "x" * 70_000}).encode(), JSON, 413),
+            ("POST", "/api/answer", json.dumps({**answer, "col": 480.0}).encode(), JSON, 422),
+            ("POST", "/api/answer", json.dumps(answer).encode(), {**JSON, "Host": "evil.example"}, 403),
+            ("POST", "/api/answer", json.dumps(answer).encode(), {**JSON, "Origin": "http://evil.example"}, 403),
+            ("POST", "/api/answer", json.dumps(answer).encode(), {"Content-Type": "text/plain"}, 415),
+            ("GET", "/api/picture/" + "9" * 5000 + ".png", b"", {}, 400),
+            ("GET", "/nope", b"", {}, 404), ("GET", "/api/answer", b"", {}, 405), ("GET", "/api/question/", b"", {}, 404),
+        ]
+        for method, path, body, extra, want in probes:
+            status, headers, text = server.raw(method, path, body, extra)
+            assert status == want, (path, body[:40], extra, status, text[:200])
+            assert json.loads(text)["error"] and headers.get("x-frame-options") == "DENY", (path, text[:200])
+        assert {p.name: p.read_bytes() for p in (log_copy / "human" / "answers").iterdir()} == chunks
+        status, headers, text = server.raw("GET", "/", token="stale")
+        assert status == 403 and b"earlier" in text and headers["content-type"].startswith("text/html")
+    finally:
+        server.stop()
 
 
 def test_a_killed_server_loses_no_acknowledged_answer_and_resumes_at_the_next(log_copy):
@@ -216,7 +283,7 @@ def test_a_killed_server_loses_no_acknowledged_answer_and_resumes_at_the_next(lo
             ("/api/question", None, "", 403), ("/api/question", None, "wrong", 403),
             ("/api/answer", {"step": 1, "col": 10.0, "row": 10.0, "seconds": 1.0}, None, 404),  # not asked
             ("/api/answer", {"step": 0, "col": 10.0, "row": 10.0, "seconds": 1.0}, None, 409),  # answered
-            ("/api/answer", {"step": 3 * n, "col": 481.0, "row": 10.0, "seconds": 1.0}, None, 422),
+            ("/api/answer", {"step": 3 * n, "col": 480.0, "row": 10.0, "seconds": 1.0}, None, 422),  # one past
             ("/api/answer", b"{not json", None, 400), ("/api/answer", {"step": "x", "seconds": 1}, None, 400),
             ("/api/answer", {"step": 3 * n, "col": 10.0, "row": 10.0, "seconds": 1.0}, "wrong", 403),
         ]:

@@ -38,9 +38,13 @@ def label(
     if port < 0 or port > 65535:
         fail(f"--port must be in 0..65535, got {port}")
 
+    if host not in ("127.0.0.1", "localhost", "::1"):
+        err_console().print(f"warning: --host {host} makes the page and its token reachable from other machines, "
+                            "over plain HTTP (anyone who sees the URL can answer)", highlight=False, soft_wrap=True)
+
     def announce(url: str, question: dict) -> None:
         err_console().print(f"{question['answered']} of {question['asked']} asked steps answered; answers go to "
-                            f"{path}/human/", highlight=False)
+                            f"{path}/human/", highlight=False, soft_wrap=True)
         out_console().print(url, highlight=False, soft_wrap=True)
 
     guarded(lambda: label_run(path, host, port, announce, every=every, sample=sample, seed=seed,

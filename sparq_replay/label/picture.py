@@ -68,7 +68,7 @@ class Picture:
         return (float(x), float(y))
 
     def inside(self, col: float, row: float) -> bool:
-        return 0 <= col <= self.size and 0 <= row <= self.size
+        return 0 <= col < self.size and 0 <= row < self.size  # pixel 480 of a 480-pixel picture is past its edge
 
 
 class Renderer:

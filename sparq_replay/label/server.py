@@ -10,7 +10,14 @@ user or page can read the pictures or post answers. The server binds 127.0.0.1 u
                                        "seconds": t}
     POST /api/undo?token=T
 
-A refused request gets its 4xx status and a JSON ``{"error": "..."}``, and changes nothing.
+A refused request gets its 4xx status and a JSON ``{"error": "..."}``, and changes nothing. Beyond the token
+(as Jupyter does, against DNS rebinding and cross-site posts): the ``Host`` header must name the bound address or
+localhost, an ``Origin``, if sent, must be the page's own, an answer must say ``Content-Type: application/json``;
+a body is read up to :data:`MAX_BODY` bytes, nested at most :data:`MAX_DEPTH` deep, with integers of at most
+:data:`MAX_DIGITS` digits (all before conversion); unknown routes and methods answer in JSON; every response
+carries ``Content-Security-Policy``, ``X-Frame-Options: DENY``, ``Referrer-Policy: no-referrer`` and
+``Cache-Control: no-store``. The page itself, asked with a stale token (a server restarted since), says to use
+the new URL instead of a bare 403.
 """
 
 from __future__ import annotations
@@ -26,6 +33,8 @@ from pathlib import Path
 from typing import Any
 
 from starlette.applications import Starlette
+from starlette.datastructures import MutableHeaders
+from starlette.middleware import Middleware
 from starlette.requests import Request
 from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
@@ -34,6 +43,23 @@ from sparq_replay.label.session import LabelSession, Refused
 
 Endpoint = Callable[[Request], Awaitable[Response]]
 PAGE = (resources.files("sparq_replay.label") / "page.html").read_text()
+#: The largest body read (an answer is under 200 bytes).
+MAX_BODY = 4096
+#: The deepest nesting of a body's arrays and objects (an answer is a flat object).
+MAX_DEPTH = 4
+#: The most digits of an integer in a body or a picture's step.
+MAX_DIGITS = 12
+HEADERS = {
+    "Content-Security-Policy": "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
+                               "img-src 'self'; connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; "
+                               "form-action 'none'",
+    "X-Frame-Options": "DENY", "Referrer-Policy": "no-referrer", "Cache-Control": "no-store",
+    "X-Content-Type-Options": "nosniff",
+}
+STALE = ("<!doctype html><meta charset=utf-8><title>sparq-replay label: use the new address</title>"
+         "<p>This page's address is from an earlier <code>sparq-replay label</code> session (or it was mistyped). "
+         "Use the address the running command printed; every answer given so far is kept.</p>")
+LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
 
 
 def new_token() -> str:
@@ -47,6 +73,33 @@ def _number(body: dict[str, Any], key: str) -> float:
     return float(value)
 
 
+def _depth(raw: bytes) -> int:
+    """The deepest nesting of arrays and objects in JSON text (strings skipped)."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for ch in raw.decode("utf-8", errors="replace"):
+        if in_string:
+            escaped, in_string = (False, True) if escaped else (ch == "\\", ch != '"')
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_DIGITS:
+        raise Refused(400, f"an integer of {len(text)} digits (at most {MAX_DIGITS})")
+    return int(text)
+
+
+def _no_constant(text: str) -> float:
+    raise Refused(400, f"{text} is not a number JSON allows")
+
+
 def _step(body: dict[str, Any]) -> int:
     value = body.get("step")
     if isinstance(value, bool) or not isinstance(value, int):
@@ -54,18 +107,38 @@ def _step(body: dict[str, Any]) -> int:
     return value
 
 
-def build_app(session: LabelSession, token: str) -> Starlette:
-    """The app; every route checks the token first, then hands the request to the session."""
+def build_app(session: LabelSession, token: str, host: str = "127.0.0.1", port: int = 0) -> Starlette:
+    """The app; every route checks the Host, the Origin and the token first, then hands the request to the
+    session. ``host`` and ``port`` are what the server is bound to (the Host and Origin a request may name)."""
+    hosts = {host, *LOOPBACK} if host in LOOPBACK else {host}
+    if ":" in host:
+        hosts.add(f"[{host}]")
 
     def guard(request: Request) -> None:
+        named = request.headers.get("host", "")
+        name = named.rsplit(":", 1)[0] if named.count(":") == 1 or named.startswith("[") else named
+        if name not in hosts:
+            raise Refused(403, f"Host {named!r} is not this server's address")
+        origin = request.headers.get("origin")
+        if origin is not None and origin not in {f"http://{h}:{port}" for h in hosts}:
+            raise Refused(403, f"Origin {origin!r} is not this page's")
         given = request.query_params.get("token", "")
         if not hmac.compare_digest(given.encode(), token.encode()):
             raise Refused(403, "missing or wrong token: use the URL the label command printed")
 
     async def body_of(request: Request) -> dict[str, Any]:
+        if request.headers.get("content-type", "").split(";")[0].strip().lower() != "application/json":
+            raise Refused(415, "an answer must be sent as Content-Type: application/json")
+        raw = b""
+        async for chunk in request.stream():
+            raw += chunk
+            if len(raw) > MAX_BODY:
+                raise Refused(413, f"the body is over {MAX_BODY} bytes")
+        if _depth(raw) > MAX_DEPTH:
+            raise Refused(400, f"the body is nested deeper than {MAX_DEPTH}")
         try:
-            body = json.loads(await request.body())
-        except (json.JSONDecodeError, UnicodeDecodeError):
+            body = json.loads(raw, parse_int=_bounded_int, parse_constant=_no_constant)
+        except (ValueError, RecursionError):  # JSONDecodeError, bad UTF-8, an int Python will not convert
             raise Refused(400, "the body is not JSON") from None
         if not isinstance(body, dict):
             raise Refused(400, "the body must be a JSON object")
@@ -77,12 +150,15 @@ def build_app(session: LabelSession, token: str) -> Starlette:
                 guard(request)
                 return await handler(request)
             except Refused as err:
+                if handler is page_handler and err.status == 403 and "token" in str(err):
+                    return HTMLResponse(STALE, status_code=403)
                 return JSONResponse({"error": str(err)}, status_code=err.status)
         return wrapped
 
-    @refusals
-    async def page(request: Request) -> Response:
+    async def page_handler(request: Request) -> Response:
         return HTMLResponse(PAGE.replace("{{LOG}}", session.log.run.manifest.run_id))
+
+    page = refusals(page_handler)
 
     @refusals
     async def question(request: Request) -> Response:
@@ -90,10 +166,10 @@ def build_app(session: LabelSession, token: str) -> Starlette:
 
     @refusals
     async def picture(request: Request) -> Response:
-        try:
-            step = int(request.path_params["step"])
-        except ValueError:
-            raise Refused(400, "the picture's step must be an integer") from None
+        text = request.path_params["step"]
+        if not text.isdigit() or len(text) > MAX_DIGITS:
+            raise Refused(400, "the picture's step must be an integer of at most 12 digits")
+        step = int(text)
         return Response(session.png(step), media_type="image/png", headers={"Cache-Control": "no-store"})
 
     @refusals
@@ -108,10 +184,36 @@ def build_app(session: LabelSession, token: str) -> Starlette:
     async def undo(request: Request) -> Response:
         return JSONResponse(session.undo())
 
-    return Starlette(routes=[
+    async def not_found(request: Request, exc: Exception) -> Response:
+        status = getattr(exc, "status_code", 404)
+        words = {404: "no such route", 405: "method not allowed here"}.get(status, "refused")
+        return JSONResponse({"error": f"{words}: {request.method} {request.url.path}"}, status_code=status)
+
+    app = Starlette(routes=[
         Route("/", page), Route("/api/question", question), Route("/api/picture/{step}.png", picture),
         Route("/api/answer", answer, methods=["POST"]), Route("/api/undo", undo, methods=["POST"]),
-    ])
+    ], exception_handlers={404: not_found, 405: not_found}, middleware=[Middleware(SecurityHeaders)])
+    app.router.redirect_slashes = False
+    return app
+
+
+class SecurityHeaders:
+    """ASGI middleware: :data:`HEADERS` on every response, refusals and errors included."""
+
+    def __init__(self, app: Any) -> None:
+        self.app = app
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+
+        async def with_headers(message: dict[str, Any]) -> None:
+            if message["type"] == "http.response.start":
+                MutableHeaders(scope=message).update(HEADERS)
+            await send(message)
+
+        await self.app(scope, receive, with_headers)
 
 
 def _finite(body: dict[str, Any]) -> dict[str, Any]:
@@ -128,11 +230,13 @@ def bind(host: str, port: int) -> socket.socket:
     return sock
 
 
-def serve(session: LabelSession, token: str, sock: socket.socket) -> None:
+def serve(session: LabelSession, token: str, sock: socket.socket, host: str = "127.0.0.1") -> None:
     """Serve until interrupted (Ctrl-C or SIGTERM); every acknowledged answer is on disk already."""
     import uvicorn
 
-    server = uvicorn.Server(uvicorn.Config(build_app(session, token), log_level="warning", access_log=False))
+    app = build_app(session, token, host, sock.getsockname()[1])
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", access_log=False,
+                                           h11_max_incomplete_event_size=MAX_BODY * 4))
     server.run(sockets=[sock])
 
 
@@ -153,6 +257,6 @@ def label_run(run_dir: Path, host: str, port: int, announce: Callable[[str, dict
             token = new_token()
             shown = f"[{host}]" if ":" in host else host
             announce(f"http://{shown}:{sock.getsockname()[1]}/?token={token}", labelling.question())
-            serve(labelling, token, sock)
+            serve(labelling, token, sock, host)
         finally:
             labelling.close()
