@@ -60,6 +60,25 @@ def test_a_click_on_the_cubes_pixels_maps_back_to_the_cube():
     assert p.to_world(0, 0) == pytest.approx((0.70, 0.20)) and p.to_world(p.size, p.size) == pytest.approx((0.30, -0.20))
 
 
+def test_the_aim_cross_is_drawn_only_after_a_first_attempt(tiny_no_oracle_run):
+    import io
+
+    from PIL import Image
+
+    log = load_replay_log(tiny_no_oracle_run)
+    renderer = Renderer(Picture())
+    try:
+        blue = []
+        for attempt in (0, 1):
+            i = int(np.flatnonzero(log.t == attempt)[0])
+            state = log.state(i)
+            rgb = np.asarray(Image.open(io.BytesIO(renderer.png(state))).convert("RGB"))
+            blue.append(int(np.all(rgb == (30, 90, 220), axis=2).sum()))
+    finally:
+        renderer.close()
+    assert blue[0] == 0 and blue[1] > 10
+
+
 def test_asked_steps():
     assert asked_steps(10) == list(range(10)) and asked_steps(10, every=4) == [0, 4, 8]
     s = asked_steps(100, sample=5, seed=3)
@@ -342,7 +361,18 @@ def test_in_a_real_browser_a_click_on_the_cube_stores_the_cube_and_a_click_elsew
         ready(10)
         driver.find_element(By.TAG_NAME, "body").send_keys("s")
         ready(15)
-        assert "3 / 48 answered" in driver.find_element(By.ID, "progress").text
+        progress = driver.find_element(By.ID, "progress").text
+        assert "3 / 48 answered (2 clicked · 1 skipped · 0 undone)" in progress, progress
+        assert "skipped question 3" in driver.find_element(By.ID, "saved").text
+        assert driver.find_element(By.ID, "question").text.startswith("question 4 of 48")
+        ActionChains(driver).move_to_element_with_offset(pic, 0, 0).perform()
+        assert driver.find_element(By.ID, "footprint").value_of_css_property("display") == "block"
+        driver.save_screenshot(str(tmp_path / "page.png"))
+        driver.find_element(By.TAG_NAME, "body").send_keys("u")
+        ready(10)
+        assert "undid question 3 (log step 10)" in driver.find_element(By.ID, "saved").text
+        driver.find_element(By.TAG_NAME, "body").send_keys("s")
+        ready(15)
     finally:
         driver.quit()
         server.stop()

@@ -95,14 +95,16 @@ class Renderer:
         return (seg & ((1 << 24) - 1)) == self.task.body
 
     def png(self, state: AttemptState) -> bytes:
-        """The page's picture: the workspace from above, the cube where it lies, the last aim point as a cross."""
+        """The page's picture: the workspace from above, the cube where it lies, and the last aim point as a cross
+        from the episode's second attempt on (at the first there is no earlier close to show)."""
         rgb, _ = self.render(state)
         image = Image.fromarray(rgb)
         draw = ImageDraw.Draw(image)
-        col, row = self.picture.to_pixel(*state.aim)
-        r = max(4, self.picture.size // 60)
-        draw.line([(col - r, row - r), (col + r, row + r)], fill=(30, 90, 220), width=2)
-        draw.line([(col - r, row + r), (col + r, row - r)], fill=(30, 90, 220), width=2)
+        if state.attempt > 0:
+            col, row = self.picture.to_pixel(*state.aim)
+            r = max(4, self.picture.size // 60)
+            draw.line([(col - r, row - r), (col + r, row + r)], fill=(30, 90, 220), width=2)
+            draw.line([(col - r, row + r), (col + r, row - r)], fill=(30, 90, 220), width=2)
         out = io.BytesIO()
         image.save(out, format="PNG")
         return out.getvalue()

@@ -46,9 +46,16 @@ def asked_steps(steps: int, every: int = 1, sample: int = 0, seed: int = 0) -> l
 @dataclass
 class Progress:
     answered: int
+    """Asked steps with an answer that counts (a click or a skip)."""
     asked: int
     per_minute: float
     seconds_left: float
+    clicked: int = 0
+    """Of the answered, those with a click."""
+    skipped: int = 0
+    """Of the answered, those skipped ("I cannot tell")."""
+    undone: int = 0
+    """Undos so far (each reopened a question)."""
 
     def as_dict(self) -> dict[str, Any]:
         return self.__dict__.copy()
@@ -80,7 +87,10 @@ class LabelSession:
         spent = sum(a.seconds for a in live if not math.isnan(a.seconds))
         per_minute = 60.0 * len(live) / spent if spent > 0 else float("nan")
         left = len(self.asked) - len(live)
-        return Progress(len(live), len(self.asked), per_minute, left * spent / len(live) if live else float("nan"))
+        skipped = sum(a.abstained for a in live)
+        undone = sum(r["kind"] == "undo" for r in self.table.rows)
+        return Progress(len(live), len(self.asked), per_minute, left * spent / len(live) if live else float("nan"),
+                        len(live) - skipped, skipped, undone)
 
     def next_step(self) -> int | None:
         done = self.table.effective()
@@ -92,6 +102,7 @@ class LabelSession:
         body: dict[str, Any] = {"step": step, "size": self.picture.size, **self.progress().as_dict()}
         if step is not None:
             body["index"] = self.asked.index(step)
+            body["first_attempt"] = int(self.log.t[step]) == 0
         return body
 
     def png(self, step: int) -> bytes:
@@ -122,7 +133,8 @@ class LabelSession:
         step = self.table.last_answered()
         if step is None:
             raise Refused(409, "nothing to undo")
-        return self._append({"step": step, "kind": "undo", "abstained": False})
+        reply = self._append({"step": step, "kind": "undo", "abstained": False})
+        return {**reply, "reopened": step, "question": self.asked.index(step) + 1}
 
     def close(self) -> None:
         self.renderer.close()
