@@ -24,19 +24,26 @@ MARGIN = 0.1
 BASELINE = "random"
 
 
+def _finite(values: Sequence[float]) -> np.ndarray:
+    return np.asarray([v for v in values if not math.isnan(v)], dtype=np.float64)
+
+
+def _too_few(x: np.ndarray) -> tuple[float, float, float]:
+    """No interval: (NaN, NaN, NaN) for no value, (v, NaN, NaN) for one."""
+    return (float(x.mean()) if len(x) else math.nan, math.nan, math.nan)
+
+
 def t_interval(values: Sequence[float], confidence: float = 0.95) -> tuple[float, float, float]:
     """Mean and Student's t interval over the values (fixed n: the seeds were chosen before looking).
 
     Its coverage is measured in ``tests/test_group_sequential.py`` at n = 3..20 on normal, skewed-Beta and
-    resampled real paired differences (at least 0.945 within Monte Carlo error, where the percentile bootstrap
-    covered 0.930 to 0.935 at n = 20). One value gives (v, NaN, NaN); NaN values are left out.
+    resampled real paired differences (at least 0.945 within Monte Carlo error; the percentile bootstrap's is
+    lower, ``docs/statistics.md``). One value gives (v, NaN, NaN); NaN values are left out.
     """
-    x = np.asarray([v for v in values if not math.isnan(v)], dtype=np.float64)
-    if len(x) == 0:
-        return (math.nan, math.nan, math.nan)
+    x = _finite(values)
+    if len(x) < 2:
+        return _too_few(x)
     mean = float(x.mean())
-    if len(x) == 1:
-        return (mean, math.nan, math.nan)
     from scipy.stats import t as student_t
 
     half = float(student_t.isf((1 - confidence) / 2, len(x) - 1)) * float(x.std(ddof=1)) / math.sqrt(len(x))
@@ -50,12 +57,10 @@ def mean_ci(values: Sequence[float], confidence: float = 0.95, seed: int = 0) ->
     The replay's summaries use it; a verdict of online runs uses :func:`t_interval` (the bootstrap under-covers
     at the seed counts of online runs, measured).
     """
-    x = np.asarray([v for v in values if not math.isnan(v)], dtype=np.float64)
-    if len(x) == 0:
-        return (math.nan, math.nan, math.nan)
+    x = _finite(values)
+    if len(x) < 2:
+        return _too_few(x)
     mean = float(x.mean())
-    if len(x) == 1:
-        return (mean, math.nan, math.nan)
     if np.ptp(x) == 0:
         return (mean, mean, mean)
     res = bootstrap((x,), np.mean, confidence_level=confidence, n_resamples=10_000, method="percentile",
