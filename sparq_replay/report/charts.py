@@ -148,17 +148,3 @@ def write_paper_figures(runs: Path, out: Path, frontier: Path | None = None,
         paths += save_chart(replay_beside_online_chart(evals, curves), out / "figure2a-replay")
     return paths
 
-
-def replay_and_online_chart(replay: pa.Table, online: pa.Table, verdicts: list[dict] | None = None) -> alt.HConcatChart:
-    """The front page's picture: the replay's estimates (left) beside the same policies run online (right), on
-    one success scale, the budgets the online side ran; under the online side, each verdict against random."""
-    budgets = set(online.column("budget_pct").to_pylist()) | {0.0}
-    policies = set(online.column("policy").to_pylist())
-    keep = [r for r in replay.to_pylist() if r["budget_pct"] in budgets and r["policy"] in policies]
-    left = frontier_chart(pa.Table.from_pylist(keep, schema=replay.schema)).properties(
-        width=380, height=300, title=alt.TitleParams("The replay's estimates", subtitle=[REPLAY_NOTE[:60] + "…"]))
-    words = [f"{v['policy']} − random at {v['budget_pct']:g} %: {v['verdict']} ({v['seeds']} seeds)"
-             for v in verdicts or []]
-    right = frontier_chart(online, source="online-fixed").properties(
-        width=380, height=300, title=alt.TitleParams("Online runs, the truth it estimates", subtitle=words or [""]))
-    return alt.hconcat(left, right).resolve_scale(color="shared")
