@@ -93,7 +93,9 @@ def test_gymnasium_builds_the_task_and_both_env_checkers_pass():
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
     import sparq_replay
+    from sparq_replay.sim.env import ENV_ID
 
+    assert sparq_replay.ENV_ID == ENV_ID  # the light package and the env module name one id
     env = gym.make(sparq_replay.ENV_ID, campaign="quick")
     assert env.spec is not None and env.spec.id == "sparq_replay/CubePick-v0"
     with warnings.catch_warnings():

@@ -72,7 +72,8 @@ def test_a_clear_gap_is_decided_and_a_tie_gets_more_seeds():
         grown = next_seeds(plan, seeds, list(verdicts.values()))
         assert grown[("no_oracle", 0.0)] == grown[("random", 5.0)] == min(n + 2, 12)
         assert grown[("always", 5.0)] == (n if always_decided else n + 2)
-    assert verdicts["always"]["verdict"] == "better by more than the margin" and verdicts["always"]["diff_low"] > 0
+    # the anytime interval at 12 seeds clears zero, not the margin: "better", not "by more than the margin"
+    assert verdicts["always"]["verdict"] == "better" and 0 < verdicts["always"]["diff_low"] <= 0.1
 
 
 def test_the_plan_refuses_what_it_cannot_answer():
@@ -162,7 +163,7 @@ def test_the_screen_holds_what_the_replay_calls_worse_at_its_first_seeds(tmp_pat
     out = tmp_path / "online"
     args = ["frontier", "--online", "--log", str(log), "--budgets", "20", "--policy", "random,always,no_oracle",
             "--first-seeds", "1", "--round-seeds", "1", "--max-seeds", "2", "--out", str(out), "--jobs", "1",
-            "--screen", str(screen), "--design", "anytime"]
+            "--design", "anytime", "--screen", str(screen)]
     result = runner.invoke(app, args, env={"COLUMNS": "250"})
     assert result.exit_code == 0, result.output
     runs = sorted((r["policy"], r["seed"]) for r in pq.read_table(out / "runs.parquet").to_pylist())

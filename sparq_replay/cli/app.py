@@ -14,9 +14,9 @@ app = typer.Typer(help="Dense HiL-RL logs for SPARQ cube picking, replayable und
 
 def _version(value: bool) -> None:
     if value:
-        from sparq_replay import __version__
+        import sparq_replay
 
-        sys.stdout.write(f"sparq-replay {__version__}\n")
+        sys.stdout.write(f"sparq-replay {sparq_replay.__version__}\n")
         raise typer.Exit(0)
 
 

@@ -104,7 +104,8 @@ def seeds_to_decide(mean: float, sd: float, probabilities: Sequence[float] = (0.
     csum, csq = np.cumsum(draw, axis=1), np.cumsum(draw * draw, axis=1)
     m = csum / n
     s = np.sqrt(np.maximum((csq - n * m**2) / np.maximum(n - 1, 1), 0))
-    half = np.where(n > 1, student_t.isf(0.025, np.maximum(n - 1, 1)), np.inf) * s / np.sqrt(n)
+    half = np.full_like(m, np.inf)  # one seed: no interval
+    half[:, 1:] = student_t.isf(0.025, n[1:] - 1) * s[:, 1:] / np.sqrt(n[1:])
     share = decided(m - half, m + half, MARGIN).mean(axis=0)
     return [int(np.argmax(share >= p) + 1) if (share >= p).any() else MOST_SEEDS + 1 for p in probabilities]
 

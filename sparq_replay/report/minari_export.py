@@ -101,7 +101,7 @@ def export_minari(run_dir: Path, root: Path) -> Path:
     import gymnasium
     import minari
 
-    import sparq_replay
+    from sparq_replay.sim.env import ENV_ID
 
     log = load_replay_log(Path(run_dir))
     manifest = log.run.manifest
@@ -111,8 +111,7 @@ def export_minari(run_dir: Path, root: Path) -> Path:
         raise ExportError(f"{target} exists; choose another --out (nothing is overwritten)")
     digest = hashlib.blake2b((Path(run_dir) / "manifest.json").read_bytes(), digest_size=16).hexdigest()
     env_table = to_dict(log.config.env)
-    spec = gymnasium.spec(sparq_replay.ENV_ID)
-    spec = gymnasium.envs.registration.EnvSpec(spec.id, entry_point=spec.entry_point,
+    spec = gymnasium.envs.registration.EnvSpec(ENV_ID, entry_point="sparq_replay.sim.env:make_cube_pick",
                                                kwargs={"env": env_table, "gamma": log.config.learner.gamma})
     space = gymnasium.spaces.Box(-1.0, 1.0, shape=(log.obs.shape[1],), dtype=np.float32)
     with _datasets_root(Path(root)):
