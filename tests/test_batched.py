@@ -121,6 +121,7 @@ def test_every_member_of_a_batch_is_its_own_sb3(setting):
             assert all(torch.equal(a, b) for a, b in zip(ref_params[step], params[step][m], strict=True)), (seed, step)
 
 
+@pytest.mark.slow  # whole cells, ~45 s; every parameter and loss after every step stays in the default suite (above)
 def test_replay_cells_with_the_batched_learner_equal_the_sb3_cells(tiny_no_oracle_run):
     """Every registered policy, two seeds, walked in lockstep as one batch of 12 against 12 separate SB3 cells:
     the same queries, curves and frontier rows (so a cell does not depend on the batch it runs in)."""

@@ -320,6 +320,7 @@ def test_the_replay_minus_online_gap_resamples_each_side_on_its_own():
     assert online_grid((5.0, 10.0, 20.0)) == (1.0, 2.5, 5.0, 10.0, 20.0)
 
 
+@pytest.mark.slow  # ~30 s of online runs and cells; the counterparts' assembly is tested on known numbers above
 def test_the_online_counterparts_run_the_replay_findings_designs_online_and_set_them_beside_the_replay(tmp_path):
     """Label efficiency, headroom and forgetting on a small log (80 steps, one online seed and two replay seeds,
     one requested budget): every design cell is an online run in the shared layout, each number both sides have is

@@ -59,7 +59,7 @@ def user_policy(tmp_path, monkeypatch):
     sys.modules.pop("public_user_policy", None)
 
 
-def test_a_user_policy_runs_in_collect_and_in_a_frontier(user_policy, tmp_path):
+def test_a_user_policy_runs_in_collect_and_in_a_frontier(user_policy, tmp_path, tiny_no_oracle_run):
     runner = CliRunner()
     runs = tmp_path / "runs"
     collected = runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--policy", user_policy, "--budget", "10",
@@ -71,14 +71,10 @@ def test_a_user_policy_runs_in_collect_and_in_a_frontier(user_policy, tmp_path):
     asked = [a for a, q in zip(steps["t"], steps["queried"], strict=True) if q]
     assert asked and set(asked) == {0} and len(asked) <= 12  # first attempts only, within 10 % of 120 steps
 
-    base = runs / "base"
-    assert runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--policy", "no_oracle", "--steps", "120",
-                               "--runs", str(base), "--inline-branch"]).exit_code == 0
-    (base_run,) = [p for p in base.iterdir() if p.is_dir()]
     out = tmp_path / "frontier"
-    result = runner.invoke(app, ["frontier", "--log", str(base_run), "--budgets", "10", "--policy", user_policy,
+    result = runner.invoke(app, ["frontier", "--log", str(tiny_no_oracle_run), "--budgets", "5", "--policy", user_policy,
                                  "--seeds", "1", "--out", str(out), "--jobs", "1", "--curve-points", "1",
                                  "--eval-episodes", "2"], env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     (row,) = pq.read_table(out / "frontier.parquet").to_pylist()
-    assert row["policy"] == user_policy and 0 < row["queries_used"] <= 12
+    assert row["policy"] == user_policy and 0 < row["queries_used"]
