@@ -26,9 +26,10 @@ def outcomes(folder: Path) -> pa.Table:
         config = run.manifest.config
         evals = sorted(run.read("evals").to_pylist(), key=lambda e: e["step"])
         success = [float(e["success_rate"]) for e in evals]
+        wall = max(run.read("steps").column("wall_time").to_pylist())
         rows.append({"policy": run.manifest.policy, "budget_pct": float(config["query"]["budget_pct"]),
                      "seed": int(run.manifest.seed), "cubes": manifest.parents[2].name, "evals": success,
-                     "final_success": success[-1],
+                     "final_success": success[-1], "wall_seconds": float(wall),
                      **{f"last{k}_success": sum(success[-k:]) / k for k in (2, 3, 4)}})
     return pa.Table.from_pylist(rows)
 
