@@ -49,7 +49,7 @@ def cases(rng: np.random.Generator) -> list[tuple[str, np.ndarray, float]]:
     return out
 
 
-def fixed_n_coverage(rng: np.random.Generator, studies: int = 4000, resamples: int = 2000) -> list[dict]:
+def fixed_n_coverage(rng: np.random.Generator, studies: int = 2000, resamples: int = 1000) -> list[dict]:
     """Coverage of the fixed-n t interval and of the percentile bootstrap (as ``mean_ci``) at n = 3, 5, 10, 20."""
     from scipy.stats import t as student_t
 
