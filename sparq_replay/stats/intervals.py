@@ -36,9 +36,10 @@ def _too_few(x: np.ndarray) -> tuple[float, float, float]:
 def t_interval(values: Sequence[float], confidence: float = 0.95) -> tuple[float, float, float]:
     """Mean and Student's t interval over the values (fixed n: the seeds were chosen before looking).
 
-    Its coverage is measured in ``tests/test_group_sequential.py`` at n = 3..20 on normal, skewed-Beta and
-    resampled real paired differences (at least 0.945 within Monte Carlo error; the percentile bootstrap's is
-    lower, ``docs/statistics.md``). One value gives (v, NaN, NaN); NaN values are left out.
+    Its coverage is measured in ``tests/test_group_sequential.py`` at n = 3..20 on normal and skewed-Beta paired
+    differences (at least 0.945 within Monte Carlo error, where the percentile bootstrap covers 0.73 at n = 3 and
+    0.91 at n = 10; on 5-seed real pairs resampled both under-cover, ``docs/statistics.md``). One value gives
+    (v, NaN, NaN); NaN values are left out.
     """
     x = _finite(values)
     if len(x) < 2:
