@@ -20,7 +20,7 @@ from scipy.stats import t as student_t
 
 from sparq_replay.online.frontier import OnlinePlan
 from sparq_replay.replay.frontier import BUDGET_FREE
-from sparq_replay.stats.group_sequential import decided
+from sparq_replay.stats.group_sequential import decided, running_mean_sd
 from sparq_replay.stats.intervals import BASELINE, MARGIN
 
 #: Simulated studies per forecast (the expected runs' Monte Carlo error is well under 1 %).
@@ -51,11 +51,8 @@ class Forecast:
 def _stops(plan: OnlinePlan, draw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per simulated study: the seeds at which the design stops and whether it decided."""
     looks = np.asarray(plan.planned_looks())
-    draw = draw[:, : looks[-1]]
-    n = np.arange(1, looks[-1] + 1)
-    csum, csq = np.cumsum(draw, axis=1), np.cumsum(draw * draw, axis=1)
-    mean = (csum / n)[:, looks - 1]
-    sd = np.sqrt(np.maximum((csq - n * (csum / n) ** 2) / np.maximum(n - 1, 1), 0))[:, looks - 1]
+    mean, sd = running_mean_sd(draw[:, : looks[-1]])
+    mean, sd = mean[:, looks - 1], sd[:, looks - 1]
     if plan.design == "group":
         crit = plan.group_design().critical
     elif plan.design == "fixed":
@@ -101,9 +98,7 @@ def seeds_to_decide(mean: float, sd: float, probabilities: Sequence[float] = (0.
     rng = np.random.default_rng(seed)
     draw = rng.normal(mean, max(sd, 1e-9), (STUDIES, MOST_SEEDS))
     n = np.arange(1, MOST_SEEDS + 1)
-    csum, csq = np.cumsum(draw, axis=1), np.cumsum(draw * draw, axis=1)
-    m = csum / n
-    s = np.sqrt(np.maximum((csq - n * m**2) / np.maximum(n - 1, 1), 0))
+    m, s = running_mean_sd(draw)
     half = np.full_like(m, np.inf)  # one seed: no interval
     half[:, 1:] = student_t.isf(0.025, n[1:] - 1) * s[:, 1:] / np.sqrt(n[1:])
     share = decided(m - half, m + half, MARGIN).mean(axis=0)

@@ -150,12 +150,8 @@ def _max_ratio(looks: Sequence[int], crit: np.ndarray, studies: int, seed: int, 
     idx = np.asarray(looks) - 1
     out = []
     for start in range(0, studies, chunk):
-        x = rng.standard_normal((min(chunk, studies - start), looks[-1]))
-        n = np.arange(1, looks[-1] + 1)
-        csum, csq = np.cumsum(x, axis=1), np.cumsum(x * x, axis=1)
-        mean = csum / n
-        var = (csq - n * mean**2) / np.maximum(n - 1, 1)
-        tstat = mean[:, idx] / np.sqrt(var[:, idx] / n[idx])
+        mean, sd = running_mean_sd(rng.standard_normal((min(chunk, studies - start), looks[-1])))
+        tstat = mean[:, idx] / (sd[:, idx] / np.sqrt(idx + 1))
         out.append(np.max(np.abs(tstat) / crit, axis=1))
     return np.concatenate(out)
 
@@ -233,16 +229,22 @@ class Operating:
     studies: int
 
 
+def running_mean_sd(draw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised over studies [studies, n]: the mean and sample sd after each of the first n values (sd 0 for
+    one value)."""
+    n = np.arange(1, draw.shape[1] + 1)
+    csum, csq = np.cumsum(draw, axis=1), np.cumsum(draw * draw, axis=1)
+    mean = csum / n
+    return mean, np.sqrt(np.maximum((csq - n * mean**2) / np.maximum(n - 1, 1), 0))
+
+
 def simulate(design: GroupDesign, draw: np.ndarray, margin: float, true_mean: float) -> Operating:
     """The design run on simulated studies ``draw`` [studies, looks[-1]] of paired differences: each stops at
     its first deciding look; coverage counts studies whose intervals hold ``true_mean`` at every look."""
     looks = np.asarray(design.looks)
-    draw = np.asarray(draw, dtype=float)[:, : looks[-1]]
-    n = np.arange(1, looks[-1] + 1)
-    csum, csq = np.cumsum(draw, axis=1), np.cumsum(draw * draw, axis=1)
-    mean = (csum / n)[:, looks - 1]
-    var = ((csq - n * (csum / n) ** 2) / np.maximum(n - 1, 1))[:, looks - 1]
-    half = design.critical * np.sqrt(np.maximum(var, 0) / looks)
+    mean, sd = running_mean_sd(np.asarray(draw, dtype=float)[:, : looks[-1]])
+    mean, sd = mean[:, looks - 1], sd[:, looks - 1]
+    half = design.critical * sd / np.sqrt(looks)
     low, high = mean - half, mean + half
     dec = decided(low, high, margin)
     first = np.where(dec.any(axis=1), dec.argmax(axis=1), len(looks) - 1)
