@@ -176,3 +176,17 @@ def test_a_manifest_without_a_field_added_since_is_the_same_config():
     assert not _same_config({**recorded, "from_the_future": 1}, config)
     assert not _same_config({**recorded, "steps": 241}, config)
     assert _same_config({**recorded, "policies": ["no_oracle"], "seeds": [7]}, config)  # which runs, not how
+
+
+def test_a_run_paused_at_a_checkpoint_resumes_to_the_uninterrupted_log(tmp_path, tiny_run):
+    """``stop_at`` (tune's rungs): the run stops at its first checkpoint at or past the step, 'paused', with its
+    evaluations so far on disk; resumed, it ends with the log of a run that never stopped."""
+    config = load_campaign(TINY_TOML)
+    paused = collect_run(tmp_path, config, "random", 0, stop_at=130)
+    assert paused.status == "paused" and 130 <= paused.steps_done < 240
+    evals = open_run(tmp_path / paused.run_id, require_complete=False).read("evals").column("step").to_pylist()
+    assert 120 in evals and max(evals) <= paused.steps_done
+    again = collect_run(tmp_path, config, "random", 0, resume=True, stop_at=10_000)
+    assert again.status == "complete" and again.steps_done == 240
+    assert _steps_without_wall_time(tmp_path / paused.run_id) == _steps_without_wall_time(tiny_run)
+    assert rows_of(open_run(tmp_path / paused.run_id).read("evals")) == rows_of(open_run(tiny_run).read("evals"))

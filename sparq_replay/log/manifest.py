@@ -2,7 +2,8 @@
 
 ``manifest.json`` sits at the top of each run directory and is rewritten atomically at every change.
 Status is ``running`` while a process writes the run, ``interrupted`` after Ctrl-C (a killed process leaves
-``running``: :func:`is_resumable` treats both alike), ``complete`` when the last step is compacted.
+``running``: :func:`is_resumable` treats both alike), ``paused`` when asked to stop at a checkpoint (``tune``'s
+rungs), ``complete`` when the last step is compacted.
 """
 
 from __future__ import annotations
@@ -92,5 +93,5 @@ class Manifest:
             raise ManifestError(f"corrupt manifest {path}: {err}") from err
 
     def is_resumable(self) -> bool:
-        """A run that stopped before its last step (interrupted, or killed while running)."""
-        return self.status in ("running", "interrupted")
+        """A run that stopped before its last step (interrupted, paused, or killed while running)."""
+        return self.status in ("running", "interrupted", "paused")

@@ -68,12 +68,19 @@ def run_id_for(campaign: str, policy: str, seed: int) -> str:
     return safe_name(f"{campaign}-{policy}-s{seed}")
 
 
+class RunPaused(Exception):
+    """Raised inside a run that reached its ``stop_at`` step at a checkpoint: it stops there, resumable."""
+
+
 class OnlineSession:
     """One online run: implements SB3's step hook, writes the log, evaluates and checkpoints."""
 
     def __init__(self, run_dir: Path, config: CampaignConfig, policy: str, seed: int,
-                 on_progress: Callable[[RunProgress], None] | None = None, branch_worker: bool = False) -> None:
+                 on_progress: Callable[[RunProgress], None] | None = None, branch_worker: bool = False,
+                 stop_at: int | None = None) -> None:
         self.run_dir, self.config, self.policy_name, self.seed = Path(run_dir), config, policy, seed
+        self.stop_at = stop_at
+        """Stop (status 'paused') at the first checkpoint at or past this step; None: run to the end."""
         self.branch_worker = branch_worker and config.log.dense
         # Started first, so that its start (about 1.5 s: a process, torch, a simulator) overlaps this one's setup
         # rather than holding up the first steps (measured: a 1.5 s wait at step 0 when it started in ``run``).
@@ -158,7 +165,7 @@ class OnlineSession:
                 self.writer.flush(self.chunk_first)
             except OSError:  # e.g. the disk is full: these rows are past the checkpoint and will be made again
                 pass
-            self.manifest.status = "interrupted"
+            self.manifest.status = "paused" if isinstance(err, RunPaused) else "interrupted"
             raise
         finally:
             self.manifest.steps_done = self.writer.rows_written["steps"]
@@ -180,6 +187,8 @@ class OnlineSession:
             self._resolve(0)
             self._flush_and_checkpoint(steps_done)
             self._checkpoint_due = False
+            if self.stop_at is not None and steps_done >= self.stop_at:
+                raise RunPaused(f"paused at step {steps_done}")
 
     def choose(self, obs: np.ndarray, proposal: np.ndarray, from_policy: bool) -> np.ndarray:
         step = self.model.num_timesteps
@@ -320,20 +329,26 @@ def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[
 
 def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool = False,
                 force: bool = False, on_progress: Callable[[RunProgress], None] | None = None,
-                threads: int = 1, branch_worker: bool = False) -> Manifest:
+                threads: int = 1, branch_worker: bool = False, stop_at: int | None = None) -> Manifest:
     """Collect one run (policy, seed) under ``out`` with ``threads`` torch threads; the library entry point behind
     ``sparq-replay collect``. With ``branch_worker`` a dense log's counterfactual branch is simulated by a second
     process, off the critical path (the same log, bit for bit; worth it with a core to spare). One writer per run:
-    a second process on the same run is refused (:class:`~sparq_replay.log.lock.FolderLockedError`)."""
+    a second process on the same run is refused (:class:`~sparq_replay.log.lock.FolderLockedError`). With
+    ``stop_at`` the run stops at its first checkpoint at or past that step, status 'paused' (its evaluations so far
+    are on disk; ``resume`` continues it exactly as if it had not stopped)."""
     require_online(policy)
     run_id = run_id_for(config.name, policy, seed)
     with locked(run_lock(out, run_id), f"run {Path(out) / run_id}"):
-        return _collect_locked(out, run_id, config, policy, seed, resume, force, on_progress, threads, branch_worker)
+        try:
+            return _collect_locked(out, run_id, config, policy, seed, resume, force, on_progress, threads,
+                                   branch_worker, stop_at)
+        except RunPaused:
+            return Manifest.load(Path(out) / run_id)
 
 
 def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str, seed: int, resume: bool,
                     force: bool, on_progress: Callable[[RunProgress], None] | None, threads: int,
-                    branch_worker: bool) -> Manifest:
+                    branch_worker: bool, stop_at: int | None = None) -> Manifest:
     run_dir, mode = prepare_run_dir(out, run_id, resume, force)
     if mode != "new":
         old = Manifest.load(run_dir)
@@ -347,7 +362,7 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
             if on_progress:
                 on_progress(RunProgress(old.run_id, old.steps_done, old.steps_target, 0, 0, 0))
             return old
-    session = OnlineSession(run_dir, config, policy, seed, on_progress, branch_worker)
+    session = OnlineSession(run_dir, config, policy, seed, on_progress, branch_worker, stop_at)
     if mode == "resume":
         try:
             session.resume()

@@ -13,6 +13,8 @@ At budget b % (of the run's steps) the hard cap is B = floor(b / 100 * N) and:
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 from typing import Any
 
 from sparq_replay.config import ConfigError, QueryConfig
@@ -35,3 +37,22 @@ def query_config_for(base: QueryConfig, budget_pct: float, sparq_tuning: str = "
     if sparq_tuning == "rate":
         changes["cooldown"] = sparq_cooldown_for(budget_pct)
     return dataclasses.replace(base, **changes)
+
+
+def with_settings(config: QueryConfig, settings: tuple[tuple[str, Any], ...] | dict[str, Any]) -> QueryConfig:
+    """``config`` with some of its fields set (``tune``'s candidates; applied after the budget rule, so a tuned
+    cooldown is the candidate's own). An unknown field is a :class:`ConfigError`."""
+    changes = dict(settings)
+    if not changes:
+        return config
+    known = {f.name for f in dataclasses.fields(QueryConfig)}
+    unknown = sorted(set(changes) - known)
+    if unknown:
+        raise ConfigError(f"not a query setting: {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+    return dataclasses.replace(config, **changes)
+
+
+def query_digest(settings: tuple[tuple[str, Any], ...] | dict[str, Any]) -> str:
+    """A short stable name for a set of query settings (a cell's or a run's folder name carries it)."""
+    text = json.dumps(sorted(dict(settings).items()), default=str)
+    return hashlib.blake2b(text.encode(), digest_size=5).hexdigest()

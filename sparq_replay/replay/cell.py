@@ -35,7 +35,7 @@ from sparq_replay.learners.gated_sac import step_rewards
 from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import budget_queries, build_gate, oracle_executes
 from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
-from sparq_replay.querying.tuning import query_config_for
+from sparq_replay.querying.tuning import query_config_for, query_digest, with_settings
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
 from sparq_replay.sim.env import PickCubeEnv, as_executed
 from sparq_replay.sim.evaluate import EvalResult, Evaluator
@@ -115,18 +115,23 @@ class CellSpec:
     """What an unqueried step executes (:data:`REPLAY_MODES`)."""
     placement: tuple[int, ...] = ()
     """The steps a placement policy (``querying.offline.PLACEMENT``) queries; empty for every other policy."""
+    query: tuple[tuple[str, Any], ...] = ()
+    """Query parameters set over the log's after the budget rule (``tune``'s candidates: e.g. (('patience', 5),));
+    empty: the log's own."""
 
     @property
     def cell_id(self) -> str:
         """Stable folder name of the cell, carrying every setting that changes its result but the log (a results
         folder holds the cells of one log): policy, budget, seed, held-out cubes, evaluations, SPARQ's tuning when
-        not the default, replay mode when not the default, and a placement's digest."""
+        not the default, replay mode when not the default, a placement's digest and a candidate's (``query``)."""
         mode = "" if self.replay == "logged" else f"-{self.replay}"
         tuning = "" if self.sparq_tuning == "rate" else f"-t{self.sparq_tuning}"
         mask = ""
         if self.placement:
             digest = hashlib.blake2b(np.asarray(self.placement, dtype=np.int64).tobytes(), digest_size=6).hexdigest()
             mask = f"-m{digest}"
+        if self.query:
+            mask += f"-q{query_digest(self.query)}"
         evals = f"-e{self.eval_episodes}x{self.curve_points}"
         return safe_name(f"{self.policy}-b{self.budget_pct:g}-s{self.seed}{evals}{tuning}{mode}{mask}")
 
@@ -143,8 +148,9 @@ class CellResult:
 
 
 def cell_query_config(base: QueryConfig, spec: CellSpec) -> QueryConfig:
-    """The log's query parameters with the cell's budget, by the one rule online runs share."""
-    return query_config_for(base, spec.budget_pct, spec.sparq_tuning)
+    """The log's query parameters with the cell's budget, by the one rule online runs share, then the cell's own
+    ``query`` settings over them."""
+    return with_settings(query_config_for(base, spec.budget_pct, spec.sparq_tuning), spec.query)
 
 
 @cache
