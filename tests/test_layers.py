@@ -23,13 +23,13 @@ FLOORS: dict[str, int] = {
     "replay": 3,
     "online": 4, "db": 4,
     "report": 5,
-    "validate": 6, "explain": 6, "label": 6,
+    "validate": 6, "explain": 6, "label": 6, "tune": 6,
     "sparq_replay": 7,  # the public surface (``__init__``): it re-exports from below, lazily
     "cli": 8, "__main__": 9,
 }
 #: The wings: every sub-package of the package. A new folder needs a floor here and a line in docs/architecture.md.
 WINGS = {"stats", "log", "querying", "sim", "cluster", "learners", "replay", "online", "report", "validate",
-         "explain", "label", "cli"}
+         "explain", "label", "tune", "cli"}
 #: Loose modules at the top of the package, each with a reason to stand alone.
 LOOSE = {"config", "faults", "db", "__init__", "__main__"}
 

@@ -54,7 +54,8 @@ class TaskPool(Protocol):
 
 class LocalPool:
     """Tasks on this machine: in this process when ``jobs`` is 1 (or there is one task), else in ``jobs`` spawned
-    worker processes."""
+    worker processes, kept from one ``map`` to the next (a study's rounds would otherwise spawn, and import torch
+    and pybullet in, fresh workers each time: about 10 s a round measured here) until :meth:`close`."""
 
     remote = False
     cpus_per_task = 1
@@ -63,6 +64,7 @@ class LocalPool:
         if jobs < 1:
             raise ValueError(f"jobs must be >= 1, got {jobs}")
         self.slots = jobs
+        self._executor: ProcessPoolExecutor | None = None
 
     def map(self, fn: Callable[..., R], tasks: Sequence[tuple[Any, ...]], on_done: Callable[[int, R], None],
             on_idle: Callable[[], None] | None = None) -> None:
@@ -70,14 +72,25 @@ class LocalPool:
             for i, args in enumerate(tasks):
                 on_done(i, fn(*args))
             return
-        with ProcessPoolExecutor(max_workers=self.slots, mp_context=mp.get_context("spawn")) as pool:
-            pending = {pool.submit(fn, *args): i for i, args in enumerate(tasks)}
+        if self._executor is None:
+            self._executor = ProcessPoolExecutor(max_workers=self.slots, mp_context=mp.get_context("spawn"))
+        try:
+            pending = {self._executor.submit(fn, *args): i for i, args in enumerate(tasks)}
             while pending:
                 done, _ = wait(pending, timeout=POLL if on_idle else None, return_when=FIRST_COMPLETED)
                 if on_idle:
                     on_idle()
                 for future in done:
                     on_done(pending.pop(future), future.result())
+        except BaseException:
+            self.close()  # a failed or interrupted map leaves no workers (and no broken pool) behind
+            raise
+
+    def close(self) -> None:
+        """Stop the worker processes (a later ``map`` starts new ones)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+            self._executor = None
 
     def share(self, path: Path, load: Callable[[Path], Any]) -> Any:
         return str(path)  # each worker process loads (and caches) it itself: no copy through a pipe

@@ -190,7 +190,11 @@ def connect(address: str, cpus_per_task: int = 1, timeout: float = CONNECT_TIMEO
 def pool_for(jobs: int, ray: str | None = None, cpus_per_task: int = 1) -> Iterator[TaskPool]:
     """The pool of the command line: ``jobs`` local processes (0: one per core), or the Ray cluster ``ray``."""
     if ray is None:
-        yield LocalPool(jobs or os.cpu_count() or 1)
+        pool = LocalPool(jobs or os.cpu_count() or 1)
+        try:
+            yield pool
+        finally:
+            pool.close()
         return
     with connect(ray, cpus_per_task) as pool:
         yield pool

@@ -55,23 +55,26 @@ class OnlineRun:
         return self.folder / run_id_for(self.config.name, self.policy, self.seed)
 
 
-def finished(run: OnlineRun) -> bool:
-    """Whether the run's folder holds a complete run."""
+def finished(run: OnlineRun, stop_at: int | None = None) -> bool:
+    """Whether the run's folder holds a complete run (with ``stop_at``: or one paused at or past that step)."""
     try:
-        return Manifest.load(run.run_dir).status == "complete"
+        m = Manifest.load(run.run_dir)
     except ValueError:
         return False
+    return m.status == "complete" or (stop_at is not None and m.status == "paused" and m.steps_done >= stop_at)
 
 
-def _collect(run: OnlineRun, threads: int) -> Manifest:
-    return collect_run(run.folder, run.config, run.policy, run.seed, resume=True, threads=threads)
+def _collect(run: OnlineRun, threads: int, stop_at: int | None = None) -> Manifest:
+    return collect_run(run.folder, run.config, run.policy, run.seed, resume=True, threads=threads, stop_at=stop_at)
 
 
 def run_online(runs: Sequence[OnlineRun], pool: TaskPool,
-               on_progress: Callable[[int, int, OnlineRun | None], None] | None = None) -> None:
-    """Collect every unfinished run (an interrupted one is continued from its checkpoint). On a pool of other
-    machines the runs' folders must be ones every node sees."""
-    todo = [r for r in runs if not finished(r)]
+               on_progress: Callable[[int, int, OnlineRun | None], None] | None = None,
+               stop_at: int | None = None) -> None:
+    """Collect every unfinished run (an interrupted one is continued from its checkpoint); with ``stop_at`` each
+    only to its first checkpoint at or past that step (``collect_run``'s pause). On a pool of other machines the
+    runs' folders must be ones every node sees."""
+    todo = [r for r in runs if not finished(r, stop_at)]
     done = len(runs) - len(todo)
     if on_progress:
         on_progress(done, len(runs), None)
@@ -85,7 +88,7 @@ def run_online(runs: Sequence[OnlineRun], pool: TaskPool,
         if on_progress:
             on_progress(done, len(runs), todo[i])
 
-    pool.map(_collect, [(run, pool.cpus_per_task) for run in todo], report)
+    pool.map(_collect, [(run, pool.cpus_per_task, stop_at) for run in todo], report)
 
 
 def online_evals(runs: Sequence[OnlineRun]) -> list[dict[str, Any]]:

@@ -12,45 +12,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.stats import spearmanr
+
+from sparq_replay.stats.correlation import Correlation, rank_correlation
+
+__all__ = ["BAND", "Correlation", "rank_correlation", "trust_points"]
 
 BAND = 0.05
 """A replay error within +-BAND counts as close (the error map's line between trusted and not)."""
-
-
-@dataclass(frozen=True)
-class Correlation:
-    """Spearman's rho with its 95 % bootstrap interval over ``points``."""
-
-    rho: float
-    low: float
-    high: float
-    points: int
-
-
-def rank_correlation(x: Sequence[float], y: Sequence[float], resamples: int = 10_000, seed: int = 0) -> Correlation:
-    """Spearman's rho between ``x`` and ``y`` (pairs with a NaN left out) and a percentile-bootstrap 95 % interval
-    from resampling the pairs; NaN where fewer than 3 pairs or no spread."""
-    pairs = [(a, b) for a, b in zip(x, y, strict=True) if not (math.isnan(a) or math.isnan(b))]
-    nan = float("nan")
-    if len(pairs) < 3:
-        return Correlation(nan, nan, nan, len(pairs))
-    xs, ys = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
-    if np.ptp(xs) == 0 or np.ptp(ys) == 0:
-        return Correlation(nan, nan, nan, len(pairs))
-    rho = float(spearmanr(xs, ys).statistic)
-    rng = np.random.default_rng(seed)
-    boot = []
-    for _ in range(resamples):
-        i = rng.integers(0, len(pairs), len(pairs))
-        if np.ptp(xs[i]) > 0 and np.ptp(ys[i]) > 0:
-            boot.append(spearmanr(xs[i], ys[i]).statistic)
-    low, high = np.percentile(boot, [2.5, 97.5]) if boot else (nan, nan)
-    return Correlation(rho, float(low), float(high), len(pairs))
 
 
 def trust_points(comparison: Sequence[dict[str, Any]], cells: Sequence[dict[str, Any]], label: dict[str, Any],

@@ -1,0 +1,115 @@
+"""What a tuning study asks: one policy at one budget on one log, a space, how many candidates, how they are
+scored (replay cells, then online runs for the few), and how it prunes."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sparq_replay.config import CampaignConfig
+from sparq_replay.querying.registry import require_online, resolve
+from sparq_replay.querying.tuning import SPARQ_TUNINGS
+from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, validate_budgets
+from sparq_replay.replay.stream import ReplayLog, resolve_log
+from sparq_replay.stats.intervals import BASELINE
+from sparq_replay.tune.space import Param, parse_space
+
+SAMPLERS = ("qmc", "tpe", "random")
+SCREENS = ("replay", "none")
+PRUNERS = ("halving", "none")
+OUTCOMES = ("final", "last2", "last3", "last4")
+#: What a resumed study must share with the one in its folder (the rest may change: more candidates, another k).
+COMPARED = ("log_run_id", "policy", "budget_pct", "space", "sampler", "seed", "replay_seeds", "eval_episodes",
+            "sparq_tuning", "online_seeds", "outcome", "rungs", "pruner", "reduction")
+
+
+class TuneError(ValueError):
+    """A tuning study that cannot be run as asked."""
+
+
+@dataclass(frozen=True)
+class TunePlan:
+    """What ``sparq-replay tune`` asks."""
+
+    log: str
+    log_run_id: str
+    policy: str
+    budget_pct: float
+    space: str
+    candidates: int = 32
+    replay_seeds: int = 10
+    online_top: int = 4
+    """Candidates confirmed online, best replay scores first (with ``screen='none'``: the first ones asked);
+    0: every candidate."""
+    online_seeds: int = 6
+    sampler: str = "qmc"
+    seed: int = 0
+    screen: str = "replay"
+    eval_episodes: int = 50
+    sparq_tuning: str = "rate"
+    outcome: str = "final"
+    """What an online candidate is scored on: its last held-out evaluation, or the mean of its last k."""
+    rungs: tuple[float, ...] = (1 / 3, 2 / 3)
+    """Where online runs pause for the pruner, as fractions of the log's steps (a run pauses at its first
+    checkpoint past each)."""
+    pruner: str = "halving"
+    reduction: int = 2
+    """Successive halving's reduction factor: at each rung the best 1/reduction of the candidates go on."""
+    check_pruned: int = 1
+    """Pruned candidates (the best at their rung first) run to the end anyway, to measure whether the pruner
+    dropped a winner."""
+    log_seed: int = 0
+    """The log's own seed: replay cells take seeds from it on (as the replay frontier's), online runs from the
+    next one on (as the online frontier's), so that both reuse those frontiers' cells and runs."""
+
+    def check(self, base: CampaignConfig) -> tuple[Param, ...]:
+        """The plan checked (one-line :class:`TuneError`), and its parsed space."""
+        require_online(self.policy)
+        resolve(self.policy)
+        if self.policy in BUDGET_FREE or self.policy == BASELINE:
+            raise TuneError(f"--policy {self.policy}: tune a policy that decides when to ask ({BASELINE} is the "
+                            "baseline every candidate is judged against)")
+        validate_budgets((self.budget_pct,))
+        for name, value, low in (("--candidates", self.candidates, 1), ("--replay-seeds", self.replay_seeds, 2),
+                                 ("--online-top", self.online_top, 0), ("--online-seeds", self.online_seeds, 2),
+                                 ("--eval-episodes", self.eval_episodes, 1), ("--reduction", self.reduction, 2),
+                                 ("--check-pruned", self.check_pruned, 0)):
+            if value < low:
+                raise TuneError(f"{name} must be >= {low}, got {value}")
+        for name, value, allowed in (("--sampler", self.sampler, SAMPLERS), ("--screen", self.screen, SCREENS),
+                                     ("--pruner", self.pruner, PRUNERS), ("--outcome", self.outcome, OUTCOMES),
+                                     ("--sparq-tuning", self.sparq_tuning, SPARQ_TUNINGS)):
+            if value not in allowed:
+                raise TuneError(f"{name} must be one of {', '.join(allowed)}, got {value!r}")
+        if any(not 0 < r < 1 for r in self.rungs) or list(self.rungs) != sorted(set(self.rungs)):
+            raise TuneError(f"--rungs must be increasing fractions of the run in (0, 1), got {self.rungs}")
+        return parse_space(self.space, base)
+
+    @property
+    def confirmed(self) -> int:
+        """How many candidates go online."""
+        return self.candidates if self.online_top == 0 else min(self.online_top, self.candidates)
+
+    def replay_seed_list(self) -> tuple[int, ...]:
+        return tuple(self.log_seed + k for k in range(self.replay_seeds))
+
+    def online_seed_list(self) -> tuple[int, ...]:
+        return tuple(self.log_seed + 1 + k for k in range(self.online_seeds))
+
+    def settings(self) -> dict[str, Any]:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+
+def plan_tune(log: Path | None, runs_root: Path, policy: str, budget: float, space: str,
+              **settings: Any) -> tuple[TunePlan, ReplayLog, tuple[Param, ...]]:
+    """What ``sparq-replay tune`` asks, checked before anything runs: the plan, its log and its space."""
+    log_dir, replay_log = resolve_log(log, runs_root)
+    m = replay_log.run.manifest
+    plan = TunePlan(str(Path(log_dir).resolve()), m.run_id, policy, budget, space, log_seed=m.seed, **settings)
+    return plan, replay_log, plan.check(replay_log.config)
+
+
+def default_folder(run_id: str, policy: str, budget: float, root: Path = RESULTS_ROOT) -> Path:
+    return Path(root) / f"tune-{run_id}-{policy}-b{budget:g}"

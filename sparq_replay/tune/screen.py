@@ -1,0 +1,92 @@
+"""The replay's screen: each candidate scored by replay cells of the log (batched, several seeds), beside random
+and the policy's own settings (the paper's) at the same budget and seeds.
+
+A cell is the replay frontier's (``replay.cell``) with the candidate's settings in ``CellSpec.query``; the
+reference cells (random, the policy's own settings) have none, so their ids are the replay frontier's. Each
+finished cell is one small Parquet file under ``replay/`` (written whole, then renamed into place), so a killed
+study loses at most the walks in flight. **A replay score is an estimate of a replay**, not an online result.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from sparq_replay.replay.cell import CellResult, CellSpec
+from sparq_replay.replay.runner import CellRunner
+from sparq_replay.stats.intervals import BASELINE, t_interval
+from sparq_replay.tune.plan import TunePlan
+
+#: The settings of the reference that stands for the policy as the log's config (the paper's) sets it.
+PAPER: tuple[tuple[str, Any], ...] = ()
+
+
+def cells_of(plan: TunePlan, policy: str, settings: tuple[tuple[str, Any], ...]) -> list[CellSpec]:
+    """A candidate's (or a reference's) replay cells: one per replay seed."""
+    return [CellSpec(policy, plan.budget_pct, s, plan.log, eval_episodes=plan.eval_episodes,
+                     sparq_tuning=plan.sparq_tuning, query=settings) for s in plan.replay_seed_list()]
+
+
+def reference_cells(plan: TunePlan) -> list[CellSpec]:
+    """Random's cells and the policy's own (paper) settings' cells."""
+    return cells_of(plan, BASELINE, ()) + cells_of(plan, plan.policy, PAPER)
+
+
+class CellCache:
+    """Finished replay cells of a study, one Parquet file a cell under ``folder/replay``."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder) / "replay"
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def _path(self, spec: CellSpec) -> Path:
+        return self.folder / f"{spec.cell_id}.parquet"
+
+    def finished(self, spec: CellSpec) -> bool:
+        return self._path(spec).exists()
+
+    def save(self, spec: CellSpec, result: CellResult) -> None:
+        path = self._path(spec)
+        tmp = path.with_suffix(".tmp")
+        pq.write_table(pa.Table.from_pylist([{**result.row, "cell_id": spec.cell_id}]), tmp)
+        os.replace(tmp, path)
+
+    def row(self, spec: CellSpec) -> dict[str, Any]:
+        return pq.read_table(self._path(spec)).to_pylist()[0]
+
+
+def run_cells(cache: CellCache, runner: CellRunner, specs: Sequence[CellSpec],
+              on_progress: Callable[[int, int], None] | None = None) -> None:
+    """Run every unfinished cell of ``specs`` (each once, however often listed), saving each as it finishes."""
+    unique = list(dict.fromkeys(specs))
+    todo = [s for s in unique if not cache.finished(s)]
+    done = len(unique) - len(todo)
+    if on_progress:
+        on_progress(done, len(unique))
+
+    def finished(spec: CellSpec, result: CellResult) -> None:
+        nonlocal done
+        cache.save(spec, result)
+        done += 1
+        if on_progress:
+            on_progress(done, len(unique))
+
+    if todo:
+        runner.run(todo, finished)
+
+
+def replay_score(cache: CellCache, specs: Sequence[CellSpec], plan: TunePlan) -> dict[str, Any]:
+    """A candidate's replay score: mean held-out success over its cells with the t interval over seeds, and its
+    paired difference with random's cells of the same seeds (an estimate of a replay)."""
+    own = {s.seed: cache.row(s)["success_rate"] for s in specs}
+    random = {s.seed: cache.row(s)["success_rate"] for s in cells_of(plan, BASELINE, ())}
+    seeds = sorted(own)
+    mean, low, high = t_interval([own[s] for s in seeds])
+    diff, dlow, dhigh = t_interval([own[s] - random[s] for s in seeds])
+    return {"replay": mean, "replay_low": low, "replay_high": high, "replay_diff": diff, "replay_diff_low": dlow,
+            "replay_diff_high": dhigh, "replay_seeds": len(seeds)}

@@ -1,0 +1,212 @@
+"""A tuning study end to end: candidates from Optuna, the replay's screen, online confirmation, the tables.
+
+Layout of a study's folder::
+
+    tune.json             what was asked (a resumed study must ask the same; more candidates or another
+                          --online-top may change)
+    study.journal         Optuna's own storage (its journal file): the 'replay' study (a trial a candidate, its
+                          value the replay score) and the 'online' study (a trial a confirmed candidate, its
+                          intermediate values at the rungs, pruned or complete with its online score)
+    replay/<cell>.parquet every finished replay cell
+    online/<arm>/b<budget>/<run>/  the online runs (resumable ``collect`` runs; random and the paper's
+                          settings under 'log', the online frontier's layout, so ``--reuse`` links its runs in)
+    candidates.parquet    one row a candidate: its settings, replay score, online score, verdicts
+    online-runs.parquet   one row an online run: arm, seed, steps done, outcome, pruned
+    tune-summary.json     the measurement: rank correlation, regret, costs
+    tune.html/.png/.svg   the report (written by the command)
+
+Everything is written as it finishes; a killed study run again with the same command continues where it stopped
+(a trial Optuna holds as running is scored again from the cells and runs on disk). One writer a folder.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import optuna
+
+from sparq_replay.cluster.pool import TaskPool
+from sparq_replay.log import lock
+from sparq_replay.log.reader import open_run
+from sparq_replay.log.record import claim
+from sparq_replay.online.runs import link_complete_runs, run_online
+from sparq_replay.replay.runner import PoolRunner
+from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.tune.confirm import Arm, arm_value, halve, references, rung_steps, runs_of
+from sparq_replay.tune.plan import COMPARED, TunePlan
+from sparq_replay.tune.screen import CellCache, cells_of, reference_cells, replay_score, run_cells
+from sparq_replay.tune.space import Param, distributions, settings_of
+
+RECORD = "tune.json"
+JOURNAL = "study.journal"
+Progress = Callable[[str, int, int], None]
+
+
+def _quiet_optuna() -> None:
+    optuna.logging.set_verbosity(logging.WARNING)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    warnings.filterwarnings("ignore", message=".*QMCSampler.*")
+
+
+def sampler_of(plan: TunePlan) -> optuna.samplers.BaseSampler:
+    """The seeded sampler: scrambled Sobol points (quasi-random, the default: every candidate known before any
+    is scored, spread evenly), TPE (adaptive, asks in batches) or plain random."""
+    if plan.sampler == "qmc":
+        return optuna.samplers.QMCSampler(qmc_type="sobol", scramble=True, seed=plan.seed)
+    if plan.sampler == "tpe":
+        return optuna.samplers.TPESampler(seed=plan.seed, n_startup_trials=8)
+    return optuna.samplers.RandomSampler(seed=plan.seed)
+
+
+def storage_of(folder: Path) -> optuna.storages.BaseStorage:
+    from optuna.storages.journal import JournalFileBackend
+
+    return optuna.storages.JournalStorage(JournalFileBackend(str(Path(folder) / JOURNAL)))
+
+
+@dataclass
+class Candidate:
+    """A candidate as the study knows it."""
+
+    number: int
+    params: dict[str, Any]
+    replay: dict[str, Any]
+
+    @property
+    def settings(self) -> tuple[tuple[str, Any], ...]:
+        return settings_of(self.params)
+
+
+def _batch(plan: TunePlan) -> int:
+    return 8 if plan.sampler == "tpe" else plan.candidates
+
+
+def propose_and_screen(plan: TunePlan, study: optuna.Study, space: tuple[Param, ...], cache: CellCache,
+                       runner: PoolRunner | None, on_progress: Progress | None) -> list[Candidate]:
+    """Ask Optuna for the candidates (a batch at a time), score each by replay cells (``runner``; None: no screen,
+    the candidates are only asked) and tell the study; a trial left running by a killed study is scored again."""
+    dists = distributions(space)
+    wanted = plan.candidates if runner else plan.confirmed  # without a screen only the confirmed are asked
+    while True:
+        trials = study.get_trials(deepcopy=False)
+        running = [optuna.trial.Trial(study, t._trial_id) for t in trials if t.state.name == "RUNNING"]
+        left = wanted - len(trials)
+        if runner is None:
+            for _ in range(max(0, left)):
+                study.ask(dists).set_user_attr("candidate", len(study.get_trials(deepcopy=False)) - 1)
+            break
+        if not running and left <= 0:
+            break
+        batch = running or [study.ask(dists) for _ in range(min(_batch(plan), left))]
+        specs = reference_cells(plan) + [c for t in batch for c in cells_of(plan, plan.policy, settings_of(t.params))]
+        run_cells(cache, runner, specs, (lambda d, n: on_progress("replay cells", d, n)) if on_progress else None)
+        for t in batch:
+            study.tell(t, replay_score(cache, cells_of(plan, plan.policy, settings_of(t.params)), plan)["replay"])
+    out = []
+    for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)[:wanted]:
+        score = replay_score(cache, cells_of(plan, plan.policy, settings_of(t.params)), plan) if runner else {}
+        out.append(Candidate(t.number, dict(t.params), score))
+    return out
+
+
+def choose(plan: TunePlan, candidates: list[Candidate]) -> list[Candidate]:
+    """The candidates confirmed online: the best replay scores (ties: the earlier candidate), or without a screen
+    the first ones asked."""
+    if plan.screen == "none":
+        return candidates[: plan.confirmed]
+    ranked = sorted(candidates, key=lambda c: (-c.replay["replay"], c.number))
+    return ranked[: plan.confirmed]
+
+
+def _online_trials(study: optuna.Study, chosen: list[Candidate]) -> dict[int, optuna.trial.FrozenTrial]:
+    """The online study's trial of each chosen candidate (user attribute 'candidate'), created where missing."""
+    have = {t.user_attrs.get("candidate"): t for t in study.get_trials(deepcopy=False)}
+    for c in chosen:
+        if c.number not in have:
+            study.enqueue_trial(c.params, user_attrs={"candidate": c.number})
+            study.ask()
+    return {t.user_attrs["candidate"]: t for t in study.get_trials(deepcopy=False)
+            if t.user_attrs.get("candidate") in {c.number for c in chosen}}
+
+
+def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: optuna.Study, chosen: list[Candidate],
+                   pool: TaskPool, on_progress: Progress | None) -> dict[str, Any]:
+    """Online runs of the chosen candidates and the references, rung by rung; at each rung but the last the
+    synchronous halving (``confirm.halve``) prunes; returns what each arm reached."""
+    trials = _online_trials(study, chosen)
+    arms = {c.number: Arm(c.number, plan.policy, c.settings) for c in chosen}
+    alive = {n for n in arms if trials[n].state.name != "PRUNED"}
+    pruned_at: dict[int, int] = {n: int(max(t.intermediate_values, default=0)) for n, t in trials.items()
+                                 if t.state.name == "PRUNED"}
+    rungs = rung_steps(plan, log.steps)
+    for j, stop in enumerate(rungs):
+        going = [arms[n] for n in sorted(alive)] + references(plan)
+        runs = [r for a in going for r in runs_of(plan, log, folder, a)]
+        label = f"online rung {j + 1}/{len(rungs)}"
+        run_online(runs, pool, (lambda d, n, _r, label=label: on_progress(label, d, n)) if on_progress else None,
+                   stop_at=stop)
+        values = {n: arm_value(runs_of(plan, log, folder, arms[n]), plan.outcome, stop)[0] for n in sorted(alive)}
+        for n, v in values.items():
+            t = optuna.trial.Trial(study, trials[n]._trial_id)
+            if stop is not None and (j + 1) not in trials[n].intermediate_values:
+                t.report(v, j + 1)
+        if stop is None:
+            for n, v in values.items():
+                if trials[n].state.name == "RUNNING":
+                    study.tell(optuna.trial.Trial(study, trials[n]._trial_id), v)
+            break
+        kept = halve(values, plan.reduction) if len(values) > 1 else set(values)
+        for n in sorted(alive - kept):
+            t = optuna.trial.Trial(study, trials[n]._trial_id)
+            t.set_user_attr("steps_at_prune", sum(open_run(r.run_dir).manifest.steps_done
+                                                  for r in runs_of(plan, log, folder, arms[n])))
+            study.tell(t, state=optuna.trial.TrialState.PRUNED)
+            pruned_at[n] = j + 1
+        alive = kept
+    checked = check_pruned(plan, log, folder, arms, pruned_at, pool, on_progress)
+    at_prune = {t.user_attrs["candidate"]: t.user_attrs.get("steps_at_prune", 0)
+                for t in study.get_trials(deepcopy=False) if t.state.name == "PRUNED"}
+    return {"arms": arms, "pruned_at": pruned_at, "checked": checked, "rungs": rungs, "steps_at_prune": at_prune}
+
+
+def check_pruned(plan: TunePlan, log: ReplayLog, folder: Path, arms: dict[int, Arm], pruned_at: dict[int, int],
+                 pool: TaskPool, on_progress: Progress | None) -> list[int]:
+    """Run ``check_pruned`` pruned candidates to the end (the latest pruned, then the best at their rung)."""
+    if not pruned_at or plan.check_pruned == 0:
+        return []
+    value = {n: arm_value(runs_of(plan, log, folder, arms[n]), plan.outcome,
+                          rung_steps(plan, log.steps)[pruned_at[n] - 1])[0] for n in pruned_at}
+    order = sorted(pruned_at, key=lambda n: (-pruned_at[n], -value[n], n))[: plan.check_pruned]
+    runs = [r for n in order for r in runs_of(plan, log, folder, arms[n])]
+    run_online(runs, pool, (lambda d, n, _r: on_progress("pruned, to the end", d, n)) if on_progress else None)
+    return order
+
+
+def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: Path, pool: TaskPool,
+             force: bool = False, reuse: tuple[Path, ...] = (), on_progress: Progress | None = None,
+             learner: str = "batched") -> dict[str, Any]:
+    """Run (or continue) the study in ``folder``; returns what ``tune.measure.write_tables`` reads."""
+    _quiet_optuna()
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    lock.acquire(lock.folder_lock(folder), f"tuning study folder {folder}")
+    claim(folder, RECORD, plan.settings(), COMPARED, force, "a tuning study")
+    for source in reuse:
+        link_complete_runs(Path(source), folder)
+    storage = storage_of(folder)
+    cache = CellCache(folder)
+    screened = plan.screen == "replay"
+    proposer = optuna.create_study(study_name="replay" if screened else "online", storage=storage,
+                                   sampler=sampler_of(plan), direction="maximize", load_if_exists=True)
+    runner = PoolRunner(pool, learner) if screened else None
+    candidates = propose_and_screen(plan, proposer, space, cache, runner, on_progress)
+    online = proposer if not screened else optuna.create_study(study_name="online", storage=storage,
+                                                               direction="maximize", load_if_exists=True)
+    chosen = choose(plan, candidates)
+    reached = confirm_online(plan, log, folder, online, chosen, pool, on_progress)
+    return {"candidates": candidates, "chosen": chosen, **reached}

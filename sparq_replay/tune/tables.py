@@ -1,0 +1,93 @@
+"""The study's tables for the terminal, Markdown, CSV and JSON, and the cost it prints before it starts."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import pyarrow.parquet as pq
+
+from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.report.tables import Block, Tables
+from sparq_replay.stats.intervals import format_interval, format_number
+from sparq_replay.tune.plan import TunePlan
+
+
+def _clean(r: dict[str, Any]) -> dict[str, Any]:
+    return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in r.items()}
+
+
+def _iv(r: dict[str, Any], key: str, signed: bool = False) -> str:
+    low, high = (f"{key}_low", f"{key}_high")
+    mean = r.get(key if key + "_diff" not in r else key + "_diff")
+    return format_interval(mean, r.get(low), r.get(high), 3, signed)
+
+
+def _online_cell(r: dict[str, Any]) -> str:
+    if not r["confirmed"]:
+        return "-"
+    if r.get("pruned_at") and not r.get("online_complete"):
+        return f"pruned at rung {r['pruned_at']}"
+    return format_interval(r.get("online"), r.get("online_low"), r.get("online_high"))
+
+
+def _versus(r: dict[str, Any], name: str) -> str:
+    if r.get(f"{name}_verdict") is None:
+        return "-"
+    return (f"{format_interval(r[f'{name}_diff'], r[f'{name}_low'], r[f'{name}_high'], 3, True)} "
+            f"{r[f'{name}_verdict']}")
+
+
+def tune_tables(found: dict[str, Any]) -> Tables:
+    """One row per candidate (confirmed first, best online first), then the screen's measurement."""
+    rows = found["rows"]
+    order = sorted(rows, key=lambda r: (not r["confirmed"], -(r.get("online") or -1)
+                                        if r.get("online") == r.get("online") else 1, -(r["replay"] or 0)))
+    columns = ("candidate", "settings", "replay (estimate)", "online", "online − random", "online − paper")
+    cells = [[r["label"], r["settings"], format_interval(r["replay"], r["replay_low"], r["replay_high"]),
+              _online_cell(r), _versus(r, "vs_random"), _versus(r, "vs_paper")] for r in order]
+    cost = found["cost"]
+    plan = found["plan"]
+    measured = [f"Spearman rho (replay vs online) over {found['rho_points']} candidates: "
+                + format_interval(found["rho"], found["rho_low"], found["rho_high"], 2, True)]
+    if "regret_top1" in found:
+        measured.append(f"regret of the replay's top-1 pick: {format_number(found['regret_top1'], 3)}; of its "
+                        f"top-{found['regret_k']}: {format_number(found['regret_topk'], 3)} (online success)")
+    halving = found.get("online_only_halving")
+    if halving:
+        measured.append(f"an online-only successive halving over the same candidates picks c{halving['pick']} "
+                        f"({format_number(halving['pick_online'], 3)}) for {halving['steps']:,} online steps "
+                        f"(all to the end: {halving['steps_all_to_the_end']:,})")
+    measured.append(f"cost: {cost['replay_cells']} replay cells ({cost['replay_core_seconds'] / 3600:.2f} core-hours), "
+                    f"{cost['online_runs']} online runs, {cost['online_steps']:,} online steps "
+                    f"({cost['online_core_seconds'] / 3600:.2f} core-hours); the pruner saved "
+                    f"{cost['pruner_saved_steps']:,} of {cost['online_steps_unpruned']:,} steps")
+    for c in found.get("pruned_checked", []):
+        measured.append(f"pruned c{c['candidate']} (rung {c['pruned_at']}) run to the end: "
+                        f"{format_number(c['online'], 3)}, {'would' if c['would_have_won'] else 'would not'} "
+                        "have won")
+    best = found.get("best")
+    note = (f"{plan['policy']} at {plan['budget_pct']:g} %, outcome {plan['outcome']}, {plan['online_seeds']} online "
+            f"seeds a candidate, replay {plan['replay_seeds']} seeds. " + "; ".join(measured) + ".")
+    if best:
+        note += (f" Best online: c{best['candidate']} {best['settings']}, chosen after looking (its verdict is "
+                 "exploratory until new seeds confirm it).")
+    return Tables([Block("tuning study: candidates", columns, cells, [_clean(r) for r in order])], note)
+
+
+def cost_note(plan: TunePlan, log: ReplayLog, folder: Path) -> str:
+    """What the study will run, before it starts: cells, runs, and times measured here where there are any."""
+    cells = (plan.candidates + 2) * plan.replay_seeds if plan.screen == "replay" else 0
+    runs = (plan.confirmed + 2) * plan.online_seeds
+    done = sorted(Path(folder, "replay").glob("*.parquet")) if Path(folder, "replay").exists() else []
+    per_cell = ""
+    if done:
+        seconds = [pq.read_table(p, columns=["wall_time"]).column(0)[0].as_py() for p in done[:50]]
+        per_cell = f", {sum(seconds) / len(seconds):.0f} core-s a cell measured in this folder"
+    online = log.wall_seconds
+    return (f"tune: {cells} replay cells ({plan.candidates} candidates + random and the paper's settings, "
+            f"{plan.replay_seeds} seeds{per_cell}; {len(done)} done), then up to {runs} online runs of "
+            f"{log.steps:,} steps ({plan.confirmed} candidates + 2 references × {plan.online_seeds} seeds; the log's "
+            f"own run took {online:.0f} s, a sparse online run about that or less), fewer where the pruner stops "
+            "a candidate.")

@@ -1,0 +1,179 @@
+"""``tune``: the space parser's bad input, successive halving, and a tiny real study killed with SIGKILL and resumed
+(real replay cells, real online runs, Optuna's real journal storage, the report in a real Chromium)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from sparq_replay.cli import app
+from sparq_replay.config import load_campaign
+from sparq_replay.tune.confirm import halve, simulate_halving
+from sparq_replay.tune.space import SpaceError, parse_space
+
+from .conftest import TINY_TOML, console_script, script_env
+
+runner = CliRunner()
+SPACE = "patience=2:30, worsen_eps=0:0.2, progress=return|dist"
+
+
+def test_the_space_reads_ranges_choices_logs_and_fixed_values():
+    base = load_campaign(TINY_TOML)
+    space = {p.name: p for p in parse_space("patience=2:30, worsen_eps=0:0.2, window=2:50:log, progress=return|dist, "
+                                            "cooldown=3", base)}
+    assert (space["patience"].kind, space["patience"].low, space["patience"].high) == ("int", 2, 30)
+    assert space["worsen_eps"].kind == "float" and space["window"].log
+    assert space["progress"].choices == ("return", "dist") and space["cooldown"].kind == "fixed"
+    assert space["patience"].distribution().step == 1
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("", "--space is empty"),
+    ("patience", "is not name=low:high"),
+    ("budget_pct=1:5", "not a tunable query setting"),
+    ("nonsense=1:2", "not a tunable query setting"),
+    ("patience=30:2", "low must be below high"),
+    ("patience=1.5:3", "is not an integer"),
+    ("worsen_eps=a:b", "is not a number"),
+    ("patience=0:10", "patience must be >= 1"),
+    ("progress=return|nowhere", "progress must be 'return' or 'dist'"),
+    ("progress=1:2", "takes choices"),
+    ("window=0:5:log", "a log range needs low > 0"),
+    ("patience=2:30:lin", "low:high or low:high:log"),
+    ("patience=2:4, patience=5:6", "names patience twice"),
+    ("cooldown=3", "fixes every setting"),
+    ("progress=dist|dist", "listed twice"),
+])
+def test_bad_spaces_are_one_line_and_exit_2(tiny_no_oracle_run, tmp_path, text, message):
+    with pytest.raises(SpaceError, match=message):
+        parse_space(text, load_campaign(TINY_TOML))
+    r = runner.invoke(app, ["tune", "--log", str(tiny_no_oracle_run), "--space", text, "--out", str(tmp_path / "t"),
+                            "--plan"])
+    assert r.exit_code == 2 and message in r.output
+    assert len(r.output.strip().splitlines()) == 1, r.output
+    assert not (tmp_path / "t").exists()  # nothing written for bad input
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--policy", "random"], "tune a policy that decides when to ask"),
+    (["--policy", "nobody"], "unknown query policy"),
+    (["--budget", "120"], "budget"),
+    (["--candidates", "0"], "--candidates must be >= 1"),
+    (["--online-seeds", "1"], "--online-seeds must be >= 2"),
+    (["--sampler", "grid"], "--sampler must be one of"),
+    (["--screen", "maybe"], "--screen must be one of"),
+    (["--rungs", "0.7,0.2"], "--rungs must be increasing"),
+    (["--rungs", "1.5"], "--rungs must be increasing"),
+])
+def test_bad_study_options_are_one_line_and_exit_2(tiny_no_oracle_run, tmp_path, args, message):
+    r = runner.invoke(app, ["tune", "--log", str(tiny_no_oracle_run), "--space", SPACE, "--out", str(tmp_path / "t"),
+                            "--plan", *args])
+    assert r.exit_code == 2 and message in r.output, r.output
+    assert len(r.output.strip().splitlines()) == 1, r.output
+
+
+def test_successive_halving_keeps_the_best_share_and_counts_its_steps():
+    assert halve({0: 0.2, 1: 0.9, 2: 0.5, 3: 0.9}, 2) == {1, 3}
+    assert halve({0: 0.2, 1: 0.9, 2: 0.5}, 2) == {1, 2}  # ceil(3 / 2)
+    assert halve({0: float("nan"), 1: 0.1}, 2) == {1}
+    assert halve({4: 0.3}, 3) == {4}
+    curves = {0: [0.1, 0.2, 0.9], 1: [0.5, 0.6, 0.4], 2: [0.4, 0.7, 0.8], 3: [0.0, 0.0, 0.0]}
+    pick, spent = simulate_halving(curves, 2, [100, 200, 300], runs_per_candidate=2)
+    # rung 1 keeps 1 and 2 (0 and 3 stop at 100 steps), rung 2 keeps 2 (1 stops at 200), 2 runs to 300.
+    assert pick == 2 and spent == 2 * (2 * 100 + 1 * 200 + 1 * 300)
+
+
+@pytest.fixture(scope="module")
+def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A no_oracle log of 120 steps (evaluated every 60, checkpointed every 30): a study's online runs pause at
+    the rung (60 steps) with an evaluation behind them, in half the tiny campaign's time."""
+    import dataclasses
+
+    from sparq_replay.online.collect import collect_run
+
+    from .conftest import tiny_config
+
+    base = tiny_config()
+    config = dataclasses.replace(base, name="short", steps=120, policies=("no_oracle",),
+                                 eval=dataclasses.replace(base.eval, every=60, episodes=2),
+                                 log=dataclasses.replace(base.log, chunk_steps=30),
+                                 learner=dataclasses.replace(base.learner, learning_starts=40))
+    out = tmp_path_factory.mktemp("short")
+    return out / collect_run(out, config.validate(), "no_oracle", 0).run_id
+
+
+def _study_cmd(log: Path, out: Path) -> list[str]:
+    return [*console_script(), "tune", "--log", str(log), "--policy", "sparq", "--budget", "20", "--space", SPACE,
+            "--candidates", "3", "--replay-seeds", "2", "--online-top", "2", "--online-seeds", "2", "--rungs", "0.5",
+            "--eval-episodes", "2", "--jobs", "2", "--out", str(out), "--format", "json"]
+
+
+def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_log, tmp_path):
+    out = tmp_path / "study"
+    cmd = _study_cmd(short_log, out)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=script_env(),
+                            start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not list((out / "online").glob("*/*/*/manifest.json")):
+        time.sleep(0.2)
+    # One writer a folder: a second study on it while the first runs is refused, in one line.
+    second = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=120)
+    assert second.returncode == 2 and "another sparq-replay process" in second.stderr
+    os.killpg(proc.pid, signal.SIGKILL)  # the study and its pool's workers, as a power cut would
+    proc.wait()
+    cells = {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")}
+    assert len(cells) == 10, "the replay screen (3 candidates + 2 references, 2 seeds) was not done before the kill"
+    assert not (out / "candidates.parquet").exists(), "the study finished before it could be killed"
+
+    done = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    # Resumed: the cells finished before the kill were read, not made again.
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")} == cells
+    rows = pq.read_table(out / "candidates.parquet").to_pylist()
+    assert sorted(r["candidate"] for r in rows) == [-2, -1, 0, 1, 2]
+    confirmed = [r for r in rows if r["candidate"] >= 0 and r["confirmed"]]
+    assert len(confirmed) == 2
+    # The two confirmed are the replay's best two (ties: the earlier candidate).
+    ranked = sorted((r for r in rows if r["candidate"] >= 0), key=lambda r: (-r["replay"], r["candidate"]))
+    assert {r["candidate"] for r in confirmed} == {r["candidate"] for r in ranked[:2]}
+    # Halving at the one rung keeps one of two; the pruned one is run to the end anyway (--check-pruned 1).
+    assert sorted(r["pruned_at"] for r in confirmed) == [0, 1]
+    assert all(r["online_complete"] for r in confirmed) and sum(r["checked"] for r in confirmed) == 1
+    summary = json.loads((out / "tune-summary.json").read_text())
+    assert summary["cost"]["replay_cells"] == 10 and summary["cost"]["online_runs"] == 8
+    assert 0 < summary["cost"]["pruner_saved_steps"] < 2 * 120
+    assert summary["best"]["exploratory"] is True
+    printed = json.loads(done.stdout)
+    assert {r["candidate"] for r in printed} == {-2, -1, 0, 1, 2}
+
+    # Optuna's own storage holds the two studies, every trial finished.
+    import optuna
+
+    from sparq_replay.tune.study import storage_of
+
+    storage = storage_of(out)
+    replay = optuna.load_study(study_name="replay", storage=storage)
+    assert [t.state.name for t in replay.trials] == ["COMPLETE"] * 3
+    online = optuna.load_study(study_name="online", storage=storage)
+    assert sorted(t.state.name for t in online.trials) == ["COMPLETE", "PRUNED"]
+    assert all(1 in t.intermediate_values for t in online.trials)
+
+    # The report opens offline in a real browser, both panels drawn.
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("Chromium is not installed (Debian package 'chromium'; .ci/run installs it)")
+    dom = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                          "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=5000",
+                          "--dump-dom", (out / "tune.html").as_uri()], capture_output=True, text=True,
+                         timeout=120).stdout
+    assert dom.count("<svg") >= 1 and "replay against online" in dom and "the search" in dom
+    assert "http://" not in dom.replace("http://www.w3.org", "")
