@@ -44,6 +44,7 @@ nav:
       - "validate": fidelity.md
       - "explain and ceiling": explain.md
       - "label, relabel, teacher": label.md
+      - "tune": tuning.md
       - "sql, table, plots": analysis.md
       - "--ray": scale.md
       - "check and robustness": robustness.md
