@@ -190,3 +190,24 @@ def test_a_run_paused_at_a_checkpoint_resumes_to_the_uninterrupted_log(tmp_path,
     assert again.status == "complete" and again.steps_done == 240
     assert _steps_without_wall_time(tmp_path / paused.run_id) == _steps_without_wall_time(tiny_run)
     assert rows_of(open_run(tmp_path / paused.run_id).read("evals")) == rows_of(open_run(tiny_run).read("evals"))
+
+
+def test_a_checkpoint_written_before_the_modules_moved_still_loads(tmp_path):
+    """0.1's flat layout pickled its checkpoint's classes as ``sparq_replay.checkpoint.SessionState`` and the like;
+    a run interrupted under it resumes under the wings (``online.checkpoint.MOVED_MODULES``)."""
+    import pickle
+
+    from sparq_replay.online.checkpoint import SessionState, load_state
+    from sparq_replay.online.step_log import EpisodeAccumulator
+    from sparq_replay.sim.oracle import ScriptedOracle
+
+    state = SessionState(steps_done=7, next_episode=2, wall_offset=1.5,
+                         extra={"acc": EpisodeAccumulator(), "oracle": ScriptedOracle.__name__}, rng={})
+    text = pickle.dumps(state, protocol=0)
+    old = text.replace(b"sparq_replay.online.checkpoint", b"sparq_replay.checkpoint").replace(
+        b"sparq_replay.online.step_log", b"sparq_replay.step_log")
+    assert b"sparq_replay.checkpoint\n" in old and b"sparq_replay.online." not in old
+    (tmp_path / "session.pkl").write_bytes(old)
+    back = load_state(tmp_path)
+    assert isinstance(back, SessionState) and back.steps_done == 7
+    assert isinstance(back.extra["acc"], EpisodeAccumulator)

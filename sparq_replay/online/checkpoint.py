@@ -89,7 +89,36 @@ def recover(run_dir: Path) -> Path | None:
     return final if (final / "session.pkl").exists() else None
 
 
+#: Modules of 0.1's flat layout, moved into wings by the third pass: a checkpoint pickled before the move names
+#: its classes by the old paths, and resumes under the new ones.
+MOVED_MODULES = {
+    **{f"sparq_replay.{m}": f"sparq_replay.stats.{m}" for m in ("sequential", "aggregate", "metrics")},
+    "sparq_replay.stats": "sparq_replay.stats.intervals",
+    **{f"sparq_replay.{m}": f"sparq_replay.online.{m}" for m in ("collect", "checkpoint", "step_log", "campaign")},
+    "sparq_replay.online": "sparq_replay.online.runs", "sparq_replay.online_frontier": "sparq_replay.online.frontier",
+    "sparq_replay.gated_sac": "sparq_replay.learners.gated_sac",
+    "sparq_replay.oracle": "sparq_replay.sim.oracle", "sparq_replay.evaluate": "sparq_replay.sim.evaluate",
+    **{f"sparq_replay.{m}": f"sparq_replay.report.{m}" for m in ("tables", "charts", "paper", "export", "summary",
+                                                                 "cohorts")},
+    "sparq_replay.report": "sparq_replay.report.writer",
+    "sparq_replay.pool": "sparq_replay.cluster.pool", "sparq_replay.cluster": "sparq_replay.cluster.ray_pool",
+}
+
+
+class _Unpickler(pickle.Unpickler):
+    """Reads a checkpoint of this version or of one before the modules moved (:data:`MOVED_MODULES`)."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        moved = MOVED_MODULES.get(module, module)
+        if moved != module:
+            try:
+                return super().find_class(moved, name)
+            except (AttributeError, ModuleNotFoundError):  # a package of the same name that holds it after all
+                pass
+        return super().find_class(module, name)
+
+
 def load_state(folder: Path) -> SessionState:
-    """The session state of a checkpoint folder."""
+    """The session state of a checkpoint folder (also one written before the modules moved into wings)."""
     with open(Path(folder) / "session.pkl", "rb") as fh:
-        return pickle.load(fh)
+        return _Unpickler(fh).load()
