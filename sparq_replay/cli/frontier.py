@@ -98,7 +98,7 @@ def frontier(budgets: BudgetsOption = "5,10,20", log: LogOption = None, runs_roo
              fmt: FormatOption = OutputFormat.table, validation: ValidationOption = None, online: OnlineOption = False,
              first_seeds: FirstSeedsOption = 3, round_seeds: RoundSeedsOption = 2, max_seeds: MaxSeedsOption = None,
              cubes: CubesOption = "log", screen: ScreenOption = None, design: DesignOption = "group",
-             looks: LooksOption = None, spending: SpendingOption = "obf", outcome: OutcomeOption = "final",
+             looks: LooksOption = None, spending: SpendingOption = "obf", outcome: OutcomeOption = "last4",
              plan: PlanOption = False, expect_sd: ExpectSdOption = 0.17) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
     where = (jobs, ray, ray_cpus)

@@ -73,7 +73,7 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
          policy: TunePolicyOption = "sparq", budget: BudgetOption = 10.0, candidates: CandidatesOption = 32,
          replay_seeds: ReplaySeedsOption = 10, online_top: OnlineTopOption = 4, online_seeds: OnlineSeedsOption = 6,
          sampler: SamplerOption = "qmc", seed: SeedOption = 0, screen: ScreenOption = "replay",
-         outcome: TuneOutcomeOption = "final", rungs: RungsOption = "0.333,0.667", pruner: PrunerOption = "halving",
+         outcome: TuneOutcomeOption = "last4", rungs: RungsOption = "0.333,0.667", pruner: PrunerOption = "halving",
          reduction: ReductionOption = 2, check_pruned: CheckPrunedOption = 1, eval_episodes: EvalEpisodesOption = 50,
          sparq_tuning: TuningOption = SparqTuning.rate, reuse: ReuseOption = None, out: OutOption = None,
          jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1, force: ForceOption = False,

@@ -95,8 +95,11 @@ class OnlinePlan:
     """The group design's looks (seed counts, the last is ``max_seeds``); empty: four equal looks up to it."""
     spending: str = "obf"
     """The group design's alpha spending: 'obf' (O'Brien–Fleming type) or 'pocock'."""
-    outcome: str = "final"
-    """What a verdict is judged on: 'final' (the last held-out evaluation) or 'lastK' (the mean of the last K)."""
+    outcome: str = "last4"
+    """What a verdict is judged on: 'final' (the last held-out evaluation) or 'lastK' (the mean of the last K).
+    The default, the mean of the last four, was chosen by measurement (docs/online-frontier.md): on the quick
+    log's 60 runs at 10 seeds a pair its paired differences spread least in all four pairs (sd 0.061-0.129
+    against 0.107-0.200 for the final evaluation), and the default design's forecast is 138 runs against 185."""
 
     def check(self) -> OnlinePlan:
         validate_budgets(self.budgets)

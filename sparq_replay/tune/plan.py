@@ -49,8 +49,9 @@ class TunePlan:
     screen: str = "replay"
     eval_episodes: int = 50
     sparq_tuning: str = "rate"
-    outcome: str = "final"
-    """What an online candidate is scored on: its last held-out evaluation, or the mean of its last k."""
+    outcome: str = "last4"
+    """What an online candidate is scored on: its last held-out evaluation, or the mean of its last k (the
+    default, as the online frontier's: the steadier outcome, chosen there by measurement)."""
     rungs: tuple[float, ...] = (1 / 3, 2 / 3)
     """Where online runs pause for the pruner, as fractions of the log's steps (a run pauses at its first
     checkpoint past each)."""

@@ -1,0 +1,64 @@
+"""Benchmark (not a test): rounds of tasks on a local pool whose workers are kept between rounds, against a fresh
+pool each round (what every round of an online frontier or a tuning study did before the pool kept its workers),
+measured side by side in one run.
+
+Each task imports what an online run imports (the collector: torch, SB3, PyBullet) and builds the cube task, as
+the first thing a worker does for a run; the tasks themselves are short, so the difference is the workers' start.
+
+    python benchmarks/bench_pool.py --rounds 4 --jobs 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from sparq_replay.cluster.pool import LocalPool
+
+
+def task(i: int) -> int:
+    from sparq_replay.config import EnvConfig
+    from sparq_replay.online.collect import collect_run  # noqa: F401  (what a run's worker imports)
+    from sparq_replay.sim.env import PickCubeEnv
+
+    env = PickCubeEnv(EnvConfig(), seed=i, cube_seed=i)
+    env.reset(seed=i)
+    env.close()
+    return i
+
+
+def rounds(pool_of_round, n_rounds: int, jobs: int) -> float:
+    t0 = time.perf_counter()
+    for r in range(n_rounds):
+        pool = pool_of_round(r)
+        pool.map(task, [(r * jobs + k,) for k in range(jobs)], lambda _i, _v: None)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args()
+    kept = LocalPool(args.jobs)
+    fresh_pools: list[LocalPool] = []
+
+    def fresh(_r: int) -> LocalPool:
+        for p in fresh_pools:
+            p.close()
+        fresh_pools.append(LocalPool(args.jobs))
+        return fresh_pools[-1]
+
+    t_fresh = rounds(fresh, args.rounds, args.jobs)
+    for p in fresh_pools:
+        p.close()
+    t_kept = rounds(lambda _r: kept, args.rounds, args.jobs)
+    kept.close()
+    print(f"{args.rounds} rounds of {args.jobs} tasks on {args.jobs} workers")
+    print(f"  a fresh pool each round: {t_fresh:6.1f} s ({t_fresh / args.rounds:.1f} s a round)")
+    print(f"  workers kept:            {t_kept:6.1f} s ({t_kept / args.rounds:.1f} s a round)")
+    print(f"  ratio fresh / kept:      {t_fresh / t_kept:6.2f}")
+
+
+if __name__ == "__main__":
+    main()
