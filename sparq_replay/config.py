@@ -116,6 +116,14 @@ class QueryConfig:
     """SPARQ's progress proxy: 'return' (mean episodic return) or 'dist' (negative mean grasp distance)."""
     window: int = 10
     """Episodes ('return') or steps ('dist') averaged by the progress proxy."""
+    gate_history: int = 1000
+    """The uncertainty gate's memory: its threshold is a quantile of the critics' disagreement over this many
+    latest steps."""
+    gate_warmup: int = 50
+    """Steps the uncertainty gate watches before its first query."""
+    gate_rate_scale: float = 1.0
+    """The uncertainty gate's query rate as a multiple of the budget's pace: its threshold is the (1 - s * b/100)
+    quantile (the hard budget caps it all the same)."""
 
 
 @dataclass(frozen=True)
@@ -180,6 +188,9 @@ class CampaignConfig:
             (self.query.patience >= 1, f"patience must be >= 1, got {self.query.patience}"),
             (self.query.cooldown >= 0, f"cooldown must be >= 0, got {self.query.cooldown}"),
             (self.query.window >= 1, f"window must be >= 1, got {self.query.window}"),
+            (1 <= self.query.gate_warmup <= self.query.gate_history,
+             f"need 1 <= gate_warmup ({self.query.gate_warmup}) <= gate_history ({self.query.gate_history})"),
+            (self.query.gate_rate_scale > 0, f"gate_rate_scale must be > 0, got {self.query.gate_rate_scale}"),
             (self.query.progress in ("return", "dist"), f"progress must be 'return' or 'dist', got {self.query.progress!r}"),
             (self.env.max_attempts >= 1, f"max_attempts must be >= 1, got {self.env.max_attempts}"),
             (self.env.phase_steps >= 5, f"phase_steps must be >= 5, got {self.env.phase_steps}"),

@@ -177,3 +177,34 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_log, tmp_p
                          timeout=120).stdout
     assert dom.count("<svg") >= 1 and "replay against online" in dom and "the search" in dom
     assert "http://" not in dom.replace("http://www.w3.org", "")
+
+
+def test_the_uncertainty_gates_settings_are_a_space_and_change_its_queries():
+    """The gate's three settings are query settings like SPARQ's, so ``tune --policy uncertainty`` searches them;
+    a gate of a higher rate scale and a shorter warm-up asks more often on the same disagreements."""
+    import numpy as np
+
+    from sparq_replay.config import QueryConfig
+    from sparq_replay.querying.base import Decision
+    from sparq_replay.querying.offline import Uncertainty
+
+    space = {p.name: p for p in parse_space("gate_history=100:2000, gate_warmup=10:100, gate_rate_scale=0.5:2:log",
+                                            load_campaign(TINY_TOML))}
+    assert space["gate_history"].kind == "int" and space["gate_rate_scale"].log
+    with pytest.raises(SpaceError, match="gate_warmup"):
+        parse_space("gate_warmup=10:5000", load_campaign(TINY_TOML))
+
+    class Ctx:  # the gate reads the disagreement alone (a stand-in for a StepContext)
+        def __init__(self, gap: float) -> None:
+            self.diagnostics = type("D", (), {"q_gap": gap})()
+
+    gaps = np.random.default_rng(0).random(400)
+
+    def asks(**settings: float) -> int:
+        gate = Uncertainty(QueryConfig(budget_pct=10.0, **settings))
+        gate.reset(np.random.default_rng(0))
+        decisions: list[Decision] = [gate.decide(Ctx(float(g))) for g in gaps]
+        return sum(d.query for d in decisions)
+
+    base, eager = asks(), asks(gate_rate_scale=2.0, gate_warmup=10)
+    assert 0 < base < eager

@@ -75,24 +75,23 @@ PLACEMENT = "sparq_replay.querying.offline:Placement"
 class Uncertainty:
     """ThriftyDAgger-style: query when the critics disagree, |Q1 - Q2| of the learner's proposal above a
     threshold; the threshold is the running (1 - b/100) quantile of the disagreements seen so far (last
-    ``HISTORY`` steps), so the query rate tracks the budget b."""
+    ``gate_history`` steps, none before ``gate_warmup``), so the query rate tracks the budget b (times
+    ``gate_rate_scale``); ``tune`` searches the three."""
 
     reads_diagnostics: ClassVar[bool] = True
     reads_progress: ClassVar[bool] = False
-    HISTORY: ClassVar[int] = 1000
-    MIN_HISTORY: ClassVar[int] = 50
 
     def __init__(self, config: QueryConfig | None = None) -> None:
         self.config = config or QueryConfig()
-        self.rate = min(1.0, max(0.0, self.config.budget_pct / 100.0))
-        self.history: deque[float] = deque(maxlen=self.HISTORY)
+        self.rate = min(1.0, max(0.0, self.config.gate_rate_scale * self.config.budget_pct / 100.0))
+        self.history: deque[float] = deque(maxlen=self.config.gate_history)
 
     def reset(self, rng: np.random.Generator) -> None:
         self.history.clear()
 
     def decide(self, ctx: StepContext) -> Decision:
         gap = ctx.diagnostics.q_gap
-        ready = len(self.history) >= self.MIN_HISTORY
+        ready = len(self.history) >= self.config.gate_warmup
         threshold = float(np.quantile(np.asarray(self.history), 1.0 - self.rate)) if ready else np.inf
         self.history.append(gap)
         hit = ready and self.rate > 0 and gap > threshold
