@@ -107,6 +107,9 @@ def propose_and_screen(plan: TunePlan, study: optuna.Study, space: tuple[Param, 
         run_cells(cache, runner, specs, (lambda d, n: on_progress("replay cells", d, n)) if on_progress else None)
         for t in batch:
             study.tell(t, replay_score(cache, cells_of(plan, plan.policy, settings_of(t.params)), plan)["replay"])
+        if on_progress:
+            best = study.best_trial
+            on_progress(f"best so far, replay: c{best.number} {best.value:.3f}", 1, 1)
     out = []
     for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)[:wanted]:
         score = replay_score(cache, cells_of(plan, plan.policy, settings_of(t.params)), plan) if runner else {}
@@ -151,6 +154,9 @@ def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: optuna.S
         run_online(runs, pool, (lambda d, n, _r, label=label: on_progress(label, d, n)) if on_progress else None,
                    stop_at=stop)
         values = {n: arm_value(runs_of(plan, log, folder, arms[n]), plan.outcome, stop)[0] for n in sorted(alive)}
+        if on_progress and values:
+            lead = max(sorted(values), key=lambda n: values[n])
+            on_progress(f"best so far, online rung {j + 1}: c{lead} {values[lead]:.3f}", 1, 1)
         for n, v in values.items():
             t = optuna.trial.Trial(study, trials[n]._trial_id)
             if stop is not None and (j + 1) not in trials[n].intermediate_values:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,12 @@ def _iv(r: dict[str, Any], key: str, signed: bool = False) -> str:
     low, high = (f"{key}_low", f"{key}_high")
     mean = r.get(key if key + "_diff" not in r else key + "_diff")
     return format_interval(mean, r.get(low), r.get(high), 3, signed)
+
+
+def _settings(text: str) -> str:
+    """A candidate's settings as a short line: name=value, floats to 3 significant digits."""
+    params = json.loads(text)
+    return ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in params.items()) or "-"
 
 
 def _online_cell(r: dict[str, Any]) -> str:
@@ -45,7 +52,7 @@ def tune_tables(found: dict[str, Any]) -> Tables:
     order = sorted(rows, key=lambda r: (not r["confirmed"], -(r.get("online") or -1)
                                         if r.get("online") == r.get("online") else 1, -(r["replay"] or 0)))
     columns = ("candidate", "settings", "replay (estimate)", "online", "online − random", "online − paper")
-    cells = [[r["label"], r["settings"], format_interval(r["replay"], r["replay_low"], r["replay_high"]),
+    cells = [[r["label"], _settings(r["settings"]), format_interval(r["replay"], r["replay_low"], r["replay_high"]),
               _online_cell(r), _versus(r, "vs_random"), _versus(r, "vs_paper")] for r in order]
     cost = found["cost"]
     plan = found["plan"]
@@ -71,7 +78,7 @@ def tune_tables(found: dict[str, Any]) -> Tables:
     note = (f"{plan['policy']} at {plan['budget_pct']:g} %, outcome {plan['outcome']}, {plan['online_seeds']} online "
             f"seeds a candidate, replay {plan['replay_seeds']} seeds. " + "; ".join(measured) + ".")
     if best:
-        note += (f" Best online: c{best['candidate']} {best['settings']}, chosen after looking (its verdict is "
+        note += (f" Best online: c{best['candidate']} ({_settings(best['settings'])}), chosen after looking (its verdict is "
                  "exploratory until new seeds confirm it).")
     return Tables([Block("tuning study: candidates", columns, cells, [_clean(r) for r in order])], note)
 
