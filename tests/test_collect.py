@@ -162,20 +162,20 @@ def test_a_full_disk_stops_cleanly_and_resume_ends_with_the_uninterrupted_log(tm
             subprocess.run(["umount", str(disk)], capture_output=True)
 
 
-def test_a_manifest_without_a_field_added_since_is_the_same_config():
+def test_a_manifest_without_a_field_added_since_is_thesame_config():
     """A run made before a config field existed resumes under the field's default, and only then."""
     from sparq_replay.config import to_dict
-    from sparq_replay.online.collect import _same_config
+    from sparq_replay.online.collect import same_config
 
     config = tiny_config()
     recorded = to_dict(config)
-    assert _same_config(recorded, config)
+    assert same_config(recorded, config)
     older = {**recorded, "env": {k: v for k, v in recorded["env"].items() if k != "shaping_scale"}}
-    assert _same_config(older, config)  # the field absent, and at its default here
-    assert not _same_config(older, dataclasses.replace(config, env=dataclasses.replace(config.env, shaping_scale=2.0)))
-    assert not _same_config({**recorded, "from_the_future": 1}, config)
-    assert not _same_config({**recorded, "steps": 241}, config)
-    assert _same_config({**recorded, "policies": ["no_oracle"], "seeds": [7]}, config)  # which runs, not how
+    assert same_config(older, config)  # the field absent, and at its default here
+    assert not same_config(older, dataclasses.replace(config, env=dataclasses.replace(config.env, shaping_scale=2.0)))
+    assert not same_config({**recorded, "from_the_future": 1}, config)
+    assert not same_config({**recorded, "steps": 241}, config)
+    assert same_config({**recorded, "policies": ["no_oracle"], "seeds": [7]}, config)  # which runs, not how
 
 
 def test_a_run_paused_at_a_checkpoint_resumes_to_the_uninterrupted_log(tmp_path, tiny_run):
@@ -211,3 +211,20 @@ def test_a_checkpoint_written_before_the_modules_moved_still_loads(tmp_path):
     back = load_state(tmp_path)
     assert isinstance(back, SessionState) and back.steps_done == 7
     assert isinstance(back.extra["acc"], EpisodeAccumulator)
+
+
+def test_a_complete_run_of_other_settings_is_not_taken_for_the_one_asked(tiny_run):
+    """A reused folder's run counts as done only if its manifest holds the asked settings; else collecting it is
+    refused by name, never silently read as the asked run."""
+    import pytest as _pytest
+
+    from sparq_replay.cluster.pool import LocalPool
+    from sparq_replay.online.collect import RunExistsError
+    from sparq_replay.online.runs import OnlineRun, finished, run_online
+
+    same = OnlineRun("log", "random", 30.0, 0, tiny_run.parent, load_campaign(TINY_TOML))
+    assert same.run_dir == tiny_run and finished(same)
+    other = dataclasses.replace(same, config=tiny_config(cube_seed=7))
+    assert other.run_dir == tiny_run and not finished(other)
+    with _pytest.raises(RunExistsError, match="other settings"):
+        run_online([other], LocalPool(1))

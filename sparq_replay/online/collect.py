@@ -280,7 +280,7 @@ class OnlineSession:
         self.manifest.save(self.run_dir)
 
 
-def _same_config(recorded: dict[str, Any], config: CampaignConfig) -> bool:
+def same_config(recorded: dict[str, Any], config: CampaignConfig) -> bool:
     """Whether a manifest's config is ``config`` in every setting a run's result depends on: read back, so that a
     field added since the run was made (absent from its manifest, at its default in ``config``) does not stop a
     resume, and compared without the campaign's lists of policies and seeds (a run collected alone, with
@@ -355,7 +355,7 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
         if mode == "resume" and old.schema_version != SCHEMA_VERSION:
             raise RunExistsError(f"run {run_dir} has log schema version {old.schema_version}; it cannot be "
                                  f"continued by this version ({SCHEMA_VERSION}); --force replaces it")
-        if old.steps_target != config.steps or old.policy != policy or not _same_config(old.config, config):
+        if old.steps_target != config.steps or old.policy != policy or not same_config(old.config, config):
             raise RunExistsError(f"run {run_dir} was made with other settings ({_differences(old, config, policy)}); "
                                  "use the same config, another --runs folder, or --force to replace it")
         if mode == "complete":

@@ -21,7 +21,7 @@ from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import CampaignConfig
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
-from sparq_replay.online.collect import collect_run, run_id_for
+from sparq_replay.online.collect import collect_run, run_id_for, same_config
 from sparq_replay.querying.tuning import query_config_for, with_settings
 
 
@@ -56,12 +56,15 @@ class OnlineRun:
 
 
 def finished(run: OnlineRun, stop_at: int | None = None) -> bool:
-    """Whether the run's folder holds a complete run (with ``stop_at``: or one paused at or past that step)."""
+    """Whether the run's folder holds a complete run of the run's own settings (with ``stop_at``: or one paused at
+    or past that step). A run of other settings (a reused or linked folder) is not taken for it: collecting it
+    is then refused by ``collect_run``, naming the settings that differ."""
     try:
         m = Manifest.load(run.run_dir)
     except ValueError:
         return False
-    return m.status == "complete" or (stop_at is not None and m.status == "paused" and m.steps_done >= stop_at)
+    done = m.status == "complete" or (stop_at is not None and m.status == "paused" and m.steps_done >= stop_at)
+    return done and m.policy == run.policy and same_config(m.config, run.config)
 
 
 def _collect(run: OnlineRun, threads: int, stop_at: int | None = None) -> Manifest:
