@@ -115,6 +115,19 @@ def real_cases(seed: int, outcome: str = OnlinePlan.outcome) -> list[tuple[str, 
             for name, d in sorted(real_differences(outcome).items())]
 
 
+def test_the_real_differences_are_there():
+    real = real_differences()
+    assert len(real) == 4 and all(len(d) >= 10 for d in real.values())
+
+
+@pytest.mark.parametrize("looks", [(5, 10, 15, 20), (10, 20, 30, 40)])
+@pytest.mark.parametrize("spending", ["obf", "pocock"])
+def test_the_group_design_covers_jointly(looks, spending):
+    design = GroupDesign(looks, spending)
+    low = {name: simulate(design, draw, MARGIN, mu).coverage for name, draw, mu in cases(1)}
+    assert min(low.values()) >= FLOOR, low
+
+
 def test_the_default_design_covers_on_the_real_differences_resampled():
     """Measured on the 60 runs (10 seeds a pair), the default outcome (last4): OBF 10..40 holds 0.945-0.952 on
     each pair. The final evaluation's differences do not all reach it (0.917 on sparq at 5 %, whose final
