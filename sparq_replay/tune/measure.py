@@ -41,10 +41,16 @@ SUMMARY = "tune-summary.json"
 REGRET_K = 4
 
 
+#: Fewer paired seeds than this and no verdict is read: a t interval on two differences has one degree of freedom,
+#: and two equal differences (common: success is a share of 50 cubes) give it zero width.
+MIN_VERDICT_SEEDS = 3
+
+
 def _paired(a: dict[int, float], b: dict[int, float]) -> dict[str, Any]:
     seeds = sorted(set(a) & set(b))
     v = judge(*t_interval([a[s] - b[s] for s in seeds]))
-    return {"diff": v.mean, "low": v.low, "high": v.high, "verdict": v.kind, "seeds": len(seeds)}
+    kind = v.kind if len(seeds) >= MIN_VERDICT_SEEDS else "too few seeds"
+    return {"diff": v.mean, "low": v.low, "high": v.high, "verdict": kind, "seeds": len(seeds)}
 
 
 def _complete(plan: TunePlan, log: ReplayLog, folder: Path, arm: Arm) -> bool:
