@@ -208,3 +208,13 @@ def test_the_uncertainty_gates_settings_are_a_space_and_change_its_queries():
 
     base, eager = asks(), asks(gate_rate_scale=2.0, gate_warmup=10)
     assert 0 < base < eager
+
+
+def test_no_verdict_is_read_from_two_paired_seeds():
+    """Two equal differences give a t interval of zero width; a verdict needs three paired seeds."""
+    from sparq_replay.tune.measure import _paired
+
+    two = _paired({1: 0.74, 2: 0.74}, {1: 0.675, 2: 0.675})
+    assert two["low"] == two["high"] and two["verdict"] == "too few seeds"
+    three = _paired({1: 0.9, 2: 0.92, 3: 0.95}, {1: 0.6, 2: 0.61, 3: 0.66})
+    assert three["verdict"].startswith("better") and three["seeds"] == 3
