@@ -77,7 +77,7 @@ def _json_number(v: Any) -> Any:
     return str(v)
 
 
-def _clean(r: dict[str, Any]) -> dict[str, Any]:
+def clean_record(r: dict[str, Any]) -> dict[str, Any]:
     """A record for CSV/JSON: NaN as null."""
     return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in r.items()}
 
@@ -118,7 +118,7 @@ def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
         columns = (*FRONTIER_COLUMNS, *(("Action gap",) if source == "replay" else ()),
                    *(("Replay bias (validated)",) if validated else ()))
         blocks.append(Block(f"budget {b:g} % of steps", columns, cells,
-                            [_clean({**r, "block_budget_pct": b}) for r in chosen]))
+                            [clean_record({**r, "block_budget_pct": b}) for r in chosen]))
     seeds = min((r["seeds"] for r in rows), default=0)
     if source == "online":
         most = max((r["seeds"] for r in rows), default=0)
@@ -181,7 +181,7 @@ def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str =
             row += [_ci(r, "success_iqm", 3),
                     "-" if r["policy"] == BASELINE else _ci(r, "p_beats_baseline", 2)]
         cells.append(row)
-        records.append(_clean({"label": label, **r, **{f"paper_{c}": (pub[i] if pub else None)
+        records.append(clean_record({"label": label, **r, **{f"paper_{c}": (pub[i] if pub else None)
                                                        for i, c in enumerate(COLUMNS)}}))
     seeds = min((r["seeds"] for r in summary.to_pylist()), default=0)
     note = ("Ours: mean [95 % bootstrap CI] over seeds; Budget % = queries per episode / 5; Cost-Adj. Return per "
@@ -241,7 +241,7 @@ def runs_table(summaries: list[Any], title: str) -> Tables:
     columns = ("run", "status", "steps", "train success", "held-out success", "queries")
     cells = [[s.run_id, s.status, f"{s.steps_done}/{s.steps_target}", format_number(s.train_success),
               format_number(s.eval_success), str(s.queries)] for s in summaries]
-    records = [_clean(dict(vars(s))) for s in summaries]
+    records = [clean_record(dict(vars(s))) for s in summaries]
     return Tables([Block(title, columns, cells, records)], "")
 
 
@@ -259,7 +259,7 @@ def validation_tables(comparison: list[dict[str, Any]], ranks: list[dict[str, An
                      f"{format_number(r['kendall_tau'], 2, signed=True)}; online {r['order_online']}; replay "
                      f"{r['order_replay']}" for r in ranks if r["outcome"] == "final")
     return Tables([Block("replay against online runs (final held-out success; replay - online paired by seed)",
-                         columns, cells, [_clean(r) for r in rows])], note)
+                         columns, cells, [clean_record(r) for r in rows])], note)
 
 
 def ceiling_tables(results: list[Any]) -> Tables:
@@ -268,7 +268,7 @@ def ceiling_tables(results: list[Any]) -> Tables:
     cells = [[f"{r.budget_pct:g}", str(r.labels), format_interval(*r.random),
               format_interval(*r.best_minus_random, signed=True), format_interval(*r.mean_minus_random, signed=True),
               format_number(r.search_best, 2), str(r.cells), str(r.seeds)] for r in results]
-    records = [_clean({"budget_pct": r.budget_pct, "labels": r.labels, "random": r.random[0],
+    records = [clean_record({"budget_pct": r.budget_pct, "labels": r.labels, "random": r.random[0],
                        "best_minus_random": r.best_minus_random[0], "mean_minus_random": r.mean_minus_random[0],
                        "search_best": r.search_best, "cells": r.cells, "seeds": r.seeds}) for r in results]
     note = ("Replay cells (estimates of online runs, not online runs), measured again on fresh SAC seeds.\n"
@@ -330,7 +330,7 @@ def online_frontier_tables(result: Any, plan: Any) -> Tables:
     note += (f" A run far from the rest (beyond 5 robust sd) in {', '.join(collapsed)}: the normal model's "
              "calibration may not cover such tails; --design anytime holds there." if collapsed else "")
     verdicts = Block(f"online frontier of {plan.log_run_id} ({plan.cubes} cubes)", columns, cells,
-                     [_clean(v) for v in result.verdicts])
+                     [clean_record(v) for v in result.verdicts])
     table1 = frontier_tables(result.summary, source="online" if design == "anytime" else "online-fixed")
     return Tables([verdicts, *table1.blocks], note + "\n" + table1.note)
 
@@ -344,7 +344,7 @@ def planner_tables(plan: Any, forecasts: list[tuple[str, Any]]) -> Tables:
         for p in f.pairs:
             cells.append([label, f"{p['budget_pct']:g}", p["policy"], f"{100 * p['decided_share']:.0f} %",
                           format_number(p["expected_seeds"], 1), str(p["max_seeds"])])
-            records.append(_clean({"assumed": label, **p}))
+            records.append(clean_record({"assumed": label, **p}))
     totals = "; ".join(f"{label}: {f.expected_runs:.0f} runs expected ({f.expected_core_hours:.1f} core-hours), "
                        f"{f.max_runs} at most ({f.max_core_hours:.1f})" for label, f in forecasts)
     seconds = forecasts[0][1].seconds_per_run if forecasts else float("nan")

@@ -3,20 +3,15 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 import pyarrow.parquet as pq
 
 from sparq_replay.replay.stream import ReplayLog
-from sparq_replay.report.tables import Block, Tables
+from sparq_replay.report.tables import Block, Tables, clean_record
 from sparq_replay.stats.intervals import format_interval, format_number
 from sparq_replay.tune.plan import TunePlan
-
-
-def _clean(r: dict[str, Any]) -> dict[str, Any]:
-    return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in r.items()}
 
 
 def _iv(r: dict[str, Any], key: str, signed: bool = False) -> str:
@@ -80,7 +75,7 @@ def tune_tables(found: dict[str, Any]) -> Tables:
     if best:
         note += (f" Best online: c{best['candidate']} ({_settings(best['settings'])}), chosen after looking (its verdict is "
                  "exploratory until new seeds confirm it).")
-    return Tables([Block("tuning study: candidates", columns, cells, [_clean(r) for r in order])], note)
+    return Tables([Block("tuning study: candidates", columns, cells, [clean_record(r) for r in order])], note)
 
 
 def cost_note(plan: TunePlan, log: ReplayLog, folder: Path) -> str:
