@@ -92,6 +92,26 @@ def test_successive_halving_keeps_the_best_share_and_counts_its_steps():
     assert pick == 2 and spent == 2 * (2 * 100 + 1 * 200 + 1 * 300)
 
 
+def test_the_screened_halving_counts_the_runs_it_saves_against_the_online_only_one():
+    from types import SimpleNamespace
+
+    from sparq_replay.tune.measure import screened_halving
+
+    curves = {c: [v, v, v] for c, v in enumerate([0.1, 0.5, 0.9, 0.3, 0.7, 0.2])}
+    rows = [{"candidate": c, "replay": r} for c, r in enumerate([0.9, 0.8, 0.1, 0.7, 0.6, 0.0])]
+    plan = SimpleNamespace(reduction=2, online_seeds=2)
+    only = {"pick": 2, "steps": 2 * (3 * 100 + 1 * 200 + 2 * 300), "pick_online": 0.9}
+    found = {"online_only_halving": only,
+             "cost": {"online_core_seconds": 3600.0, "online_steps": 36_000, "replay_core_seconds": 360.0}}
+    got = screened_halving(rows, curves, plan, [100, 200, 300], found)  # type: ignore[arg-type]
+    # the replay's top 4 are 0, 1, 3, 4; halving keeps 1 and 4 at rung 1, then 4: it misses 2, the online best.
+    assert got["top"] == [0, 1, 3, 4] and got["pick"] == 4
+    assert got["regret"] == pytest.approx(0.2) and got["online_only_regret"] == 0.0
+    assert got["steps"] == 2 * (2 * 100 + 1 * 200 + 1 * 300)
+    assert got["runs_saved"] == pytest.approx((2200 - 1400) / 300)
+    assert got["core_hours_saved"] == pytest.approx((800 * 0.1 - 360) / 3600)
+
+
 @pytest.fixture(scope="module")
 def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A no_oracle log of 120 steps (evaluated every 60, checkpointed every 30): a study's online runs pause at

@@ -159,7 +159,29 @@ def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[
         pick, spent = simulate_halving(curves, plan.reduction, stops, plan.online_seeds)
         out["online_only_halving"] = {"pick": pick, "steps": spent, "pick_online": curves[pick][-1],
                                       "steps_all_to_the_end": len(cands) * plan.online_seeds * log.steps}
+        if plan.screen == "replay":
+            out["screened_halving"] = screened_halving(cands, curves, plan, stops, out)
     return out
+
+
+def screened_halving(cands: list[dict[str, Any]], curves: dict[int, list[float]], plan: TunePlan,
+                     stops: list[int], found: dict[str, Any]) -> dict[str, Any]:
+    """The default pipeline replayed on complete curves: the replay's top ``REGRET_K`` go online and successive
+    halving picks among them. Its online steps against the online-only halving's over every candidate (the runs
+    the screen saves, or loses when negative), and both in core-hours at this study's measured online pace, the
+    screen's own replay cells added to its side."""
+    k = min(REGRET_K, len(cands))
+    top = [r["candidate"] for r in sorted(cands, key=lambda r: (-r["replay"], r["candidate"]))[:k]]
+    pick, spent = simulate_halving({c: curves[c] for c in top}, plan.reduction, stops, plan.online_seeds)
+    best = max(curves[c][-1] for c in curves)
+    only = found["online_only_halving"]
+    cost = found["cost"]
+    pace = cost["online_core_seconds"] / cost["online_steps"] if cost["online_steps"] else math.nan
+    steps_per_run = stops[-1]
+    return {"k": k, "top": top, "pick": pick, "pick_online": curves[pick][-1], "regret": best - curves[pick][-1],
+            "online_only_regret": best - only["pick_online"], "steps": spent,
+            "runs_saved": (only["steps"] - spent) / steps_per_run,
+            "core_hours_saved": ((only["steps"] - spent) * pace - cost["replay_core_seconds"]) / 3600}
 
 
 def _settings(row: dict[str, Any]) -> tuple[tuple[str, Any], ...]:

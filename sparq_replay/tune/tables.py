@@ -61,6 +61,13 @@ def tune_tables(found: dict[str, Any]) -> Tables:
         measured.append(f"an online-only successive halving over the same candidates picks c{halving['pick']} "
                         f"({format_number(halving['pick_online'], 3)}) for {halving['steps']:,} online steps "
                         f"(all to the end: {halving['steps_all_to_the_end']:,})")
+    screened = found.get("screened_halving")
+    if screened:
+        measured.append(f"the screen's top-{screened['k']} then halving picks c{screened['pick']} "
+                        f"({format_number(screened['pick_online'], 3)}, regret {format_number(screened['regret'], 3)}"
+                        f" against the online-only pick's {format_number(screened['online_only_regret'], 3)}) for "
+                        f"{screened['steps']:,} online steps: {screened['runs_saved']:+.1f} runs saved, "
+                        f"{screened['core_hours_saved']:+.2f} core-hours with the replay cells counted")
     measured.append(f"cost: {cost['replay_cells']} replay cells ({cost['replay_core_seconds'] / 3600:.2f} core-hours), "
                     f"{cost['online_runs']} online runs, {cost['online_steps']:,} online steps "
                     f"({cost['online_core_seconds'] / 3600:.2f} core-hours); the pruner saved "
