@@ -153,6 +153,21 @@ def test_the_rank_correlation_of_the_trust_diagnostic_knows_its_answers():
     assert point["reward"] == "shaping" and point["error"] == 0.03
 
 
+def test_the_vectorised_bootstrap_is_spearmans_rho_resample_by_resample():
+    import numpy as np
+    from scipy.stats import spearmanr
+
+    from sparq_replay.stats.correlation import _bootstrap_rhos
+
+    rng = np.random.default_rng(1)
+    for n in (4, 7, 16):
+        x = rng.integers(0, 5, n).astype(float)  # ties in x and in y, as success shares have
+        y = x + rng.integers(0, 3, n)
+        index = rng.integers(0, n, (300, n))
+        expected = [spearmanr(x[i], y[i]).statistic for i in index if np.ptp(x[i]) > 0 and np.ptp(y[i]) > 0]
+        assert _bootstrap_rhos(x, y, index) == pytest.approx(expected, abs=1e-12)
+
+
 def test_the_error_maps_rewards_are_the_quick_setup_but_for_the_reward():
     """The map's three rewards differ from quick.toml only in what they say (the reward; and 1,000 steps for the two
     that saturate at 3,000): learner, query table and teacher are the same."""

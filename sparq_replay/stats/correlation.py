@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import spearmanr
+from scipy.stats import rankdata, spearmanr
 
 
 @dataclass(frozen=True)
@@ -36,10 +36,17 @@ def rank_correlation(x: Sequence[float], y: Sequence[float], resamples: int = 10
         return Correlation(nan, nan, nan, len(pairs))
     rho = float(spearmanr(xs, ys).statistic)
     rng = np.random.default_rng(seed)
-    boot = []
-    for _ in range(resamples):
-        i = rng.integers(0, len(pairs), len(pairs))
-        if np.ptp(xs[i]) > 0 and np.ptp(ys[i]) > 0:
-            boot.append(spearmanr(xs[i], ys[i]).statistic)
-    low, high = np.percentile(boot, [2.5, 97.5]) if boot else (nan, nan)
+    boot = _bootstrap_rhos(xs, ys, rng.integers(0, len(pairs), (resamples, len(pairs))))
+    low, high = np.percentile(boot, [2.5, 97.5]) if boot.size else (nan, nan)
     return Correlation(rho, float(low), float(high), len(pairs))
+
+
+def _bootstrap_rhos(xs: np.ndarray, ys: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Spearman's rho of every resample (a row of ``index``), vectorised: the Pearson correlation of the rows'
+    average ranks, as ``spearmanr`` computes it; resamples without spread in x or y are left out."""
+    bx, by = xs[index], ys[index]
+    keep = (np.ptp(bx, axis=1) > 0) & (np.ptp(by, axis=1) > 0)
+    rx, ry = rankdata(bx[keep], axis=1), rankdata(by[keep], axis=1)
+    rx -= rx.mean(axis=1, keepdims=True)
+    ry -= ry.mean(axis=1, keepdims=True)
+    return (rx * ry).sum(axis=1) / np.sqrt((rx * rx).sum(axis=1) * (ry * ry).sum(axis=1))
