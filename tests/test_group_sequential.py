@@ -36,8 +36,9 @@ def test_boundaries_match_published_constants():
     # Lan–DeMets O'Brien–Fleming spending, K = 4 equally spaced, two-sided 0.05 (ldbounds, gsDesign).
     assert spending_boundaries(QUARTERS, "obf") == pytest.approx([4.3326, 2.9631, 2.3590, 2.0141], abs=2e-4)
     # Jennison & Turnbull (2000), Table 2.1: O'Brien–Fleming C_B(K) and Pocock C_P(K) at two-sided 0.05.
-    assert constant_boundaries(QUARTERS, "obf")[-1] == pytest.approx(2.024, abs=1e-3)
-    assert constant_boundaries(QUARTERS, "obf") == pytest.approx(2.024 * np.sqrt(4 / np.arange(1, 5)), abs=2e-3)
+    obf = constant_boundaries(QUARTERS, "obf")
+    assert obf[-1] == pytest.approx(2.024, abs=1e-3)
+    assert obf == pytest.approx(2.024 * np.sqrt(4 / np.arange(1, 5)), abs=2e-3)
     assert constant_boundaries(QUARTERS, "pocock") == pytest.approx([2.361] * 4, abs=1e-3)
     fifths = [0.2, 0.4, 0.6, 0.8, 1.0]
     assert constant_boundaries(fifths, "obf")[-1] == pytest.approx(2.040, abs=1e-3)

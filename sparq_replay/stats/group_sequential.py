@@ -67,6 +67,16 @@ def _simpson_weights(n: int, width: float) -> np.ndarray:
     return w * width / (3.0 * (n - 1))
 
 
+def _pdf(x: np.ndarray) -> np.ndarray:
+    """The standard normal density, as ``norm.pdf`` computes it without its argument checks (ten times faster on
+    the look-to-look kernel, which the boundaries' root-finding evaluates a hundred times)."""
+    out = np.square(x)
+    out *= -0.5
+    np.exp(out, out=out)
+    out *= 1.0 / math.sqrt(2.0 * math.pi)
+    return out
+
+
 class _Integrator:
     """The sub-density of S_k on the continuation region, carried look to look (Armitage–McPherson–Rowe)."""
 
@@ -94,7 +104,7 @@ class _Integrator:
             dens = norm.pdf(new / math.sqrt(self.t[0])) / math.sqrt(self.t[0])
         else:
             d = math.sqrt(self.t[k] - self.t[k - 1])
-            kernel = norm.pdf((new[:, None] - self.grid[None, :]) / d) / d
+            kernel = _pdf((new[:, None] - self.grid[None, :]) / d) / d
             dens = kernel @ (self.weights * self.density)
         self.grid, self.density, self.weights = new, dens, _simpson_weights(GRID, 2 * b)
 
@@ -132,7 +142,8 @@ def constant_boundaries(fractions: Sequence[float], kind: str = "obf", alpha: fl
         p = 0.0
         for k, ck in enumerate(c * shape):
             p += integ.crossing(k, ck)
-            integ.fix(k, ck)
+            if k < len(t) - 1:  # the last look's continuation region is never used
+                integ.fix(k, ck)
         return p - alpha
 
     constant = optimize.brentq(total, 1.0, 6.0, xtol=1e-10)
