@@ -92,6 +92,14 @@ def test_successive_halving_keeps_the_best_share_and_counts_its_steps():
     assert pick == 2 and spent == 2 * (2 * 100 + 1 * 200 + 1 * 300)
 
 
+def test_the_screen_is_judged_by_rhos_interval():
+    from sparq_replay.tune.measure import screen_ranks
+
+    nan = float("nan")
+    assert [screen_ranks(*c) for c in ((0.1, 0.9), (-0.2, 0.8), (-0.9, -0.1), (nan, nan))] == \
+        ["yes", "no", "inverted", "unmeasured"]
+
+
 def test_the_screened_halving_counts_the_runs_it_saves_against_the_online_only_one():
     from types import SimpleNamespace
 

@@ -119,7 +119,8 @@ def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[
     nan = math.nan
     best = max(scored, key=lambda r: (r["online"], -r["candidate"])) if scored else None
     out: dict[str, Any] = {"plan": plan.settings(), "candidates": len(cands), "confirmed": len(reached["arms"]),
-                           "rho": corr.rho, "rho_low": corr.low, "rho_high": corr.high, "rho_points": corr.points}
+                           "rho": corr.rho, "rho_low": corr.low, "rho_high": corr.high, "rho_points": corr.points,
+                           "screen_ranks": screen_ranks(corr.low, corr.high)}
     if plan.screen == "replay" and scored and best:
         by_replay = sorted(cands, key=lambda r: (-r["replay"], r["candidate"]))
         top1 = by_replay[0]
@@ -162,6 +163,15 @@ def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[
         if plan.screen == "replay":
             out["screened_halving"] = screened_halving(cands, curves, plan, stops, out)
     return out
+
+
+def screen_ranks(low: float, high: float) -> str:
+    """Whether the replay ranked the candidates as online runs did: 'yes' when rho's interval lies above 0, 'no'
+    when it holds 0 (then the screen is not worth its cost on such a log: ``--screen none``), 'inverted' below 0,
+    'unmeasured' without an interval (fewer than 3 candidates with both scores)."""
+    if math.isnan(low) or math.isnan(high):
+        return "unmeasured"
+    return "yes" if low > 0 else ("inverted" if high < 0 else "no")
 
 
 def screened_halving(cands: list[dict[str, Any]], curves: dict[int, list[float]], plan: TunePlan,

@@ -53,6 +53,12 @@ def tune_tables(found: dict[str, Any]) -> Tables:
     plan = found["plan"]
     measured = [f"Spearman rho (replay vs online) over {found['rho_points']} candidates: "
                 + format_interval(found["rho"], found["rho_low"], found["rho_high"], 2, True)]
+    ranks = {"yes": "the replay ranks these candidates (the interval lies above 0)",
+             "no": "the interval holds 0: on this log the replay's ranking is not told apart from none, so the screen "
+                   "is not worth its cost here (--screen none)",
+             "inverted": "the interval lies below 0: the replay ranks these candidates the wrong way round",
+             "unmeasured": "too few candidates with both scores to measure it"}
+    measured.append(ranks[found.get("screen_ranks", "unmeasured")])
     if "regret_top1" in found:
         measured.append(f"regret of the replay's top-1 pick: {format_number(found['regret_top1'], 3)}; of its "
                         f"top-{found['regret_k']}: {format_number(found['regret_topk'], 3)} (online success)")
