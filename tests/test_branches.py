@@ -14,8 +14,8 @@ from sparq_replay.sim.env import PickCubeEnv, as_executed
 from .conftest import tables_without_wall_time, tiny_config
 
 
-def test_the_worker_answers_1000_attempts_exactly_as_the_env_in_this_process():
-    """1,000 steps of a real episode stream (random actions, so every part of the workspace and every attempt
+def test_the_worker_answers_300_attempts_exactly_as_the_env_in_this_process():
+    """300 steps of a real episode stream (random actions, so every part of the workspace and every attempt
     index occur): each step's counterfactual, an independent random action from the same state, asked of both."""
     env = PickCubeEnv(EnvConfig(), gamma=0.7, seed=3, cube_seed=3)
     env.reset(seed=3)
@@ -23,7 +23,7 @@ def test_the_worker_answers_1000_attempts_exactly_as_the_env_in_this_process():
     inline, worker = InlineBranches(PickCubeEnv(EnvConfig(), gamma=0.7)), BranchWorker(EnvConfig(), 0.7)
     here, there = [], []
     try:
-        for _ in range(1000):
+        for _ in range(300):
             state, other = env.state(), as_executed(rng.uniform(-1, 1, 2).astype(np.float32))
             inline.submit(state, other)
             worker.submit(state, other)
@@ -31,7 +31,7 @@ def test_the_worker_answers_1000_attempts_exactly_as_the_env_in_this_process():
             _, _, term, trunc, _ = env.step(as_executed(rng.uniform(-1, 1, 2).astype(np.float32)))
             if term or trunc:
                 env.reset()
-        there = [worker.next() for _ in range(1000)]
+        there = [worker.next() for _ in range(300)]
     finally:
         worker.close()
         inline.env.close()

@@ -177,14 +177,16 @@ def test_table_through_a_pipe_holds_every_number_and_every_format_parses(tmp_pat
     _known_run(tmp_path, "k-random-s1", "random", 1, 1.0)
     run = lambda *extra: subprocess.run([*console_script(), "table", "--runs", str(tmp_path), *extra],  # noqa: E731
                                         capture_output=True, text=True, env=script_env(), timeout=120)
-    piped = run()
+    piped = run()  # the one that needs a real pipe: the console script's stdout is not a terminal
     assert piped.returncode == 0 and "…" not in piped.stdout
     assert "0.900 [" in piped.stdout and "12.6%" in piped.stdout and "Queries / Success" in piped.stdout
-    md = run("--format", "markdown").stdout
+    # The machine formats in this process (CliRunner's stdout is not a terminal either; no start-up to pay again).
+    here = lambda *extra: runner.invoke(app, ["table", "--runs", str(tmp_path), *extra])  # noqa: E731
+    md = here("--format", "markdown").stdout
     assert "| Method | Success Rate |" in md and "| 0.900 [" in md.replace("random | ", "| ")
-    rows = list(csv.DictReader(io.StringIO(run("--format", "csv").stdout)))
+    rows = list(csv.DictReader(io.StringIO(here("--format", "csv").stdout)))
     assert float(rows[0]["success_rate"]) == pytest.approx(0.9) and float(rows[0]["paper_success_rate"]) == 1.0
-    records = json.loads(run("--format", "json").stdout)
+    records = json.loads(here("--format", "json").stdout)
     assert records[0]["policy"] == "random" and records[0]["seeds"] == 2
     bad = run("--format", "xml")
     assert bad.returncode == 2 and bad.stderr.startswith("error: Invalid value for '--format'")

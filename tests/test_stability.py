@@ -87,7 +87,8 @@ def test_the_online_finding_measures_its_runs(tmp_path):
     base = tiny_config(steps=120, learner=dataclasses.replace(tiny_config().learner, learning_starts=40),
                        eval=dataclasses.replace(tiny_config().eval, every=40, episodes=3))
     policies, seeds = ("random", "always"), (1, 2)
-    finding = stability_finding(base, tmp_path, 10.0, seeds, LocalPool(2), policies=policies)
+    pool = LocalPool(2)  # kept for the second call: its workers are not spawned again
+    finding = stability_finding(base, tmp_path, 10.0, seeds, pool, policies=policies)
     runs = plan_runs(base, tmp_path, 10.0, seeds, policies)
     assert len(runs) == 8
     drops: dict[tuple[str, str], list[float]] = {}
@@ -104,7 +105,8 @@ def test_the_online_finding_measures_its_runs(tmp_path):
     assert set(finding.numbers["variant_minus_paper"]) == set(policies)
     assert "Random's parity" in finding.sentence
     mtimes = {r.run_dir: (r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs}
-    again = stability_finding(base, tmp_path, 10.0, seeds, LocalPool(2), policies=policies)
+    again = stability_finding(base, tmp_path, 10.0, seeds, pool, policies=policies)
+    pool.close()
     assert json.dumps(again.numbers, sort_keys=True) == json.dumps(finding.numbers, sort_keys=True)
     assert mtimes == {r.run_dir: (r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs}
 

@@ -12,7 +12,7 @@ import pytest
 from sparq_replay.cluster.pool import LocalPool
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
-from sparq_replay.replay.runner import LocalRunner
+from sparq_replay.replay.runner import LocalRunner, PoolRunner
 from sparq_replay.replay.stream import load_replay_log
 from sparq_replay.stats.intervals import replay_verdict as verdict
 from sparq_replay.validate.analysis import decompose, outcomes, paired, ranks
@@ -28,7 +28,8 @@ def validation(tiny_no_oracle_run, tmp_path_factory):
     log = load_replay_log(tiny_no_oracle_run)
     plan = ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (20.0,), 2)
     folder = tmp_path_factory.mktemp("validate")
-    result = validate(plan, log, folder, LocalRunner(2), LocalPool(2))
+    pool = LocalPool(2)  # one pool of workers for the replay cells and the online runs
+    result = validate(plan, log, folder, PoolRunner(pool), pool)
     return log, plan, folder, result
 
 
