@@ -81,6 +81,18 @@ def test_bad_study_options_are_one_line_and_exit_2(tiny_no_oracle_run, tmp_path,
     assert len(r.output.strip().splitlines()) == 1, r.output
 
 
+def test_the_plan_prints_its_cost_counts_reusable_runs_and_writes_nothing(tiny_no_oracle_run, tmp_path):
+    out = tmp_path / "t"
+    r = runner.invoke(app, ["tune", "--log", str(tiny_no_oracle_run), "--space", SPACE, "--out", str(out),
+                            "--candidates", "3", "--replay-seeds", "2", "--online-seeds", "2", "--reuse",
+                            str(tmp_path / "nothing-here"), "--plan"], env={"COLUMNS": "250"})
+    assert r.exit_code == 0, r.output
+    said = " ".join(r.output.split())  # the note wraps at the console's width
+    assert "tune: 10 replay cells" in said and "up to 10 online runs" in said  # (3 candidates + 2 references) × 2
+    assert "0 of the references' already complete" in said
+    assert not out.exists()
+
+
 def test_successive_halving_keeps_the_best_share_and_counts_its_steps():
     assert halve({0: 0.2, 1: 0.9, 2: 0.5, 3: 0.9}, 2) == {1, 3}
     assert halve({0: 0.2, 1: 0.9, 2: 0.5}, 2) == {1, 2}  # ceil(3 / 2)

@@ -90,7 +90,7 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
         outcome=outcome, rungs=parse_list(rungs, float, "--rungs"), pruner=pruner, reduction=reduction,
         check_pruned=check_pruned, eval_episodes=eval_episodes, sparq_tuning=str(sparq_tuning)))
     folder = out or default_folder(plan.log_run_id, plan.policy, plan.budget_pct, results)
-    err_console().print(cost_note(plan, replay_log, folder), highlight=False, markup=False)
+    err_console().print(cost_note(plan, replay_log, folder, tuple(reuse or ())), highlight=False, markup=False)
     if plan_only:
         return
     with (interruptible(f"finished cells and runs are kept in {folder}; run the same command to resume"),

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import pyarrow.parquet as pq
 
+from sparq_replay.online.runs import finished
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.report.tables import Block, Tables, clean_record
 from sparq_replay.stats.intervals import format_interval, format_number
+from sparq_replay.tune.confirm import references, runs_of
 from sparq_replay.tune.plan import TunePlan
 
 
@@ -91,7 +95,19 @@ def tune_tables(found: dict[str, Any]) -> Tables:
     return Tables([Block("tuning study: candidates", columns, cells, [clean_record(r) for r in order])], note)
 
 
-def cost_note(plan: TunePlan, log: ReplayLog, folder: Path) -> str:
+def ready_runs(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Path] = ()) -> int:
+    """The references' online runs already complete with their settings, in the folder or in a ``--reuse`` folder
+    (read only: ``--plan`` links nothing)."""
+    count = 0
+    for arm in references(plan):
+        for run in runs_of(plan, log, folder, arm):
+            rel = run.folder.relative_to(Path(folder).resolve())
+            homes = [run.folder, *(Path(r).resolve() / rel for r in reuse)]
+            count += any(finished(dataclasses.replace(run, folder=h)) for h in homes)
+    return count
+
+
+def cost_note(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Path] = ()) -> str:
     """What the study will run, before it starts: cells, runs, and times measured here where there are any."""
     cells = (plan.candidates + 2) * plan.replay_seeds if plan.screen == "replay" else 0
     runs = (plan.confirmed + 2) * plan.online_seeds
@@ -101,8 +117,9 @@ def cost_note(plan: TunePlan, log: ReplayLog, folder: Path) -> str:
         seconds = [pq.read_table(p, columns=["wall_time"]).column(0)[0].as_py() for p in done[:50]]
         per_cell = f", {sum(seconds) / len(seconds):.0f} core-s a cell measured in this folder"
     online = log.wall_seconds
+    ready = ready_runs(plan, log, folder, reuse)
     return (f"tune: {cells} replay cells ({plan.candidates} candidates + random and the paper's settings, "
             f"{plan.replay_seeds} seeds{per_cell}; {len(done)} done), then up to {runs} online runs of "
-            f"{log.steps:,} steps ({plan.confirmed} candidates + 2 references × {plan.online_seeds} seeds; the log's "
-            f"own run took {online:.0f} s, a sparse online run about that or less), fewer where the pruner stops "
-            "a candidate.")
+            f"{log.steps:,} steps ({plan.confirmed} candidates + 2 references × {plan.online_seeds} seeds, "
+            f"{ready} of the references' already complete here or in --reuse; the log's own run took {online:.0f} s, "
+            "a sparse online run about that or less), fewer where the pruner stops a candidate.")
