@@ -46,7 +46,7 @@ from sparq_replay.cli.words import (
     seeds_or_count,
     task_pool,
 )
-from sparq_replay.replay.frontier import DEFAULT_POLICIES
+from sparq_replay.replay.terms import DEFAULT_POLICIES
 
 ALL_POLICIES = ",".join(DEFAULT_POLICIES)
 CurvePointsOption = Annotated[int, typer.Option("--curve-points", help="Evaluations per cell (the last is final).")]

@@ -32,7 +32,7 @@ from sparq_replay.log.manifest import ManifestError
 from sparq_replay.log.reader import LogError
 from sparq_replay.querying.registry import PolicyLoadError
 from sparq_replay.querying.tuning import SPARQ_TUNINGS
-from sparq_replay.replay.frontier import FrontierError
+from sparq_replay.replay.terms import FrontierError
 from sparq_replay.report.export import SQL_FORMATS
 from sparq_replay.report.tables import FORMATS
 

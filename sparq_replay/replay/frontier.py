@@ -34,10 +34,9 @@ from sparq_replay.replay.cell import REPLAY_VERSION, CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
 from sparq_replay.replay.stream import ReplayLog, resolve_log
+from sparq_replay.replay.terms import BUDGET_FREE, DEFAULT_POLICIES, FrontierError  # noqa: F401 (re-exported)
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, grouped, mean_ci, pareto_mask
 
-DEFAULT_POLICIES = ("no_oracle", "random", "always", "sparq", "uncertainty", "hindsight")
-BUDGET_FREE = ("no_oracle",)
 RECORD = "frontier.json"
 """A results folder's record of what was asked (read only by :func:`read_record`)."""
 RESULTS_ROOT = Path("results")
@@ -45,10 +44,6 @@ RESULTS_ROOT = Path("results")
 COMPARED = ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning", "replay", "replay_version")
 #: What a record without a setting holds: the defaults of the releases that did not write it.
 OLD_DEFAULTS = {"replay": "logged", "replay_version": 1}
-
-
-class FrontierError(ValueError):
-    """A frontier cannot be planned or resumed as asked."""
 
 
 @dataclass(frozen=True)

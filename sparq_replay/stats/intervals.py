@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from scipy.stats import bootstrap
 
 #: Fewer seeds than this and a bootstrap interval says little; the outputs say so.
 MIN_SEEDS_FOR_CI = 5
@@ -64,6 +63,8 @@ def mean_ci(values: Sequence[float], confidence: float = 0.95, seed: int = 0) ->
     mean = float(x.mean())
     if np.ptp(x) == 0:
         return (mean, mean, mean)
+    from scipy.stats import bootstrap  # here: scipy.stats takes 2 s to import, and most commands never need it
+
     res = bootstrap((x,), np.mean, confidence_level=confidence, n_resamples=10_000, method="percentile",
                     rng=np.random.default_rng(seed))
     return (mean, float(res.confidence_interval.low), float(res.confidence_interval.high))
