@@ -13,6 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import rankdata, spearmanr
 
+#: Fewer pairs than this and no interval: resamples of 3 to 5 points mostly repeat one ranking, so the percentile
+#: interval collapses (three points in the same order give [1, 1]). From 8 points on its coverage is measured
+#: (``tests/test_correlation.py``).
+MIN_INTERVAL_POINTS = 6
+
 
 @dataclass(frozen=True)
 class Correlation:
@@ -26,7 +31,8 @@ class Correlation:
 
 def rank_correlation(x: Sequence[float], y: Sequence[float], resamples: int = 10_000, seed: int = 0) -> Correlation:
     """Spearman's rho between ``x`` and ``y`` (pairs with a NaN left out) and a percentile-bootstrap 95 % interval
-    from resampling the pairs; NaN where fewer than 3 pairs or no spread."""
+    from resampling the pairs; rho NaN where fewer than 3 pairs or no spread, the interval NaN below
+    ``MIN_INTERVAL_POINTS``."""
     pairs = [(a, b) for a, b in zip(x, y, strict=True) if not (math.isnan(a) or math.isnan(b))]
     nan = float("nan")
     if len(pairs) < 3:
@@ -35,6 +41,8 @@ def rank_correlation(x: Sequence[float], y: Sequence[float], resamples: int = 10
     if np.ptp(xs) == 0 or np.ptp(ys) == 0:
         return Correlation(nan, nan, nan, len(pairs))
     rho = float(spearmanr(xs, ys).statistic)
+    if len(pairs) < MIN_INTERVAL_POINTS:
+        return Correlation(rho, nan, nan, len(pairs))
     rng = np.random.default_rng(seed)
     boot = _bootstrap_rhos(xs, ys, rng.integers(0, len(pairs), (resamples, len(pairs))))
     low, high = np.percentile(boot, [2.5, 97.5]) if boot.size else (nan, nan)
