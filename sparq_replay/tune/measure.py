@@ -168,7 +168,8 @@ def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[
 def screen_ranks(low: float, high: float) -> str:
     """Whether the replay ranked the candidates as online runs did: 'yes' when rho's interval lies above 0, 'no'
     when it holds 0 (then the screen is not worth its cost on such a log: ``--screen none``), 'inverted' below 0,
-    'unmeasured' without an interval (fewer than 3 candidates with both scores)."""
+    'unmeasured' without an interval (fewer than ``stats.correlation.MIN_INTERVAL_POINTS`` candidates with both
+    scores)."""
     if math.isnan(low) or math.isnan(high):
         return "unmeasured"
     return "yes" if low > 0 else ("inverted" if high < 0 else "no")
