@@ -93,6 +93,37 @@ def test_the_plan_prints_its_cost_counts_reusable_runs_and_writes_nothing(tiny_n
     assert not out.exists()
 
 
+def test_another_studys_cells_of_the_same_log_are_linked_and_no_other_logs(tiny_no_oracle_run, tmp_path):
+    """``--reuse`` of a tuning study folder: its finished cells of this log are hard-linked in (random's among
+    them: the plan counts them), never over a cell here; a study of another log gives none (a cell's id carries
+    every setting but the log). Cell files stand in for finished cells: only their names and links are read."""
+    from sparq_replay.tune.plan import RECORD, plan_tune
+    from sparq_replay.tune.screen import link_finished_cells, reference_cells
+    from sparq_replay.tune.tables import cost_note
+
+    plan, log, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, candidates=3,
+                             replay_seeds=2, online_seeds=2)
+    random_cell = f"{reference_cells(plan)[0].cell_id}.parquet"
+    studies = {}
+    for name, run_id in (("same", plan.log_run_id), ("other", "another-log-s0")):
+        source = tmp_path / name
+        (source / "replay").mkdir(parents=True)
+        (source / RECORD).write_text(json.dumps({**plan.settings(), "log_run_id": run_id}))
+        for cell in (random_cell, "sparq-b20-s0-e50x4-qabc.parquet"):
+            (source / "replay" / cell).write_text(f"{name} {cell}")
+        studies[name] = source
+    here = tmp_path / "study"
+    said = " ".join(cost_note(plan, log, here, (studies["same"], studies["other"])).split())
+    assert "1 of the references' cells finished in --reuse" in said
+    (here / "replay").mkdir(parents=True)
+    (here / "replay" / "sparq-b20-s0-e50x4-qabc.parquet").write_text("mine")
+    assert link_finished_cells(studies["other"], here, plan) == 0
+    assert link_finished_cells(studies["same"], here, plan) == 1
+    assert (here / "replay" / random_cell).stat().st_ino == (studies["same"] / "replay" / random_cell).stat().st_ino
+    assert (here / "replay" / "sparq-b20-s0-e50x4-qabc.parquet").read_text() == "mine"
+    assert link_finished_cells(studies["same"], here, plan) == 0
+
+
 def test_successive_halving_keeps_the_best_share_and_counts_its_steps():
     assert halve({0: 0.2, 1: 0.9, 2: 0.5, 3: 0.9}, 2) == {1, 3}
     assert halve({0: 0.2, 1: 0.9, 2: 0.5}, 2) == {1, 2}  # ceil(3 / 2)

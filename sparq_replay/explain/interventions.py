@@ -62,7 +62,13 @@ def plan_runs(log: ReplayLog, folder: Path, budget: float, seeds: tuple[int, ...
 def run_measures(run: OnlineRun) -> dict[str, Any]:
     """A finished run's outcome and where its labels went: final and steadier success, label count, the labels'
     mean attempt index (0-based) and their mean position in training (0 to 1)."""
-    handle = open_run(run.run_dir, require_complete=True)
+    return label_measures(run.run_dir, run.policy, run.seed)
+
+
+def label_measures(run_dir: Path, arm: str, seed: int) -> dict[str, Any]:
+    """:func:`run_measures` of the complete run in ``run_dir`` (any study's online run: ``tune`` reads its
+    candidates' label placement with it)."""
+    handle = open_run(run_dir, require_complete=True)
     evals = sorted((e["step"], e["success_rate"]) for e in handle.read("evals").to_pylist())
     steps = handle.read("steps").select(["step", "t", "queried"]).to_pydict()
     queried = np.asarray(steps["queried"], dtype=bool)
@@ -70,7 +76,7 @@ def run_measures(run: OnlineRun) -> dict[str, Any]:
     at = np.asarray(steps["t"])[queried]
     when = np.asarray(steps["step"])[queried] / max(n, 1)
     values = [v for _, v in evals]
-    return {"arm": run.policy, "seed": run.seed, "evals": evals, "final": values[-1],
+    return {"arm": arm, "seed": seed, "evals": evals, "final": values[-1],
             "steady": float(np.mean(values[-LAST_K:])), "labels": int(queried.sum()),
             "label_attempt": float(at.mean()) if len(at) else float("nan"),
             "label_position": float(when.mean()) if len(when) else float("nan")}

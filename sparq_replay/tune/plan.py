@@ -20,6 +20,8 @@ SAMPLERS = ("qmc", "tpe", "random")
 SCREENS = ("replay", "none")
 PRUNERS = ("halving", "none")
 OUTCOMES = ("final", "last2", "last3", "last4")
+#: A study folder's record of what it asked (``TunePlan.settings``).
+RECORD = "tune.json"
 #: What a resumed study must share with the one in its folder (the rest may change: more candidates, another k).
 COMPARED = ("log_run_id", "policy", "budget_pct", "space", "sampler", "seed", "replay_seeds", "eval_episodes",
             "sparq_tuning", "online_seeds", "outcome", "rungs", "pruner", "reduction")

@@ -9,6 +9,7 @@ study loses at most the walks in flight. **A replay score is an estimate of a re
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -20,7 +21,7 @@ import pyarrow.parquet as pq
 from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.stats.intervals import BASELINE, t_interval
-from sparq_replay.tune.plan import TunePlan
+from sparq_replay.tune.plan import RECORD, TunePlan
 
 #: The settings of the reference that stands for the policy as the log's config (the paper's) sets it.
 PAPER: tuple[tuple[str, Any], ...] = ()
@@ -58,6 +59,31 @@ class CellCache:
 
     def row(self, spec: CellSpec) -> dict[str, Any]:
         return pq.read_table(self._path(spec)).to_pylist()[0]
+
+
+def same_log_cells(source: Path, plan: TunePlan) -> list[Path]:
+    """The finished replay cells of ``source`` if it is a tuning study of this plan's log (its record names the
+    same log folder and run), else none: a cell's id carries every setting that changes its result but the log."""
+    record = Path(source) / RECORD
+    if not record.is_file() or not (Path(source) / "replay").is_dir():
+        return []
+    asked = json.loads(record.read_text())
+    if asked.get("log_run_id") != plan.log_run_id or Path(str(asked.get("log"))).resolve() != Path(plan.log).resolve():
+        return []
+    return sorted((Path(source) / "replay").glob("*.parquet"))
+
+
+def link_finished_cells(source: Path, folder: Path, plan: TunePlan) -> int:
+    """Hard-link another study's finished cells of the same log into this study's ``replay/`` (never over a
+    cell there; ``tune --reuse``): random's and the paper's settings' cells, and any candidate of the same
+    settings, are then read, not made again. Returns the cells linked."""
+    target = CellCache(folder).folder
+    linked = 0
+    for cell in same_log_cells(source, plan):
+        if not (target / cell.name).exists():
+            os.link(cell, target / cell.name)
+            linked += 1
+    return linked
 
 
 def run_cells(cache: CellCache, runner: CellRunner, specs: Sequence[CellSpec],

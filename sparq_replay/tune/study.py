@@ -38,11 +38,10 @@ from sparq_replay.online.runs import link_complete_runs, run_online
 from sparq_replay.replay.runner import PoolRunner
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.tune.confirm import Arm, arm_value, halve, references, rung_steps, runs_of
-from sparq_replay.tune.plan import COMPARED, TunePlan
-from sparq_replay.tune.screen import CellCache, cells_of, reference_cells, replay_score, run_cells
+from sparq_replay.tune.plan import COMPARED, RECORD, TunePlan
+from sparq_replay.tune.screen import CellCache, cells_of, link_finished_cells, reference_cells, replay_score, run_cells
 from sparq_replay.tune.space import Param, distributions, settings_of
 
-RECORD = "tune.json"
 JOURNAL = "study.journal"
 Progress = Callable[[str, int, int], None]
 
@@ -204,6 +203,7 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
     claim(folder, RECORD, plan.settings(), COMPARED, force, "a tuning study")
     for source in reuse:
         link_complete_runs(Path(source), folder)
+        link_finished_cells(Path(source), folder, plan)
     storage = storage_of(folder)
     cache = CellCache(folder)
     screened = plan.screen == "replay"

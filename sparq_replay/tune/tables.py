@@ -16,6 +16,7 @@ from sparq_replay.report.tables import Block, Tables, clean_record
 from sparq_replay.stats.intervals import format_interval, format_number
 from sparq_replay.tune.confirm import references, runs_of
 from sparq_replay.tune.plan import TunePlan
+from sparq_replay.tune.screen import reference_cells, same_log_cells
 
 
 def _iv(r: dict[str, Any], key: str, signed: bool = False) -> str:
@@ -112,6 +113,10 @@ def cost_note(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Path
     cells = (plan.candidates + 2) * plan.replay_seeds if plan.screen == "replay" else 0
     runs = (plan.confirmed + 2) * plan.online_seeds
     done = sorted(Path(folder, "replay").glob("*.parquet")) if Path(folder, "replay").exists() else []
+    here = {p.name for p in done}
+    wanted = {f"{s.cell_id}.parquet" for s in reference_cells(plan)} if cells else set()
+    linkable = (wanted & {p.name for r in reuse for p in same_log_cells(Path(r), plan)}) - here
+    reused = f", {len(linkable)} of the references' cells finished in --reuse" if linkable else ""
     per_cell = ""
     if done:
         seconds = [pq.read_table(p, columns=["wall_time"]).column(0)[0].as_py() for p in done[:50]]
@@ -119,7 +124,7 @@ def cost_note(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Path
     online = log.wall_seconds
     ready = ready_runs(plan, log, folder, reuse)
     return (f"tune: {cells} replay cells ({plan.candidates} candidates + random and the paper's settings, "
-            f"{plan.replay_seeds} seeds{per_cell}; {len(done)} done), then up to {runs} online runs of "
+            f"{plan.replay_seeds} seeds{per_cell}; {len(done)} done{reused}), then up to {runs} online runs of "
             f"{log.steps:,} steps ({plan.confirmed} candidates + 2 references × {plan.online_seeds} seeds, "
             f"{ready} of the references' already complete here or in --reuse; the log's own run took {online:.0f} s, "
             "a sparse online run about that or less), fewer where the pruner stops a candidate.")
