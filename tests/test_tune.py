@@ -104,23 +104,24 @@ def test_another_studys_cells_of_the_same_log_are_linked_and_no_other_logs(tiny_
     plan, log, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, candidates=3,
                              replay_seeds=2, online_seeds=2)
     random_cell = f"{reference_cells(plan)[0].cell_id}.parquet"
+    mine = f"{reference_cells(plan)[-1].cell_id}-qabc.parquet"  # a candidate's cell: the paper's id, its digest
     studies = {}
     for name, run_id in (("same", plan.log_run_id), ("other", "another-log-s0")):
         source = tmp_path / name
         (source / "replay").mkdir(parents=True)
         (source / RECORD).write_text(json.dumps({**plan.settings(), "log_run_id": run_id}))
-        for cell in (random_cell, "sparq-b20-s0-e50x4-qabc.parquet"):
+        for cell in (random_cell, mine, "always-b20-s0-e50x4.parquet"):
             (source / "replay" / cell).write_text(f"{name} {cell}")
         studies[name] = source
     here = tmp_path / "study"
     said = " ".join(cost_note(plan, log, here, (studies["same"], studies["other"])).split())
     assert "1 of the references' cells finished in --reuse" in said
     (here / "replay").mkdir(parents=True)
-    (here / "replay" / "sparq-b20-s0-e50x4-qabc.parquet").write_text("mine")
+    (here / "replay" / mine).write_text("mine")
     assert link_finished_cells(studies["other"], here, plan) == 0
-    assert link_finished_cells(studies["same"], here, plan) == 1
+    assert link_finished_cells(studies["same"], here, plan) == 1  # always's cell is no cell of this study
     assert (here / "replay" / random_cell).stat().st_ino == (studies["same"] / "replay" / random_cell).stat().st_ino
-    assert (here / "replay" / "sparq-b20-s0-e50x4-qabc.parquet").read_text() == "mine"
+    assert (here / "replay" / mine).read_text() == "mine"
     assert link_finished_cells(studies["same"], here, plan) == 0
 
 

@@ -62,15 +62,20 @@ class CellCache:
 
 
 def same_log_cells(source: Path, plan: TunePlan) -> list[Path]:
-    """The finished replay cells of ``source`` if it is a tuning study of this plan's log (its record names the
-    same log folder and run), else none: a cell's id carries every setting that changes its result but the log."""
+    """The finished replay cells of ``source`` this plan's study could read, if ``source`` is a tuning study of
+    the same log (its record names the same log folder and run), else none: a cell's id carries every setting
+    that changes its result but the log."""
     record = Path(source) / RECORD
     if not record.is_file() or not (Path(source) / "replay").is_dir():
         return []
     asked = json.loads(record.read_text())
     if asked.get("log_run_id") != plan.log_run_id or Path(str(asked.get("log"))).resolve() != Path(plan.log).resolve():
         return []
-    return sorted((Path(source) / "replay").glob("*.parquet"))
+    # This study's own cells only: the references' (random, the policy's own settings) and its policy's
+    # candidates' (the reference's id with the candidate's settings digest after it).
+    ids = [spec.cell_id for spec in reference_cells(plan)]
+    return sorted(p for p in (Path(source) / "replay").glob("*.parquet")
+                  if any(p.stem == i or p.stem.startswith(f"{i}-q") for i in ids))
 
 
 def link_finished_cells(source: Path, folder: Path, plan: TunePlan) -> int:
