@@ -3,11 +3,11 @@
 The study chose its best candidate after looking at its online scores, so that candidate's difference with random
 is the largest of several (the winner's curse) and its verdict is exploratory. This script states the test before
 any run: the best candidate's settings (from the study's ``tune-summary.json``) at the seeds given, all past the
-study's own, on the log's cubes, against random and the paper's settings at the same seeds, paired by seed; the
-study's outcome; one fixed-n t interval a comparison, judged by ``stats.judge`` (margin 0.1). The runs go where
-the study would put them had it asked for more seeds (``tune.confirm.runs_of``), so a later study reuses them;
-random's and the paper's runs come from the study's folder (its ``--reuse`` linked the online frontier's) or are
-made.
+study's own, on the log's cubes, against random and the paper's settings at the same seeds (and against always,
+the policy that spends its labels first), paired by seed; the study's outcome; one fixed-n t interval a
+comparison, judged by ``stats.judge`` (margin 0.1). The runs go where the study would put them had it asked for
+more seeds (``tune.confirm.runs_of``), so a later study reuses them; the references' runs come from the study's
+folder (its ``--reuse`` linked the online frontier's) or are made.
 
     python docs/tuning/confirm.py /path/to/results/tune-quick --seeds 7-16 --jobs 2
         # writes docs/tuning/confirm-tune-quick.json and prints the verdicts
@@ -59,7 +59,10 @@ def main() -> None:
     log = load_replay_log(Path(plan.log))
     wide = dataclasses.replace(plan, online_seeds=max(seeds) - plan.log_seed)
     random, paper = references(plan)
-    arms = {"best": Arm(best["candidate"], plan.policy, settings), "random": random, "paper": paper}
+    # always: the policy the interventions found spends its labels where they count (first attempts, early).
+    always = Arm(-3, "always", ())
+    arms = {"best": Arm(best["candidate"], plan.policy, settings), "random": random, "paper": paper,
+            "always": always}
     runs = {name: [r for r in runs_of(wide, log, folder, arm) if r.seed in seeds] for name, arm in arms.items()}
     lock.acquire(lock.folder_lock(folder), f"tuning study folder {folder}")
     pool = LocalPool(args.jobs)
@@ -72,7 +75,7 @@ def main() -> None:
     out = {"study": folder.name, "candidate": best["candidate"], "settings": dict(settings), "seeds": seeds,
            "outcome": plan.outcome, "means": {n: sum(v.values()) / len(v) for n, v in values.items()},
            "per_seed": {n: {str(s): x for s, x in sorted(v.items())} for n, v in values.items()}, "comparisons": {}}
-    for against in ("random", "paper"):
+    for against in ("random", "paper", "always"):
         diffs = [values["best"][s] - values[against][s] for s in seeds]
         verdict = judge(*t_interval(diffs))
         out["comparisons"][against] = {"diff": verdict.mean, "low": verdict.low, "high": verdict.high,
