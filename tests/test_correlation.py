@@ -30,3 +30,15 @@ def test_too_few_points_give_rho_without_an_interval():
     assert three.rho == 1.0 and math.isnan(three.low) and math.isnan(three.high)  # not the collapsed [1, 1]
     enough = rank_correlation(list(range(MIN_INTERVAL_POINTS)), [0, 2, 1, 3, 5, 4])
     assert enough.low <= enough.rho <= enough.high and not math.isnan(enough.low)
+
+
+def test_scores_equal_but_for_float_rounding_are_ties():
+    """Two candidates' online means of the same shares summed in another order differ in their last bits (found on
+    the quick study: two 0.758s ranked apart, rho 0.835 instead of 0.842); they rank as a tie."""
+    from scipy.stats import spearmanr
+
+    noisy = [0.1 + 0.2, 0.3, 0.5, 0.7, 0.2, 0.9]  # 0.30000000000000004 and 0.3
+    assert noisy[0] != noisy[1]
+    y = [0.4, 0.1, 0.5, 0.8, 0.3, 0.6]
+    assert rank_correlation(noisy, y).rho == spearmanr([0.3, 0.3, 0.5, 0.7, 0.2, 0.9], y).statistic
+    assert rank_correlation(noisy, y).rho != spearmanr(noisy, y).statistic

@@ -29,6 +29,10 @@ class Correlation:
     points: int
 
 
+#: Decimals two scores must share to be a tie (far below any difference a score of held-out cubes can show).
+TIE_DECIMALS = 12
+
+
 def rank_correlation(x: Sequence[float], y: Sequence[float], resamples: int = 10_000, seed: int = 0) -> Correlation:
     """Spearman's rho between ``x`` and ``y`` (pairs with a NaN left out) and a percentile-bootstrap 95 % interval
     from resampling the pairs; rho NaN where fewer than 3 pairs or no spread, the interval NaN below
@@ -37,7 +41,9 @@ def rank_correlation(x: Sequence[float], y: Sequence[float], resamples: int = 10
     nan = float("nan")
     if len(pairs) < 3:
         return Correlation(nan, nan, nan, len(pairs))
-    xs, ys = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+    # Scores equal but for float rounding (means of shares of 50 cubes summed in another order) are ties: ranked
+    # as such, not in the order of their last bits.
+    xs, ys = (np.round(np.array([p[i] for p in pairs]), TIE_DECIMALS) for i in (0, 1))
     if np.ptp(xs) == 0 or np.ptp(ys) == 0:
         return Correlation(nan, nan, nan, len(pairs))
     rho = float(spearmanr(xs, ys).statistic)
