@@ -1,10 +1,13 @@
-"""Shared fixtures: one tiny real log, collected once per test session and read by many tests."""
+"""Shared fixtures: one tiny real log, collected once per test run and read by many tests."""
 
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import os
+import shutil
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -50,14 +53,28 @@ def script_env() -> dict[str, str]:
     return {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
+def made_once(tmp_path_factory: pytest.TempPathFactory, name: str, make: Callable[[Path], Path]) -> Path:
+    """``make(folder)``'s result, made once per test run: under pytest-xdist by the first worker that asks, while
+    the others wait on a file lock and then read it (the xdist docs' recipe: the workers' base folders share a
+    parent). Without xdist it is simply made. What is made here is read, never written, by the tests."""
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        return make(tmp_path_factory.mktemp(name))
+    root = tmp_path_factory.getbasetemp().parent
+    done = root / f"{name}.done"
+    with open(root / f"{name}.lock", "w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)  # released when the file closes
+        if not done.exists():
+            made = make(root / name)
+            done.write_text(str(made))
+    return Path(done.read_text())
+
+
 @pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A complete `random` run of 240 steps (budget 30 %, p = 0.5, so the budget cap binds)."""
     from sparq_replay.online.collect import collect_run
 
-    out = tmp_path_factory.mktemp("runs")
-    manifest = collect_run(out, tiny_config(), "random", 0)
-    return out / manifest.run_id
+    return made_once(tmp_path_factory, "runs-random", lambda out: out / collect_run(out, tiny_config(), "random", 0).run_id)
 
 
 @pytest.fixture(scope="session")
@@ -65,14 +82,16 @@ def tiny_no_oracle_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A complete `no_oracle` run of 240 steps: the replay engine's base log in the tests."""
     from sparq_replay.online.collect import collect_run
 
-    out = tmp_path_factory.mktemp("runs")
-    manifest = collect_run(out, tiny_config(), "no_oracle", 0)
-    return out / manifest.run_id
+    return made_once(tmp_path_factory, "runs-no-oracle",
+                     lambda out: out / collect_run(out, tiny_config(), "no_oracle", 0).run_id)
 
 
 @pytest.fixture(scope="session")
 def tiny_frontier(tiny_no_oracle_run: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
-    """Every registered policy at 5 % and 20 % of the tiny no_oracle log, one seed: (results folder, store)."""
+    """Every registered policy at 5 % and 20 % of the tiny no_oracle log, one seed: (results folder, store).
+
+    Its cells are made once per test run; each worker gets its own copy of the folder, since a store holds its
+    folder's lock while it lives and the explainer adds cells to the frontier folder it reads."""
     from sparq_replay.querying import REGISTRY
     from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier
     from sparq_replay.replay.runner import LocalRunner
@@ -80,7 +99,14 @@ def tiny_frontier(tiny_no_oracle_run: Path, tmp_path_factory: pytest.TempPathFac
 
     log = load_replay_log(tiny_no_oracle_run)
     plan = FrontierPlan(str(tiny_no_oracle_run), (5.0, 20.0), tuple(REGISTRY), (0,), curve_points=1, eval_episodes=3)
+
+    def make(out: Path) -> Path:
+        run_frontier(FrontierStore(out / "frontier-tiny", plan, log), LocalRunner(2))
+        return out
+
     results = tmp_path_factory.mktemp("results")
+    shutil.copytree(made_once(tmp_path_factory, "frontier-tiny", make) / "frontier-tiny", results / "frontier-tiny",
+                    ignore=shutil.ignore_patterns(".lock"))
     store = FrontierStore(results / "frontier-tiny", plan, log)
-    run_frontier(store, LocalRunner(2))
+    run_frontier(store, LocalRunner(2))  # every cell finished: the tables are assembled in the copy
     return results, store

@@ -143,12 +143,20 @@ def test_the_sb3_methods_we_override_keep_their_signatures():
     assert store == ["self", "replay_buffer", "buffer_action", "new_obs", "reward", "dones", "infos"]
 
 
-def test_own_proposal_cells_with_the_batched_learner_equal_the_sb3_cells(tiny_no_oracle_run):
+#: In the default suite: SPARQ at a seed not the log's (it queries, and its proposals are not the logged ones).
+#: Random and the uncertainty gate, with them in one batch, run with ``-m slow`` (the three together ~45 s).
+OWN_CELLS = [pytest.param((("sparq", 3),), id="sparq"),
+             pytest.param((("random", 0), ("sparq", 3), ("uncertainty", 0)), id="three-in-a-batch",
+                          marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("cells", OWN_CELLS)
+def test_own_proposal_cells_with_the_batched_learner_equal_the_sb3_cells(tiny_no_oracle_run, cells):
     """The own-proposal replay (each cell's own learner proposes, its attempt simulated from the logged state)
     draws its proposals from the learners' generators: batched and SB3 members still give the same cells."""
     log = load_replay_log(tiny_no_oracle_run)
     specs = [CellSpec(p, 20.0, s, str(tiny_no_oracle_run), curve_points=1, eval_episodes=1, replay="own")
-             for p, s in (("random", 0), ("sparq", 3), ("uncertainty", 0))]
+             for p, s in cells]
     batched, _ = walk_cells(specs, log, learner="batched")
     drop = lambda row: {k: v for k, v in row.items() if k != "wall_time"}  # noqa: E731
     for spec, got in zip(specs, batched, strict=True):

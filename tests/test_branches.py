@@ -6,7 +6,6 @@ import dataclasses
 
 import numpy as np
 
-from sparq_replay.config import EnvConfig
 from sparq_replay.online.collect import collect_run
 from sparq_replay.sim.branches import BranchWorker, InlineBranches
 from sparq_replay.sim.env import PickCubeEnv, as_executed
@@ -17,10 +16,11 @@ from .conftest import tables_without_wall_time, tiny_config
 def test_the_worker_answers_300_attempts_exactly_as_the_env_in_this_process():
     """300 steps of a real episode stream (random actions, so every part of the workspace and every attempt
     index occur): each step's counterfactual, an independent random action from the same state, asked of both."""
-    env = PickCubeEnv(EnvConfig(), gamma=0.7, seed=3, cube_seed=3)
+    config = tiny_config().env  # the tests' physics (a shorter grasp phase): what is compared is the same either way
+    env = PickCubeEnv(config, gamma=0.7, seed=3, cube_seed=3)
     env.reset(seed=3)
     rng = np.random.default_rng(0)
-    inline, worker = InlineBranches(PickCubeEnv(EnvConfig(), gamma=0.7)), BranchWorker(EnvConfig(), 0.7)
+    inline, worker = InlineBranches(PickCubeEnv(config, gamma=0.7)), BranchWorker(config, 0.7)
     here, there = [], []
     try:
         for _ in range(300):

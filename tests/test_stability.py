@@ -61,7 +61,7 @@ def test_a_log_of_the_variant_replays_its_own_run_exactly(tmp_path):
     from sparq_replay.replay.cell import CellSpec, run_cell
     from sparq_replay.replay.stream import load_replay_log
 
-    config = tiny_config(steps=150, env=EnvConfig(observe_aim=True),
+    config = tiny_config(steps=150, env=dataclasses.replace(tiny_config().env, observe_aim=True),
                          eval=dataclasses.replace(tiny_config().eval, every=150, episodes=3))
     manifest = collect_run(tmp_path, config, "no_oracle", 0)
     run_dir = tmp_path / manifest.run_id
@@ -78,14 +78,14 @@ def test_a_log_of_the_variant_replays_its_own_run_exactly(tmp_path):
 
 
 def test_the_online_finding_measures_its_runs(tmp_path):
-    """Both arms online on 2 seeds (random and always, 120 steps): the arms differ only in observe_aim, and every
+    """Both arms online on 2 seeds (random and always, 80 steps): the arms differ only in observe_aim, and every
     number of the finding is recomputed here from the runs' own files; a second call trains nothing."""
     from sparq_replay.cluster.pool import LocalPool
     from sparq_replay.explain.stability import plan_runs, stability_finding
     from sparq_replay.stats.intervals import mean_ci
 
-    base = tiny_config(steps=120, learner=dataclasses.replace(tiny_config().learner, learning_starts=40),
-                       eval=dataclasses.replace(tiny_config().eval, every=40, episodes=3))
+    base = tiny_config(steps=80, learner=dataclasses.replace(tiny_config().learner, learning_starts=30),
+                       eval=dataclasses.replace(tiny_config().eval, every=40, episodes=2))
     policies, seeds = ("random", "always"), (1, 2)
     pool = LocalPool(2)  # kept for the second call: its workers are not spawned again
     finding = stability_finding(base, tmp_path, 10.0, seeds, pool, policies=policies)
@@ -98,7 +98,7 @@ def test_the_online_finding_measures_its_runs(tmp_path):
         values = [e["success_rate"] for e in sorted(handle.read("evals").to_pylist(), key=lambda e: e["step"])]
         drops.setdefault((run.arm, run.policy), []).append(max(values) - values[-1])
         queried = handle.read("steps").column("queried").to_pylist()
-        assert sum(queried) <= 12  # 10 % of 120 steps
+        assert sum(queried) <= 8  # 10 % of 80 steps
     for (arm, policy), values in drops.items():
         assert finding.numbers["arms"][arm][policy]["drop"] == pytest.approx(list(mean_ci(values)), nan_ok=True)
     assert "final_minus_random" in finding.numbers["arms"]["paper"]["always"]

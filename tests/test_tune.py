@@ -166,8 +166,8 @@ def test_the_screened_halving_counts_the_runs_it_saves_against_the_online_only_o
 
 @pytest.fixture(scope="module")
 def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A no_oracle log of 120 steps (evaluated every 60, checkpointed every 30): a study's online runs pause at
-    the rung (60 steps) with an evaluation behind them, in half the tiny campaign's time."""
+    """A no_oracle log of 80 steps (evaluated every 40, checkpointed every 20): a study's online runs pause at
+    the rung (40 steps) with an evaluation behind them, in a third of the tiny campaign's time."""
     import dataclasses
 
     from sparq_replay.online.collect import collect_run
@@ -175,9 +175,9 @@ def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from .conftest import tiny_config
 
     base = tiny_config()
-    config = dataclasses.replace(base, name="short", steps=120, policies=("no_oracle",),
-                                 eval=dataclasses.replace(base.eval, every=60, episodes=2),
-                                 log=dataclasses.replace(base.log, chunk_steps=30),
+    config = dataclasses.replace(base, name="short", steps=80, policies=("no_oracle",),
+                                 eval=dataclasses.replace(base.eval, every=40, episodes=2),
+                                 log=dataclasses.replace(base.log, chunk_steps=20),
                                  learner=dataclasses.replace(base.learner, learning_starts=40))
     out = tmp_path_factory.mktemp("short")
     return out / collect_run(out, config.validate(), "no_oracle", 0).run_id
@@ -222,7 +222,7 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_log, tmp_p
     assert all(r["online_complete"] for r in confirmed) and sum(r["checked"] for r in confirmed) == 1
     summary = json.loads((out / "tune-summary.json").read_text())
     assert summary["cost"]["replay_cells"] == 10 and summary["cost"]["online_runs"] == 8
-    assert 0 < summary["cost"]["pruner_saved_steps"] < 2 * 120
+    assert 0 < summary["cost"]["pruner_saved_steps"] < 2 * 80
     assert summary["best"]["exploratory"] is True
     printed = json.loads(done.stdout)
     assert {r["candidate"] for r in printed} == {-2, -1, 0, 1, 2}
