@@ -113,3 +113,50 @@ def test_gymnasium_builds_the_task_and_both_env_checkers_pass():
 
     with pytest.raises(ConfigError, match="unknown key"):
         gym.make(sparq_replay.ENV_ID, env={"no_such_field": 1})
+
+
+def test_the_arm_without_its_visual_meshes_moves_bit_for_bit_as_the_full_model():
+    """The env loads the UR5 without its ``<visual>`` elements (parsing their meshes was most of an env's start).
+    60 attempts at the shipped grasp phase, near the cube so that picks succeed and fail, each from the env's
+    pristine snapshot as ``PickCubeEnv`` makes them: every link's pose and velocity, every joint and the cube
+    after each attempt are the full model's, bit for bit."""
+    from sparq_replay.config import EnvConfig
+    from sparq_replay.sim.bullet import ASSETS, Simulator
+    from sparq_replay.sim.robot import UR5Gripper
+    from sparq_replay.sim.task import Z_ABOVE, Z_GRASP, CubeTask
+
+    def world(visuals: bool) -> tuple[Simulator, UR5Gripper, CubeTask, int]:
+        sim = Simulator()
+        sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
+        robot, task = UR5Gripper(sim, visuals=visuals), CubeTask(sim)
+        return sim, robot, task, sim.save_state()
+
+    def after_attempt(w: tuple[Simulator, UR5Gripper, CubeTask, int], cube: tuple[float, float], aim: np.ndarray,
+                      phase_steps: int) -> tuple:
+        sim, robot, task, pristine = w
+        task.forget_contacts()
+        sim.restore_state(pristine)
+        task.place(*cube)
+        robot.pick(float(aim[0]), float(aim[1]), Z_GRASP, Z_ABOVE, phase_steps)
+        c = sim.client
+        links = c.getLinkStates(robot.body, list(range(c.getNumJoints(robot.body))), computeLinkVelocity=1,
+                                computeForwardKinematics=1)
+        joints = c.getJointStates(robot.body, list(range(c.getNumJoints(robot.body))))
+        return (links, joints, c.getBasePositionAndOrientation(task.body), c.getBaseVelocity(task.body),
+                task.lifted_and_held(robot.body, robot.finger_links))
+
+    full, lean = world(True), world(False)
+    phase_steps = EnvConfig().phase_steps
+    rng = np.random.default_rng(5)
+    successes = 0
+    try:
+        for episode in range(60):
+            cube = spawn_position(5, episode, 0, 0.0)
+            aim = np.asarray(cube) + rng.uniform(-0.03, 0.03, 2)
+            a, b = after_attempt(full, cube, aim, phase_steps), after_attempt(lean, cube, aim, phase_steps)
+            assert a == b, episode  # tuples of floats: equal means every bit
+            successes += a[-1]
+    finally:
+        full[0].close()
+        lean[0].close()
+    assert 0 < successes < 60, successes

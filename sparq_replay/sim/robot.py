@@ -52,12 +52,17 @@ def example_robot_data_share() -> Path:
     raise AssetError(f"example-robot-data is installed but holds no {UR5_URDF}")
 
 
-def merged_urdf_path() -> Path:
-    """Write (once, keyed by content) the UR5 + gripper URDF and return its path."""
+def merged_urdf_path(visuals: bool = False) -> Path:
+    """Write (once, keyed by content) the UR5 + gripper URDF and return its path.
+
+    Without ``visuals`` (the default) every ``<visual>`` element is left out: nothing draws the arm (the labelling
+    page's picture holds the table and the cube only), visual shapes take no part in the dynamics, and parsing the
+    UR5's COLLADA meshes was 0.53 of the 0.55 s a load took, paid by every env, cell and online run.
+    ``tests/test_env.py`` checks that the physics without them is the full model's, bit for bit."""
     share = example_robot_data_share()
     ur5 = (share / "example-robot-data" / UR5_URDF).read_text()
     gripper = (ASSETS / "gripper.urdf").read_text()
-    key = hashlib.sha256((ur5 + gripper + str(share)).encode()).hexdigest()[:16]
+    key = hashlib.sha256((ur5 + gripper + str(share) + f"visuals={visuals}").encode()).hexdigest()[:16]
     cache = Path(os.environ.get("SPARQ_REPLAY_CACHE", Path(tempfile.gettempdir()) / "sparq-replay-assets"))
     target = cache / f"ur5_gripper_{key}.urdf"
     if target.exists():
@@ -66,6 +71,10 @@ def merged_urdf_path() -> Path:
     for elem in ET.fromstring(gripper):
         if elem.tag in ("link", "joint"):
             robot.append(elem)
+    if not visuals:
+        for link in robot.iter("link"):
+            for visual in link.findall("visual"):
+                link.remove(visual)
     mount = ET.SubElement(robot, "joint", name="tool0_gripper_joint", type="fixed")
     ET.SubElement(mount, "parent", link="tool0")
     ET.SubElement(mount, "child", link="gripper_palm")
@@ -91,9 +100,9 @@ class GraspOutcome:
 class UR5Gripper:
     """The arm and gripper: knows how to move, nothing about cubes or rewards."""
 
-    def __init__(self, sim: Simulator) -> None:
+    def __init__(self, sim: Simulator, visuals: bool = False) -> None:
         self.sim = sim
-        self.body = sim.load_urdf("ur5", merged_urdf_path(), fixed=True)
+        self.body = sim.load_urdf("ur5", merged_urdf_path(visuals), fixed=True)
         c = sim.client
         names = {c.getJointInfo(self.body, j)[1].decode(): j for j in range(c.getNumJoints(self.body))}
         links = {c.getJointInfo(self.body, j)[12].decode(): j for j in range(c.getNumJoints(self.body))}
