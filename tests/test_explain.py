@@ -260,6 +260,7 @@ def test_sweep_verdicts_follow_the_rule(monkeypatch, tmp_path):
     assert f.sentence.startswith("No point breaks Random's parity")
 
 
+@pytest.mark.slow  # ~35 s of a log and 4 online runs; their pool and layout are the online frontier's, tested there
 def test_the_interventions_run_online_and_judge_each_pair_from_the_runs_files(tmp_path):
     """Two arms of the episode intervention online on a small log (2 seeds, 80 steps): the runs are the online
     frontier's layout and config, every label of an arm falls where the arm allows, and the comparison's numbers

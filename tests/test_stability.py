@@ -77,6 +77,7 @@ def test_a_log_of_the_variant_replays_its_own_run_exactly(tmp_path):
         assert replayed[key] == online[key], key
 
 
+@pytest.mark.slow  # ~40 s of 8 online runs; the variant's log and replay stay in the default suite (above)
 def test_the_online_finding_measures_its_runs(tmp_path):
     """Both arms online on 2 seeds (random and always, 80 steps): the arms differ only in observe_aim, and every
     number of the finding is recomputed here from the runs' own files; a second call trains nothing."""

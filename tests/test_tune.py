@@ -195,11 +195,13 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_log, tmp_p
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=script_env(),
                             start_new_session=True)
     deadline = time.time() + 300
-    while time.time() < deadline and not list((out / "online").glob("*/*/*/manifest.json")):
+    while time.time() < deadline and not list((out / "replay").glob("*.parquet")):
         time.sleep(0.2)
-    # One writer a folder: a second study on it while the first runs is refused, in one line.
+    # One writer a folder: a second study on it while the first runs (its screen) is refused, in one line.
     second = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=120)
     assert second.returncode == 2 and "another sparq-replay process" in second.stderr
+    while time.time() < deadline and not list((out / "online").glob("*/*/*/manifest.json")):
+        time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)  # the study and its pool's workers, as a power cut would
     proc.wait()
     cells = {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")}
