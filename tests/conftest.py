@@ -111,14 +111,3 @@ def tiny_frontier(tiny_no_oracle_run: Path, tmp_path_factory: pytest.TempPathFac
     run_frontier(store, LocalRunner(2))  # every cell finished: the tables are assembled in the copy
     return results, store
 
-
-#: The longest test files (their time in the suite, measured on this release: 125, 88, 84, 73, 71 and 61 s) run
-#: first: with a file a worker (``--dist loadfile``), a long file dealt out last leaves the other worker idle at
-#: the end. Only the order changes; the rest keep pytest's.
-LONGEST_FIRST = ("test_tune.py", "test_readme_commands.py", "test_validate.py", "test_replay.py", "test_collect.py",
-                 "test_ray.py")
-
-
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))

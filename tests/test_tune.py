@@ -17,6 +17,7 @@ from typer.testing import CliRunner
 
 from sparq_replay.cli import app
 from sparq_replay.config import load_campaign
+from sparq_replay.log.manifest import Manifest, ManifestError
 from sparq_replay.tune.confirm import halve, simulate_halving
 from sparq_replay.tune.space import SpaceError, parse_space
 
@@ -200,18 +201,31 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_log, tmp_p
     # One writer a folder: a second study on it while the first runs (its screen) is refused, in one line.
     second = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=120)
     assert second.returncode == 2 and "another sparq-replay process" in second.stderr
-    while time.time() < deadline and not list((out / "online").glob("*/*/*/manifest.json")):
+
+    def complete_runs() -> dict[str, int]:
+        found = {}
+        for m in (out / "online").rglob("manifest.json"):
+            try:
+                if Manifest.load(m.parent).status == "complete":
+                    found[str(m.parent)] = m.stat().st_mtime_ns
+            except (ManifestError, OSError):  # a run being set up or its manifest replaced: seen at the next look
+                pass
+        return found
+
+    while time.time() < deadline and not complete_runs():
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)  # the study and its pool's workers, as a power cut would
     proc.wait()
+    finished_runs = complete_runs()
     cells = {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")}
     assert len(cells) == 10, "the replay screen (3 candidates + 2 references, 2 seeds) was not done before the kill"
     assert not (out / "candidates.parquet").exists(), "the study finished before it could be killed"
 
     done = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
-    # Resumed: the cells finished before the kill were read, not made again.
+    # Resumed: the cells and online runs finished before the kill were read, not made again.
     assert {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")} == cells
+    assert finished_runs and {k: v for k, v in complete_runs().items() if k in finished_runs} == finished_runs
     rows = pq.read_table(out / "candidates.parquet").to_pylist()
     assert sorted(r["candidate"] for r in rows) == [-2, -1, 0, 1, 2]
     confirmed = [r for r in rows if r["candidate"] >= 0 and r["confirmed"]]
