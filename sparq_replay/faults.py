@@ -3,7 +3,8 @@
 ``point(name)`` kills this process with SIGKILL -- no cleanup, no flush, as a power cut would -- when the
 environment variable ``SPARQ_REPLAY_FAILPOINT`` is ``name`` or ``name:N`` (the N-th time the point is reached).
 Unset, it is one dictionary lookup. The points sit where a crash is hardest to survive: between the two renames of
-a compaction or a checkpoint swap, inside a manifest write, between a cell's files.
+a compaction or a checkpoint swap, inside a manifest write, between a cell's files, between a tuning study's rung
+reported and judged.
 """
 
 from __future__ import annotations

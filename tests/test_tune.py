@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -17,7 +18,9 @@ from typer.testing import CliRunner
 
 from sparq_replay.cli import app
 from sparq_replay.config import load_campaign
-from sparq_replay.log.manifest import Manifest, ManifestError
+from sparq_replay.faults import ENV
+from sparq_replay.log.manifest import Manifest
+from sparq_replay.log.reader import open_run
 from sparq_replay.tune.confirm import halve, simulate_halving
 from sparq_replay.tune.space import SpaceError, parse_space
 
@@ -191,41 +194,36 @@ def _study_cmd(log: Path, out: Path) -> list[str]:
 
 
 def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_log, tmp_path):
+    """Killed (SIGKILL, by the fail point) between its first rung's values reported to Optuna and the halving
+    that judges them, with every run paused at the rung; resumed with the same command."""
     out = tmp_path / "study"
     cmd = _study_cmd(short_log, out)
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=script_env(),
-                            start_new_session=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env={**script_env(), ENV: "tune-rung:1"}, start_new_session=True)
     deadline = time.time() + 300
     while time.time() < deadline and not list((out / "replay").glob("*.parquet")):
         time.sleep(0.2)
     # One writer a folder: a second study on it while the first runs (its screen) is refused, in one line.
     second = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=120)
     assert second.returncode == 2 and "another sparq-replay process" in second.stderr
-
-    def complete_runs() -> dict[str, int]:
-        found = {}
-        for m in (out / "online").rglob("manifest.json"):
-            try:
-                if Manifest.load(m.parent).status == "complete":
-                    found[str(m.parent)] = m.stat().st_mtime_ns
-            except (ManifestError, OSError):  # a run being set up or its manifest replaced: seen at the next look
-                pass
-        return found
-
-    while time.time() < deadline and not complete_runs():
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)  # the study and its pool's workers, as a power cut would
-    proc.wait()
-    finished_runs = complete_runs()
+    assert proc.wait(timeout=300) == -signal.SIGKILL, "the study never reached its first rung's fail point"
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)  # its pool's workers too, as a power cut would
     cells = {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")}
     assert len(cells) == 10, "the replay screen (3 candidates + 2 references, 2 seeds) was not done before the kill"
-    assert not (out / "candidates.parquet").exists(), "the study finished before it could be killed"
+    assert not (out / "candidates.parquet").exists()
+    paused = {m.parent: Manifest.load(m.parent) for m in (out / "online").rglob("manifest.json")}
+    assert len(paused) == 8 and {m.status for m in paused.values()} == {"paused"}
+    assert all(40 <= m.steps_done < 80 for m in paused.values())  # at their first checkpoint past the rung
 
     done = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
-    # Resumed: the cells and online runs finished before the kill were read, not made again.
+    # Resumed: the cells finished before the kill were read, not made again; each paused run went on from its
+    # checkpoint at the rung, every step once.
     assert {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")} == cells
-    assert finished_runs and {k: v for k, v in complete_runs().items() if k in finished_runs} == finished_runs
+    for run_dir in paused:
+        steps = open_run(run_dir).read("steps").column("step").to_pylist()
+        assert sorted(steps) == list(range(80)), run_dir  # the pruned candidate's too: checked to the end
     rows = pq.read_table(out / "candidates.parquet").to_pylist()
     assert sorted(r["candidate"] for r in rows) == [-2, -1, 0, 1, 2]
     confirmed = [r for r in rows if r["candidate"] >= 0 and r["confirmed"]]

@@ -30,6 +30,7 @@ from typing import Any
 
 import optuna
 
+from sparq_replay import faults
 from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.log import lock
 from sparq_replay.log.reader import open_run
@@ -160,6 +161,7 @@ def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: optuna.S
             t = optuna.trial.Trial(study, trials[n]._trial_id)
             if stop is not None and (j + 1) not in trials[n].intermediate_values:
                 t.report(v, j + 1)
+        faults.point("tune-rung")  # reported, not yet judged: the runs paused at the rung, the halving not done
         if stop is None:
             for n, v in values.items():
                 if trials[n].state.name == "RUNNING":
