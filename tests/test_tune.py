@@ -200,21 +200,23 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_log, tmp_p
     cmd = _study_cmd(short_log, out)
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             env={**script_env(), ENV: "tune-rung:1"}, start_new_session=True)
-    deadline = time.time() + 300
-    while time.time() < deadline and not list((out / "replay").glob("*.parquet")):
-        time.sleep(0.2)
-    # One writer a folder: a second study on it while the first runs (its screen) is refused, in one line. The
-    # first is held (SIGSTOP) meanwhile: else it could reach its fail point, and free the folder, before the
-    # second has started (seen in a suite run with both cores busy).
-    os.killpg(proc.pid, signal.SIGSTOP)
     try:
-        second = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=120)
+        deadline = time.time() + 300
+        while time.time() < deadline and not list((out / "replay").glob("*.parquet")):
+            time.sleep(0.2)
+        # One writer a folder: a second study on it while the first runs (its screen) is refused, in one line. The
+        # first is held (SIGSTOP) meanwhile: else it could reach its fail point, and free the folder, before the
+        # second has started (seen in a suite run with both cores busy).
+        os.killpg(proc.pid, signal.SIGSTOP)
+        try:
+            second = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=120)
+        finally:
+            os.killpg(proc.pid, signal.SIGCONT)
+        assert second.returncode == 2 and "another sparq-replay process" in second.stderr
+        assert proc.wait(timeout=300) == -signal.SIGKILL, "the study never reached its first rung's fail point"
     finally:
-        os.killpg(proc.pid, signal.SIGCONT)
-    assert second.returncode == 2 and "another sparq-replay process" in second.stderr
-    assert proc.wait(timeout=300) == -signal.SIGKILL, "the study never reached its first rung's fail point"
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(proc.pid, signal.SIGKILL)  # its pool's workers too, as a power cut would
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # its pool's workers too (they also end with their driver)
     cells = {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")}
     assert len(cells) == 10, "the replay screen (3 candidates + 2 references, 2 seeds) was not done before the kill"
     assert not (out / "candidates.parquet").exists()

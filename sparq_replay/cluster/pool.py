@@ -11,7 +11,10 @@ put into the object store once.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue as queue_mod
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -52,6 +55,19 @@ class TaskPool(Protocol):
         ...
 
 
+def end_with_driver(driver: int, every: float = 1.0) -> None:
+    """A worker's initializer: a daemon thread that ends the worker once its driver is gone. A driver killed by
+    SIGKILL (a power cut, a fail point, ``kill -9``) closes nothing, and its workers were seen waiting on for 13
+    minutes, idle, holding 600 MB each; the driver's death makes the worker a child of another process."""
+
+    def watch() -> None:
+        while os.getppid() == driver:
+            time.sleep(every)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="end-with-driver", daemon=True).start()
+
+
 class LocalPool:
     """Tasks on this machine: in this process when ``jobs`` is 1 (or there is one task), else in ``jobs`` spawned
     worker processes, kept from one ``map`` to the next (a study's rounds would otherwise spawn, and import torch
@@ -73,7 +89,8 @@ class LocalPool:
                 on_done(i, fn(*args))
             return
         if self._executor is None:
-            self._executor = ProcessPoolExecutor(max_workers=self.slots, mp_context=mp.get_context("spawn"))
+            self._executor = ProcessPoolExecutor(max_workers=self.slots, mp_context=mp.get_context("spawn"),
+                                                 initializer=end_with_driver, initargs=(os.getpid(),))
         try:
             pending = {self._executor.submit(fn, *args): i for i, args in enumerate(tasks)}
             while pending:

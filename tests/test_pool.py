@@ -1,0 +1,57 @@
+"""The local pool's workers end with their driver, however the driver ends."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+DRIVER = '''
+import os
+import sys
+import time
+
+from sparq_replay.cluster.pool import LocalPool
+
+
+def pid_after(seconds):
+    time.sleep(seconds)
+    return os.getpid()
+
+
+if __name__ == "__main__":
+    pids = set()
+    LocalPool(2).map(pid_after, [(0.5,), (0.5,)], lambda i, pid: pids.add(pid))
+    print(" ".join(map(str, sorted(pids))), flush=True)
+    time.sleep(600)
+'''
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state != "Z"  # a zombie has ended; only its parent's reaping is left
+
+
+def test_the_workers_end_when_their_driver_is_killed(tmp_path):
+    """The driver SIGKILLed (no cleanup at all, as the tune kill test's fail point does): both workers are gone
+    within seconds, instead of waiting on forever (seen: 13 minutes, 600 MB each)."""
+    script = tmp_path / "driver.py"
+    script.write_text(DRIVER)
+    driver = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        workers = [int(p) for p in driver.stdout.readline().split()]
+        assert len(workers) == 2 and all(_alive(p) for p in workers), workers
+        os.kill(driver.pid, signal.SIGKILL)
+        driver.wait()
+        deadline = time.time() + 20
+        while time.time() < deadline and any(_alive(p) for p in workers):
+            time.sleep(0.1)
+        assert not any(_alive(p) for p in workers), "a worker outlived its driver"
+    finally:
+        driver.kill()
