@@ -86,6 +86,26 @@ def tiny_no_oracle_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
                      lambda out: out / collect_run(out, tiny_config(), "no_oracle", 0).run_id)
 
 
+def short_config() -> CampaignConfig:
+    """The tiny campaign's no_oracle run shortened to 80 steps (evaluated every 40 on 2 episodes, checkpointed every
+    20, learning from step 40): learning, two evaluations and checkpoints all happen, in a third of its time."""
+    base = tiny_config()
+    return dataclasses.replace(base, name="short", steps=80, policies=("no_oracle",),
+                               eval=dataclasses.replace(base.eval, every=40, episodes=2),
+                               log=dataclasses.replace(base.log, chunk_steps=20),
+                               learner=dataclasses.replace(base.learner, learning_starts=40)).validate()
+
+
+@pytest.fixture(scope="session")
+def short_no_oracle_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A complete `no_oracle` run of :func:`short_config` (80 steps), for tests whose work scales with the log
+    (online runs of its settings, a study's screen)."""
+    from sparq_replay.online.collect import collect_run
+
+    return made_once(tmp_path_factory, "runs-short",
+                     lambda out: out / collect_run(out, short_config(), "no_oracle", 0).run_id)
+
+
 @pytest.fixture(scope="session")
 def tiny_frontier(tiny_no_oracle_run: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
     """Every registered policy at 5 % and 20 % of the tiny no_oracle log, one seed: (results folder, store).

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -13,8 +12,6 @@ from sparq_replay.explain.ceiling import TIME_BINS, CeilingPlan, bins, draw, sea
 from sparq_replay.querying.gate import budget_queries
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log
-
-from .conftest import console_script, script_env
 
 
 def test_draws_follow_the_weights_and_only_answered_steps(tiny_no_oracle_run):
@@ -57,7 +54,10 @@ def test_search_runs_its_cells_remeasures_and_resumes(tiny_no_oracle_run, tmp_pa
 
 
 def test_ceiling_cli_bad_input_is_one_line(tiny_no_oracle_run, tmp_path):
-    done = subprocess.run([*console_script(), "ceiling", "--log", str(tiny_no_oracle_run), "--out", str(tmp_path),
-                           "--population", "4", "--elite", "4"], capture_output=True, text=True, env=script_env(),
-                          timeout=120)
-    assert done.returncode == 2 and done.stderr.strip().count("\n") == 0 and "elite" in done.stderr
+    from typer.testing import CliRunner
+
+    from sparq_replay.cli import app
+
+    done = CliRunner().invoke(app, ["ceiling", "--log", str(tiny_no_oracle_run), "--out", str(tmp_path),
+                                    "--population", "4", "--elite", "4"])  # in this process: no ~7 s of imports
+    assert done.exit_code == 2 and done.stderr.strip().count("\n") == 0 and "elite" in done.stderr, done.output

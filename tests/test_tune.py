@@ -168,36 +168,17 @@ def test_the_screened_halving_counts_the_runs_it_saves_against_the_online_only_o
     assert got["core_hours_saved"] == pytest.approx((800 * 0.1 - 360) / 3600)
 
 
-@pytest.fixture(scope="module")
-def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A no_oracle log of 80 steps (evaluated every 40, checkpointed every 20): a study's online runs pause at
-    the rung (40 steps) with an evaluation behind them, in a third of the tiny campaign's time."""
-    import dataclasses
-
-    from sparq_replay.online.collect import collect_run
-
-    from .conftest import tiny_config
-
-    base = tiny_config()
-    config = dataclasses.replace(base, name="short", steps=80, policies=("no_oracle",),
-                                 eval=dataclasses.replace(base.eval, every=40, episodes=2),
-                                 log=dataclasses.replace(base.log, chunk_steps=20),
-                                 learner=dataclasses.replace(base.learner, learning_starts=40))
-    out = tmp_path_factory.mktemp("short")
-    return out / collect_run(out, config.validate(), "no_oracle", 0).run_id
-
-
 def _study_cmd(log: Path, out: Path) -> list[str]:
     return [*console_script(), "tune", "--log", str(log), "--policy", "sparq", "--budget", "20", "--space", SPACE,
             "--candidates", "3", "--replay-seeds", "2", "--online-top", "2", "--online-seeds", "2", "--rungs", "0.5",
             "--eval-episodes", "2", "--jobs", "2", "--out", str(out), "--format", "json"]
 
 
-def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_log, tmp_path):
+def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_no_oracle_run, tmp_path):
     """Killed (SIGKILL, by the fail point) between its first rung's values reported to Optuna and the halving
     that judges them, with every run paused at the rung; resumed with the same command."""
     out = tmp_path / "study"
-    cmd = _study_cmd(short_log, out)
+    cmd = _study_cmd(short_no_oracle_run, out)
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             env={**script_env(), ENV: "tune-rung:1"}, start_new_session=True)
     try:
@@ -207,12 +188,14 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_log, tmp_p
         # One writer a folder: a second study on it while the first runs (its screen) is refused, in one line. The
         # first is held (SIGSTOP) meanwhile: else it could reach its fail point, and free the folder, before the
         # second has started (seen in a suite run with both cores busy).
+        # The second runs in this process (the same command line; a process of its own would spend ~10 s of the
+        # suite importing what this one has).
         os.killpg(proc.pid, signal.SIGSTOP)
         try:
-            second = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=120)
+            second = runner.invoke(app, cmd[len(console_script()):])
         finally:
             os.killpg(proc.pid, signal.SIGCONT)
-        assert second.returncode == 2 and "another sparq-replay process" in second.stderr
+        assert second.exit_code == 2 and "another sparq-replay process" in second.output, second.output
         assert proc.wait(timeout=300) == -signal.SIGKILL, "the study never reached its first rung's fail point"
     finally:
         with contextlib.suppress(ProcessLookupError):

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import subprocess
 
 import pyarrow.parquet as pq
 import pytest
+from typer.testing import CliRunner
 
+from sparq_replay.cli import app
 from sparq_replay.cluster.pool import LocalPool
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
@@ -19,14 +20,14 @@ from sparq_replay.validate.analysis import decompose, outcomes, paired, ranks
 from sparq_replay.validate.plan import ValidationError, ValidationPlan
 from sparq_replay.validate.run import validate
 
-from .conftest import console_script, script_env
 from .test_state import V1_LOG
 
 
 @pytest.fixture(scope="module")
-def validation(tiny_no_oracle_run, tmp_path_factory):
-    log = load_replay_log(tiny_no_oracle_run)
-    plan = ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (20.0,), 2)
+def validation(short_no_oracle_run, tmp_path_factory):
+    """Random at 20 % validated on the short log (80 steps): 2 seeds, 4 online runs, the replay's cells."""
+    log = load_replay_log(short_no_oracle_run)
+    plan = ValidationPlan.for_log(short_no_oracle_run, log, ("random",), (20.0,), 2)
     folder = tmp_path_factory.mktemp("validate")
     pool = LocalPool(2)  # one pool of workers for the replay cells and the online runs
     result = validate(plan, log, folder, PoolRunner(pool), pool)
@@ -42,7 +43,7 @@ def test_online_runs_use_the_replays_rule_and_the_cubes_asked(validation):
     for run in runs:
         manifest = Manifest.load(run.run_dir)
         cfg = manifest.config
-        assert manifest.status == "complete" and manifest.seed == run.seed and manifest.budget == 48
+        assert manifest.status == "complete" and manifest.seed == run.seed and manifest.budget == 16  # 20 % of 80 steps
         assert cfg["query"]["random_p"] == 0.2 and cfg["log"]["dense"] is False
         steps = open_run(run.run_dir).read("steps")
         first = [r for r in steps.to_pylist() if r["t"] == 0][:3]
@@ -55,7 +56,7 @@ def test_the_tables_hold_every_source_seed_and_comparison(validation):
     rows = pq.read_table(folder / "validation.parquet").to_pylist()
     sources = {r["source"] for r in rows}
     assert sources == {"online:log", "online:fresh", "replay:logged", "replay:own"}
-    assert all(r["final_step"] == 240 and r["steady_evals"] == 2 for r in rows)
+    assert all(r["final_step"] == 80 and r["steady_evals"] == 2 for r in rows)
     assert len(rows) == 4 * 2
     assert len(result.comparison) == 2 * 2 * 2  # replay modes x cubes x outcomes
     assert {p["part"] for p in result.decomposition} == {"total", "actions", "states", "cube sequence"}
@@ -105,13 +106,13 @@ def test_bad_requests_are_one_line_errors(tiny_no_oracle_run, tmp_path):
         ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, cubes=("moon",))
     with pytest.raises(ValidationError, match="cube seed"):
         ValidationPlan(str(tiny_no_oracle_run), "x", 0, ("random",), (5.0,), (0, 1)).check(log)
-    cmd = [*console_script(), "validate", "--log", str(V1_LOG), "--out", str(tmp_path / "v")]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=120)
-    assert proc.returncode == 2 and "pre-attempt state" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
-    proc = subprocess.run([*console_script(), "validate", "--log", str(tiny_no_oracle_run), "--policy", "hindsight",
-                           "--out", str(tmp_path / "w")], capture_output=True, text=True, env=script_env(), timeout=120)
-    assert proc.returncode == 2 and "not causal" in proc.stderr, proc.stderr
-    assert not (tmp_path / "w").exists()
+    # The command in this process (its errors are the same; a process of its own costs ~7 s of imports a call).
+    r = CliRunner().invoke(app, ["validate", "--log", str(V1_LOG), "--out", str(tmp_path / "v")])
+    assert r.exit_code == 2 and "pre-attempt state" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.output
+    r = CliRunner().invoke(app, ["validate", "--log", str(tiny_no_oracle_run), "--policy", "hindsight",
+                                 "--out", str(tmp_path / "w")])
+    assert r.exit_code == 2 and "not causal" in r.stderr, r.output
+    assert not (tmp_path / "v").exists() and not (tmp_path / "w").exists()
 
 
 def test_a_frontier_carries_the_bias_its_validation_measured(validation, tmp_path):
