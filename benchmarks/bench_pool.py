@@ -1,6 +1,7 @@
 """Benchmark (not a test): rounds of tasks on a local pool whose workers are kept between rounds, against a fresh
 pool each round (what every round of an online frontier or a tuning study did before the pool kept its workers),
-measured side by side in one run.
+and a fresh pool each round of workers forked from the preloaded fork server (the default) against spawned ones
+(before), measured side by side in one run.
 
 Each task imports what an online run imports (the collector: torch, SB3, PyBullet) and builds the cube task, as
 the first thing a worker does for a run; the tasks themselves are short, so the difference is the workers' start.
@@ -49,15 +50,28 @@ def main() -> None:
         fresh_pools.append(LocalPool(args.jobs))
         return fresh_pools[-1]
 
+    def fresh_spawned(_r: int) -> LocalPool:
+        for p in fresh_pools:
+            p.close()
+        fresh_pools.append(LocalPool(args.jobs, start="spawn"))
+        return fresh_pools[-1]
+
+    t0 = time.perf_counter()  # the fork server's one start (it imports torch, SB3, PyBullet once)
+    LocalPool(args.jobs).map(task, [(k,) for k in range(args.jobs)], lambda _i, _v: None)
+    t_server = time.perf_counter() - t0
     t_fresh = rounds(fresh, args.rounds, args.jobs)
+    t_spawned = rounds(fresh_spawned, args.rounds, args.jobs)
     for p in fresh_pools:
         p.close()
     t_kept = rounds(lambda _r: kept, args.rounds, args.jobs)
     kept.close()
     print(f"{args.rounds} rounds of {args.jobs} tasks on {args.jobs} workers")
-    print(f"  a fresh pool each round: {t_fresh:6.1f} s ({t_fresh / args.rounds:.1f} s a round)")
-    print(f"  workers kept:            {t_kept:6.1f} s ({t_kept / args.rounds:.1f} s a round)")
-    print(f"  ratio fresh / kept:      {t_fresh / t_kept:6.2f}")
+    print(f"  the fork server's first pool (once a driver): {t_server:6.1f} s")
+    print(f"  a fresh pool each round, spawned workers:     {t_spawned:6.1f} s ({t_spawned / args.rounds:.1f} s a round)")
+    print(f"  a fresh pool each round, forked workers:      {t_fresh:6.1f} s ({t_fresh / args.rounds:.1f} s a round)")
+    print(f"  workers kept (forked):                        {t_kept:6.1f} s ({t_kept / args.rounds:.1f} s a round)")
+    print(f"  ratio spawned / forked (fresh pools):         {t_spawned / t_fresh:6.2f}")
+    print(f"  ratio fresh / kept (forked):                  {t_fresh / t_kept:6.2f}")
 
 
 if __name__ == "__main__":

@@ -17,15 +17,16 @@ import time
 from sparq_replay.cluster.pool import LocalPool
 
 
-def pid_after(seconds):
+def pids_after(seconds):
     time.sleep(seconds)
-    return os.getpid()
+    return os.getpid(), os.getppid()
 
 
 if __name__ == "__main__":
     pids = set()
-    LocalPool(2).map(pid_after, [(0.5,), (0.5,)], lambda i, pid: pids.add(pid))
-    print(" ".join(map(str, sorted(pids))), flush=True)
+    pool = LocalPool(2)  # held: a pool no longer referenced ends its workers itself
+    pool.map(pids_after, [(0.5,), (0.5,)], lambda i, both: pids.update(both))
+    print(" ".join(map(str, sorted(pids))), flush=True)  # the two workers and the fork server they came from
     time.sleep(600)
 '''
 
@@ -39,19 +40,19 @@ def _alive(pid: int) -> bool:
 
 
 def test_the_workers_end_when_their_driver_is_killed(tmp_path):
-    """The driver SIGKILLed (no cleanup at all, as the tune kill test's fail point does): both workers are gone
-    within seconds, instead of waiting on forever (seen: 13 minutes, 600 MB each)."""
+    """The driver SIGKILLed (no cleanup at all, as the tune kill test's fail point does): both workers and their fork
+    server are gone within seconds, instead of waiting on forever (seen: 13 minutes, 600 MB each)."""
     script = tmp_path / "driver.py"
     script.write_text(DRIVER)
     driver = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
     try:
         workers = [int(p) for p in driver.stdout.readline().split()]
-        assert len(workers) == 2 and all(_alive(p) for p in workers), workers
+        assert len(workers) == 3 and driver.pid not in workers and all(_alive(p) for p in workers), workers
         os.kill(driver.pid, signal.SIGKILL)
         driver.wait()
         deadline = time.time() + 20
         while time.time() < deadline and any(_alive(p) for p in workers):
             time.sleep(0.1)
-        assert not any(_alive(p) for p in workers), "a worker outlived its driver"
+        assert not any(_alive(p) for p in workers), "a worker or the fork server outlived its driver"
     finally:
         driver.kill()

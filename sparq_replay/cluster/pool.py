@@ -2,7 +2,8 @@
 
 A :class:`TaskPool` runs independent tasks (a lockstep walk of replay cells, an online run) and hands each
 result back to the driver as it finishes, so the driver alone writes results. :class:`LocalPool` runs them in
-``jobs`` spawned processes with one torch thread each (faster here than two threads in one process);
+``jobs`` worker processes with one torch thread each (faster here than two threads in one process), forked from a
+fork server that imported torch, SB3 and PyBullet once (:func:`worker_context`);
 :class:`~sparq_replay.cluster.ray_pool.RayPool` runs them on a Ray cluster. Large read-only inputs (a log's arrays) go
 through :meth:`TaskPool.share`: locally a worker loads them once per process from their path, on Ray they are
 put into the object store once.
@@ -14,7 +15,6 @@ import multiprocessing as mp
 import os
 import queue as queue_mod
 import threading
-import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -55,31 +55,57 @@ class TaskPool(Protocol):
         ...
 
 
-def end_with_driver(driver: int, every: float = 1.0) -> None:
+#: What a local worker needs before its first task (a replay cell, an online run): imported once per driver, in
+#: the fork server the workers fork from, not once per worker. Measured (benchmarks/bench_pool.py): see there.
+PRELOAD = ("sparq_replay.replay.cell", "sparq_replay.online.collect")
+
+
+def worker_context(start: str = "forkserver") -> Any:
+    """The multiprocessing context of local workers: ``forkserver``, preloaded with :data:`PRELOAD`. A spawned
+    worker started a fresh interpreter and imported torch, SB3 and PyBullet (about 4 s of CPU here, every pool, every
+    worker); a worker forked from the server starts with them imported. The server is one clean process started
+    (by ``spawn``'s means) on the first pool and ended with the driver; it never runs a task, so no torch thread
+    or simulator exists when it forks. ``start="spawn"`` gives the spawned workers of before (a benchmark's
+    baseline; a platform without fork)."""
+    ctx = mp.get_context(start)
+    if start == "forkserver":
+        ctx.set_forkserver_preload(list(PRELOAD))
+    return ctx
+
+
+def end_with_driver() -> None:
     """A worker's initializer: a daemon thread that ends the worker once its driver is gone. A driver killed by
     SIGKILL (a power cut, a fail point, ``kill -9``) closes nothing, and its workers were seen waiting on for 13
-    minutes, idle, holding 600 MB each; the driver's death makes the worker a child of another process."""
+    minutes, idle, holding 600 MB each. The thread waits on the pipe multiprocessing keeps from the driver to each
+    worker (``parent_process()``'s sentinel), which closes when the driver ends, however it ends. Not the parent
+    process: a forked worker's parent is the fork server, which itself waits until every worker it forked (each holds
+    its pipe) has ended."""
+    driver = mp.parent_process()
+    if driver is None:
+        return
 
     def watch() -> None:
-        while os.getppid() == driver:
-            time.sleep(every)
+        driver.join()
         os._exit(1)
 
     threading.Thread(target=watch, name="end-with-driver", daemon=True).start()
 
 
 class LocalPool:
-    """Tasks on this machine: in this process when ``jobs`` is 1 (or there is one task), else in ``jobs`` spawned
-    worker processes, kept from one ``map`` to the next (a study's rounds would otherwise spawn, and import torch
-    and pybullet in, fresh workers each time: about 10 s a round measured here) until :meth:`close`."""
+    """Tasks on this machine: in this process when ``jobs`` is 1 (or there is one task), else in ``jobs`` worker
+    processes (:func:`worker_context`), kept from one ``map`` to the next (a study's rounds would otherwise start
+    fresh workers each time: about 10 s a round measured here with spawned ones) until :meth:`close`."""
 
     remote = False
     cpus_per_task = 1
 
-    def __init__(self, jobs: int = 1) -> None:
+    def __init__(self, jobs: int = 1, start: str = "forkserver") -> None:
         if jobs < 1:
             raise ValueError(f"jobs must be >= 1, got {jobs}")
+        if start not in ("forkserver", "spawn"):
+            raise ValueError(f"start must be 'forkserver' or 'spawn', got {start!r}")
         self.slots = jobs
+        self.start = start
         self._executor: ProcessPoolExecutor | None = None
 
     def map(self, fn: Callable[..., R], tasks: Sequence[tuple[Any, ...]], on_done: Callable[[int, R], None],
@@ -89,8 +115,8 @@ class LocalPool:
                 on_done(i, fn(*args))
             return
         if self._executor is None:
-            self._executor = ProcessPoolExecutor(max_workers=self.slots, mp_context=mp.get_context("spawn"),
-                                                 initializer=end_with_driver, initargs=(os.getpid(),))
+            self._executor = ProcessPoolExecutor(max_workers=self.slots, mp_context=worker_context(self.start),
+                                                 initializer=end_with_driver)
         try:
             pending = {self._executor.submit(fn, *args): i for i, args in enumerate(tasks)}
             while pending:
@@ -120,7 +146,7 @@ class LocalPool:
         if self.slots == 1:
             yield queue_mod.Queue()
             return
-        with mp.get_context("spawn").Manager() as manager:
+        with worker_context(self.start).Manager() as manager:
             yield manager.Queue()
 
 
