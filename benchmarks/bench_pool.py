@@ -3,8 +3,9 @@ pool each round (what every round of an online frontier or a tuning study did be
 and a fresh pool each round of workers forked from the preloaded fork server (the default) against spawned ones
 (before), measured side by side in one run.
 
-Each task imports what an online run imports (the collector: torch, SB3, PyBullet) and builds the cube task, as
-the first thing a worker does for a run; the tasks themselves are short, so the difference is the workers' start.
+Each task imports what an online run imports (the collector: torch, SB3, PyBullet), builds the cube task and an
+optimizer, as the first things a worker does for a run; the tasks themselves are short, so the difference is the
+workers' start.
 
     python benchmarks/bench_pool.py --rounds 4 --jobs 2
 """
@@ -18,6 +19,8 @@ from sparq_replay.cluster.pool import LocalPool
 
 
 def task(i: int) -> int:
+    import torch
+
     from sparq_replay.config import EnvConfig
     from sparq_replay.online.collect import collect_run  # noqa: F401  (what a run's worker imports)
     from sparq_replay.sim.env import PickCubeEnv
@@ -25,6 +28,7 @@ def task(i: int) -> int:
     env = PickCubeEnv(EnvConfig(), seed=i, cube_seed=i)
     env.reset(seed=i)
     env.close()
+    torch.optim.Adam(torch.nn.Linear(2, 2).parameters())  # a learner's first optimizer: torch imports dynamo here
     return i
 
 

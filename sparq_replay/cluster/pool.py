@@ -56,8 +56,11 @@ class TaskPool(Protocol):
 
 
 #: What a local worker needs before its first task (a replay cell, an online run): imported once per driver, in
-#: the fork server the workers fork from, not once per worker. Measured (benchmarks/bench_pool.py): see there.
-PRELOAD = ("sparq_replay.replay.cell", "sparq_replay.online.collect")
+#: the fork server the workers fork from, not once per worker. Measured (benchmarks/bench_pool.py, 2 workers): a
+#: fresh pool took 5.7 s to its first results with spawned workers, 0.2 s with forked ones (the server once: 5.3 s).
+#: ``torch._dynamo`` too: torch imports it at the first optimizer a process builds (2.7 s of a tiny frontier's 7.6 s
+#: in one process, profiled), which every cell and online run does.
+PRELOAD = ("sparq_replay.replay.cell", "sparq_replay.online.collect", "torch._dynamo")
 
 
 def worker_context(start: str = "forkserver") -> Any:
