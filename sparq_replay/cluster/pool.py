@@ -18,7 +18,6 @@ import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
-from multiprocessing import forkserver
 from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
@@ -111,11 +110,6 @@ class LocalPool:
         self.slots = jobs
         self.start = start
         self._executor: ProcessPoolExecutor | None = None
-        if jobs > 1 and start == "forkserver":
-            # Started now, not at the first map: the server imports torch on one core while the command goes on
-            # with its own imports and plan (4.5 s a tuning study's resume waited for it, profiled, before this).
-            worker_context(start)
-            forkserver.ensure_running()
 
     def map(self, fn: Callable[..., R], tasks: Sequence[tuple[Any, ...]], on_done: Callable[[int, R], None],
             on_idle: Callable[[], None] | None = None) -> None:
