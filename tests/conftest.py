@@ -16,6 +16,7 @@ from sparq_replay.config import CampaignConfig, load_campaign
 
 DATA = Path(__file__).parent / "data"
 TINY_TOML = DATA / "tiny.toml"
+SHORT_TOML = DATA / "short.toml"
 
 
 def tiny_config(**changes: object) -> CampaignConfig:
@@ -86,14 +87,18 @@ def tiny_no_oracle_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
                      lambda out: out / collect_run(out, tiny_config(), "no_oracle", 0).run_id)
 
 
-def short_config() -> CampaignConfig:
-    """The tiny campaign's no_oracle run shortened to 80 steps (evaluated every 40 on 2 episodes, checkpointed every
-    20, learning from step 40): learning, two evaluations and checkpoints all happen, in a third of its time."""
-    base = tiny_config()
-    return dataclasses.replace(base, name="short", steps=80, policies=("no_oracle",),
-                               eval=dataclasses.replace(base.eval, every=40, episodes=2),
-                               log=dataclasses.replace(base.log, chunk_steps=20),
-                               learner=dataclasses.replace(base.learner, learning_starts=40)).validate()
+def short_config(**changes: object) -> CampaignConfig:
+    """The short campaign of ``tests/data/short.toml`` (the tiny one at 80 steps), with field overrides."""
+    return dataclasses.replace(load_campaign(SHORT_TOML), **changes).validate()
+
+
+@pytest.fixture(scope="session")
+def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A complete `random` run of the short campaign: what a short collect killed and resumed must equal."""
+    from sparq_replay.online.collect import collect_run
+
+    return made_once(tmp_path_factory, "runs-short-random",
+                     lambda out: out / collect_run(out, short_config(), "random", 0).run_id)
 
 
 @pytest.fixture(scope="session")
@@ -103,7 +108,7 @@ def short_no_oracle_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from sparq_replay.online.collect import collect_run
 
     return made_once(tmp_path_factory, "runs-short",
-                     lambda out: out / collect_run(out, short_config(), "no_oracle", 0).run_id)
+                     lambda out: out / collect_run(out, short_config(policies=("no_oracle",)), "no_oracle", 0).run_id)
 
 
 @pytest.fixture(scope="session")

@@ -19,7 +19,7 @@ from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
 from sparq_replay.online.collect import collect_run
 
-from .conftest import TINY_TOML, console_script, rows_of, script_env, tiny_config
+from .conftest import SHORT_TOML, TINY_TOML, console_script, rows_of, script_env, tiny_config
 
 
 def _steps_without_wall_time(run_dir: Path):
@@ -43,10 +43,11 @@ def test_same_seed_gives_the_same_log(tmp_path, tiny_run, monkeypatch):
     assert rows_of(open_run(tmp_path / manifest.run_id).read("evals")) == rows_of(open_run(tiny_run).read("evals"))
 
 
-def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, tiny_run):
-    cmd = [*console_script(), "collect", "--config", str(TINY_TOML), "--out", str(tmp_path)]
+def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, short_run):
+    """The short campaign (80 steps, chunks of 20) killed after its second chunk, resumed by the same command."""
+    cmd = [*console_script(), "collect", "--config", str(SHORT_TOML), "--out", str(tmp_path)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=script_env())
-    run_dir = tmp_path / "tiny-random-s0"
+    run_dir = tmp_path / "short-random-s0"
     deadline = time.time() + 120
     while time.time() < deadline:
         chunks = list((run_dir / "steps").glob("chunk-*.parquet")) if run_dir.exists() else []
@@ -56,7 +57,7 @@ def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, t
     # One writer per run: while it runs, a second collect of the same run is refused and touches nothing.
     before = sorted(p.name for p in (run_dir / "steps").iterdir())
     with pytest.raises(FolderLockedError, match="another sparq-replay process"):
-        collect_run(tmp_path, load_campaign(TINY_TOML), "random", 0, resume=True)
+        collect_run(tmp_path, load_campaign(SHORT_TOML), "random", 0, resume=True)
     assert set(before) <= {p.name for p in (run_dir / "steps").iterdir()}
     proc.send_signal(signal.SIGKILL)
     proc.wait()
@@ -64,19 +65,19 @@ def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, t
     con = duckdb.connect()
     n, distinct, lo = con.execute(
         f"SELECT count(*), count(DISTINCT step), min(step) FROM '{run_dir}/steps/*.parquet'").fetchone()
-    assert n >= 120 and n == distinct and lo == 0
-    assert n < 240, "the run finished before it could be killed; the test proves nothing"
+    assert n >= 40 and n == distinct and lo == 0
+    assert n < 80, "the run finished before it could be killed; the test proves nothing"
 
     # The killed process's lock went with it: the resume is not blocked.
     done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=script_env(), timeout=300)
     assert done.returncode == 0, done.stderr
     m = Manifest.load(run_dir)
-    assert m.status == "complete" and m.steps_done == 240
+    assert m.status == "complete" and m.steps_done == 80
     steps = open_run(run_dir).read("steps")
-    assert sorted(steps.column("step").to_pylist()) == list(range(240))
+    assert sorted(steps.column("step").to_pylist()) == list(range(80))
     # Resumed from a checkpoint, the run is the uninterrupted one: every RNG and the replay buffer came back.
-    assert _steps_without_wall_time(run_dir) == _steps_without_wall_time(tiny_run)
-    assert pc.sum(open_run(run_dir).read("episodes").column("length")).as_py() <= 240
+    assert _steps_without_wall_time(run_dir) == _steps_without_wall_time(short_run)
+    assert pc.sum(open_run(run_dir).read("episodes").column("length")).as_py() <= 80
 
 
 @pytest.mark.slow  # about 25 s; the SIGKILL and fault-point tests keep resume in the default suite
@@ -99,10 +100,10 @@ def test_ctrl_c_marks_the_run_interrupted_and_resume_finishes(tmp_path):
 
 @pytest.mark.slow
 def test_always_learns_at_quick_scale(tmp_path):
-    """The issue's bar: `always` at 5,000 steps reaches >= 95 % held-out success (about 4 minutes)."""
+    """The bar: `always` on the quick campaign reaches >= 95 % held-out success (about 4 minutes)."""
     from sparq_replay.config import load_campaign
 
-    cfg = load_campaign(Path(__file__).resolve().parents[1] / "collect" / "quick.toml")
+    cfg = load_campaign(Path(__file__).resolve().parents[1] / "campaigns" / "quick.toml")
     manifest = collect_run(tmp_path, cfg, "always", 0)
     evals = open_run(tmp_path / manifest.run_id).read("evals").to_pylist()
     assert evals[-1]["success_rate"] >= 0.95

@@ -11,7 +11,7 @@ from sparq_replay.faults import ENV
 from sparq_replay.log.check import check_paths
 from sparq_replay.log.manifest import Manifest
 
-from .conftest import TINY_TOML, console_script, script_env, tables_without_wall_time
+from .conftest import SHORT_TOML, console_script, script_env, tables_without_wall_time
 
 #: In the default suite: a kill between a compaction's two renames (it found a run doubled on resume). The others,
 #: the middle of a checkpoint swap among them, run with ``-m slow`` (about 20 s each).
@@ -21,12 +21,13 @@ POINTS = [*FAST, *(pytest.param(p, marks=pytest.mark.slow) for p in SLOW)]
 
 
 @pytest.mark.parametrize("point", POINTS)
-def test_collect_killed_at_a_fail_point_resumes_to_the_uninterrupted_log(point, tmp_path, tiny_run):
-    cmd = [*console_script(), "collect", "--config", str(TINY_TOML), "--out", str(tmp_path)]
+def test_collect_killed_at_a_fail_point_resumes_to_the_uninterrupted_log(point, tmp_path, short_run):
+    """The short campaign (80 steps: four chunks, two evaluations, the final compaction) killed at the point."""
+    cmd = [*console_script(), "collect", "--config", str(SHORT_TOML), "--out", str(tmp_path)]
     killed = subprocess.run(cmd, capture_output=True, text=True, env={**script_env(), ENV: point}, timeout=300)
     assert killed.returncode == -9, f"the fail point {point} was never reached: {killed.stderr[-300:]}"
     done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=script_env(), timeout=300)
     assert done.returncode == 0, done.stderr
-    run_dir = tmp_path / "tiny-random-s0"
+    run_dir = tmp_path / "short-random-s0"
     assert Manifest.load(run_dir).status == "complete" and check_paths([run_dir]).sound
-    assert tables_without_wall_time(run_dir) == tables_without_wall_time(tiny_run)
+    assert tables_without_wall_time(run_dir) == tables_without_wall_time(short_run)
