@@ -12,7 +12,9 @@ from pathlib import Path
 import duckdb
 import pyarrow.compute as pc
 import pytest
+from typer.testing import CliRunner
 
+from sparq_replay.cli import app
 from sparq_replay.config import load_campaign
 from sparq_replay.log.lock import FolderLockedError
 from sparq_replay.log.manifest import Manifest
@@ -68,9 +70,10 @@ def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, s
     assert n >= 40 and n == distinct and lo == 0
     assert n < 80, "the run finished before it could be killed; the test proves nothing"
 
-    # The killed process's lock went with it: the resume is not blocked.
-    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=script_env(), timeout=300)
-    assert done.returncode == 0, done.stderr
+    # The killed process's lock went with it: the resume (the same command, here in the test's process: a fresh one
+    # spends seconds importing torch) is not blocked.
+    done = CliRunner().invoke(app, [*cmd[len(console_script()):], "--resume"])
+    assert done.exit_code == 0, done.output
     m = Manifest.load(run_dir)
     assert m.status == "complete" and m.steps_done == 80
     steps = open_run(run_dir).read("steps")

@@ -6,7 +6,9 @@ from __future__ import annotations
 import subprocess
 
 import pytest
+from typer.testing import CliRunner
 
+from sparq_replay.cli import app
 from sparq_replay.faults import ENV
 from sparq_replay.log.check import check_paths
 from sparq_replay.log.manifest import Manifest
@@ -26,8 +28,8 @@ def test_collect_killed_at_a_fail_point_resumes_to_the_uninterrupted_log(point, 
     cmd = [*console_script(), "collect", "--config", str(SHORT_TOML), "--out", str(tmp_path)]
     killed = subprocess.run(cmd, capture_output=True, text=True, env={**script_env(), ENV: point}, timeout=300)
     assert killed.returncode == -9, f"the fail point {point} was never reached: {killed.stderr[-300:]}"
-    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=script_env(), timeout=300)
-    assert done.returncode == 0, done.stderr
+    done = CliRunner().invoke(app, [*cmd[len(console_script()):], "--resume"])  # in this process: no fresh imports
+    assert done.exit_code == 0, done.output
     run_dir = tmp_path / "short-random-s0"
     assert Manifest.load(run_dir).status == "complete" and check_paths([run_dir]).sound
     assert tables_without_wall_time(run_dir) == tables_without_wall_time(short_run)

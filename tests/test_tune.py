@@ -207,8 +207,10 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_no_oracle_
     assert len(paused) == 8 and {m.status for m in paused.values()} == {"paused"}
     assert all(40 <= m.steps_done < 80 for m in paused.values())  # at their first checkpoint past the rung
 
-    done = subprocess.run(cmd, capture_output=True, text=True, env=script_env(), timeout=900)
-    assert done.returncode == 0, done.stderr[-2000:]
+    # The same command resumes it, here in the test's process (the kill needed a process of its own; the resume
+    # does not, and a fresh one spends ~10 s importing torch and starting its workers' fork server).
+    done = runner.invoke(app, cmd[len(console_script()):])
+    assert done.exit_code == 0, done.output[-2000:]
     # Resumed: the cells finished before the kill were read, not made again; each paused run went on from its
     # checkpoint at the rung, every step once.
     assert {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")} == cells
