@@ -56,3 +56,22 @@ def test_the_workers_end_when_their_driver_is_killed(tmp_path):
         assert not any(_alive(p) for p in workers), "a worker or the fork server outlived its driver"
     finally:
         driver.kill()
+
+
+def test_cells_in_forked_workers_equal_the_cells_made_in_this_process(tiny_no_oracle_run):
+    """A worker forked from the preloaded server starts with the server's imported state (torch's, NumPy's); every
+    random choice of a cell is seeded, so two walks in forked workers give this process's cells bit for bit."""
+    from sparq_replay.replay.cell import CellSpec
+    from sparq_replay.replay.runner import LocalRunner
+
+    log = str(tiny_no_oracle_run.resolve())
+    specs = [CellSpec("sparq", 10.0, s, log, curve_points=1, eval_episodes=2) for s in (0, 1)]
+
+    def rows(runner: LocalRunner) -> dict[str, dict]:
+        found: dict[str, dict] = {}
+        runner.run(specs, lambda spec, result: found.__setitem__(
+            spec.cell_id, {k: v for k, v in result.row.items() if k != "wall_time"}))
+        return found
+
+    forked = rows(LocalRunner(2))  # two walks of one cell, one a worker
+    assert len(forked) == 2 and forked == rows(LocalRunner(1))  # one walk of both, here
