@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 
 from sparq_replay.cluster.pool import LocalPool
 
@@ -48,23 +49,20 @@ def main() -> None:
     kept = LocalPool(args.jobs)
     fresh_pools: list[LocalPool] = []
 
-    def fresh(_r: int) -> LocalPool:
-        for p in fresh_pools:
-            p.close()
-        fresh_pools.append(LocalPool(args.jobs))
-        return fresh_pools[-1]
+    def fresh_of(start: str) -> Callable[[int], LocalPool]:
+        def fresh(_r: int) -> LocalPool:
+            for p in fresh_pools:
+                p.close()
+            fresh_pools.append(LocalPool(args.jobs, start=start))
+            return fresh_pools[-1]
 
-    def fresh_spawned(_r: int) -> LocalPool:
-        for p in fresh_pools:
-            p.close()
-        fresh_pools.append(LocalPool(args.jobs, start="spawn"))
-        return fresh_pools[-1]
+        return fresh
 
     t0 = time.perf_counter()  # the fork server's one start (it imports torch, SB3, PyBullet once)
     LocalPool(args.jobs).map(task, [(k,) for k in range(args.jobs)], lambda _i, _v: None)
     t_server = time.perf_counter() - t0
-    t_fresh = rounds(fresh, args.rounds, args.jobs)
-    t_spawned = rounds(fresh_spawned, args.rounds, args.jobs)
+    t_fresh = rounds(fresh_of("forkserver"), args.rounds, args.jobs)
+    t_spawned = rounds(fresh_of("spawn"), args.rounds, args.jobs)
     for p in fresh_pools:
         p.close()
     t_kept = rounds(lambda _r: kept, args.rounds, args.jobs)

@@ -1,4 +1,4 @@
-"""The local pool's workers end with their driver, however the driver ends."""
+"""The local pool's forked workers: they end with their driver, however it ends, and make the driver's cells."""
 
 from __future__ import annotations
 
@@ -11,7 +11,6 @@ from pathlib import Path
 
 DRIVER = '''
 import os
-import sys
 import time
 
 from sparq_replay.cluster.pool import LocalPool

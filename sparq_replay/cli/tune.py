@@ -79,8 +79,10 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
          jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1, force: ForceOption = False,
          plan_only: PlanOption = False, fmt: FormatOption = OutputFormat.table) -> None:
     """Tune a query policy's settings: the replay screens many candidates, online runs confirm the few."""
+    from sparq_replay.tune.measure import tune_study
+    from sparq_replay.tune.page import write_page
     from sparq_replay.tune.plan import default_folder, plan_tune
-    from sparq_replay.tune.tables import cost_note
+    from sparq_replay.tune.tables import cost_note, tune_tables
 
     plan, replay_log, parsed = guarded(lambda: plan_tune(
         log, runs_root, policy, budget, space, candidates=candidates, replay_seeds=replay_seeds,
@@ -93,10 +95,6 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
         return
     with (interruptible(f"finished cells and runs are kept in {folder}; run the same command to resume"),
           task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
-        from sparq_replay.tune.measure import tune_study  # imported while the pool's workers start
-        from sparq_replay.tune.page import write_page
-        from sparq_replay.tune.tables import tune_tables
-
         found = guarded(lambda: tune_study(plan, replay_log, parsed, folder, pool, force, tuple(reuse or ()),
                                            labelled(bar)))
     paths = write_page(folder, found["rows"], found)
