@@ -129,6 +129,46 @@ def test_another_studys_cells_of_the_same_log_are_linked_and_no_other_logs(tiny_
     assert link_finished_cells(studies["same"], here, plan) == 0
 
 
+def test_reused_online_runs_are_linked_only_where_their_settings_are_the_studys(tiny_no_oracle_run, tmp_path):
+    """``--reuse`` of online runs: a folder of the online layout names a reference's run by its arm, budget and
+    seed only, so another log's random run sits at the very path of this study's; it must not be linked (the study
+    would then refuse to collect over it, after every candidate's runs). The same run of this log is linked, never
+    over a run here. Manifests stand in for finished runs: ``finished`` reads only the manifest's status, policy and
+    settings, and a real run of each would cost minutes for nothing this test reads."""
+    import dataclasses
+
+    from sparq_replay.config import to_dict
+    from sparq_replay.online.runs import link_finished_runs
+    from sparq_replay.tune.confirm import references, runs_of
+    from sparq_replay.tune.plan import plan_tune
+    from sparq_replay.tune.tables import ready_runs
+
+    plan, log, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, candidates=3,
+                             replay_seeds=2, online_seeds=2)
+    here = tmp_path / "study"
+    wanted = [r for a in references(plan) for r in runs_of(plan, log, here, a)]
+    assert len(wanted) == 4  # random and the paper's settings at 2 seeds
+
+    def finished_at(source: Path, run, config) -> Path:
+        target = source / run.run_dir.relative_to(here.resolve())
+        target.mkdir(parents=True)
+        Manifest(run_id=target.name, policy=run.policy, seed=run.seed, steps_target=config.steps,
+                 config=to_dict(config), status="complete", steps_done=config.steps).save(target)
+        return target
+
+    other, same = tmp_path / "other-log", tmp_path / "same-log"
+    for run in wanted:  # another log: the cubes of another seed, every path the same
+        finished_at(other, run, dataclasses.replace(run.config, cube_seed=run.config.cube_seed + 1))
+    mine = finished_at(same, wanted[0], wanted[0].config)
+    assert ready_runs(plan, log, here, (other,)) == 0
+    assert link_finished_runs(wanted, here, (other,)) == 0 and not (here / "online").exists()
+    assert ready_runs(plan, log, here, (other, same)) == 1
+    assert link_finished_runs(wanted, here, (other, same)) == 1
+    assert (wanted[0].run_dir / "manifest.json").stat().st_ino == (mine / "manifest.json").stat().st_ino
+    assert not any(r.run_dir.exists() for r in wanted[1:])
+    assert link_finished_runs(wanted, here, (other, same)) == 0  # there already: never over it
+
+
 def test_successive_halving_keeps_the_best_share_and_counts_its_steps():
     assert halve({0: 0.2, 1: 0.9, 2: 0.5, 3: 0.9}, 2) == {1, 3}
     assert halve({0: 0.2, 1: 0.9, 2: 0.5}, 2) == {1, 2}  # ceil(3 / 2)

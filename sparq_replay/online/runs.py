@@ -105,10 +105,38 @@ def online_evals(runs: Sequence[OnlineRun]) -> list[dict[str, Any]]:
     return rows
 
 
+def reusable_home(run: OnlineRun, root: Path, sources: Sequence[Path]) -> OnlineRun | None:
+    """The same run (its path under ``root``) finished, with its settings, in one of ``sources`` (folders of the
+    same layout), or None: a run of another log, budget rule or settings at that path is not it."""
+    rel = run.folder.resolve().relative_to(Path(root).resolve())
+    for source in sources:
+        home = dataclasses.replace(run, folder=Path(source).resolve() / rel)
+        if finished(home):
+            return home
+    return None
+
+
+def link_finished_runs(runs: Sequence[OnlineRun], root: Path, sources: Sequence[Path]) -> int:
+    """Hard-link into place each of ``runs`` (under ``root``) that is not there and that a folder of ``sources``
+    holds complete with the same settings (``tune --reuse``); never over a run there, and a run of other settings
+    at the same path (another log's, whose folder names are the same) is left where it is. Returns the runs linked."""
+    linked = 0
+    for run in runs:
+        if run.run_dir.exists():
+            continue
+        home = reusable_home(run, root, sources)
+        if home is not None:
+            run.folder.mkdir(parents=True, exist_ok=True)
+            shutil.copytree(home.run_dir, run.run_dir, copy_function=os.link)
+            linked += 1
+    return linked
+
+
 def link_complete_runs(source: Path, folder: Path) -> int:
-    """Hard-link every complete run under ``source/online`` into ``folder/online`` (never over a run there): two
-    folders of the online layout (``validate``, ``frontier --online``, the explainer's online parts) then share
-    the runs they have in common without running them twice."""
+    """Hard-link every complete run under ``source/online`` into ``folder/online`` (never over a run there), its
+    settings unread: for two folders of one log and one command (the explainer's interventions and its online
+    counterparts), which then share the runs they have in common. Across folders of other logs or commands, whose
+    runs can sit at the same paths with other settings, :func:`link_finished_runs` links only the runs wanted."""
     linked = 0
     for manifest in sorted((Path(source) / "online").glob("*/*/*/manifest.json")):
         run = manifest.parent

@@ -35,7 +35,7 @@ from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.log import lock
 from sparq_replay.log.reader import open_run
 from sparq_replay.log.record import claim
-from sparq_replay.online.runs import link_complete_runs, run_online
+from sparq_replay.online.runs import link_finished_runs, run_online
 from sparq_replay.replay.runner import PoolRunner
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.tune.confirm import Arm, arm_value, halve, references, rung_steps, runs_of
@@ -204,7 +204,6 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
     lock.acquire(lock.folder_lock(folder), f"tuning study folder {folder}")
     claim(folder, RECORD, plan.settings(), COMPARED, force, "a tuning study")
     for source in reuse:
-        link_complete_runs(Path(source), folder)
         link_finished_cells(Path(source), folder, plan)
     storage = storage_of(folder)
     cache = CellCache(folder)
@@ -216,5 +215,8 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
     online = proposer if not screened else optuna.create_study(study_name="online", storage=storage,
                                                                direction="maximize", load_if_exists=True)
     chosen = choose(plan, candidates)
+    if reuse:  # the chosen's and the references' runs that a --reuse folder holds with the same settings
+        wanted = [Arm(c.number, plan.policy, c.settings) for c in chosen] + references(plan)
+        link_finished_runs([r for a in wanted for r in runs_of(plan, log, folder, a)], folder, reuse)
     reached = confirm_online(plan, log, folder, online, chosen, pool, on_progress)
     return {"candidates": candidates, "chosen": chosen, **reached}

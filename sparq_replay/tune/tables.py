@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -10,7 +9,7 @@ from typing import Any
 
 import pyarrow.parquet as pq
 
-from sparq_replay.online.runs import finished
+from sparq_replay.online.runs import finished, reusable_home
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.report.tables import Block, Tables, clean_record
 from sparq_replay.stats.intervals import format_interval, format_number
@@ -99,13 +98,8 @@ def tune_tables(found: dict[str, Any]) -> Tables:
 def ready_runs(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Path] = ()) -> int:
     """The references' online runs already complete with their settings, in the folder or in a ``--reuse`` folder
     (read only: ``--plan`` links nothing)."""
-    count = 0
-    for arm in references(plan):
-        for run in runs_of(plan, log, folder, arm):
-            rel = run.folder.relative_to(Path(folder).resolve())
-            homes = [run.folder, *(Path(r).resolve() / rel for r in reuse)]
-            count += any(finished(dataclasses.replace(run, folder=h)) for h in homes)
-    return count
+    return sum(finished(run) or reusable_home(run, folder, reuse) is not None
+               for arm in references(plan) for run in runs_of(plan, log, folder, arm))
 
 
 def cost_note(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Path] = ()) -> str:
