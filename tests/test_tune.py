@@ -89,12 +89,34 @@ def test_the_plan_prints_its_cost_counts_reusable_runs_and_writes_nothing(tiny_n
     out = tmp_path / "t"
     r = runner.invoke(app, ["tune", "--log", str(tiny_no_oracle_run), "--space", SPACE, "--out", str(out),
                             "--candidates", "3", "--replay-seeds", "2", "--online-seeds", "2", "--reuse",
-                            str(tmp_path / "nothing-here"), "--plan"], env={"COLUMNS": "250"})
+                            str(tmp_path / "nothing-here"), "--screen", "replay", "--plan"], env={"COLUMNS": "250"})
     assert r.exit_code == 0, r.output
     said = " ".join(r.output.split())  # the note wraps at the console's width
     assert "tune: 10 replay cells" in said and "up to 10 online runs" in said  # (3 candidates + 2 references) × 2
     assert "0 of the references' already complete" in said
     assert not out.exists()
+    # Without a screen (the default) no cell is made, and the note says which candidates go online instead.
+    r = runner.invoke(app, ["tune", "--log", str(tiny_no_oracle_run), "--space", SPACE, "--out", str(out),
+                            "--candidates", "3", "--online-top", "2", "--online-seeds", "2", "--plan"],
+                      env={"COLUMNS": "250"})
+    said = " ".join(r.output.split())
+    assert r.exit_code == 0 and "no replay screen (--screen none: the first 2 candidates" in said, r.output
+    assert "up to 8 online runs" in said and not out.exists()  # (2 candidates + 2 references) × 2
+
+
+def test_a_study_folder_is_not_resumed_with_another_screen(tiny_no_oracle_run, tmp_path):
+    """A screened study and an unscreened one keep their candidates in different Optuna studies: resuming one with
+    the other --screen (the default changed from 'replay' to 'none') is refused, naming the setting."""
+    from sparq_replay.log.record import RecordError, claim
+    from sparq_replay.tune.plan import COMPARED, RECORD, plan_tune
+
+    screened, _, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, screen="replay")
+    unscreened, _, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE)
+    assert unscreened.screen == "none"
+    claim(tmp_path, RECORD, screened.settings(), COMPARED, False, "a tuning study")
+    with pytest.raises(RecordError, match="screen"):
+        claim(tmp_path, RECORD, unscreened.settings(), COMPARED, False, "a tuning study")
+    assert json.loads((tmp_path / RECORD).read_text())["screen"] == "replay"  # the record is left as it was
 
 
 def test_another_studys_cells_of_the_same_log_are_linked_and_no_other_logs(tiny_no_oracle_run, tmp_path):
@@ -106,7 +128,7 @@ def test_another_studys_cells_of_the_same_log_are_linked_and_no_other_logs(tiny_
     from sparq_replay.tune.tables import cost_note
 
     plan, log, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, candidates=3,
-                             replay_seeds=2, online_seeds=2)
+                             replay_seeds=2, online_seeds=2, screen="replay")
     random_cell = f"{reference_cells(plan)[0].cell_id}.parquet"
     mine = f"{reference_cells(plan)[-1].cell_id}-qabc.parquet"  # a candidate's cell: the paper's id, its digest
     studies = {}
@@ -211,7 +233,7 @@ def test_the_screened_halving_counts_the_runs_it_saves_against_the_online_only_o
 def _study_cmd(log: Path, out: Path) -> list[str]:
     return [*console_script(), "tune", "--log", str(log), "--policy", "sparq", "--budget", "20", "--space", SPACE,
             "--candidates", "3", "--replay-seeds", "2", "--online-top", "2", "--online-seeds", "2", "--rungs", "0.5",
-            "--eval-episodes", "2", "--jobs", "2", "--out", str(out), "--format", "json"]
+            "--eval-episodes", "2", "--screen", "replay", "--jobs", "2", "--out", str(out), "--format", "json"]
 
 
 def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_no_oracle_run, tmp_path):

@@ -52,8 +52,10 @@ OnlineSeedsOption = Annotated[int, typer.Option("--online-seeds", help="Online r
 SamplerOption = Annotated[str, typer.Option("--sampler", help="Optuna's sampler, seeded: 'qmc' (scrambled Sobol), "
                                             "'tpe' or 'random'.")]
 SeedOption = Annotated[int, typer.Option("--seed", help="The sampler's seed.")]
-ScreenOption = Annotated[str, typer.Option("--screen", help="'replay': candidates scored by replay cells first; "
-                                           "'none': the first --online-top candidates go online unscreened.")]
+ScreenOption = Annotated[str, typer.Option("--screen", help="'none': the first --online-top candidates go online "
+                                           "unscreened (the default: the replay ranked SPARQ's candidates on one log "
+                                           "of two, docs/tuning.md); 'replay': candidates scored by replay cells "
+                                           "first, the best go online.")]
 TuneOutcomeOption = Annotated[str, typer.Option("--outcome", help="The online score: 'final' (the last held-out "
                                                 "evaluation) or 'lastK' (the mean of the last K).")]
 RungsOption = Annotated[str, typer.Option("--rungs", help="Where online runs pause for the pruner, as fractions of "
@@ -72,7 +74,7 @@ PlanOption = Annotated[bool, typer.Option("--plan", help="Print what the study w
 def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS, results: ResultsOption = RESULTS,
          policy: TunePolicyOption = "sparq", budget: BudgetOption = 10.0, candidates: CandidatesOption = 32,
          replay_seeds: ReplaySeedsOption = 10, online_top: OnlineTopOption = 4, online_seeds: OnlineSeedsOption = 6,
-         sampler: SamplerOption = "qmc", seed: SeedOption = 0, screen: ScreenOption = "replay",
+         sampler: SamplerOption = "qmc", seed: SeedOption = 0, screen: ScreenOption = "none",
          outcome: TuneOutcomeOption = "last4", rungs: RungsOption = "0.333,0.667", pruner: PrunerOption = "halving",
          reduction: ReductionOption = 2, check_pruned: CheckPrunedOption = 1, eval_episodes: EvalEpisodesOption = 50,
          sparq_tuning: TuningOption = SparqTuning.rate, reuse: ReuseOption = None, out: OutOption = None,

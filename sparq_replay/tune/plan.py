@@ -24,7 +24,7 @@ OUTCOMES = ("final", "last2", "last3", "last4")
 RECORD = "tune.json"
 #: What a resumed study must share with the one in its folder (the rest may change: more candidates, another k).
 COMPARED = ("log_run_id", "policy", "budget_pct", "space", "sampler", "seed", "replay_seeds", "eval_episodes",
-            "sparq_tuning", "online_seeds", "outcome", "rungs", "pruner", "reduction")
+            "sparq_tuning", "online_seeds", "outcome", "rungs", "pruner", "reduction", "screen")
 
 
 class TuneError(ValueError):
@@ -48,7 +48,10 @@ class TunePlan:
     online_seeds: int = 6
     sampler: str = "qmc"
     seed: int = 0
-    screen: str = "replay"
+    screen: str = "none"
+    """'replay': every candidate scored by replay cells, the best go online; 'none' (the default since the second
+    log's study, docs/tuning.md: there the replay's ranking of 16 SPARQ candidates held 0 in its interval): the first
+    ``online_top`` candidates asked go online unscreened."""
     eval_episodes: int = 50
     sparq_tuning: str = "rate"
     outcome: str = "last4"

@@ -117,8 +117,10 @@ def cost_note(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Path
         per_cell = f", {sum(seconds) / len(seconds):.0f} core-s a cell measured in this folder"
     online = log.wall_seconds
     ready = ready_runs(plan, log, folder, reuse)
-    return (f"tune: {cells} replay cells ({plan.candidates} candidates + random and the paper's settings, "
-            f"{plan.replay_seeds} seeds{per_cell}; {len(done)} done{reused}), then up to {runs} online runs of "
+    screen = (f"{cells} replay cells ({plan.candidates} candidates + random and the paper's settings, "
+              f"{plan.replay_seeds} seeds{per_cell}; {len(done)} done{reused})" if cells else
+              f"no replay screen (--screen none: the first {plan.confirmed} candidates asked go online unscreened)")
+    return (f"tune: {screen}, then up to {runs} online runs of "
             f"{log.steps:,} steps ({plan.confirmed} candidates + 2 references × {plan.online_seeds} seeds, "
             f"{ready} of the references' already complete here or in --reuse; the log's own run took {online:.0f} s, "
             "a sparse online run about that or less), fewer where the pruner stops a candidate.")
