@@ -80,7 +80,7 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
          sparq_tuning: TuningOption = SparqTuning.rate, reuse: ReuseOption = None, out: OutOption = None,
          jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1, force: ForceOption = False,
          plan_only: PlanOption = False, fmt: FormatOption = OutputFormat.table) -> None:
-    """Tune a query policy's settings: the replay screens many candidates, online runs confirm the few."""
+    """Tune a query policy's settings: online runs with successive halving decide; --screen replay screens first."""
     from sparq_replay.tune.measure import tune_study
     from sparq_replay.tune.page import write_page
     from sparq_replay.tune.plan import default_folder, plan_tune
