@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import shutil
 import signal
@@ -307,6 +308,26 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_no_oracle_
     online = optuna.load_study(study_name="online", storage=storage)
     assert sorted(t.state.name for t in online.trials) == ["COMPLETE", "PRUNED"]
     assert all(1 in t.intermediate_values for t in online.trials)
+
+    # The default pipeline (--screen none) on the same log and seeds, --reuse of this study: the candidate asked goes
+    # online unscreened beside the references; every run it needs that the study holds with its settings is linked
+    # (hard links, not run again), and no replay cell is made. In this process, one worker.
+    unscreened = tmp_path / "unscreened"
+    r = runner.invoke(app, ["tune", "--log", str(short_no_oracle_run), "--policy", "sparq", "--budget", "20",
+                            "--space", SPACE, "--candidates", "1", "--online-top", "0", "--online-seeds", "2",
+                            "--pruner", "none", "--eval-episodes", "2", "--jobs", "1", "--reuse", str(out),
+                            "--out", str(unscreened), "--format", "json"])
+    assert r.exit_code == 0, r.output[-2000:]
+    assert not list(unscreened.glob("replay/*.parquet"))
+    rows = {row["candidate"]: row for row in pq.read_table(unscreened / "candidates.parquet").to_pylist()}
+    assert sorted(rows) == [-2, -1, 0] and rows[0]["online_complete"] and math.isnan(rows[0]["replay"])
+    summary = json.loads((unscreened / "tune-summary.json").read_text())
+    assert summary["cost"]["replay_cells"] == 0 and summary["cost"]["online_runs"] == 6 and math.isnan(summary["rho"])
+    references_runs = sorted((unscreened / "online" / "log").glob("*/*"))
+    assert len(references_runs) == 4
+    for run_dir in references_runs:  # random's and the paper's settings' runs at 2 seeds: the study's own files
+        twin = out / run_dir.relative_to(unscreened)
+        assert (run_dir / "manifest.json").stat().st_ino == (twin / "manifest.json").stat().st_ino, run_dir
 
     # The report opens offline in a real browser, both panels drawn.
     chromium = shutil.which("chromium")

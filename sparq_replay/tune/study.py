@@ -203,7 +203,7 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
     folder.mkdir(parents=True, exist_ok=True)
     lock.acquire(lock.folder_lock(folder), f"tuning study folder {folder}")
     claim(folder, RECORD, plan.settings(), COMPARED, force, "a tuning study")
-    for source in reuse:
+    for source in reuse if plan.screen == "replay" else ():  # an unscreened study reads no cell
         link_finished_cells(Path(source), folder, plan)
     storage = storage_of(folder)
     cache = CellCache(folder)
