@@ -126,10 +126,15 @@ def link_finished_runs(runs: Sequence[OnlineRun], root: Path, sources: Sequence[
             continue
         home = reusable_home(run, root, sources)
         if home is not None:
-            run.folder.mkdir(parents=True, exist_ok=True)
-            shutil.copytree(home.run_dir, run.run_dir, copy_function=os.link)
+            _link_run(home.run_dir, run.run_dir)
             linked += 1
     return linked
+
+
+def _link_run(source: Path, target: Path) -> None:
+    """A run folder hard-linked file by file into ``target`` (which must not exist): shared, not copied."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copytree(source, target, copy_function=os.link)
 
 
 def link_complete_runs(source: Path, folder: Path) -> int:
@@ -145,7 +150,6 @@ def link_complete_runs(source: Path, folder: Path) -> int:
         target = Path(folder) / "online" / run.relative_to(Path(source) / "online")
         if target.exists():
             continue
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copytree(run, target, copy_function=os.link)
+        _link_run(run, target)
         linked += 1
     return linked

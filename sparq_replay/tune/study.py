@@ -203,11 +203,11 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
     folder.mkdir(parents=True, exist_ok=True)
     lock.acquire(lock.folder_lock(folder), f"tuning study folder {folder}")
     claim(folder, RECORD, plan.settings(), COMPARED, force, "a tuning study")
-    for source in reuse if plan.screen == "replay" else ():  # an unscreened study reads no cell
+    screened = plan.screen == "replay"
+    for source in reuse if screened else ():  # an unscreened study reads no cell
         link_finished_cells(Path(source), folder, plan)
     storage = storage_of(folder)
     cache = CellCache(folder)
-    screened = plan.screen == "replay"
     proposer = optuna.create_study(study_name="replay" if screened else "online", storage=storage,
                                    sampler=sampler_of(plan), direction="maximize", load_if_exists=True)
     runner = PoolRunner(pool, learner) if screened else None
