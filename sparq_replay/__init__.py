@@ -12,8 +12,10 @@ The public surface, what a user may import from ``sparq_replay`` (everything els
   :class:`LearnerConfig`, :class:`QueryConfig`, :class:`EvalConfig`, :class:`LogConfig`), :func:`load_campaign`.
 
 The names load lazily (PEP 562), so ``import sparq_replay`` stays cheap: torch, PyBullet and DuckDB load only when
-a name that needs them is first used. Importing it registers the task with gymnasium as :data:`ENV_ID`
-(``gymnasium.make("sparq_replay/CubePick-v0", campaign="quick")``; ``env={...}`` overrides the env table).
+a name that needs them is first used. Importing it pins MKL's and ATen's code paths for this process and its
+workers (``sparq_replay.numerics``: the same seed, the same run on any x86-64 machine) and registers the
+task with gymnasium as :data:`ENV_ID` (``gymnasium.make("sparq_replay/CubePick-v0", campaign="quick")``;
+``env={...}`` overrides the env table).
 """
 
 from __future__ import annotations
@@ -21,7 +23,13 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-__version__ = "0.1.0"
+from sparq_replay import numerics
+
+# First, before anything here can start torch: MKL's and ATen's code paths pinned, so that a seed gives the same
+# run on any x86-64 machine (docs/reproducibility.md); workers inherit the environment.
+numerics.pin()
+
+__version__ = "0.2.0"
 
 #: Each public name and the module that defines it.
 _HOMES: dict[str, str] = {

@@ -17,7 +17,7 @@ ROOT = Path(sparq_replay.__file__).parent
 #: its own wing; never a floor above, and never a sibling on the same floor (explain and validate share nothing but
 #: what sits below them). ``docs/architecture.md`` draws the same floors for a newcomer.
 FLOORS: dict[str, int] = {
-    "config": 0, "faults": 0,
+    "config": 0, "faults": 0, "numerics": 0,
     "stats": 1, "log": 1, "querying": 1, "sim": 1, "cluster": 1,
     "learners": 2,
     "replay": 3,
@@ -31,7 +31,7 @@ FLOORS: dict[str, int] = {
 WINGS = {"stats", "log", "querying", "sim", "cluster", "learners", "replay", "online", "report", "validate",
          "explain", "label", "tune", "cli"}
 #: Loose modules at the top of the package, each with a reason to stand alone.
-LOOSE = {"config", "faults", "db", "__init__", "__main__"}
+LOOSE = {"config", "faults", "numerics", "db", "__init__", "__main__"}
 
 
 def _unit(module: str) -> str:

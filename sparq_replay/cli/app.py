@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import sys
+import warnings
+from typing import TextIO
 
 import typer
 
@@ -32,9 +34,17 @@ def version_command() -> None:
     _version(True)
 
 
+def _one_line(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+              file: TextIO | None = None, line: str | None = None) -> None:
+    """A warning as the tool's notices are: ``warning: ...`` on one line of standard error, without the source line
+    Python would show (the library's warnings, e.g. numerics not pinned, speak to the user, not to a developer)."""
+    err_console().print(f"warning: {message}", markup=False, highlight=False, soft_wrap=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point. A usage error (unknown option or command, a value of the wrong type) is one
     line, ``error: ...``, and exit 2, like every other bad input."""
+    warnings.showwarning = _one_line
     try:
         code = app(argv, prog_name="sparq-replay", standalone_mode=False)
     except typer.TyperException as err:  # the parser's errors (click's, as typer ships them)

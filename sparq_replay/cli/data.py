@@ -120,6 +120,8 @@ def check(paths: PathsArgument = None, runs_root: RunsOption = RUNS, results: Re
     report = check_paths(targets)
     for problem in report.problems:
         sys.stdout.write(f"problem: {problem}\n")
+    for other in report.other_numerics:
+        sys.stdout.write(f"numerics: {other}\n")
     sys.stdout.write(report.summary() + "\n")
     if not report.sound:
         raise typer.Exit(2)

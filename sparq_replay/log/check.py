@@ -3,7 +3,9 @@
 A run: its manifest, every file's checksum, size and row count, no file the manifest does not know, the rows
 per table against the manifest, the steps 0..n-1 without gaps, the schema version. A results folder (frontier,
 validation): every recorded file's checksum, no unrecorded Parquet, every finished cell whole. One line per
-problem; a run or folder written before checksums existed is read unverified and counted as such.
+problem; a run or folder written before checksums existed is read unverified and counted as such. A run or
+frontier made with other numerics than this machine's (``numerics``: another MKL code path, other versions, or
+none recorded) is sound but not what this machine makes: one note each, not a problem.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from sparq_replay import numerics
 from sparq_replay.log.integrity import CHECKSUMS, check_file
 from sparq_replay.log.manifest import MANIFEST, Manifest, ManifestError
 from sparq_replay.log.schema import TABLES, version_1
@@ -36,6 +39,8 @@ class CheckReport:
     files: int = 0
     unverified: list[str] = field(default_factory=list)
     """Runs or folders without checksum records (written before they existed)."""
+    other_numerics: list[str] = field(default_factory=list)
+    """'<folder>: <what differs>' for each run or frontier whose numerics are not this machine's."""
 
     @property
     def sound(self) -> bool:
@@ -46,6 +51,9 @@ class CheckReport:
                 f"{len(self.problems)} problem(s)")
         if self.unverified:
             base += f"; {len(self.unverified)} without checksums (written before they were recorded), read unverified"
+        if self.other_numerics:
+            base += (f"; {len(self.other_numerics)} made with other numerics than this machine's "
+                     f"({numerics.numerics_label(numerics.here())}): sound, but not what the same command makes here")
         return base
 
 
@@ -82,6 +90,9 @@ def check_run(run_dir: Path, report: CheckReport) -> None:
         return
     if not m.files:
         report.unverified.append(str(run_dir))
+    differ = numerics.numerics_differences(m.platform, numerics.here())
+    if differ:
+        report.other_numerics.append(f"{run_dir}: {'; '.join(differ)}")
     start = len(report.problems)
     for table, schema in TABLES.items():
         rows = 0
@@ -163,9 +174,13 @@ def check_results(folder: Path, report: CheckReport) -> None:
         meta = folder / name
         if meta.exists():
             try:
-                json.loads(meta.read_text())
+                record = json.loads(meta.read_text())
             except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
                 report.problems.append(f"{meta}: unreadable ({err})")
+                continue
+            made = record.get("numerics", numerics.UNRECORDED) if isinstance(record, dict) else numerics.UNRECORDED
+            if name == "frontier.json" and made != numerics.numerics_label(numerics.here()):
+                report.other_numerics.append(f"{folder}: cells made with numerics {made}")
     records: dict[str, dict] = {}
     if (folder / CHECKSUMS).exists():
         try:

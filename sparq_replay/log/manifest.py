@@ -61,6 +61,9 @@ class Manifest:
     budget: int = 0
     schema_version: int = SCHEMA_VERSION
     packages: dict[str, str] = field(default_factory=package_versions)
+    platform: dict[str, Any] = field(default_factory=dict)
+    """What decided the run's numbers beside its seed (``numerics.platform``: the CPU, MKL's branch, ATen's vector
+    width, threads, versions); empty for a run made before it was recorded, or a derived log."""
     source: dict[str, Any] = field(default_factory=dict)
     """A derived log's origin (``sparq-replay relabel``: the source log and answer table, by digest); empty for a
     collected run."""

@@ -24,13 +24,14 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sparq_replay import faults
+from sparq_replay import faults, numerics
 from sparq_replay.config import RUN_LIST_FIELDS, CampaignConfig, from_dict, safe_name, settings_diff, to_dict
 from sparq_replay.learners.gated_sac import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.lock import locked, run_lock
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.schema import SCHEMA_VERSION
 from sparq_replay.log.writer import RunWriter
+from sparq_replay.numerics import numerics_differences
 from sparq_replay.online import checkpoint
 from sparq_replay.online.step_log import EpisodeAccumulator, StepChoice, branch_columns, step_row
 from sparq_replay.querying import make_policy
@@ -350,6 +351,7 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
                     force: bool, on_progress: Callable[[RunProgress], None] | None, threads: int,
                     branch_worker: bool, stop_at: int | None = None) -> Manifest:
     run_dir, mode = prepare_run_dir(out, run_id, resume, force)
+    here = numerics.platform(threads)
     if mode != "new":
         old = Manifest.load(run_dir)
         if mode == "resume" and old.schema_version != SCHEMA_VERSION:
@@ -358,11 +360,16 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
         if old.steps_target != config.steps or old.policy != policy or not same_config(old.config, config):
             raise RunExistsError(f"run {run_dir} was made with other settings ({_differences(old, config, policy)}); "
                                  "use the same config, another --runs folder, or --force to replace it")
+        differ = numerics_differences(old.platform, here)
+        if differ:  # joined or taken as this command's, it would be a run that no machine makes again
+            raise RunExistsError(f"run {run_dir} was made with other numerics ({'; '.join(differ)}): the same command "
+                                 "here makes another run; use another --runs folder, or --force to replace it")
         if mode == "complete":
             if on_progress:
                 on_progress(RunProgress(old.run_id, old.steps_done, old.steps_target, 0, 0, 0))
             return old
     session = OnlineSession(run_dir, config, policy, seed, on_progress, branch_worker, stop_at)
+    session.manifest.platform = here
     if mode == "resume":
         try:
             session.resume()

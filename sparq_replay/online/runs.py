@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import shutil
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,10 +18,12 @@ from typing import Any
 
 import pyarrow as pa
 
+from sparq_replay import numerics
 from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import CampaignConfig
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
+from sparq_replay.numerics import NumericsWarning, numerics_differences
 from sparq_replay.online.collect import collect_run, run_id_for, same_config
 from sparq_replay.querying.tuning import query_config_for, with_settings
 
@@ -56,15 +59,17 @@ class OnlineRun:
 
 
 def finished(run: OnlineRun, stop_at: int | None = None) -> bool:
-    """Whether the run's folder holds a complete run of the run's own settings (with ``stop_at``: or one paused at
-    or past that step). A run of other settings (a reused or linked folder) is not taken for it: collecting it
-    is then refused by ``collect_run``, naming the settings that differ."""
+    """Whether the run's folder holds a complete run of the run's own settings and of this process's numerics
+    (with ``stop_at``: or one paused at or past that step). A run of other settings or numerics (a reused or linked
+    folder, a run made on another machine or before numerics were pinned) is not taken for it: collecting it is
+    then refused by ``collect_run``, naming what differs."""
     try:
         m = Manifest.load(run.run_dir)
     except ValueError:
         return False
     done = m.status == "complete" or (stop_at is not None and m.status == "paused" and m.steps_done >= stop_at)
-    return done and m.policy == run.policy and same_config(m.config, run.config)
+    return (done and m.policy == run.policy and same_config(m.config, run.config)
+            and not numerics_differences(m.platform, numerics.here()))
 
 
 def _collect(run: OnlineRun, threads: int, stop_at: int | None = None) -> Manifest:
@@ -120,7 +125,7 @@ def link_finished_runs(runs: Sequence[OnlineRun], root: Path, sources: Sequence[
     """Hard-link into place each of ``runs`` (under ``root``) that is not there and that a folder of ``sources``
     holds complete with the same settings (``tune --reuse``); never over a run there, and a run of other settings
     at the same path (another log's, whose folder names are the same) is left where it is. Returns the runs linked."""
-    linked = 0
+    linked, other_numerics = 0, []
     for run in runs:
         if run.run_dir.exists():
             continue
@@ -128,7 +133,28 @@ def link_finished_runs(runs: Sequence[OnlineRun], root: Path, sources: Sequence[
         if home is not None:
             _link_run(home.run_dir, run.run_dir)
             linked += 1
+        else:
+            other_numerics += _numerics_apart(run, root, sources)
+    if other_numerics:
+        warnings.warn(f"{len(other_numerics)} run(s) in the reused folders were not reused: made with other numerics "
+                      f"({other_numerics[0]}); they are run here again", NumericsWarning, stacklevel=2)
     return linked
+
+
+def _numerics_apart(run: OnlineRun, root: Path, sources: Sequence[Path]) -> list[str]:
+    """How the numerics of ``run``'s complete twin in ``sources`` (same settings) differ from this process's, if
+    there is such a twin: one item, else none."""
+    rel = run.folder.resolve().relative_to(Path(root).resolve())
+    for source in sources:
+        try:
+            m = Manifest.load(Path(source).resolve() / rel / run.run_dir.name)
+        except ValueError:
+            continue
+        if m.status == "complete" and m.policy == run.policy and same_config(m.config, run.config):
+            differ = numerics_differences(m.platform, numerics.here())
+            if differ:
+                return ["; ".join(differ)]
+    return []
 
 
 def _link_run(source: Path, target: Path) -> None:

@@ -24,7 +24,7 @@ from typing import Any
 
 import pyarrow as pa
 
-from sparq_replay import faults
+from sparq_replay import faults, numerics
 from sparq_replay.config import settings_diff, to_dict
 from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
@@ -41,9 +41,9 @@ RECORD = "frontier.json"
 """A results folder's record of what was asked (read only by :func:`read_record`)."""
 RESULTS_ROOT = Path("results")
 #: The record's settings that a reused folder must share (the cells' ids carry the rest).
-COMPARED = ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning", "replay", "replay_version")
+COMPARED = ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning", "replay", "replay_version", "numerics")
 #: What a record without a setting holds: the defaults of the releases that did not write it.
-OLD_DEFAULTS = {"replay": "logged", "replay_version": 1}
+OLD_DEFAULTS = {"replay": "logged", "replay_version": 1, "numerics": numerics.UNRECORDED}
 
 
 @dataclass(frozen=True)
@@ -161,7 +161,7 @@ class FrontierStore:
         # One writer per results folder, held while this store lives (released with the process at the latest).
         lock.acquire(lock.folder_lock(self.folder), f"results folder {self.folder}")
         record_data = {"log": plan.log, "log_run_id": log.run.manifest.run_id, **plan.settings(),
-                       "replay_version": REPLAY_VERSION}
+                       "replay_version": REPLAY_VERSION, "numerics": numerics.numerics_label(numerics.here())}
         meta = self.folder / RECORD
         if meta.exists():
             old = read_record(self.folder)

@@ -18,6 +18,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from sparq_replay import numerics
+from sparq_replay.numerics import numerics_label
 from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.stats.intervals import BASELINE, t_interval
@@ -63,13 +65,15 @@ class CellCache:
 
 def same_log_cells(source: Path, plan: TunePlan) -> list[Path]:
     """The finished replay cells of ``source`` this plan's study could read, if ``source`` is a tuning study of
-    the same log (its record names the same log folder and run), else none: a cell's id carries every setting
+    the same log and numerics (its record names the same log folder and run), else none: a cell's id carries every setting
     that changes its result but the log."""
     record = Path(source) / RECORD
     if not record.is_file() or not (Path(source) / "replay").is_dir():
         return []
     asked = json.loads(record.read_text())
     if asked.get("log_run_id") != plan.log_run_id or Path(str(asked.get("log"))).resolve() != Path(plan.log).resolve():
+        return []
+    if asked.get("numerics") != numerics_label(numerics.here()):  # cells this machine would not make
         return []
     # This study's own cells only: the references' (random, the policy's own settings) and its policy's
     # candidates' (the reference's id with the candidate's settings digest after it).

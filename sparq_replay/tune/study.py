@@ -30,11 +30,12 @@ from typing import Any
 
 import optuna
 
-from sparq_replay import faults
+from sparq_replay import faults, numerics
 from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.log import lock
 from sparq_replay.log.reader import open_run
 from sparq_replay.log.record import claim
+from sparq_replay.numerics import numerics_label
 from sparq_replay.online.runs import link_finished_runs, run_online
 from sparq_replay.replay.runner import PoolRunner
 from sparq_replay.replay.stream import ReplayLog
@@ -202,7 +203,10 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     lock.acquire(lock.folder_lock(folder), f"tuning study folder {folder}")
-    claim(folder, RECORD, plan.settings(), COMPARED, force, "a tuning study")
+    # The study's numbers are this machine's numerics': a study made under others is not continued (its Optuna
+    # journal, cells and runs would mix two).
+    claim(folder, RECORD, {**plan.settings(), "numerics": numerics_label(numerics.here())}, (*COMPARED, "numerics"),
+          force, "a tuning study")
     screened = plan.screen == "replay"
     for source in reuse if screened else ():  # an unscreened study reads no cell
         link_finished_cells(Path(source), folder, plan)
