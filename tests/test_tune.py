@@ -17,6 +17,7 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
+from sparq_replay import numerics
 from sparq_replay.cli import app
 from sparq_replay.config import load_campaign
 from sparq_replay.faults import ENV
@@ -123,7 +124,8 @@ def test_a_study_folder_is_not_resumed_with_another_screen(tiny_no_oracle_run, t
 def test_another_studys_cells_of_the_same_log_are_linked_and_no_other_logs(tiny_no_oracle_run, tmp_path):
     """``--reuse`` of a tuning study folder: its finished cells of this log are hard-linked in (random's among
     them: the plan counts them), never over a cell here; a study of another log gives none (a cell's id carries
-    every setting but the log). Cell files stand in for finished cells: only their names and links are read."""
+    every setting but the log), and neither does one made with other numerics (another machine's MKL path). Cell files
+    stand in for finished cells: only their names and links are read."""
     from sparq_replay.tune.plan import RECORD, plan_tune
     from sparq_replay.tune.screen import link_finished_cells, reference_cells
     from sparq_replay.tune.tables import cost_note
@@ -133,10 +135,12 @@ def test_another_studys_cells_of_the_same_log_are_linked_and_no_other_logs(tiny_
     random_cell = f"{reference_cells(plan)[0].cell_id}.parquet"
     mine = f"{reference_cells(plan)[-1].cell_id}-qabc.parquet"  # a candidate's cell: the paper's id, its digest
     studies = {}
-    for name, run_id in (("same", plan.log_run_id), ("other", "another-log-s0")):
+    mine_numerics = numerics.numerics_label(numerics.here())
+    for name, run_id, made in (("same", plan.log_run_id, mine_numerics), ("other", "another-log-s0", mine_numerics),
+                               ("elsewhere", plan.log_run_id, mine_numerics.replace("COMPATIBLE", "AUTO"))):
         source = tmp_path / name
         (source / "replay").mkdir(parents=True)
-        (source / RECORD).write_text(json.dumps({**plan.settings(), "log_run_id": run_id}))
+        (source / RECORD).write_text(json.dumps({**plan.settings(), "log_run_id": run_id, "numerics": made}))
         for cell in (random_cell, mine, "always-b20-s0-e50x4.parquet"):
             (source / "replay" / cell).write_text(f"{name} {cell}")
         studies[name] = source
@@ -146,6 +150,7 @@ def test_another_studys_cells_of_the_same_log_are_linked_and_no_other_logs(tiny_
     (here / "replay").mkdir(parents=True)
     (here / "replay" / mine).write_text("mine")
     assert link_finished_cells(studies["other"], here, plan) == 0
+    assert link_finished_cells(studies["elsewhere"], here, plan) == 0
     assert link_finished_cells(studies["same"], here, plan) == 1  # always's cell is no cell of this study
     assert (here / "replay" / random_cell).stat().st_ino == (studies["same"] / "replay" / random_cell).stat().st_ino
     assert (here / "replay" / mine).read_text() == "mine"
@@ -176,7 +181,8 @@ def test_reused_online_runs_are_linked_only_where_their_settings_are_the_studys(
         target = source / run.run_dir.relative_to(here.resolve())
         target.mkdir(parents=True)
         Manifest(run_id=target.name, policy=run.policy, seed=run.seed, steps_target=config.steps,
-                 config=to_dict(config), status="complete", steps_done=config.steps).save(target)
+                 config=to_dict(config), status="complete", steps_done=config.steps,
+                 platform=numerics.here()).save(target)
         return target
 
     other, same = tmp_path / "other-log", tmp_path / "same-log"
