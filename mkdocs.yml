@@ -55,6 +55,7 @@ nav:
       - Query policies: querying.md
       - Statistics: statistics.md
       - Schema: schema.md
+      - Reproducibility: reproducibility.md
   - Results:
       - Paper scale: paper-results.md
       - "The quick log's validation tables": fidelity/quick-tables.md
