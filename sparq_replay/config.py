@@ -19,9 +19,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sparq_replay.errors import SparqError
 
-class ConfigError(ValueError):
+
+class ConfigError(SparqError):
     """A configuration value or file is unusable; the message names it in one line."""
+
+
+def budget_problem(budget_pct: float, mapped: bool = False) -> str | None:
+    """The one range rule of a budget, a percentage of a run's steps (B = floor(b / 100 * steps) queries): in
+    [0, 100], and above 0 where a budget is mapped, tuned or explained (``mapped``: 0 % is the budget-free
+    no_oracle cell, which every frontier has already). None if ``budget_pct`` keeps it, else why not."""
+    low_ok = budget_pct > 0 if mapped else budget_pct >= 0
+    if isinstance(budget_pct, int | float) and low_ok and budget_pct <= 100:
+        return None
+    return f"budget {budget_pct:g} % is outside {'(0, 100]' if mapped else '[0, 100]'} %"
 
 
 @dataclass(frozen=True)
@@ -138,6 +150,10 @@ class EvalConfig:
     """Seed of the held-out set: the same for every run, apart from every training seed."""
 
 
+#: Held-out cubes per evaluation wherever a command or plan does not say: the one default, EvalConfig's.
+DEFAULT_EVAL_EPISODES: int = EvalConfig().episodes
+
+
 @dataclass(frozen=True)
 class LogConfig:
     """How the Parquet log is written."""
@@ -183,7 +199,7 @@ class CampaignConfig:
         """Check value ranges; raises :class:`ConfigError` naming the first bad value."""
         checks = [
             (self.steps > 0, f"steps must be > 0, got {self.steps}"),
-            (0.0 <= self.query.budget_pct <= 100.0, f"budget must be in [0, 100] %, got {self.query.budget_pct}"),
+            (budget_problem(self.query.budget_pct) is None, budget_problem(self.query.budget_pct)),
             (0.0 <= self.query.random_p <= 1.0, f"random_p must be in [0, 1], got {self.query.random_p}"),
             (self.query.patience >= 1, f"patience must be >= 1, got {self.query.patience}"),
             (self.query.cooldown >= 0, f"cooldown must be >= 0, got {self.query.cooldown}"),

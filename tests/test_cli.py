@@ -41,8 +41,8 @@ def _one_line_error(result, fragment: str) -> None:
 @pytest.mark.parametrize(("args", "fragment"), [
     (["--policy", "nope"], "unknown query policy"),
     (["--policy", "random,random"], "duplicate"),
-    (["--budget", "150"], "budget must be in [0, 100]"),
-    (["--budget", "-1"], "budget must be in [0, 100]"),
+    (["--budget", "150"], "outside [0, 100]"),
+    (["--budget", "-1"], "outside [0, 100]"),
     (["--steps", "0"], "steps must be > 0"),
     (["--steps", "-5"], "steps must be > 0"),
     (["--seeds", "1,x"], "--seeds"),
@@ -210,3 +210,47 @@ def test_shipped_campaigns_by_name(tmp_path, monkeypatch):
     bad = CliRunner().invoke(app, ["collect", "--config", "quik", "--runs", str(tmp_path / "r")])
     assert bad.exit_code == 2 and "shipped: " in bad.output and "Traceback" not in bad.output
     assert not (tmp_path / "r").exists()
+
+
+def _main(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    """The console script's entry point in this process: (exit code, standard error)."""
+    from sparq_replay.cli.app import main
+
+    with pytest.raises(SystemExit) as done:
+        main(argv)
+    return int(done.value.code or 0), capsys.readouterr().err
+
+
+def test_a_bug_shows_its_traceback_and_the_tools_errors_are_one_line(tiny_frontier, monkeypatch, capsys):
+    """A ValueError deep below a command (here in reading a frontier for Table 1, under the command's error guard) is a bug:
+    its traceback, a line saying so, exit 1. The tool's own errors stay one line with exit 2, naming the flag."""
+    import sparq_replay.report.paper as paper
+
+    folder = tiny_frontier[0] / "frontier-tiny"
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise ValueError("injected deep in a command")
+
+    monkeypatch.setattr(paper, "frontier_for_table", broken)
+    code, err = _main(["table", "--frontier", str(folder)], capsys)
+    assert code == 1
+    assert "Traceback (most recent call last)" in err and "ValueError: injected deep in a command" in err
+    assert "in frontier_table" in err  # the frames show where it happened
+    assert err.strip().splitlines()[-1].startswith("bug: this is a bug in sparq-replay")
+    monkeypatch.undo()
+    code, err = _main(["frontier", "--online", "--design", "fixed", "--spending", "pocock", "--log", str(folder)],
+                      capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("error: ") and "Traceback" not in err
+
+
+def test_the_library_names_settings_and_the_command_line_its_flags():
+    """A library error names the setting in backticks; the command line's wording names its flag."""
+    from sparq_replay.errors import InputError, flag
+    from sparq_replay.stats.group_sequential import DesignError, GroupDesign
+
+    with pytest.raises(DesignError) as raised:
+        GroupDesign(looks=(3, 6), spending="sometimes")
+    assert str(raised.value).startswith("`spending` must be one of")
+    assert raised.value.worded(flag).startswith("--spending must be one of")
+    err = InputError("must be >= 1, got 0", setting="max_seeds")
+    assert str(err) == "max_seeds: must be >= 1, got 0" and err.worded(flag) == "--max-seeds: must be >= 1, got 0"

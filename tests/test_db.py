@@ -116,7 +116,8 @@ def test_table_on_known_counts(tmp_path):
     assert r["queries_per_success"] == pytest.approx(0.5)
     s = summarise_online(rows).to_pylist()[0]
     assert s["seeds"] == 2 and s["success_rate"] == pytest.approx(0.9)
-    assert 0.8 <= s["success_rate_ci_low"] <= s["success_rate_ci_high"] <= 1.0
+    assert 0.0 <= s["success_rate_ci_low"] < 0.8 and 0.99 < s["success_rate_ci_high"] <= 1.0  # 2 seeds: wide
+    assert s["ci_method"] == "wilson over seeds"
     result = runner.invoke(app, ["table", "--runs", str(tmp_path)], env={"COLUMNS": "250"})
     assert result.exit_code == 0, result.output
     assert "0.900" in result.output and "12.6%" in result.output and "10.0%" in result.output

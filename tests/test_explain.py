@@ -243,7 +243,7 @@ def test_sweep_verdicts_follow_the_rule(monkeypatch, tmp_path):
 
     def fake_point(point, out, seeds, runner, eval_episodes, ceiling, progress=None):
         strong = point.label == "2 % of cubes"
-        return {"axis": point.axis, "label": point.label, "key": point.key, "budget": point.budget, "steps": 2000,
+        return {"axis": point.axis, "label": point.label, "key": point.key, "budget": point.budget_pct, "steps": 2000,
                 "random": (0.5, 0.4, 0.6), "ceiling_cells": 25,
                 "diffs": {"sparq": (0.25, 0.12, 0.38) if strong else (0.02, -0.05, 0.08),
                           "uncertainty": (-0.2, -0.3, -0.12), "hindsight": (0.0, -0.2, 0.2),

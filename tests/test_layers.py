@@ -17,21 +17,22 @@ ROOT = Path(sparq_replay.__file__).parent
 #: its own wing; never a floor above, and never a sibling on the same floor (explain and validate share nothing but
 #: what sits below them). ``docs/architecture.md`` draws the same floors for a newcomer.
 FLOORS: dict[str, int] = {
-    "config": 0, "faults": 0, "numerics": 0,
-    "stats": 1, "log": 1, "querying": 1, "sim": 1, "cluster": 1,
-    "learners": 2,
-    "replay": 3,
-    "online": 4, "db": 4,
-    "report": 5,
-    "validate": 6, "explain": 6, "label": 6, "tune": 6,
-    "sparq_replay": 7,  # the public surface (``__init__``): it re-exports from below, lazily
-    "cli": 8, "__main__": 9,
+    "errors": 0,
+    "config": 1, "faults": 1, "numerics": 1,
+    "stats": 2, "log": 2, "querying": 2, "sim": 2, "cluster": 2,
+    "learners": 3,
+    "replay": 4,
+    "online": 5, "db": 5,
+    "report": 6,
+    "validate": 7, "explain": 7, "label": 7, "tune": 7,
+    "sparq_replay": 8,  # the public surface (``__init__``): it re-exports from below, lazily
+    "cli": 9, "__main__": 10,
 }
 #: The wings: every sub-package of the package. A new folder needs a floor here and a line in docs/architecture.md.
 WINGS = {"stats", "log", "querying", "sim", "cluster", "learners", "replay", "online", "report", "validate",
          "explain", "label", "tune", "cli"}
 #: Loose modules at the top of the package, each with a reason to stand alone.
-LOOSE = {"config", "faults", "numerics", "db", "__init__", "__main__"}
+LOOSE = {"errors", "config", "faults", "numerics", "db", "__init__", "__main__"}
 
 
 def _unit(module: str) -> str:
@@ -86,14 +87,14 @@ def test_imports_point_down_and_take_no_private_name(path: Path):
 
 
 def test_the_walk_reports_upward_sideways_and_private_imports(tmp_path):
-    """The check itself, on a probe posing as ``sparq_replay.log.probe`` (floor 1) and as explain (floor 6)."""
+    """The check itself, on a probe posing as ``sparq_replay.log.probe`` (floor 2) and as explain (floor 7)."""
     probe = tmp_path / "probe.py"
     probe.write_text("from sparq_replay.replay.frontier import FrontierPlan\nfrom sparq_replay.log.atomic import _x\n"
                      "from sparq_replay.validate.plan import ValidationPlan\nfrom sparq_replay.config import safe_name\n")
     as_log = _violations(probe, "sparq_replay.log.probe")
     assert len(as_log) == 3 and "private sparq_replay.log.atomic._x" in as_log[1]  # up, private, up
     as_explain = _violations(probe, "sparq_replay.explain.probe")
-    assert len(as_explain) == 2 and "validate.plan (floor 6) from floor 6" in as_explain[1]  # private, sideways
+    assert len(as_explain) == 2 and "validate.plan (floor 7) from floor 7" in as_explain[1]  # private, sideways
 
 
 def test_the_package_is_in_wings():

@@ -115,7 +115,7 @@ def test_a_folder_is_checked_to_be_shared_and_uris_are_refused(cluster, tmp_path
     assert not list((tmp_path / "out").iterdir())  # the probe file is gone
     with pytest.raises(ClusterError, match="object-store URIs are not supported"):
         pool.require_shared("s3://bucket/runs")
-    with pytest.raises(ClusterError, match="fewer than --ray-cpus-per-task"):
+    with pytest.raises(ClusterError, match="fewer than `ray_cpus_per_task`"):
         RayPool(cpus_per_task=3)
 
 

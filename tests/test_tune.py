@@ -39,11 +39,13 @@ def test_the_space_reads_ranges_choices_logs_and_fixed_values():
     assert (space["patience"].kind, space["patience"].low, space["patience"].high) == ("int", 2, 30)
     assert space["worsen_eps"].kind == "float" and space["window"].log
     assert space["progress"].choices == ("return", "dist") and space["cooldown"].kind == "fixed"
-    assert space["patience"].distribution().step == 1
+    from sparq_replay.tune.optuna_study import distributions
+
+    assert distributions(tuple(space.values()))["patience"].step == 1
 
 
 @pytest.mark.parametrize(("text", "message"), [
-    ("", "--space is empty"),
+    ("", "space` is empty"),
     ("patience", "is not name=low:high"),
     ("budget_pct=1:5", "not a tunable query setting"),
     ("nonsense=1:2", "not a tunable query setting"),
@@ -64,7 +66,7 @@ def test_bad_spaces_are_one_line_and_exit_2(tiny_no_oracle_run, tmp_path, text, 
         parse_space(text, load_campaign(TINY_TOML))
     r = runner.invoke(app, ["tune", "--log", str(tiny_no_oracle_run), "--space", text, "--out", str(tmp_path / "t"),
                             "--plan"])
-    assert r.exit_code == 2 and message in r.output
+    assert r.exit_code == 2 and message.replace("space`", "--space") in r.output  # the library's setting, the CLI's flag
     assert len(r.output.strip().splitlines()) == 1, r.output
     assert not (tmp_path / "t").exists()  # nothing written for bad input
 

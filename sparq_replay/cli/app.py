@@ -41,9 +41,22 @@ def _one_line(message: Warning | str, category: type[Warning], filename: str, li
     err_console().print(f"warning: {message}", markup=False, highlight=False, soft_wrap=True)
 
 
+def _report_bug() -> None:
+    """The traceback of an error that is not the tool's own, and one line saying it is a bug and what to report."""
+    import traceback
+
+    import sparq_replay
+
+    traceback.print_exc()
+    err_console().print(f"bug: this is a bug in sparq-replay {sparq_replay.__version__}, not a problem with your input "
+                        "or files; please report it with the traceback above and the command you ran",
+                        markup=False, highlight=False, soft_wrap=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point. A usage error (unknown option or command, a value of the wrong type) is one
-    line, ``error: ...``, and exit 2, like every other bad input."""
+    line, ``error: ...``, and exit 2, like every other bad input; any other error is a bug: its traceback, a line
+    saying so, and exit 1."""
     warnings.showwarning = _one_line
     try:
         code = app(argv, prog_name="sparq-replay", standalone_mode=False)
@@ -56,6 +69,9 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(2)
     except typer.Abort:
         sys.exit(130)
+    except Exception:  # not the tool's own error (those are one line, exit 2, in cli/words.tool_errors): a bug
+        _report_bug()
+        sys.exit(1)
     code = code if isinstance(code, int) else 0
     if code == 0:
         flush_notices()

@@ -34,6 +34,7 @@ from sparq_replay.cli.words import (
     seeds_or_count,
     task_pool,
 )
+from sparq_replay.config import DEFAULT_EVAL_EPISODES
 
 ReusedFrontierOption = Annotated[Path | None, typer.Option("--frontier", help="A frontier results folder whose cells "
                                                            "are reused (default: the log's frontier under --results, "
@@ -66,7 +67,7 @@ def explain(log: LogOption = None, runs_root: RunsOption = RUNS, results: Result
             seeds: SeedsOption = None, n_seeds: NSeedsOption = None, scenarios: ScenariosOption = "",
             sweep: SweepOption = "", jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1,
             window: WindowOption = 100, grid_points: GridPointsOption = 7, headroom_points: HeadroomPointsOption = 2,
-            eval_episodes: EvalEpisodesOption = 50, interventions: InterventionsOption = 0,
+            eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES, interventions: InterventionsOption = 0,
             intervention_budget: InterventionBudgetOption = 10.0, online_counterparts: CounterpartsOption = 0) -> None:
     """Measure why Random does so well on this task, and where it stops; writes an offline HTML/Markdown report."""
     from sparq_replay.explain.run import explain as run_explain
@@ -105,8 +106,8 @@ CheckSeedsOption = Annotated[int, typer.Option("--check-seeds", help="Fresh SAC 
 def ceiling(log: LogOption = None, runs_root: RunsOption = RUNS, results: ResultsOption = RESULTS,
             budgets: CeilingBudgetsOption = "5,10", population: PopulationOption = 16, elite: EliteOption = 4,
             generations: GenerationsOption = 5, check_seeds: CheckSeedsOption = 5,
-            eval_episodes: EvalEpisodesOption = 50, out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None,
-            ray_cpus: RayCpusOption = 1) -> None:
+            eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES, out: OutOption = None, jobs: JobsOption = 0,
+            ray: RayOption = None, ray_cpus: RayCpusOption = 1) -> None:
     """Search which steps should get the labels for the best held-out success (a measured, non-causal ceiling)."""
     from sparq_replay.explain.ceiling import plan_ceilings, search
     from sparq_replay.replay.runner import PoolRunner

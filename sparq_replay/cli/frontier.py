@@ -3,6 +3,7 @@ against online runs of the same policies, budgets and seeds)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
@@ -16,6 +17,7 @@ from sparq_replay.cli.words import (
     EvalEpisodesOption,
     ForceOption,
     FormatOption,
+    FrontierReplay,
     JobsOption,
     LearnerKind,
     LogOption,
@@ -25,7 +27,6 @@ from sparq_replay.cli.words import (
     PolicyOption,
     RayCpusOption,
     RayOption,
-    ReplayMode,
     ResultsOption,
     RunsOption,
     SeedsOption,
@@ -46,14 +47,15 @@ from sparq_replay.cli.words import (
     seeds_or_count,
     task_pool,
 )
-from sparq_replay.replay.terms import DEFAULT_POLICIES
+from sparq_replay.config import DEFAULT_EVAL_EPISODES
+from sparq_replay.replay.terms import DEFAULT_POLICIES, ReplayMode
 
 ALL_POLICIES = ",".join(DEFAULT_POLICIES)
 CurvePointsOption = Annotated[int, typer.Option("--curve-points", help="Evaluations per cell (the last is final).")]
 LearnerOption = Annotated[LearnerKind, typer.Option("--learner", help="'batched': every cell's SAC trained at once in "
                                                     "stacked tensors, bit-equal to SB3's; 'sb3': one "
                                                     "stable-baselines3 SAC per cell (the reference).")]
-ReplayOption = Annotated[ReplayMode, typer.Option("--replay", help="What an unqueried step executes: 'logged' (the "
+ReplayOption = Annotated[FrontierReplay, typer.Option("--replay", help="What an unqueried step executes: 'logged' (the "
                                                   "log's learner branch, fast) or 'own' (each cell's own proposal, "
                                                   "simulated again from the logged state, about 10 ms of physics per "
                                                   "cell-step; docs/fidelity.md).")]
@@ -92,9 +94,10 @@ DesignOption = Annotated[str, typer.Option("--design", help="With --online: 'gro
 def frontier(budgets: BudgetsOption = "5,10,20", log: LogOption = None, runs_root: RunsOption = RUNS,
              results: ResultsOption = RESULTS, policy: PolicyOption = ALL_POLICIES, seeds: SeedsOption = None,
              n_seeds: NSeedsOption = None, out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None,
-             ray_cpus: RayCpusOption = 1, curve_points: CurvePointsOption = 4, eval_episodes: EvalEpisodesOption = 50,
+             ray_cpus: RayCpusOption = 1, curve_points: CurvePointsOption = 4,
+             eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES,
              sparq_tuning: TuningOption = SparqTuning.rate, force: ForceOption = False,
-             learner: LearnerOption = LearnerKind.batched, replay: ReplayOption = ReplayMode.logged,
+             learner: LearnerOption = LearnerKind.batched, replay: ReplayOption = FrontierReplay.logged,
              fmt: FormatOption = OutputFormat.table, validation: ValidationOption = None, online: OnlineOption = False,
              first_seeds: FirstSeedsOption = 3, round_seeds: RoundSeedsOption = 2, max_seeds: MaxSeedsOption = None,
              cubes: CubesOption = "log", screen: ScreenOption = None, design: DesignOption = "group",
@@ -108,17 +111,25 @@ def frontier(budgets: BudgetsOption = "5,10,20", log: LogOption = None, runs_roo
                                 first_seeds=first_seeds, round_seeds=round_seeds, max_seeds=chosen_max, cubes=cubes,
                                 sparq_tuning=str(sparq_tuning), screen=str(screen.resolve()) if screen else "",
                                 design=_design(design), looks=planned, spending=spending, outcome=outcome)
-    if curve_points < 1 or eval_episodes < 1:
-        fail("--curve-points and --eval-episodes must be >= 1")
     chosen = seeds_or_count(seeds, n_seeds, 10)
+    cells = CellOptions(curve_points, eval_episodes, str(sparq_tuning), ReplayMode(replay.value))
     return _replay_frontier(log, runs_root, results, budgets, policy, chosen, out, where, force, fmt, validation,
-                            str(learner), curve_points=curve_points, eval_episodes=eval_episodes,
-                            sparq_tuning=str(sparq_tuning), replay=str(replay))
+                            str(learner), cells)
+
+
+@dataclass(frozen=True)
+class CellOptions:
+    """The frontier's options that every cell carries."""
+
+    curve_points: int
+    eval_episodes: int
+    sparq_tuning: str
+    replay: ReplayMode
 
 
 def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str,
                      chosen: tuple[int, ...] | int, out: Path | None, where: tuple[int, str | None, int], force: bool,
-                     fmt: OutputFormat, validation: Path | None, learner: str, **settings: object) -> None:
+                     fmt: OutputFormat, validation: Path | None, learner: str, cells: CellOptions) -> None:
     """``frontier``: replayed cells, the chart, Table 1's blocks."""
     from sparq_replay.replay.frontier import plan_frontier, run_frontier
     from sparq_replay.replay.runner import PoolRunner
@@ -127,7 +138,9 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     from sparq_replay.validate.bias import attach_to_frontier, validation_of
 
     store = guarded(lambda: plan_frontier(log, runs_root, results, parse_list(budgets, float, "--budgets"),
-                                          parse_list(policy, str, "--policy"), chosen, out, force, **settings))
+                                          parse_list(policy, str, "--policy"), chosen, out, force,
+                                          curve_points=cells.curve_points, eval_episodes=cells.eval_episodes,
+                                          sparq_tuning=cells.sparq_tuning, replay=cells.replay))
     found = guarded(lambda: validation_of(store.log_run_id, validation, results))
     with (interruptible(f"finished cells are kept in {store.folder}; run the same command to resume"),
           task_pool(*where) as pool, progress_bar(err_console(), "frontier cells") as bar):
@@ -144,10 +157,11 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
 def _looks(looks: str | None, max_seeds: int | None, design: str) -> tuple[int, tuple[int, ...]]:
     """--max-seeds and --looks read together: (max seeds, the looks or () for the default four)."""
     from sparq_replay.online.frontier import default_looks
+    from sparq_replay.stats.designs import Design
 
     if looks is None:
         return max_seeds or 20, ()
-    if design != "group":
+    if design != Design.GROUP:
         fail("--looks is for --design group")
     if looks.strip().isdigit():
         k = int(looks)
@@ -161,6 +175,7 @@ def _looks(looks: str | None, max_seeds: int | None, design: str) -> tuple[int, 
 
 
 def _design(design: str) -> str:
+    """The design asked; 'sequential', the anytime design's name before 0.1, with a notice."""
     if design == "sequential":
         deprecated("--design sequential", "--design anytime")
         return "anytime"
@@ -183,7 +198,7 @@ def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     plan, replay_log = guarded(lambda: plan_online_frontier(log, runs_root, parse_list(budgets, float, "--budgets"),
                                                             names, **settings))
     folder = out or default_folder(plan.log_run_id, results)
-    if plan.design != "anytime":
+    if plan.design.forecastable:
         forecasts = guarded(lambda: plan_forecasts(plan, folder, replay_log.wall_seconds, planning[1]))
         print_tables(planner_tables(plan, forecasts), str(fmt)) if planning[0] else err_console().print(
             planner_tables(plan, forecasts).note, highlight=False)
@@ -192,7 +207,7 @@ def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     with (interruptible(f"finished online runs are kept in {folder}; run the same command to resume"),
           task_pool(*where) as pool, progress_bar(err_console()) as bar):
         result = guarded(lambda: run_online_frontier(plan, replay_log, folder, pool, force, labelled(bar)))
-    paths = save_chart(frontier_chart(result.summary, source="online" if result.design == "anytime"
+    paths = save_chart(frontier_chart(result.summary, source="online" if result.design.seeds_added_while_looking
                                       else "online-fixed"), Path(folder) / "frontier")
     print_tables(online_frontier_tables(result, plan), str(fmt))
     say(follow_up_note(result.verdicts, follow_ups(result.verdicts)), str(fmt))

@@ -71,7 +71,7 @@ def _run_progress(bar: Any, planned: list[tuple[Any, Any, str]], steps: int) -> 
 
 @app.command()
 def collect(config: ConfigOption = None, policy: CollectPolicyOption = None, steps: StepsOption = None,
-            seed: SeedOption = None, seeds: SeedsOption = None, budget: BudgetOption = None,
+            seed: SeedOption = None, seeds: SeedsOption = None, budget_pct: BudgetOption = None,
             sparq_tuning: TuningOption = SparqTuning.rate, cube_seed: CubeSeedOption = None,
             runs_root: RunsOption = RUNS, resume: ResumeOption = False, force: ReplaceOption = False,
             jobs: RunJobsOption = 1, branch_worker: BranchWorkerOption = None, ray: RayOption = None,
@@ -89,7 +89,7 @@ def collect(config: ConfigOption = None, policy: CollectPolicyOption = None, ste
         fail(f"--jobs must be >= 1, got {jobs}")
     seed_list = (seed,) if seed is not None else parse_seeds(seeds) if seeds is not None else None
     policies = parse_list(policy, str, "--policy") if policy is not None else None
-    campaign = guarded(lambda: campaign_from(config, policies, steps, seed_list, budget, sparq_tuning, cube_seed))
+    campaign = guarded(lambda: campaign_from(config, policies, steps, seed_list, budget_pct, sparq_tuning, cube_seed))
     with (interruptible("unfinished runs are marked 'interrupted'; continue them with --resume"),
           task_pool(jobs, ray, ray_cpus) as pool, run_bars(err_console()) as bar):
         progress = _run_progress(bar, planned_runs(campaign), campaign.steps)

@@ -34,6 +34,7 @@ from sparq_replay.cli.words import (
     say,
     task_pool,
 )
+from sparq_replay.config import DEFAULT_EVAL_EPISODES
 
 TunePolicyOption = Annotated[str, typer.Option("--policy", "-p", help="The policy whose settings to tune (a registry "
                                                "name or module:Class).")]
@@ -72,11 +73,12 @@ PlanOption = Annotated[bool, typer.Option("--plan", help="Print what the study w
 
 @app.command()
 def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS, results: ResultsOption = RESULTS,
-         policy: TunePolicyOption = "sparq", budget: BudgetOption = 10.0, candidates: CandidatesOption = 32,
+         policy: TunePolicyOption = "sparq", budget_pct: BudgetOption = 10.0, candidates: CandidatesOption = 32,
          replay_seeds: ReplaySeedsOption = 10, online_top: OnlineTopOption = 4, online_seeds: OnlineSeedsOption = 6,
          sampler: SamplerOption = "qmc", seed: SeedOption = 0, screen: ScreenOption = "none",
          outcome: TuneOutcomeOption = "last4", rungs: RungsOption = "0.333,0.667", pruner: PrunerOption = "halving",
-         reduction: ReductionOption = 2, check_pruned: CheckPrunedOption = 1, eval_episodes: EvalEpisodesOption = 50,
+         reduction: ReductionOption = 2, check_pruned: CheckPrunedOption = 1,
+         eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES,
          sparq_tuning: TuningOption = SparqTuning.rate, reuse: ReuseOption = None, out: OutOption = None,
          jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1, force: ForceOption = False,
          plan_only: PlanOption = False, fmt: FormatOption = OutputFormat.table) -> None:
@@ -87,7 +89,7 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
     from sparq_replay.tune.tables import cost_note, tune_tables
 
     plan, replay_log, parsed = guarded(lambda: plan_tune(
-        log, runs_root, policy, budget, space, candidates=candidates, replay_seeds=replay_seeds,
+        log, runs_root, policy, budget_pct, space, candidates=candidates, replay_seeds=replay_seeds,
         online_top=online_top, online_seeds=online_seeds, sampler=sampler, seed=seed, screen=screen,
         outcome=outcome, rungs=parse_list(rungs, float, "--rungs"), pruner=pruner, reduction=reduction,
         check_pruned=check_pruned, eval_episodes=eval_episodes, sparq_tuning=str(sparq_tuning)))

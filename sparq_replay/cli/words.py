@@ -26,13 +26,10 @@ from typing import Annotated, Any, NoReturn
 import typer
 from rich.console import Console
 
-from sparq_replay.config import ConfigError
+from sparq_replay.errors import SparqError, flag
 from sparq_replay.learners.base import LEARNERS
-from sparq_replay.log.manifest import ManifestError
-from sparq_replay.log.reader import LogError
-from sparq_replay.querying.registry import PolicyLoadError
 from sparq_replay.querying.tuning import SPARQ_TUNINGS
-from sparq_replay.replay.terms import FrontierError
+from sparq_replay.replay.terms import ReplayMode
 from sparq_replay.report.export import SQL_FORMATS
 from sparq_replay.report.tables import FORMATS
 
@@ -48,10 +45,6 @@ def err_console() -> Console:
     return Console(stderr=True)
 
 
-EXPECTED_ERRORS: tuple[type[Exception], ...] = (ConfigError, FrontierError, LogError, ManifestError, PolicyLoadError,
-                                                ValueError)
-
-
 # -- choices, declared once: each from the library's own list, so that a new choice needs no CLI change ------
 def _choices(name: str, values: tuple[str, ...]) -> type[StrEnum]:
     return StrEnum(name, {v: v for v in values})  # type: ignore[return-value]
@@ -59,7 +52,7 @@ def _choices(name: str, values: tuple[str, ...]) -> type[StrEnum]:
 
 SparqTuning = _choices("SparqTuning", SPARQ_TUNINGS)
 LearnerKind = _choices("LearnerKind", LEARNERS)
-ReplayMode = _choices("ReplayMode", ("logged", "own"))  # a frontier's; validate takes every mode of REPLAY_MODES
+FrontierReplay = _choices("FrontierReplay", tuple(m.value for m in ReplayMode if not m.diagnostic))  # validate: all
 OutputFormat = _choices("OutputFormat", FORMATS)
 SqlFormat = _choices("SqlFormat", SQL_FORMATS)
 
@@ -151,17 +144,27 @@ def interruptible(message: str) -> Iterator[None]:
 DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
 
 
-def guarded(fn: Callable[[], Any]) -> Any:
-    """Run ``fn``; turn the package's expected errors, and a full disk, into :func:`fail`."""
+@contextmanager
+def tool_errors() -> Iterator[None]:
+    """Inside, the tool's own errors (:class:`~sparq_replay.errors.SparqError`: a config, a log, a policy, a plan,
+    a value given) and a full disk become :func:`fail`, one line naming the command line's flag for the setting
+    at fault. Anything else, ``ValueError`` and ``KeyError`` too, is a bug and goes on to ``main``, which shows
+    its traceback."""
     try:
-        return fn()
-    except EXPECTED_ERRORS as err:
-        fail(str(err).splitlines()[0] if str(err) else type(err).__name__)
+        yield
+    except SparqError as err:
+        fail(err.worded(flag).splitlines()[0] if str(err) else type(err).__name__)
     except OSError as err:
         if err.errno not in DISK_FULL:
             raise
         fail(f"no space left writing {err.filename or 'a file'} ({err.strerror}); what was written before is "
              "kept and verified: free space and run the same command with --resume (collect) or again")
+
+
+def guarded(fn: Callable[[], Any]) -> Any:
+    """``fn()`` under :func:`tool_errors`."""
+    with tool_errors():
+        return fn()
 
 
 # -- parsing ------------------------------------------------------------------------------------------------

@@ -21,6 +21,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
+from sparq_replay.errors import InputError
+
 R = TypeVar("R")
 #: How often the driver drains progress while it waits for tasks (seconds).
 POLL = 0.5
@@ -104,9 +106,9 @@ class LocalPool:
 
     def __init__(self, jobs: int = 1, start: str = "forkserver") -> None:
         if jobs < 1:
-            raise ValueError(f"jobs must be >= 1, got {jobs}")
+            raise InputError(f"`jobs` must be >= 1, got {jobs}")
         if start not in ("forkserver", "spawn"):
-            raise ValueError(f"start must be 'forkserver' or 'spawn', got {start!r}")
+            raise InputError(f"start must be 'forkserver' or 'spawn', got {start!r}")
         self.slots = jobs
         self.start = start
         self._executor: ProcessPoolExecutor | None = None

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from sparq_replay.cluster.pool import POLL, LocalPool, TaskPool
+from sparq_replay.errors import SparqError
 
 R = TypeVar("R")
 EXTRA = 'pip install -e ".[ray]"'
@@ -33,7 +34,7 @@ MAX_RETRIES = 3
 URI_SCHEMES = ("s3://", "gs://", "gcs://", "hdfs://", "abfs://", "az://", "file://")
 
 
-class ClusterError(ValueError):
+class ClusterError(SparqError):
     """A cluster that cannot be used: Ray missing, an address that does not answer, a folder nodes do not share."""
 
 
@@ -41,7 +42,7 @@ def _ray() -> Any:
     try:
         import ray
     except ImportError:
-        raise ClusterError(f"--ray needs Ray, an optional extra of sparq-replay: {EXTRA}") from None
+        raise ClusterError(f"`ray` needs Ray, an optional extra of sparq-replay: {EXTRA}") from None
     return ray
 
 
@@ -55,13 +56,13 @@ def _bootstrap(address: str) -> str:
         except ConnectionError:
             found = None
         if not found:
-            raise ClusterError("--ray auto: no Ray cluster is running on this machine (start one with "
-                               "`ray start --head`, or use --ray local)")
+            raise ClusterError("`ray` auto: no Ray cluster is running on this machine (start one with "
+                               "`ray start --head`, or use `ray` local)")
         return found
     host_port = address.removeprefix("ray://")
     host, _, port = host_port.rpartition(":")
     if not host or not port.isdigit():
-        raise ClusterError(f"--ray {address!r}: expected 'local', 'auto', HOST:PORT or ray://HOST:PORT")
+        raise ClusterError(f"`ray` {address!r}: expected 'local', 'auto', HOST:PORT or ray://HOST:PORT")
     return host_port
 
 
@@ -81,11 +82,11 @@ class RayPool:
 
     def __init__(self, cpus_per_task: int = 1, max_retries: int = MAX_RETRIES) -> None:
         if cpus_per_task < 1:
-            raise ClusterError(f"--ray-cpus-per-task must be >= 1, got {cpus_per_task}")
+            raise ClusterError(f"`ray_cpus_per_task` must be >= 1, got {cpus_per_task}")
         ray = _ray()
         total = int(ray.cluster_resources().get("CPU", 0))
         if total < cpus_per_task:
-            raise ClusterError(f"the cluster has {total} CPUs, fewer than --ray-cpus-per-task {cpus_per_task}")
+            raise ClusterError(f"the cluster has {total} CPUs, fewer than `ray_cpus_per_task` {cpus_per_task}")
         self.cpus_per_task, self.max_retries = cpus_per_task, max_retries
         self.slots = total // cpus_per_task
         self.nodes = [n for n in ray.nodes() if n.get("Alive")]
@@ -133,7 +134,7 @@ class RayPool:
         """Refuse ``folder`` unless every node of the cluster sees it (tasks write there by its path)."""
         text = str(folder)
         if text.startswith(URI_SCHEMES):
-            raise ClusterError(f"--out {text}: object-store URIs are not supported (a run needs atomic renames and "
+            raise ClusterError(f"`out` {text}: object-store URIs are not supported (a run needs atomic renames and "
                                "file locks); use a folder on a filesystem every node mounts (NFS, Lustre, CephFS)")
         folder = Path(folder).resolve()
         folder.mkdir(parents=True, exist_ok=True)
@@ -150,7 +151,7 @@ class RayPool:
         finally:
             token.unlink(missing_ok=True)
         if blind:
-            raise ClusterError(f"--out {folder} is not shared: node(s) {', '.join(blind)} do not see it; use a folder "
+            raise ClusterError(f"`out` {folder} is not shared: node(s) {', '.join(blind)} do not see it; use a folder "
                                "on a filesystem every node mounts at the same path")
 
 

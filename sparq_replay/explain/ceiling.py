@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from sparq_replay.config import DEFAULT_EVAL_EPISODES
+from sparq_replay.errors import InputError
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.querying.gate import budget_queries
@@ -55,7 +57,7 @@ class CeilingPlan:
     population: int = 16
     elite: int = 4
     generations: int = 5
-    eval_episodes: int = 50
+    eval_episodes: int = DEFAULT_EVAL_EPISODES
     smoothing: float = 0.7
     """Weight of the elites in each refit of θ's mean and spread (the rest stays from the previous one)."""
     init_sd: float = 1.0
@@ -71,9 +73,9 @@ class CeilingPlan:
 
     def __post_init__(self) -> None:
         if not 0 < self.elite < self.population:
-            raise ValueError(f"elite must be in [1, population), got {self.elite} of {self.population}")
+            raise InputError(f"elite must be in [1, population), got {self.elite} of {self.population}")
         if self.generations < 1 or not self.check_seeds or self.search_seed in self.check_seeds:
-            raise ValueError("generations must be >= 1 and the check seeds non-empty and apart from the search seed")
+            raise InputError("generations must be >= 1 and the check seeds non-empty and apart from the search seed")
 
 
 def bins(log: ReplayLog) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -85,14 +87,14 @@ def bins(log: ReplayLog) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return time_bin, gx * SPACE_BINS + gy, ~log.abstained
 
 
-def draw(theta: np.ndarray, time_bin: np.ndarray, space_bin: np.ndarray, eligible: np.ndarray, budget: int,
+def draw(theta: np.ndarray, time_bin: np.ndarray, space_bin: np.ndarray, eligible: np.ndarray, budget_queries: int,
          rng: np.random.Generator) -> tuple[int, ...]:
     """B steps drawn without replacement with p(step) ∝ exp(θ_time + θ_space), among the eligible steps."""
     idx = np.flatnonzero(eligible)
     logits = theta[time_bin[idx]] + theta[TIME_BINS + space_bin[idx]]
     p = np.exp(logits - logits.max())
     p /= p.sum()
-    k = min(budget, len(idx))
+    k = min(budget_queries, len(idx))
     return tuple(int(i) for i in np.sort(rng.choice(idx, size=k, replace=False, p=p)))
 
 

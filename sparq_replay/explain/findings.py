@@ -22,8 +22,8 @@ def _ci_text(mean: float, lo: float, hi: float, digits: int = 2) -> str:
     return format_interval(mean, lo, hi, digits=digits, label="95 % CI ")
 
 
-def _by_seed(rows: list[dict[str, Any]], policy: str, budget: float) -> dict[int, float]:
-    return by_seed(rows, "success_rate", policy=policy, budget_pct=budget)
+def _by_seed(rows: list[dict[str, Any]], policy: str, budget_pct: float) -> dict[int, float]:
+    return by_seed(rows, "success_rate", policy=policy, budget_pct=budget_pct)
 
 
 def label_efficiency(rows: list[dict[str, Any]], steps: int, grid_pcts: list[float],
@@ -134,9 +134,9 @@ def query_value(log: ReplayLog, deciles: int = 10, grid: int = 3) -> Finding:
                    {"uniformity_time": u_time, "uniformity_space": u_space, "by_time": by_time, "by_region": by_region})
 
 
-def sparq_anatomy(queries: list[dict[str, Any]], log: ReplayLog, budget: float) -> Finding:
+def sparq_anatomy(queries: list[dict[str, Any]], log: ReplayLog, budget_pct: float) -> Finding:
     """SPARQ's triggers by reason, when they fire, how they relate to the step's gain, how the budget goes."""
-    q = [r for r in queries if r["policy"] == "sparq" and r["budget_pct"] == budget]
+    q = [r for r in queries if r["policy"] == "sparq" and r["budget_pct"] == budget_pct]
     seeds = sorted({r["seed"] for r in q})
     gain = np.nan_to_num(log.oracle.success.astype(float) - log.learner.success.astype(float))
     reasons = Counter(r["reason"] for r in q)
@@ -151,7 +151,7 @@ def sparq_anatomy(queries: list[dict[str, Any]], log: ReplayLog, budget: float) 
     queried_gain = float(np.mean([gain[r["step"]] for r in q])) if q else math.nan
     c = mean_ci(corr)
     per_seed = total / max(1, len(seeds))
-    sentence = (f"SPARQ at {budget:g} %: {100 * reasons.get('stagnation', 0) / total:.0f} % of its {per_seed:.0f} "
+    sentence = (f"SPARQ at {budget_pct:g} %: {100 * reasons.get('stagnation', 0) / total:.0f} % of its {per_seed:.0f} "
                 f"queries per seed fire on stagnation and {100 * reasons.get('worsening', 0) / total:.0f} % on worsening; "
                 f"the mean success gain at its queried steps is {queried_gain:.3f} against {gain.mean():.3f} over all steps "
                 f"(correlation of querying with gain {_ci_text(*c, 3)}); half its budget is spent by "
@@ -159,19 +159,19 @@ def sparq_anatomy(queries: list[dict[str, Any]], log: ReplayLog, budget: float) 
     rows = [{"step": r["step"], "reason": r["reason"] or "other", "seed": r["seed"]} for r in q]
     chart = alt.Chart(pl.DataFrame(rows) if rows else pl.DataFrame({"step": [], "reason": []})).mark_bar().encode(
         x=alt.X("step:Q", bin=alt.Bin(maxbins=30), title="step"), y=alt.Y("count():Q", title="queries (all seeds)"),
-        color="reason:N").properties(width=520, height=220, title=f"SPARQ triggers at {budget:g} %")
+        color="reason:N").properties(width=520, height=220, title=f"SPARQ triggers at {budget_pct:g} %")
     return Finding("sparq_anatomy", "4. Anatomy of the SPARQ gate", sentence, chart,
                    {"reasons": dict(reasons), "queried_gain": queried_gain, "all_gain": float(gain.mean()),
                     "correlation": list(c), "half_budget_pct_of_training": float(np.nanmean(spent_half))})
 
 
-def temporal_allocation(queries: list[dict[str, Any]], steps: int, budget: float, window: int) -> Finding:
+def temporal_allocation(queries: list[dict[str, Any]], steps: int, budget_pct: float, window: int) -> Finding:
     """Per policy: queries per window, Fano factor, largest burst, longest gap (mean over seeds)."""
     out, series = {}, []
     for policy in ("random", "sparq", "uncertainty", "always"):
         per_seed = {}
         for r in queries:
-            if r["policy"] == policy and r["budget_pct"] == budget:
+            if r["policy"] == policy and r["budget_pct"] == budget_pct:
                 per_seed.setdefault(r["seed"], []).append(r["step"])
         if not per_seed:
             continue
@@ -187,19 +187,19 @@ def temporal_allocation(queries: list[dict[str, Any]], steps: int, budget: float
     if "random" in out and "sparq" in out:
         smoother = (" SPARQ is smoother than Random here (lower Fano)." if out["sparq"]["fano"][0] < out["random"]["fano"][0]
                     else " SPARQ is not smoother than Random here (Fano at least as high), contrary to the paper's claim.")
-    sentence = f"At {budget:g} %, " + "; ".join(parts) + "." + smoother
+    sentence = f"At {budget_pct:g} %, " + "; ".join(parts) + "." + smoother
     chart = alt.Chart(pl.DataFrame(series)).mark_line().encode(
         x=alt.X("window_start:Q", title="step"), y=alt.Y("queries:Q", title=f"queries per {window} steps"),
-        color="policy:N").properties(width=520, height=220, title=f"Temporal allocation at {budget:g} % (first seed)")
+        color="policy:N").properties(width=520, height=220, title=f"Temporal allocation at {budget_pct:g} % (first seed)")
     numbers = {p: {k: list(v) for k, v in d.items()} for p, d in out.items()}
     return Finding("temporal_allocation", "5. Temporal allocation", sentence, chart, numbers)
 
 
-def drops_by_seed(curves: list[dict[str, Any]], budget: float) -> dict[str, dict[int, float]]:
+def drops_by_seed(curves: list[dict[str, Any]], budget_pct: float) -> dict[str, dict[int, float]]:
     """policy -> seed -> the drop from the cell's best held-out evaluation to its last, at ``budget``."""
     per: dict[tuple[str, int], list[tuple[int, float]]] = {}
     for c in curves:
-        if c["budget_pct"] == budget:
+        if c["budget_pct"] == budget_pct:
             per.setdefault((c["policy"], int(c["seed"])), []).append((c["step"], c["success_rate"]))
     out: dict[str, dict[int, float]] = {}
     for (policy, seed), curve in per.items():
@@ -207,19 +207,19 @@ def drops_by_seed(curves: list[dict[str, Any]], budget: float) -> dict[str, dict
     return out
 
 
-def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], steps: int, budget: float) -> Finding:
+def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], steps: int, budget_pct: float) -> Finding:
     """Held-out success after the labels stop: per cell, the drop from its best evaluation to its last, and the
     steps between its last label and its last evaluation; per policy, the seed means with intervals, and the
     paired difference of each policy's drop from random's (by the verdict rule)."""
     per_cell: dict[tuple[str, int], dict[str, Any]] = {}
     for c in curves:
-        if c["budget_pct"] == budget:
+        if c["budget_pct"] == budget_pct:
             per_cell.setdefault((c["policy"], c["seed"]), {"curve": [], "queries": []})["curve"].append(
                 (c["step"], c["success_rate"]))
     for q in queries:
-        if q["budget_pct"] == budget and (q["policy"], q["seed"]) in per_cell:
+        if q["budget_pct"] == budget_pct and (q["policy"], q["seed"]) in per_cell:
             per_cell[(q["policy"], q["seed"])]["queries"].append(q["step"])
-    points, drops, since = [], drops_by_seed(curves, budget), {}
+    points, drops, since = [], drops_by_seed(curves, budget_pct), {}
     for (policy, seed), cell in per_cell.items():
         curve = sorted(cell["curve"])
         last = max(cell["queries"]) if cell["queries"] else -1
@@ -241,7 +241,7 @@ def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], step
                                 f"a fall within {MARGIN:g} of random's", "a fall not told apart from random's")
             text += f", {words} (paired difference {v.numbers})"
         parts.append(text)
-    sentence = (f"Forgetting at {budget:g} % of the log ({len(next(iter(drops.values()), {}))} seeds; a cell's "
+    sentence = (f"Forgetting at {budget_pct:g} % of the log ({len(next(iter(drops.values()), {}))} seeds; a cell's "
                 f"drop is its best of {len(next(iter(per_cell.values()))['curve']) if per_cell else 0} evaluations "
                 f"minus its last, which noise alone makes positive): " + "; ".join(parts) + ". A policy whose labels "
                 "stop early is judged after the longest unlabelled stretch, which favours policies that spread "
@@ -250,5 +250,5 @@ def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], step
                                                                         "policy": []})).mark_line(point=True).encode(
         x=alt.X("since_last_label:Q", title="steps since the cell's last label"),
         y=alt.Y("mean(success):Q", title="held-out success (mean over seeds)", scale=alt.Scale(domain=[0, 1])),
-        color="policy:N").properties(width=520, height=240, title=f"Success after the labels stop ({budget:g} %)")
+        color="policy:N").properties(width=520, height=240, title=f"Success after the labels stop ({budget_pct:g} %)")
     return Finding("forgetting", "6. Forgetting after the labels stop", sentence, chart, numbers)

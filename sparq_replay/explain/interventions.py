@@ -49,13 +49,13 @@ REFERENCE = ("random", "always", "sparq")
 ARMS = ("any-attempt", "first-attempts", "late-attempts", "front-loaded", "back-loaded", "sparq-first", *REFERENCE)
 
 
-def plan_runs(log: ReplayLog, folder: Path, budget: float, seeds: tuple[int, ...],
+def plan_runs(log: ReplayLog, folder: Path, budget_pct: float, seeds: tuple[int, ...],
               arms: tuple[str, ...] = ARMS) -> list[OnlineRun]:
     """Every arm's online runs on the log's cubes, under ``folder/online/log/b<budget>`` (the layout of
     ``validate`` and ``frontier --online``: a folder of either reuses their runs)."""
     cube_seed = cube_seed_of(log.config, log.run.manifest.seed)
-    where = Path(folder).resolve() / "online" / "log" / safe_name(f"b{budget:g}")
-    return [OnlineRun("log", arm, budget, s, where, online_config(log.config, log.steps, cube_seed, budget, arm, s))
+    where = Path(folder).resolve() / "online" / "log" / safe_name(f"b{budget_pct:g}")
+    return [OnlineRun("log", arm, budget_pct, s, where, online_config(log.config, log.steps, cube_seed, budget_pct, arm, s))
             for arm in arms for s in seeds]
 
 
@@ -126,7 +126,7 @@ def replay_view(numbers: dict[str, Any], cells: list[dict[str, Any]]) -> dict[st
     return out
 
 
-def _sentence(numbers: dict[str, Any], budget: float, steps: int) -> str:
+def _sentence(numbers: dict[str, Any], budget_pct: float, steps: int) -> str:
     arms = numbers["arms"]
     seeds = sorted({a["seeds"] for a in arms.values()})
     parts = []
@@ -139,19 +139,19 @@ def _sentence(numbers: dict[str, Any], budget: float, steps: int) -> str:
     replay = numbers.get("replay", {}).get("comparisons", [])
     beside = ("; ".join(f"{r['arm']} minus {r['against']} {judge(r['diff'], r['low'], r['high']).numbers} "
                         f"({r['verdict']})" for r in replay))
-    return (f"Online at {budget:g} % of {steps} steps on the log's cubes, {'-'.join(map(str, seeds))} seeds per arm. "
+    return (f"Online at {budget_pct:g} % of {steps} steps on the log's cubes, {'-'.join(map(str, seeds))} seeds per arm. "
             "Each arm differs from the one it is judged against only in which steps may get labels (final held-out "
             "success, paired by seed): " + "; ".join(parts) + f". Where the labels went (means over seeds): {placed}."
             + (f" The same comparisons in the replay (estimates of online runs, not online runs): {beside}."
                if replay else ""))
 
 
-def interventions_finding(log: ReplayLog, folder: Path, budget: float, seeds: tuple[int, ...], pool: TaskPool,
+def interventions_finding(log: ReplayLog, folder: Path, budget_pct: float, seeds: tuple[int, ...], pool: TaskPool,
                           progress: Callable[[str, int, int], None] | None = None,
                           replay_cells: list[dict[str, Any]] | None = None) -> Finding:
     """Run (or resume) every arm online and state what each intervention does; ``replay_cells`` (the arms' replay
     cells at the budget) add the replay's view, labelled as such."""
-    runs = plan_runs(log, folder, budget, seeds)
+    runs = plan_runs(log, folder, budget_pct, seeds)
     run_online(runs, pool, lambda d, t, _r: progress("interventions (online)", d, t) if progress else None)
     numbers = measure(runs)
     if replay_cells:
@@ -160,6 +160,6 @@ def interventions_finding(log: ReplayLog, folder: Path, budget: float, seeds: tu
         x=alt.X("step:Q"), y=alt.Y("mean(success):Q", title="held-out success (mean over seeds)",
                                    scale=alt.Scale(domain=[0, 1])),
         color=alt.Color("arm:N")).properties(
-        width=520, height=300, title=f"Online, {budget:g} % budget: where the labels go")
+        width=520, height=300, title=f"Online, {budget_pct:g} % budget: where the labels go")
     return Finding("interventions", "8. Where the labels go, tested online (interventions)",
-                   _sentence(numbers, budget, log.steps), chart, numbers)
+                   _sentence(numbers, budget_pct, log.steps), chart, numbers)

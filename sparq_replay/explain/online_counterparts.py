@@ -153,8 +153,8 @@ def gap(replay: Sequence[float], online: Sequence[float], seed: int = 0) -> Gap:
                len(r), len(o))
 
 
-def _values(rows: list[dict[str, Any]], policy: str, budget: float) -> list[float]:
-    return list(by_seed(rows, "success_rate", policy=policy, budget_pct=budget).values())
+def _values(rows: list[dict[str, Any]], policy: str, budget_pct: float) -> list[float]:
+    return list(by_seed(rows, "success_rate", policy=policy, budget_pct=budget_pct).values())
 
 
 def compare(online: dict[str, list[dict[str, Any]]], replay: dict[str, list[dict[str, Any]]], steps: int,

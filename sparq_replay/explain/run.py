@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 
 from sparq_replay.cluster.pool import LocalPool, TaskPool
+from sparq_replay.config import DEFAULT_EVAL_EPISODES
+from sparq_replay.errors import InputError
 from sparq_replay.explain.findings import (
     forgetting,
     label_efficiency,
@@ -67,7 +69,7 @@ class ExplainOptions:
     headroom_points: int = 2
     window: int = 100
     curve_points: int = 1
-    eval_episodes: int = 50
+    eval_episodes: int = DEFAULT_EVAL_EPISODES
     scenarios: tuple[str, ...] = ()
     scenario_budget: float = 2.0
     sweep: tuple[str, ...] = ()
@@ -112,11 +114,11 @@ def plan_explain(log: Path | None, runs_root: Path, results: Path, frontier: Pat
     keys = tuple(k for k in scenarios.split(",") if k)
     unknown = [k for k in keys if k not in SCENARIOS and k not in ONLINE_SCENARIOS]
     if unknown:
-        raise ValueError(f"unknown scenario {unknown[0]!r} (known: {', '.join([*SCENARIOS, *ONLINE_SCENARIOS])})")
+        raise InputError(f"unknown scenario {unknown[0]!r} (known: {', '.join([*SCENARIOS, *ONLINE_SCENARIOS])})")
     axes = tuple(AXES) if sweep == "all" else tuple(a for a in sweep.split(",") if a)
     unknown = [a for a in axes if a not in AXES]
     if unknown:
-        raise ValueError(f"unknown sweep axis {unknown[0]!r} (known: {', '.join(AXES)}, or all)")
+        raise InputError(f"unknown sweep axis {unknown[0]!r} (known: {', '.join(AXES)}, or all)")
     if budgets is not None:
         validate_budgets(budgets)
     validate_budgets((intervention_budget,))

@@ -40,7 +40,7 @@ def campaigns_dir() -> Path:
     return Path(str(resources.files("sparq_replay") / "campaigns"))
 
 
-def variant_cells(config: Any, out: Path, key: str, log_seed: int, budget: float, policies: tuple[str, ...],
+def variant_cells(config: Any, out: Path, key: str, log_seed: int, budget_pct: float, policies: tuple[str, ...],
                   seeds: tuple[int, ...], runner: CellRunner, eval_episodes: int, label: str,
                   progress: Any = None) -> tuple[Path, ReplayLog, dict[str, dict[int, float]]]:
     """A task variant's ``no_oracle`` log (collected under ``out/runs``, or reused) and its cells at one budget (in
@@ -48,21 +48,21 @@ def variant_cells(config: Any, out: Path, key: str, log_seed: int, budget: float
     manifest = collect_run(out / "runs", config, "no_oracle", log_seed, resume=True)
     log_dir = out / "runs" / manifest.run_id
     log = load_replay_log(log_dir)
-    plan = FrontierPlan(str(log_dir.resolve()), (budget,), policies, seeds, 1, eval_episodes)
+    plan = FrontierPlan(str(log_dir.resolve()), (budget_pct,), policies, seeds, 1, eval_episodes)
     store = FrontierStore(out / f"cells-{key}", plan, log, record=True)
     run_unfinished(store, runner, lambda d, t, s: progress(label, d, t) if progress else None)
     rows = store.load("frontier").to_pylist()
     return log_dir, log, {p: {r["seed"]: r["success_rate"] for r in rows if r["policy"] == p} for p in policies}
 
 
-def run_scenario(key: str, out: Path, seeds: tuple[int, ...], budget: float, runner: CellRunner,
+def run_scenario(key: str, out: Path, seeds: tuple[int, ...], budget_pct: float, runner: CellRunner,
                  eval_episodes: int, progress: Any = None) -> dict[str, Any]:
     """Collect (or reuse) the scenario's log and its cells; per policy, the seed-mean held-out success."""
     name, file = SCENARIOS[key]
-    _, log, by = variant_cells(load_campaign(campaigns_dir() / file), out, key, seeds[0], budget, POLICIES, seeds,
+    _, log, by = variant_cells(load_campaign(campaigns_dir() / file), out, key, seeds[0], budget_pct, POLICIES, seeds,
                                runner, eval_episodes, f"scenario {key}", progress)
     diff = lambda p: mean_ci([by[p][s] - by["random"][s] for s in by["random"] if s in by[p]])  # noqa: E731
-    return {"key": key, "name": name, "steps": log.steps, "budget": budget,
+    return {"key": key, "name": name, "steps": log.steps, "budget": budget_pct,
             "success": {p: mean_ci(list(v.values())) for p, v in by.items()},
             "hindsight_minus_random": diff("hindsight"), "sparq_minus_random": diff("sparq")}
 

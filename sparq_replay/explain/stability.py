@@ -39,21 +39,21 @@ POLICIES = ("no_oracle", "random", "always", "sparq")
 LAST_K = 3
 
 
-def arm_config(base: CampaignConfig, arm: str, policy: str, budget: float, seed: int) -> CampaignConfig:
+def arm_config(base: CampaignConfig, arm: str, policy: str, budget_pct: float, seed: int) -> CampaignConfig:
     """One online run's campaign: scenario (e)'s, the aim observed or not, the policy at the budget, fresh cubes
     of the seed, and a sparse log (ground truth, never replayed)."""
     env = dataclasses.replace(base.env, observe_aim=arm == "aim observed")
     return dataclasses.replace(
         base, name=f"{base.name}-{'aim' if env.observe_aim else 'paper'}", env=env, policies=(policy,), seeds=(seed,),
-        query=query_config_for(base.query, budget), cube_seed=-1,
+        query=query_config_for(base.query, budget_pct), cube_seed=-1,
         log=dataclasses.replace(base.log, dense=False)).validate()
 
 
-def plan_runs(base: CampaignConfig, folder: Path, budget: float, seeds: tuple[int, ...],
+def plan_runs(base: CampaignConfig, folder: Path, budget_pct: float, seeds: tuple[int, ...],
               policies: tuple[str, ...] = POLICIES) -> list[OnlineRun]:
     """Every online run of both arms, under ``folder/<arm>/b<budget>``."""
-    return [OnlineRun(arm, p, budget, s, Path(folder) / safe_name(arm.replace(" ", "-")) / safe_name(f"b{budget:g}"),
-                      arm_config(base, arm, p, budget, s))
+    return [OnlineRun(arm, p, budget_pct, s, Path(folder) / safe_name(arm.replace(" ", "-")) / safe_name(f"b{budget_pct:g}"),
+                      arm_config(base, arm, p, budget_pct, s))
             for arm in ARMS for p in policies for s in seeds]
 
 
@@ -105,7 +105,7 @@ def measure(runs: list[OnlineRun], seeds: tuple[int, ...]) -> dict[str, Any]:
     return out
 
 
-def _sentence(numbers: dict[str, Any], budget: float, steps: int) -> str:
+def _sentence(numbers: dict[str, Any], budget_pct: float, steps: int) -> str:
     parts = []
     for p, v in numbers["variant_minus_paper"].items():
         d, f = judge(*v["drop"]), judge(*v["final"])
@@ -123,26 +123,26 @@ def _sentence(numbers: dict[str, Any], budget: float, steps: int) -> str:
         parity.append(f"{arm}: minus random, {', '.join(bits)} -- "
                       + (f"parity broken by {', '.join(broken)}" if broken else
                          f"parity kept (no policy beats random by more than {MARGIN:g})"))
-    return (f"Online at {budget:g} % of {steps} steps, {numbers['seeds']} seeds per arm, fresh cubes. What observing "
+    return (f"Online at {budget_pct:g} % of {steps} steps, {numbers['seeds']} seeds per arm, fresh cubes. What observing "
             "the aim point (the shaping's hidden reference) does to each policy's drop from its best evaluation to "
             "its last and to its final success (mean of the last 3 evaluations), variant minus paper paired by "
             "seed: " + "; ".join(parts) + ". Random's parity on final success: " + "; ".join(parity) + ".")
 
 
-def stability_finding(base: CampaignConfig, folder: Path, budget: float, seeds: tuple[int, ...], pool: TaskPool,
+def stability_finding(base: CampaignConfig, folder: Path, budget_pct: float, seeds: tuple[int, ...], pool: TaskPool,
                       progress: Callable[[str, int, int], None] | None = None,
                       policies: tuple[str, ...] = POLICIES) -> Finding:
     """Run (or resume) both arms online and state what observing the aim point does."""
-    runs = plan_runs(base, folder, budget, seeds, policies)
+    runs = plan_runs(base, folder, budget_pct, seeds, policies)
     run_online(runs, pool, lambda d, t, _r: progress("scenario e (online)", d, t) if progress else None)
     numbers = measure(runs, seeds)
     chart = alt.Chart(pl.DataFrame(numbers["curves"])).mark_line(point=True).encode(
         x=alt.X("step:Q"), y=alt.Y("mean(success):Q", title="held-out success (mean over seeds)",
                                    scale=alt.Scale(domain=[0, 1])),
         color="policy:N", column=alt.Column("arm:N", title=None)).properties(
-        width=260, height=220, title=f"Online, {budget:g} % budget: the paper's observation vs the aim observed")
+        width=260, height=220, title=f"Online, {budget_pct:g} % budget: the paper's observation vs the aim observed")
     return Finding("aim_observed", "7e. Forgetting's suspected cause: the aim point observed (online)",
-                   _sentence(numbers, budget, base.steps), chart, numbers)
+                   _sentence(numbers, budget_pct, base.steps), chart, numbers)
 
 
 def load_base(campaigns: Path) -> CampaignConfig:

@@ -49,13 +49,13 @@ class SweepPoint:
     """The counter-scenario config it changes."""
     log_name: str
     """The campaign name of its log (points that differ by budget only share one)."""
-    budget: float
+    budget_pct: float
     env: dict[str, Any] = field(default_factory=dict)
     oracle: dict[str, Any] = field(default_factory=dict)
 
     @property
     def key(self) -> str:
-        return f"{self.log_name}-b{self.budget:g}"
+        return f"{self.log_name}-b{self.budget_pct:g}"
 
 
 _A, _B, _D = "scenario_a_hard_region.toml", "scenario_b_shift.toml", "scenario_d_noisy_oracle.toml"
@@ -81,13 +81,13 @@ def point_config(point: SweepPoint) -> Any:
 def run_point(point: SweepPoint, out: Path, seeds: tuple[int, ...], runner: CellRunner, eval_episodes: int,
               ceiling: dict[str, int], progress: Any = None) -> dict[str, Any]:
     """Collect (or reuse) the point's log, replay the policies and search its ceiling; the paired differences."""
-    log_dir, log, by = variant_cells(point_config(point), out, point.key, 0, point.budget, POLICIES, seeds, runner,
+    log_dir, log, by = variant_cells(point_config(point), out, point.key, 0, point.budget_pct, POLICIES, seeds, runner,
                                      eval_episodes, f"sweep {point.key}", progress)
     diffs = {p: mean_ci([by[p][s] - by["random"][s] for s in seeds]) for p in POLICIES if p != "random"}
-    found = search(CeilingPlan(str(log_dir.resolve()), point.budget, 1000, seeds, eval_episodes=eval_episodes,
+    found = search(CeilingPlan(str(log_dir.resolve()), point.budget_pct, 1000, seeds, eval_episodes=eval_episodes,
                                **ceiling), log, runner, out / f"ceiling-{point.key}")
     diffs["ceiling"] = found.best_minus_random
-    return {"axis": point.axis, "label": point.label, "key": point.key, "budget": point.budget,
+    return {"axis": point.axis, "label": point.label, "key": point.key, "budget": point.budget_pct,
             "steps": log.steps, "random": mean_ci(list(by["random"].values())), "diffs": diffs,
             "ceiling_cells": found.cells}
 

@@ -19,6 +19,7 @@ from typing import Any
 
 import pyarrow as pa
 
+from sparq_replay.errors import SparqError
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.check import ANSWERS, HUMAN
 from sparq_replay.log.integrity import CHECKSUMS, FolderRecords
@@ -40,7 +41,7 @@ in the picture's pixels; seconds: from the picture shown to the answer; time: UT
 KINDS = ("answer", "abstain", "undo")
 
 
-class AnswerError(ValueError):
+class AnswerError(SparqError):
     """A request the table refuses; the message says why in one line."""
 
 

@@ -56,7 +56,7 @@ def relabel(log_dir: Path, out_dir: Path, answers_from: Path | None = None) -> M
     log_dir, out_dir = Path(log_dir), Path(out_dir)
     source = Path(answers_from or log_dir)
     if out_dir.exists():
-        raise LogError(f"{out_dir} exists; relabel never writes over a folder (choose another --out)")
+        raise LogError(f"{out_dir} exists; relabel never writes over a folder (choose another `out`)")
     log = load_replay_log(log_dir)
     if not log.has_state:
         raise LogError(f"{log_dir} is a version-1 log without the pre-attempt state; its teacher cannot be simulated")
@@ -68,7 +68,7 @@ def relabel(log_dir: Path, out_dir: Path, answers_from: Path | None = None) -> M
                        "followed those steps")
     answers = read_answers(source)
     if not answers:
-        raise LogError(f"{source} has no answers (sparq-replay label --log {source} collects them)")
+        raise LogError(f"{source} has no answers (sparq-replay label `log` {source} collects them)")
     if max(answers) >= log.steps:
         raise LogError(f"{source}'s answers reach step {max(answers)}, past the log's {log.steps} steps")
     env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)

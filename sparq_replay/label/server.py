@@ -39,6 +39,7 @@ from starlette.requests import Request
 from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
 
+from sparq_replay.errors import InputError
 from sparq_replay.label.session import LabelSession, Refused
 
 Endpoint = Callable[[Request], Awaitable[Response]]
@@ -253,7 +254,7 @@ def label_run(run_dir: Path, host: str, port: int, announce: Callable[[str, dict
             try:
                 sock = bind(host, port)
             except OSError as err:
-                raise ValueError(f"cannot bind {host}:{port}: {err.strerror or err}") from None
+                raise InputError(f"cannot bind {host}:{port}: {err.strerror or err}") from None
             token = new_token()
             shown = f"[{host}]" if ":" in host else host
             announce(f"http://{shown}:{sock.getsockname()[1]}/?token={token}", labelling.question())

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from sparq_replay.errors import InputError, SparqError
 from sparq_replay.label.answers import AnswerTable, save_session
 from sparq_replay.label.picture import Picture, Renderer
 from sparq_replay.log.reader import LogError
@@ -24,7 +25,7 @@ from sparq_replay.replay.stream import ReplayLog, load_replay_log
 from sparq_replay.sim.task import X_MAX, X_MIN, Y_MAX, Y_MIN, to_normalised
 
 
-class Refused(ValueError):
+class Refused(SparqError):
     """A request the session refuses: ``status`` is its HTTP status, the message says why in one line."""
 
     def __init__(self, status: int, message: str) -> None:
@@ -35,10 +36,10 @@ class Refused(ValueError):
 def asked_steps(steps: int, every: int = 1, sample: int = 0, seed: int = 0) -> list[int]:
     """The steps a session asks: a sorted sample of ``sample`` (seeded), else every ``every``-th from 0."""
     if every < 1 or sample < 0:
-        raise ValueError(f"--every must be >= 1 and --sample >= 0, got {every} and {sample}")
+        raise InputError(f"`every` must be >= 1 and `sample` >= 0, got {every} and {sample}")
     if sample:
         if sample > steps:
-            raise ValueError(f"--sample {sample} is more than the log's {steps} steps")
+            raise InputError(f"`sample` {sample} is more than the log's {steps} steps")
         return sorted(int(s) for s in np.random.default_rng(seed).choice(steps, size=sample, replace=False))
     return list(range(0, steps, every))
 

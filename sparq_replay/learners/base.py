@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from sparq_replay.config import LearnerConfig
+from sparq_replay.errors import InputError
 from sparq_replay.querying.base import LearnerDiagnostics
 
 LEARNERS = ("batched", "sb3")
@@ -65,4 +66,4 @@ def make_learner(kind: str, config: LearnerConfig, env: gym.Env, seeds: Sequence
         from sparq_replay.learners.sb3 import SB3Learner
 
         return SB3Learner(config, env, seeds)
-    raise ValueError(f"unknown learner {kind!r} (known: {', '.join(LEARNERS)})")
+    raise InputError(f"unknown `learner` {kind!r} (known: {', '.join(LEARNERS)})")

@@ -18,12 +18,13 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from sparq_replay.errors import SparqError
 from sparq_replay.log.atomic import atomic_path, write_json
 
 CHECKSUMS = "checksums.json"
 
 
-class IntegrityError(ValueError):
+class IntegrityError(SparqError):
     """A file differs from its record (or cannot be checked); the message names it in one line."""
 
 

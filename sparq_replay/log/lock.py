@@ -14,8 +14,10 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
+from sparq_replay.errors import SparqError
 
-class FolderLockedError(ValueError):
+
+class FolderLockedError(SparqError):
     """Another process is writing the folder."""
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from sparq_replay import faults
+from sparq_replay.errors import SparqError
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.schema import READABLE_VERSIONS, SCHEMA_VERSION
 
@@ -24,7 +25,7 @@ MANIFEST = "manifest.json"
 PACKAGES = ("sparq-replay", "pybullet", "stable-baselines3", "torch", "gymnasium", "numpy", "pyarrow", "duckdb")
 
 
-class ManifestError(ValueError):
+class ManifestError(SparqError):
     """A run directory's manifest is missing, unreadable or of another schema version."""
 
 
@@ -59,6 +60,7 @@ class Manifest:
     files: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Every committed Parquet file (path relative to the run) -> its bytes, rows and BLAKE2b digest."""
     budget: int = 0
+    """The hard budget B as a count of queries (``budget_queries`` in the code; ``budget`` is the file's key)."""
     schema_version: int = SCHEMA_VERSION
     packages: dict[str, str] = field(default_factory=package_versions)
     platform: dict[str, Any] = field(default_factory=dict)

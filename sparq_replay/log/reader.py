@@ -8,12 +8,13 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from sparq_replay.errors import SparqError
 from sparq_replay.log.integrity import IntegrityError, verify
 from sparq_replay.log.manifest import Manifest, ManifestError
 from sparq_replay.log.schema import TABLES, version_1
 
 
-class LogError(ValueError):
+class LogError(SparqError):
     """A log cannot be read as a sparq-replay run; the message names the problem in one line."""
 
 

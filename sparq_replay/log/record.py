@@ -13,12 +13,13 @@ from pathlib import Path
 from typing import Any
 
 from sparq_replay.config import settings_diff
+from sparq_replay.errors import SparqError
 from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.manifest import now
 
 
-class RecordError(ValueError):
+class RecordError(SparqError):
     """A folder's record is unreadable, or holds other settings; the message names the problem in one line."""
 
 
@@ -34,8 +35,8 @@ def claim(folder: Path, record: str, settings: dict[str, Any], compared: Sequenc
             raise RecordError(f"{meta} is unreadable: {err}") from err
         differ = settings_diff({k: old.get(k) for k in compared}, {k: settings[k] for k in compared})
         if differ and not force:
-            raise RecordError(f"{folder} holds {what} of other settings ({'; '.join(differ)}); use another --out, or "
-                              "--force to replace it")
+            raise RecordError(f"{folder} holds {what} of other settings ({'; '.join(differ)}); use another `out`, or "
+                              "`force` to replace it")
         if differ:
             for child in Path(folder).iterdir():
                 if child != lock.folder_lock(folder):

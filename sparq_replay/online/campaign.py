@@ -14,6 +14,7 @@ from typing import Any
 
 from sparq_replay.cluster.pool import LocalPool, TaskPool, drain
 from sparq_replay.config import CampaignConfig, load_campaign
+from sparq_replay.errors import InputError
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.online.collect import RunProgress, collect_run, prepare_run_dir, run_id_for
 from sparq_replay.querying.registry import require_online
@@ -21,7 +22,7 @@ from sparq_replay.querying.tuning import query_config_for
 
 
 def campaign_from(config: Path | None, policies: tuple[str, ...] | None = None, steps: int | None = None,
-                  seeds: tuple[int, ...] | None = None, budget: float | None = None, sparq_tuning: str = "rate",
+                  seeds: tuple[int, ...] | None = None, budget_pct: float | None = None, sparq_tuning: str = "rate",
                   cube_seed: int | None = None) -> CampaignConfig:
     """The campaign of a TOML file (or the defaults) with single fields overridden, validated, and every policy
     resolved and able to run online. A ``budget`` sets the policy at that budget exactly as a replay cell at it
@@ -38,9 +39,9 @@ def campaign_from(config: Path | None, policies: tuple[str, ...] | None = None, 
     if steps is not None and steps != campaign.steps:
         changes["steps"] = steps
         suffix += f"-n{steps}"
-    if budget is not None:
-        changes["query"] = query_config_for(campaign.query, budget, sparq_tuning)
-        suffix += f"-b{budget:g}" + ("" if sparq_tuning == "rate" else f"-t{sparq_tuning}")
+    if budget_pct is not None:
+        changes["query"] = query_config_for(campaign.query, budget_pct, sparq_tuning)
+        suffix += f"-b{budget_pct:g}" + ("" if sparq_tuning == "rate" else f"-t{sparq_tuning}")
     if cube_seed is not None:
         changes["cube_seed"] = cube_seed
         suffix += f"-cubes{cube_seed}"
@@ -83,7 +84,7 @@ def run_campaign(config: CampaignConfig, out: Path, resume: bool = False, force:
     ``branch_worker``: simulate each dense run's counterfactual branch in a second process (None: when
     :func:`branch_worker_fits`). ``on_progress`` hears every run's progress, in this process."""
     if Path(out).exists() and not Path(out).is_dir():
-        raise ValueError(f"the runs folder {out} is not a folder")
+        raise InputError(f"the `runs` folder {out} is not a folder")
     pool = pool or LocalPool(jobs)
     worker = branch_worker_fits(pool) if branch_worker is None else branch_worker
     runs = planned_runs(config)

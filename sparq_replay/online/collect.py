@@ -26,6 +26,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sparq_replay import faults, numerics
 from sparq_replay.config import RUN_LIST_FIELDS, CampaignConfig, from_dict, safe_name, settings_diff, to_dict
+from sparq_replay.errors import SparqError
 from sparq_replay.learners.gated_sac import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.lock import locked, run_lock
 from sparq_replay.log.manifest import Manifest
@@ -43,7 +44,7 @@ from sparq_replay.sim.evaluate import Evaluator
 from sparq_replay.sim.oracle import GroundTruth, build_oracle
 
 
-class RunExistsError(ValueError):
+class RunExistsError(SparqError):
     """The run directory exists and neither --resume nor --force was given (or it cannot be resumed)."""
 
 
@@ -102,7 +103,7 @@ class OnlineSession:
         self.evaluator = Evaluator(config.env, config.eval, lc.gamma)
         self.writer = RunWriter(self.run_dir, config.log.row_group_rows)
         self.manifest = Manifest(run_id=self.run_id, policy=policy, seed=seed, steps_target=config.steps,
-                                 config=to_dict(config), budget=self.gate.budget)
+                                 config=to_dict(config), budget=self.gate.budget_queries)
         self.model = GatedSAC("MlpPolicy", self.vec_env, seed=seed, verbose=0, device="cpu", **sac_kwargs(lc))
         self.chunk_first = 0
         self.wall_offset = 0.0
@@ -319,12 +320,12 @@ def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[
         shutil.rmtree(run_dir)
         return run_dir, "new"
     if not resume:
-        raise RunExistsError(f"run directory {run_dir} exists; pass --resume to continue it or --force to replace it")
+        raise RunExistsError(f"run directory {run_dir} exists; pass `resume` to continue it or `force` to replace it")
     manifest = Manifest.load(run_dir)
     if manifest.status == "complete":
         return run_dir, "complete"
     if not manifest.is_resumable():
-        raise RunExistsError(f"run {run_dir} has status {manifest.status!r}; --force replaces it")
+        raise RunExistsError(f"run {run_dir} has status {manifest.status!r}; `force` replaces it")
     return run_dir, "resume"
 
 
@@ -356,14 +357,14 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
         old = Manifest.load(run_dir)
         if mode == "resume" and old.schema_version != SCHEMA_VERSION:
             raise RunExistsError(f"run {run_dir} has log schema version {old.schema_version}; it cannot be "
-                                 f"continued by this version ({SCHEMA_VERSION}); --force replaces it")
+                                 f"continued by this version ({SCHEMA_VERSION}); `force` replaces it")
         if old.steps_target != config.steps or old.policy != policy or not same_config(old.config, config):
             raise RunExistsError(f"run {run_dir} was made with other settings ({_differences(old, config, policy)}); "
-                                 "use the same config, another --runs folder, or --force to replace it")
+                                 "use the same config, another `runs` folder, or `force` to replace it")
         differ = numerics_differences(old.platform, here)
         if differ:  # joined or taken as this command's, it would be a run that no machine makes again
             raise RunExistsError(f"run {run_dir} was made with other numerics ({'; '.join(differ)}): the same command "
-                                 "here makes another run; use another --runs folder, or --force to replace it")
+                                 "here makes another run; use another `runs` folder, or `force` to replace it")
         if mode == "complete":
             if on_progress:
                 on_progress(RunProgress(old.run_id, old.steps_done, old.steps_target, 0, 0, 0))

@@ -58,16 +58,18 @@ from sparq_replay.online.runs import OnlineRun, online_config, run_online
 from sparq_replay.querying.registry import require_online
 from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, FrontierError, summarise, validate_budgets
 from sparq_replay.replay.stream import ReplayLog, resolve_log
+from sparq_replay.stats.designs import Design, default_looks  # noqa: F401 (default_looks re-exported)
 from sparq_replay.stats.group_sequential import SPENDINGS, DesignError, GroupDesign, collapses
 from sparq_replay.stats.intervals import BASELINE, Verdict, judge, mean_ci, t_interval
 from sparq_replay.stats.metrics import budget_metrics
+from sparq_replay.stats.outcomes import Outcome
 from sparq_replay.stats.sequential import anytime_interval
 
 RECORD = "online-frontier.json"
 UNDECIDED = ("undecided", "too few seeds")
-DESIGNS = ("group", "fixed", "anytime")
-#: The outcomes a verdict may be judged on: the last evaluation, or the mean of the last k ('last3').
-OUTCOMES = ("final", "last2", "last3", "last4")
+DESIGNS = tuple(Design)
+#: The outcomes a verdict may be judged on (:class:`~sparq_replay.stats.outcomes.Outcome`).
+OUTCOMES = tuple(Outcome)
 
 
 @dataclass(frozen=True)
@@ -87,44 +89,48 @@ class OnlinePlan:
     screen: str = ""
     """A replay frontier folder of the same log whose 'worse than random' verdicts hold pairs at their first
     seeds (empty: no screen)."""
-    design: str = "group"
-    """'group': planned looks, alpha spending, repeated intervals; 'fixed': ``max_seeds`` a cell chosen before any
-    run, one round, the fixed-n t interval (valid because n was not chosen by looking); 'anytime': seeds in rounds,
-    anytime-valid intervals."""
+    design: Design = Design.GROUP
+    """How seeds are chosen and pairs read (:class:`~sparq_replay.stats.designs.Design`)."""
     looks: tuple[int, ...] = ()
     """The group design's looks (seed counts, the last is ``max_seeds``); empty: four equal looks up to it."""
     spending: str = "obf"
     """The group design's alpha spending: 'obf' (O'Brien–Fleming type) or 'pocock'."""
-    outcome: str = "last4"
+    outcome: Outcome = Outcome.LAST4
     """What a verdict is judged on: 'final' (the last held-out evaluation) or 'lastK' (the mean of the last K).
     The default, the mean of the last four, was chosen by measurement (docs/online-frontier.md): on the quick
     log's 60 runs at 10 seeds a pair its paired differences spread least in all four pairs (sd 0.061-0.129
     against 0.107-0.200 for the final evaluation), and the default design's forecast is 138 runs against 185."""
+
+    def __post_init__(self) -> None:
+        if self.design in set(Design):  # a caller's or a record's string, as the design (check() refuses others)
+            object.__setattr__(self, "design", Design(self.design))
+        if self.outcome in set(Outcome):
+            object.__setattr__(self, "outcome", Outcome(self.outcome))
 
     def check(self) -> OnlinePlan:
         validate_budgets(self.budgets)
         for p in self.policies:
             require_online(p)
         if BASELINE not in self.policies:
-            raise FrontierError(f"the online frontier judges every policy against {BASELINE}: include it in --policy")
+            raise FrontierError(f"the online frontier judges every policy against {BASELINE}: include it in `policy`")
         if not 1 <= self.first_seeds <= self.max_seeds or self.round_seeds < 1:
             raise FrontierError(f"need 1 <= first seeds ({self.first_seeds}) <= max seeds ({self.max_seeds}) and "
                                 f"round seeds >= 1 ({self.round_seeds})")
-        if self.design not in DESIGNS:
-            raise FrontierError(f"--design must be one of {', '.join(DESIGNS)}, got {self.design!r}")
-        if self.outcome not in OUTCOMES:
-            raise FrontierError(f"--outcome must be one of {', '.join(OUTCOMES)}, got {self.outcome!r}")
+        if self.design not in set(Design):
+            raise FrontierError(f"`design` must be one of {', '.join(Design)}, got {self.design!r}")
+        if self.outcome not in set(Outcome):
+            raise FrontierError(f"`outcome` must be one of {', '.join(Outcome)}, got {self.outcome!r}")
         if self.spending not in SPENDINGS:
-            raise FrontierError(f"--spending must be one of {', '.join(SPENDINGS)}, got {self.spending!r}")
-        if self.design == "group":
+            raise FrontierError(f"`spending` must be one of {', '.join(SPENDINGS)}, got {self.spending!r}")
+        if self.design.has_planned_looks:
             if self.looks and self.looks[-1] != self.max_seeds:
-                raise FrontierError(f"the last look ({self.looks[-1]}) must be --max-seeds ({self.max_seeds})")
+                raise FrontierError(f"the last look ({self.looks[-1]}) must be `max_seeds` ({self.max_seeds})")
             try:
                 self.group_design()
             except DesignError as err:
-                raise FrontierError(f"--looks: {err}") from err
+                raise FrontierError(f"`looks`: {err}") from err
         if self.cubes not in ("log", "fresh"):
-            raise FrontierError(f"--cubes must be 'log' or 'fresh' for the online frontier, got {self.cubes!r}")
+            raise FrontierError(f"`cubes` must be 'log' or 'fresh' for the online frontier, got {self.cubes!r}")
         return self
 
     def cells(self) -> list[tuple[str, float]]:
@@ -142,20 +148,10 @@ class OnlinePlan:
     def planned_looks(self) -> tuple[int, ...]:
         """The seed counts a pair is judged at: the group design's looks, the fixed design's one, the anytime
         design's rounds."""
-        if self.design == "fixed":
-            return (self.max_seeds,)
-        if self.design == "anytime":
-            return tuple(sorted({*range(self.first_seeds, self.max_seeds, self.round_seeds), self.max_seeds}))
-        return self.looks or default_looks(self.max_seeds)
+        return self.design.planned_looks(self.first_seeds, self.round_seeds, self.max_seeds, self.looks)
 
     def group_design(self) -> GroupDesign:
         return GroupDesign(self.planned_looks(), self.spending)
-
-
-def default_looks(max_seeds: int, k: int = 4) -> tuple[int, ...]:
-    """``k`` looks evenly up to ``max_seeds`` (fewer where seeds are few: every look at least 3 seeds, no two
-    alike): 20 -> 5, 10, 15, 20; 40 -> 10, 20, 30, 40."""
-    return tuple(sorted({max(3, round(max_seeds * (i + 1) / k)) for i in range(k)}))
 
 
 def plan_online_frontier(log: Path | None, runs_root: Path, budgets: tuple[float, ...], policies: tuple[str, ...],
@@ -180,7 +176,7 @@ class OnlineFrontier:
     runs: list[dict[str, Any]]
     verdicts: list[dict[str, Any]]
     rounds: int
-    design: str = "group"
+    design: Design = Design.GROUP
 
     @property
     def summary(self) -> pa.Table:
@@ -197,11 +193,11 @@ class OnlineFrontier:
         return len(plan.cells()) * plan.max_seeds
 
 
-def _run_of(plan: OnlinePlan, log: ReplayLog, folder: Path, policy: str, budget: float, seed: int) -> OnlineRun:
+def _run_of(plan: OnlinePlan, log: ReplayLog, folder: Path, policy: str, budget_pct: float, seed: int) -> OnlineRun:
     cube_seed = cube_seed_of(log.config, log.run.manifest.seed) if plan.cubes == "log" else -1
-    config = online_config(log.config, log.steps, cube_seed, budget, policy, seed, plan.sparq_tuning)
-    where = Path(folder).resolve() / "online" / plan.cubes / safe_name(f"b{budget:g}")
-    return OnlineRun(plan.cubes, policy, budget, seed, where, config)
+    config = online_config(log.config, log.steps, cube_seed, budget_pct, policy, seed, plan.sparq_tuning)
+    where = Path(folder).resolve() / "online" / plan.cubes / safe_name(f"b{budget_pct:g}")
+    return OnlineRun(plan.cubes, policy, budget_pct, seed, where, config)
 
 
 def _final(run: OnlineRun) -> dict[str, Any]:
@@ -227,20 +223,19 @@ def _final(run: OnlineRun) -> dict[str, Any]:
             "queries": int(queried.sum()), **dataclasses.asdict(costs)}
 
 
-def online_summary(finals: list[dict[str, Any]], design: str = "group") -> pa.Table:
+def online_summary(finals: list[dict[str, Any]], design: Design = Design.GROUP) -> pa.Table:
     """The replay frontier's summary of online cells: per (policy, budget) the mean over seeds of every column,
     the Pareto front, and for success the **anytime-valid** interval of the anytime design (the seeds were added
-    while looking; the other designs keep the per-cell bootstrap one, a description of the cell: their verdicts
-    are judged on paired differences); the other columns keep bootstrap intervals, which the tables do not
-    print."""
+    while looking; the other designs keep the summary's t interval, a description of the cell: their verdicts
+    are judged on paired differences); the other columns keep t intervals, which the tables do not print."""
     summary = summarise(pa.Table.from_pylist(finals)).to_pylist()
     for s in summary:
-        if design == "anytime":
+        if design.seeds_added_while_looking:
             values = [f["success_rate"] for f in finals
                       if f["policy"] == s["policy"] and f["budget_pct"] == s["budget_pct"]]
             s["success_rate"], s["success_rate_ci_low"], s["success_rate_ci_high"] = anytime_interval(values)
         s["source"] = "online"
-        s["design"] = design
+        s["design"] = design.value
     return pa.Table.from_pylist(summary)
 
 
@@ -252,18 +247,18 @@ def replay_screen(plan: OnlinePlan) -> dict[tuple[str, float], dict[str, Any]]:
         return {}
     path = Path(plan.screen) / "frontier.parquet"
     if not path.exists():
-        raise FrontierError(f"--screen {plan.screen}: no frontier.parquet there (a replay frontier folder)")
+        raise FrontierError(f"`screen` {plan.screen}: no frontier.parquet there (a replay frontier folder)")
     cells = pq.read_table(path).to_pylist()
     logs = {c["log_run_id"] for c in cells}
     if logs != {plan.log_run_id}:
-        raise FrontierError(f"--screen {plan.screen} is a frontier of {', '.join(sorted(logs))}, not of "
+        raise FrontierError(f"`screen` {plan.screen} is a frontier of {', '.join(sorted(logs))}, not of "
                             f"{plan.log_run_id}")
     by = {(c["policy"], c["budget_pct"], c["seed"]): c["success_rate"] for c in cells}
     out = {}
     for policy, own, budget in plan.pairs():
         seeds = sorted(s for (p, b, s) in by if p == policy and b == own and (BASELINE, budget, s) in by)
         if not seeds:
-            raise FrontierError(f"--screen {plan.screen} has no cells of {policy} @ {own:g} % paired with "
+            raise FrontierError(f"`screen` {plan.screen} has no cells of {policy} @ {own:g} % paired with "
                                 f"{BASELINE} @ {budget:g} %")
         verdict = judge(*mean_ci([by[(policy, own, s)] - by[(BASELINE, budget, s)] for s in seeds]))
         out[(policy, budget)] = {"replay_diff": verdict.mean, "replay_verdict": verdict.kind,
@@ -274,11 +269,7 @@ def replay_screen(plan: OnlinePlan) -> dict[tuple[str, float], dict[str, Any]]:
 def pair_interval(plan: OnlinePlan, diffs: list[float]) -> tuple[float, float, float]:
     """The design's interval of a pair's paired differences at a look: the group design's repeated interval,
     the fixed design's t interval, the anytime design's confidence sequence on [-1, 1]."""
-    if plan.design == "group":
-        return plan.group_design().interval(diffs)
-    if plan.design == "fixed":
-        return t_interval(diffs)
-    return anytime_interval(diffs, lo=-1.0, hi=1.0)
+    return plan.design.interval(diffs, plan.group_design() if plan.design.has_planned_looks else None)
 
 
 def judge_pairs(plan: OnlinePlan, outcomes: dict[tuple[str, float, int], float],
@@ -297,7 +288,8 @@ def judge_pairs(plan: OnlinePlan, outcomes: dict[tuple[str, float, int], float],
             seeds = seeds[: looks[(policy, budget)]]
         diffs = [outcomes[(policy, own_budget, s)] - outcomes[(BASELINE, budget, s)] for s in seeds]
         verdict = judge(*pair_interval(plan, diffs)) if len(diffs) > 1 else Verdict("too few seeds", nan, nan, nan)
-        extra = judge(*t_interval(diffs)) if plan.design == "anytime" and len(seeds) == plan.max_seeds else None
+        extra = (judge(*t_interval(diffs)) if plan.design.seeds_added_while_looking and len(seeds) == plan.max_seeds
+                 else None)
         flagged = collapses(diffs)
         out.append({"policy": policy, "budget_pct": budget, "baseline": BASELINE, "seeds": len(seeds),
                     "runs": 2 * len(seeds), "diff": verdict.mean, "diff_low": verdict.low, "diff_high": verdict.high,
@@ -359,11 +351,11 @@ def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: Ta
     while True:
         rounds += 1
         runs = [_run_of(plan, log, folder, p, b, s) for (p, b), n in seeds.items() for s in plan.seeds(n)]
-        label = f"online look {rounds}" if plan.design == "group" else f"online round {rounds}"
+        label = f"online {plan.design.round_word} {rounds}"
         run_online(runs, pool, lambda done, total, _r, label=label: on_progress(label, done, total)
                    if on_progress else None)
         finals = [_final(r) for r in runs]
-        key = "final_success" if plan.outcome == "final" else f"{plan.outcome}_success"
+        key = plan.outcome.column
         outcomes = {(f["policy"], f["budget_pct"], f["seed"]): f[key] for f in finals}
         verdicts = [{**v, **screen.get((v["policy"], v["budget_pct"]), {}), "rounds": rounds}
                     for v in judge_pairs(plan, outcomes, looks)]

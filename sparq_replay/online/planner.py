@@ -53,9 +53,9 @@ def _stops(plan: OnlinePlan, draw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     looks = np.asarray(plan.planned_looks())
     mean, sd = running_mean_sd(draw[:, : looks[-1]])
     mean, sd = mean[:, looks - 1], sd[:, looks - 1]
-    if plan.design == "group":
+    if plan.design.has_planned_looks:
         crit = plan.group_design().critical
-    elif plan.design == "fixed":
+    elif plan.design.forecastable:  # the fixed design: one look, the t interval
         crit = student_t.isf(0.025, looks - 1)
     else:
         raise ValueError("the planner forecasts the group and fixed designs (the anytime one: docs/statistics.md)")

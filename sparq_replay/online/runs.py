@@ -28,13 +28,13 @@ from sparq_replay.online.collect import collect_run, run_id_for, same_config
 from sparq_replay.querying.tuning import query_config_for, with_settings
 
 
-def online_config(base: CampaignConfig, steps: int, cube_seed: int, budget: float, policy: str, seed: int,
+def online_config(base: CampaignConfig, steps: int, cube_seed: int, budget_pct: float, policy: str, seed: int,
                   sparq_tuning: str = "rate", settings: tuple[tuple[str, Any], ...] = ()) -> CampaignConfig:
     """The campaign of one online run that a replay cell stands for: a log's config ``base`` with its ``steps``,
     the policy at the budget by the replay's own rule (``query_config_for``) and the cell's own query
     ``settings`` over it (``CellSpec.query``), the cube sequence ``cube_seed`` (-1: the run's own seed's), and a
     sparse log (ground truth, never replayed)."""
-    query = with_settings(query_config_for(base.query, budget, sparq_tuning), settings)
+    query = with_settings(query_config_for(base.query, budget_pct, sparq_tuning), settings)
     return dataclasses.replace(
         base, steps=steps, policies=(policy,), seeds=(seed,), query=query, cube_seed=cube_seed,
         log=dataclasses.replace(base.log, dense=False)).validate()

@@ -105,6 +105,6 @@ class NeedsLog(Protocol):
     """A non-causal policy (``causal = False``): before the walk it is handed the whole log's per-step gain
     (oracle-branch minus learner-branch reward, NaN where the teacher abstained) and the budget. Replay only."""
 
-    def prepare(self, gain: np.ndarray, budget: int) -> None:
+    def prepare(self, gain: np.ndarray, budget_queries: int) -> None:
         """Called once, before the walk (and before ``reset``)."""
         ...

@@ -32,10 +32,10 @@ def budget_queries(budget_pct: float, total_steps: int) -> int:
 class QueryGate:
     """One policy, its budget and its progress tracker, for one run."""
 
-    def __init__(self, policy: QueryPolicy, budget: int, total_steps: int, tracker: ProgressTracker,
+    def __init__(self, policy: QueryPolicy, budget_queries: int, total_steps: int, tracker: ProgressTracker,
                  rng: np.random.Generator) -> None:
         self.policy = policy
-        self.budget = budget
+        self.budget_queries = budget_queries
         self.total_steps = total_steps
         self.tracker = tracker
         self.queries_used = 0
@@ -44,13 +44,13 @@ class QueryGate:
     @property
     def remaining(self) -> int:
         """Queries left."""
-        return self.budget - self.queries_used
+        return self.budget_queries - self.queries_used
 
     def context(self, step: int, episode: int, t: int, obs: np.ndarray, proposal: np.ndarray,
                 diagnostics: LearnerDiagnostics) -> StepContext:
         """The context of the coming step."""
         return StepContext(
-            step=step, episode=episode, t=t, total_steps=self.total_steps, budget_total=self.budget,
+            step=step, episode=episode, t=t, total_steps=self.total_steps, budget_total=self.budget_queries,
             budget_remaining=self.remaining, queries_used=self.queries_used,
             obs=(float(obs[0]), float(obs[1])), proposal=(float(proposal[0]), float(proposal[1])),
             diagnostics=diagnostics, progress=self.tracker.stats(),

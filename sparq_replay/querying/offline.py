@@ -29,11 +29,11 @@ class Hindsight:
         self.config = config or QueryConfig()
         self.chosen: set[int] = set()
 
-    def prepare(self, gain: np.ndarray, budget: int) -> None:
+    def prepare(self, gain: np.ndarray, budget_queries: int) -> None:
         """Pick the steps from the whole log's per-step gain (NaN where the oracle abstained)."""
         g = np.where(np.isnan(gain), -np.inf, gain)
         order = np.lexsort((np.arange(len(g)), -g))  # largest gain first, then earliest step
-        self.chosen = {int(i) for i in order[:budget] if np.isfinite(g[i])}
+        self.chosen = {int(i) for i in order[:budget_queries] if np.isfinite(g[i])}
 
     def reset(self, rng: np.random.Generator) -> None:
         pass

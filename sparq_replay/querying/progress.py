@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
+from sparq_replay.errors import InputError
 from sparq_replay.querying.base import ProgressStats
 
 #: J must beat its best by more than this to count as an improvement.
@@ -21,7 +22,7 @@ class ProgressTracker:
 
     def __init__(self, proxy: str, window: int) -> None:
         if proxy not in ("return", "dist"):
-            raise ValueError(f"unknown progress proxy {proxy!r}")
+            raise InputError(f"unknown progress proxy {proxy!r}")
         self.proxy = proxy
         self.values: deque[float] = deque(maxlen=window)
         self.j = math.nan

@@ -9,6 +9,7 @@ from collections.abc import Callable
 import numpy as np
 
 from sparq_replay.config import QueryConfig
+from sparq_replay.errors import SparqError
 from sparq_replay.querying.base import NeedsLog, QueryPolicy
 from sparq_replay.querying.interventions import INTERVENTIONS
 from sparq_replay.querying.offline import Hindsight, Uncertainty
@@ -24,7 +25,7 @@ REGISTRY: dict[str, Callable[[QueryConfig], QueryPolicy]] = {
 }
 
 
-class PolicyLoadError(ValueError):
+class PolicyLoadError(SparqError):
     """A policy name is unknown, or a ``module:Class`` does not load or does not implement the Protocol."""
 
 
@@ -86,8 +87,8 @@ def reads_progress(name: str) -> bool:
     return bool(getattr(resolve(name), "reads_progress", True))
 
 
-def prepare(policy: QueryPolicy, gain: np.ndarray, budget: int) -> None:
+def prepare(policy: QueryPolicy, gain: np.ndarray, budget_queries: int) -> None:
     """Hand a non-causal policy the whole log's per-step gain before the walk (the :class:`NeedsLog` protocol);
     a causal policy gets nothing."""
     if isinstance(policy, NeedsLog):
-        policy.prepare(gain, budget)
+        policy.prepare(gain, budget_queries)

@@ -17,7 +17,7 @@ import hashlib
 import json
 from typing import Any
 
-from sparq_replay.config import ConfigError, QueryConfig
+from sparq_replay.config import ConfigError, QueryConfig, budget_problem
 
 SPARQ_TUNINGS = ("rate", "fixed")
 
@@ -31,8 +31,8 @@ def query_config_for(base: QueryConfig, budget_pct: float, sparq_tuning: str = "
     """``base`` with the budget b %: random's p = b / 100, SPARQ's C by ``sparq_tuning``."""
     if sparq_tuning not in SPARQ_TUNINGS:
         raise ConfigError(f"sparq tuning must be one of {', '.join(SPARQ_TUNINGS)}, got {sparq_tuning!r}")
-    if not 0.0 <= budget_pct <= 100.0:
-        raise ConfigError(f"budget must be in [0, 100] %, got {budget_pct:g}")
+    if problem := budget_problem(budget_pct):
+        raise ConfigError(problem)
     changes: dict[str, Any] = {"budget_pct": budget_pct, "random_p": min(1.0, budget_pct / 100.0)}
     if sparq_tuning == "rate":
         changes["cooldown"] = sparq_cooldown_for(budget_pct)

@@ -21,6 +21,7 @@ import hashlib
 import math
 import time
 from collections.abc import Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -29,7 +30,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from sparq_replay.config import QueryConfig, safe_name
+from sparq_replay.config import DEFAULT_EVAL_EPISODES, QueryConfig, safe_name
 from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner, make_learner
 from sparq_replay.learners.gated_sac import step_rewards
 from sparq_replay.querying import make_policy
@@ -37,6 +38,7 @@ from sparq_replay.querying.gate import budget_queries, build_gate, oracle_execut
 from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
 from sparq_replay.querying.tuning import query_config_for, query_digest, with_settings
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
+from sparq_replay.replay.terms import ReplayMode
 from sparq_replay.sim.env import PickCubeEnv, as_executed
 from sparq_replay.sim.evaluate import EvalResult, Evaluator
 from sparq_replay.stats.metrics import budget_metrics
@@ -49,17 +51,8 @@ every mode, as the online learner draws it, so that the cell of a log's own poli
 run (``tests/test_self_replay.py``); 1 (before): no draws in ``logged`` mode, and the learners' noise drifted
 from the online run's."""
 
-REPLAY_MODES = ("logged", "own-actions", "own")
-"""What an unqueried step of a cell executes and what its policy's progress statistics see:
-
-* ``logged``: the log's learner branch (the logged learner's proposal and its outcome), the default;
-* ``own``: the cell's own learner's proposal, simulated again from the logged pre-attempt state (schema 2),
-  and the policy's progress statistics from those outcomes;
-* ``own-actions``: the own proposals and outcomes for the learner, but the progress statistics of ``logged``
-  (so that the two effects can be told apart in ``validate``'s decomposition).
-
-In every mode a queried step executes the oracle's logged branch, and the states, cubes and episode boundaries
-are the log's."""
+REPLAY_MODES = tuple(ReplayMode)
+"""Every :class:`~sparq_replay.replay.terms.ReplayMode`, in the order the decomposition reads them."""
 
 
 @dataclass(frozen=True)
@@ -80,13 +73,11 @@ class _Outcome:
 
 
 class _Resimulator:
-    """The own-proposal modes' physics: an attempt simulated from a logged pre-attempt state."""
+    """The own-proposal modes' physics: an attempt simulated from a logged pre-attempt state. A context manager
+    that closes its world."""
 
-    def __init__(self, log: ReplayLog) -> None:
-        if not log.has_state:
-            raise ValueError(f"{log.run.path} is a schema version {log.run.manifest.schema_version} log without the "
-                             "pre-attempt state; the own-proposal replay needs a log of schema 2: collect it again "
-                             "with this version")
+    def __init__(self, log: ReplayLog, mode: ReplayMode) -> None:
+        mode.check(log)
         self.log = log
         self.env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
 
@@ -96,8 +87,34 @@ class _Resimulator:
         return _Outcome(out.obs.astype(np.float32), float(np.float32(out.reward)), out.success, out.dist,
                         out.terminated, out.truncated)
 
-    def close(self) -> None:
+    def __enter__(self) -> _Resimulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
         self.env.close()
+
+
+class _Evaluators:
+    """One held-out evaluator per number of cubes the walk's cells ask, made when first asked; a context manager
+    that closes them all."""
+
+    def __init__(self, log: ReplayLog) -> None:
+        self.log = log
+        self.by_episodes: dict[int, Evaluator] = {}
+
+    def __call__(self, episodes: int) -> Evaluator:
+        if episodes not in self.by_episodes:
+            cfg = self.log.config
+            self.by_episodes[episodes] = Evaluator(cfg.env, dataclasses.replace(cfg.eval, episodes=episodes),
+                                                   cfg.learner.gamma)
+        return self.by_episodes[episodes]
+
+    def __enter__(self) -> _Evaluators:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for evaluator in self.by_episodes.values():
+            evaluator.close()
 
 
 @dataclass(frozen=True)
@@ -109,10 +126,10 @@ class CellSpec:
     seed: int
     log: str
     curve_points: int = 4
-    eval_episodes: int = 50
+    eval_episodes: int = DEFAULT_EVAL_EPISODES
     sparq_tuning: str = "rate"
-    replay: str = "logged"
-    """What an unqueried step executes (:data:`REPLAY_MODES`)."""
+    replay: ReplayMode = ReplayMode.LOGGED
+    """What an unqueried step executes and what the policy's progress statistics see."""
     placement: tuple[int, ...] = ()
     """The steps a placement policy (``querying.offline.PLACEMENT``) queries; empty for every other policy."""
     query: tuple[tuple[str, Any], ...] = ()
@@ -124,7 +141,7 @@ class CellSpec:
         """Stable folder name of the cell, carrying every setting that changes its result but the log (a results
         folder holds the cells of one log): policy, budget, seed, held-out cubes, evaluations, SPARQ's tuning when
         not the default, replay mode when not the default, a placement's digest and a candidate's (``query``)."""
-        mode = "" if self.replay == "logged" else f"-{self.replay}"
+        mode = "" if self.replay is ReplayMode.LOGGED else f"-{self.replay.value}"
         tuning = "" if self.sparq_tuning == "rate" else f"-t{self.sparq_tuning}"
         mask = ""
         if self.placement:
@@ -165,21 +182,21 @@ class _Member:
 
     def __init__(self, spec: CellSpec, log: ReplayLog, gain: np.ndarray) -> None:
         self.spec = spec
-        n = log.steps
-        self.qc = cell_query_config(log.config.query, spec)
-        self.policy = make_policy(spec.policy, self.qc)
-        self.budget = budget_queries(self.qc.budget_pct, n)
-        prepare(self.policy, gain, self.budget)
+        steps = log.steps
+        self.query_config = cell_query_config(log.config.query, spec)
+        self.policy = make_policy(spec.policy, self.query_config)
+        self.budget_queries = budget_queries(self.query_config.budget_pct, steps)
+        prepare(self.policy, gain, self.budget_queries)
         if spec.placement:
             if not hasattr(self.policy, "place"):
                 raise ValueError(f"cell {spec.cell_id}: policy {spec.policy!r} takes no placement")
-            if len(spec.placement) > self.budget:
+            if len(spec.placement) > self.budget_queries:
                 raise ValueError(f"cell {spec.cell_id}: {len(spec.placement)} placed steps exceed the budget "
-                                 f"of {self.budget}")
+                                 f"of {self.budget_queries}")
             self.policy.place(spec.placement)
-        self.gate = build_gate(self.policy, self.qc, n, spec.seed)
+        self.gate = build_gate(self.policy, self.query_config, steps, spec.seed)
         self.reads_diagnostics = reads_diagnostics(self.policy)
-        self.curve_at = {round(n * k / spec.curve_points) for k in range(1, spec.curve_points)}
+        self.curve_at = {round(steps * k / spec.curve_points) for k in range(1, spec.curve_points)}
         self.queries: list[int] = []
         self.reasons: list[str] = []
         self.curve: list[dict[str, Any]] = []
@@ -187,6 +204,17 @@ class _Member:
         self.gap_sum, self.gap_steps = 0.0, 0
         self.episodes = 0
         """Episodes as the cell's stream ends them (the log's ends, and its own executed outcomes')."""
+
+
+@dataclass(frozen=True)
+class _MemberStep:
+    """What one member did at one step: executed (the action stored, its reward under Eq. 1, its outcome) and,
+    when the teacher's answer was executed, the shadow transition of its own proposal."""
+
+    action: np.ndarray
+    reward_eff: float
+    outcome: _Outcome
+    shadow: tuple[np.ndarray, float] | None
 
 
 def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: str = DEFAULT_LEARNER,
@@ -197,87 +225,123 @@ def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
     for all members (skipped when no member's policy reads them); members are trained together on the online
     schedule. A cell's result does not depend on which other cells share its walk (members are independent, and
     the batched learner is bit-equal to SB3 member by member). ``threads``: torch threads (one per core).
+
+    Each step of the log is four named parts: :func:`_propose` (every member's proposal and diagnostics),
+    :func:`_decide_and_execute` (each member's gate, the branch it executes, and its statistics), :func:`_store`
+    and the training on the online schedule, and the evaluations due (:func:`_evaluate_due`).
     """
     torch.set_num_threads(threads)
-    t0 = time.perf_counter()
+    started = time.perf_counter()
+    log = _walk_log(specs, log)
+    mode = _walk_mode(specs)
+    gain = log.gain()
+    members = [_Member(spec, log, gain) for spec in specs]
+    config = log.config.learner
+    with ExitStack() as closing:
+        evaluators = closing.enter_context(_Evaluators(log))
+        model = make_learner(learner, config, evaluators(specs[0].eval_episodes).env, [s.seed for s in specs],
+                             2 * log.steps)
+        physics = closing.enter_context(_Resimulator(log, mode)) if mode.own_proposals else None
+        episode_over = log.episode_over()
+        everyone = np.arange(len(members))
+        for step in range(log.steps):
+            drawn, proposals, diagnostics = _propose(model, members, log, step, mode)
+            done = [_decide_and_execute(member, log, step, proposals[k], diagnostics[k], physics, mode,
+                                        bool(episode_over[step]), drawn[k])
+                    for k, member in enumerate(members)]
+            _store(model, everyone, log.obs[step], done)
+            if step + 1 > config.learning_starts and (step + 1) % config.train_freq == 0:
+                model.train(gradient_steps=config.gradient_steps, batch_size=config.batch_size)
+            _evaluate_due(model, members, evaluators, step + 1)
+        finals = []
+        for k, member in enumerate(members):
+            finals.append(evaluators(member.spec.eval_episodes).evaluate(model.actor(k)))
+            member.curve.append(_curve_row(member.spec, log.steps, finals[-1]))
+    share = (time.perf_counter() - started) / len(members)  # a walk's cells share its time
+    return [_result(m, log, final, share) for m, final in zip(members, finals, strict=True)], model
+
+
+def _walk_log(specs: Sequence[CellSpec], log: ReplayLog | None) -> ReplayLog:
+    """The one log the cells share (loaded once per process if not given)."""
     if not specs:
         raise ValueError("no cells to run")
     logs = {s.log for s in specs}
     if len(logs) != 1:
         raise ValueError(f"cells of one lockstep walk must share a log, got {sorted(logs)}")
-    log = log or _cached_log(specs[0].log)
-    cfg, lc, n = log.config, log.config.learner, log.steps
-    gain = log.gain()
-    members = [_Member(spec, log, gain) for spec in specs]
-    evaluators: dict[int, Evaluator] = {}
+    return log or _cached_log(specs[0].log)
 
-    def evaluator(episodes: int) -> Evaluator:
-        if episodes not in evaluators:
-            evaluators[episodes] = Evaluator(cfg.env, dataclasses.replace(cfg.eval, episodes=episodes), lc.gamma)
-        return evaluators[episodes]
 
-    model = make_learner(learner, lc, evaluator(specs[0].eval_episodes).env, [s.seed for s in specs], 2 * n)
+def _walk_mode(specs: Sequence[CellSpec]) -> ReplayMode:
+    """The one replay mode the cells share."""
     modes = {s.replay for s in specs}
-    if len(modes) != 1 or not modes <= set(REPLAY_MODES):
-        raise ValueError(f"cells of one lockstep walk share one replay mode of {REPLAY_MODES}, got {sorted(modes)}")
-    mode = modes.pop()
-    resim = _Resimulator(log) if mode != "logged" else None
-    over = log.episode_over()
-    any_reads = any(m.reads_diagnostics for m in members)
-    everyone = np.arange(len(members))
-    for i in range(n):
-        obs = log.obs[i]
-        # Every mode draws each member's proposal, as its online learner would have drawn it, so that the
-        # members' generators advance as online; ``logged`` then executes the log's learner branch instead.
-        drawn = model.propose(np.tile(obs, (len(members), 1)), i)
-        proposals = drawn if resim else np.tile(log.learner.action[i], (len(members), 1))
-        diags = model.diagnostics(obs, proposals) if any_reads else [UNREAD] * len(members)
-        shadow: list[tuple[int, np.ndarray, float, _Outcome]] = []
-        executed: list[tuple[np.ndarray, float, _Outcome]] = []
-        for k, m in enumerate(members):
-            proposal = proposals[k]
-            ctx = m.gate.context(i, int(log.episode[i]), int(log.t[i]), obs, proposal,
-                                 diags[k] if m.reads_diagnostics else UNREAD)
-            decision = m.gate.decide(ctx)
-            oracle_exec = oracle_executes(decision, not log.abstained[i])
-            logged = _Outcome.of(log.oracle if oracle_exec else log.learner, i)
-            out = resim.attempt(i, proposal) if resim and not oracle_exec else logged
-            if decision.query:
-                m.queries.append(i)
-                m.reasons.append(decision.reason)
-            sr = step_rewards(out.reward, decision.query, oracle_exec, proposal, log.oracle.action[i], lc)
-            if not math.isnan(sr.reward_shadow):  # the shadow first, as SB3 stores it online
-                shadow.append((k, proposal, sr.reward_shadow, out))
-            executed.append((log.oracle.action[i] if oracle_exec else proposal, sr.reward_eff, out))
-            if not oracle_exec and i >= lc.learning_starts:
-                m.gap_sum += float(np.linalg.norm(drawn[k] - log.learner.action[i]))
-                m.gap_steps += 1
-            seen = logged if mode == "own-actions" else out
-            # The episode ends where the log's does or where the cell's own executed outcome ends it: a cell that
-            # queried a step the log's learner failed sees the teacher's success end its episode, as online.
-            ended = bool(over[i]) or seen.terminated or seen.truncated
-            m.gate.observe(seen.reward, seen.dist, ended)
-            m.episodes += int(ended)
-            m.stream_return += out.reward
-            m.stream_successes += int(out.success)
-        if shadow:
-            _add(model, np.array([k for k, *_ in shadow]), obs, [(a, r, o) for _, a, r, o in shadow])
-        _add(model, everyone, obs, executed)
-        if i + 1 > lc.learning_starts and (i + 1) % lc.train_freq == 0:
-            model.train(gradient_steps=lc.gradient_steps, batch_size=lc.batch_size)
-        for k, m in enumerate(members):
-            if i + 1 in m.curve_at:
-                m.curve.append(_curve_row(m.spec, i + 1, evaluator(m.spec.eval_episodes).evaluate(model.actor(k))))
-    if resim:
-        resim.close()
-    finals = []
-    for k, m in enumerate(members):
-        finals.append(evaluator(m.spec.eval_episodes).evaluate(model.actor(k)))
-        m.curve.append(_curve_row(m.spec, n, finals[-1]))
-    for ev in evaluators.values():
-        ev.close()
-    share = (time.perf_counter() - t0) / len(members)  # a walk's cells share its time
-    return [_result(m, log, final, share) for m, final in zip(members, finals, strict=True)], model
+    if len(modes) != 1:
+        raise ValueError(f"cells of one lockstep walk share one replay mode, got {sorted(modes)}")
+    return ReplayMode(modes.pop())
+
+
+def _propose(model: Learner, members: Sequence[_Member], log: ReplayLog, step: int,
+             mode: ReplayMode) -> tuple[np.ndarray, np.ndarray, list[Any]]:
+    """Every member's drawn proposal, the proposal its gate sees, and its diagnostics there.
+
+    Every mode draws each member's proposal, as its online learner would have drawn it, so that the members'
+    generators advance as online; ``logged`` then shows (and executes) the log's learner action instead."""
+    obs = log.obs[step]
+    drawn = model.propose(np.tile(obs, (len(members), 1)), step)
+    proposals = drawn if mode.own_proposals else np.tile(log.learner.action[step], (len(members), 1))
+    read = any(m.reads_diagnostics for m in members)
+    diagnostics = model.diagnostics(obs, proposals) if read else [UNREAD] * len(members)
+    return drawn, proposals, [d if m.reads_diagnostics else UNREAD for m, d in zip(members, diagnostics,
+                                                                                   strict=True)]
+
+
+def _decide_and_execute(member: _Member, log: ReplayLog, step: int, proposal: np.ndarray, diagnostics: Any,
+                        physics: _Resimulator | None, mode: ReplayMode, log_episode_over: bool,
+                        drawn: np.ndarray) -> _MemberStep:
+    """One member's step: its gate decides; the oracle's logged branch executes if asked (and answered), else the
+    learner's (the log's, or its own proposal simulated again); its statistics, gap and progress are updated."""
+    obs = log.obs[step]
+    context = member.gate.context(step, int(log.episode[step]), int(log.t[step]), obs, proposal, diagnostics)
+    decision = member.gate.decide(context)
+    teacher_executes = oracle_executes(decision, not log.abstained[step])
+    logged = _Outcome.of(log.oracle if teacher_executes else log.learner, step)
+    outcome = physics.attempt(step, proposal) if physics and not teacher_executes else logged
+    if decision.query:
+        member.queries.append(step)
+        member.reasons.append(decision.reason)
+    config = log.config.learner
+    answer = log.oracle.action[step]
+    rewards = step_rewards(outcome.reward, decision.query, teacher_executes, proposal, answer, config)
+    shadow = None if math.isnan(rewards.reward_shadow) else (proposal, rewards.reward_shadow)
+    if not teacher_executes and step >= config.learning_starts:
+        member.gap_sum += float(np.linalg.norm(drawn - log.learner.action[step]))
+        member.gap_steps += 1
+    seen = outcome if mode.own_progress or not mode.own_proposals else logged
+    # The episode ends where the log's does or where the cell's own executed outcome ends it: a cell that queried a
+    # step the log's learner failed sees the teacher's success end its episode, as online.
+    ended = log_episode_over or seen.terminated or seen.truncated
+    member.gate.observe(seen.reward, seen.dist, ended)
+    member.episodes += int(ended)
+    member.stream_return += outcome.reward
+    member.stream_successes += int(outcome.success)
+    return _MemberStep(answer if teacher_executes else proposal, rewards.reward_eff, outcome, shadow)
+
+
+def _store(model: Learner, everyone: np.ndarray, obs: np.ndarray, done: Sequence[_MemberStep]) -> None:
+    """The step's transitions into each member's buffer: the shadows first (as SB3 stores them online), then the
+    executed ones."""
+    shadows = [(k, d) for k, d in enumerate(done) if d.shadow is not None]
+    if shadows:
+        _add(model, np.array([k for k, _ in shadows]), obs,
+             [(d.shadow[0], d.shadow[1], d.outcome) for _, d in shadows])  # type: ignore[index]
+    _add(model, everyone, obs, [(d.action, d.reward_eff, d.outcome) for d in done])
+
+
+def _evaluate_due(model: Learner, members: Sequence[_Member], evaluators: _Evaluators, steps_done: int) -> None:
+    """The held-out evaluations due after ``steps_done`` steps (each member's curve points)."""
+    for k, member in enumerate(members):
+        if steps_done in member.curve_at:
+            result = evaluators(member.spec.eval_episodes).evaluate(model.actor(k))
+            member.curve.append(_curve_row(member.spec, steps_done, result))
 
 
 def run_cell(spec: CellSpec, log: ReplayLog | None = None, learner: str = DEFAULT_LEARNER) -> tuple[CellResult, Learner]:
@@ -294,23 +358,23 @@ def _add(model: Learner, members: np.ndarray, obs: np.ndarray,
               np.array([o.terminated for _, _, o in rows]), np.array([o.truncated for _, _, o in rows]))
 
 
-def _result(m: _Member, log: ReplayLog, final: EvalResult, wall_time: float) -> CellResult:
-    spec, cfg, lc, n = m.spec, log.config, log.config.learner, log.steps
-    nq = len(m.queries)
-    costs = budget_metrics(m.stream_return, nq, m.stream_successes, m.episodes, n, cfg.env.max_attempts,
-                           lc.query_cost)
+def _result(member: _Member, log: ReplayLog, final: EvalResult, wall_time: float) -> CellResult:
+    spec, config = member.spec, log.config
+    used = len(member.queries)
+    costs = budget_metrics(member.stream_return, used, member.stream_successes, member.episodes, log.steps,
+                           config.env.max_attempts, config.learner.query_cost)
     row = {
         "policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed, "causal": is_causal(spec.policy),
-        "log_run_id": log.run.manifest.run_id, "steps": n, "episodes": m.episodes,
+        "log_run_id": log.run.manifest.run_id, "steps": log.steps, "episodes": member.episodes,
         "success_rate": final.success_rate, "first_attempt_success": final.first_attempt_success,
         "final_dist_median": final.final_dist_median, "final_dist_mad": final.final_dist_mad,
-        "queries_used": nq, "budget_queries": m.budget, **dataclasses.asdict(costs),
-        "stream_successes": m.stream_successes, "query_cost": lc.query_cost,
-        "sparq_cooldown": m.qc.cooldown if spec.policy == "sparq" else -1,
-        "action_gap": m.gap_sum / m.gap_steps if m.gap_steps else math.nan,
+        "queries_used": used, "budget_queries": member.budget_queries, **dataclasses.asdict(costs),
+        "stream_successes": member.stream_successes, "query_cost": config.learner.query_cost,
+        "sparq_cooldown": member.query_config.cooldown if spec.policy == "sparq" else -1,
+        "action_gap": member.gap_sum / member.gap_steps if member.gap_steps else math.nan,
         "wall_time": wall_time,
     }
-    return CellResult(row, m.queries, m.curve, m.reasons)
+    return CellResult(row, member.queries, member.curve, member.reasons)
 
 
 def _curve_row(spec: CellSpec, step: int, result: EvalResult) -> dict[str, Any]:

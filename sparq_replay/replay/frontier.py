@@ -25,7 +25,7 @@ from typing import Any
 import pyarrow as pa
 
 from sparq_replay import faults, numerics
-from sparq_replay.config import settings_diff, to_dict
+from sparq_replay.config import DEFAULT_EVAL_EPISODES, budget_problem, settings_diff, to_dict
 from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords, IntegrityError
@@ -34,8 +34,8 @@ from sparq_replay.replay.cell import REPLAY_VERSION, CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
 from sparq_replay.replay.stream import ReplayLog, resolve_log
-from sparq_replay.replay.terms import BUDGET_FREE, DEFAULT_POLICIES, FrontierError  # noqa: F401 (re-exported)
-from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, grouped, mean_ci, pareto_mask
+from sparq_replay.replay.terms import BUDGET_FREE, DEFAULT_POLICIES, FrontierError, ReplayMode  # noqa: F401 (re-exported)
+from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, WILSON, grouped, pareto_mask, summary_interval
 
 RECORD = "frontier.json"
 """A results folder's record of what was asked (read only by :func:`read_record`)."""
@@ -55,9 +55,12 @@ class FrontierPlan:
     policies: tuple[str, ...]
     seeds: tuple[int, ...]
     curve_points: int = 4
-    eval_episodes: int = 50
+    eval_episodes: int = DEFAULT_EVAL_EPISODES
     sparq_tuning: str = "rate"
-    replay: str = "logged"
+    replay: ReplayMode = ReplayMode.LOGGED
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "replay", ReplayMode(self.replay))  # a record's or a caller's string, as the mode
 
     def cells(self) -> list[CellSpec]:
         """Every cell; a budget-free policy (``no_oracle``) gets one cell per seed, at budget 0."""
@@ -77,11 +80,12 @@ class FrontierPlan:
 
     @classmethod
     def for_log(cls, log_dir: Path, log: ReplayLog, budgets: tuple[float, ...], policies: tuple[str, ...],
-                seeds: int | tuple[int, ...], **settings: Any) -> FrontierPlan:
+                seeds: int | tuple[int, ...], curve_points: int = 4, eval_episodes: int = DEFAULT_EVAL_EPISODES,
+                sparq_tuning: str = "rate", replay: ReplayMode = ReplayMode.LOGGED) -> FrontierPlan:
         """The plan over a log with the seeds given, or that many seeds per cell: s0, s0 + 1, ... from the log's
         own seed s0."""
         return cls(str(Path(log_dir).resolve()), budgets, policies, resolve_seeds(log.run.manifest.seed, seeds),
-                   **settings)
+                   curve_points, eval_episodes, sparq_tuning, ReplayMode(replay))
 
 
 def seeds_from(first: int, count: int) -> tuple[int, ...]:
@@ -124,8 +128,8 @@ def validate_budgets(budgets: tuple[float, ...]) -> tuple[float, ...]:
     if not budgets:
         raise FrontierError("give at least one budget")
     for b in budgets:
-        if not 0 < b <= 100:
-            raise FrontierError(f"budget {b:g} is outside (0, 100] %")
+        if problem := budget_problem(b, mapped=True):
+            raise FrontierError(problem)
     if len(set(budgets)) != len(budgets):
         raise FrontierError(f"duplicate budgets in {','.join(f'{b:g}' for b in budgets)}")
     return budgets
@@ -133,7 +137,9 @@ def validate_budgets(budgets: tuple[float, ...]) -> tuple[float, ...]:
 
 def plan_frontier(log: Path | None, runs_root: Path, results: Path, budgets: tuple[float, ...],
                   policies: tuple[str, ...], seeds: int | tuple[int, ...], out: Path | None = None,
-                  force: bool = False, **settings: Any) -> FrontierStore:
+                  force: bool = False, *, curve_points: int = 4,
+                  eval_episodes: int = DEFAULT_EVAL_EPISODES, sparq_tuning: str = "rate",
+                  replay: ReplayMode = ReplayMode.LOGGED) -> FrontierStore:
     """What ``sparq-replay frontier`` asks, checked and opened: the log (``log``, or the newest no_oracle run under
     ``runs_root``), the plan, and its results folder (``out``, or ``frontier-<log run>`` under ``results``)."""
     from sparq_replay.querying.registry import resolve
@@ -142,11 +148,11 @@ def plan_frontier(log: Path | None, runs_root: Path, results: Path, budgets: tup
     for p in policies:
         resolve(p)
     log_dir, replay_log = resolve_log(log, runs_root)
-    replay = settings.get("replay", "logged")
-    if replay != "logged" and not replay_log.has_state:
-        raise FrontierError(f"--replay {replay} needs a log with the pre-attempt state (schema 2); {log_dir} is "
-                            f"version {replay_log.run.manifest.schema_version}")
-    plan = FrontierPlan.for_log(log_dir, replay_log, budgets, policies, seeds, **settings)
+    if curve_points < 1 or eval_episodes < 1:
+        raise FrontierError("`curve_points` and `eval_episodes` must be >= 1")
+    ReplayMode(replay).check(replay_log)
+    plan = FrontierPlan.for_log(log_dir, replay_log, budgets, policies, seeds, curve_points, eval_episodes,
+                                sparq_tuning, replay)
     return FrontierStore(out or default_folder(replay_log.run.manifest.run_id, results), plan, replay_log, force=force)
 
 
@@ -169,7 +175,7 @@ class FrontierStore:
                                    {k: record_data[k] for k in COMPARED})
             if differ and not force:
                 raise FrontierError(f"{self.folder} holds a frontier of other settings ({'; '.join(differ)}); use "
-                                    "another --out, or --force to replace it")
+                                    "another `out`, or `force` to replace it")
             if differ:
                 self._clear()
         (self.folder / "cells").mkdir(parents=True, exist_ok=True)
@@ -224,14 +230,16 @@ SUMMARY_METRICS = ("success_rate", "budget_pct_steps", "budget_pct_episode", "co
 
 
 def summarise(frontier: pa.Table) -> pa.Table:
-    """Per (policy, budget): mean and 95 % bootstrap CI over seeds of each metric, and the Pareto front."""
+    """Per (policy, budget): mean and 95 % interval over seeds of each metric (the t interval,
+    :func:`~sparq_replay.stats.intervals.summary_interval`; its method in ``ci_method``), and the Pareto front."""
     out = []
     for (budget, policy), cells in grouped(frontier.to_pylist(), ("budget_pct", "policy")):
         s: dict[str, Any] = {"policy": policy, "budget_pct": budget, "causal": cells[0]["causal"],
                              "seeds": len(cells), "ci_reliable": len(cells) >= MIN_SEEDS_FOR_CI}
         for m in SUMMARY_METRICS:
-            mean, lo, hi = mean_ci([c.get(m, math.nan) for c in cells])  # online cells have no action gap
+            mean, lo, hi = summary_interval(m, [c.get(m, math.nan) for c in cells])  # online cells: no action gap
             s[m], s[f"{m}_ci_low"], s[f"{m}_ci_high"] = mean, lo, hi
+        s["ci_method"] = WILSON  # of success (the other columns: t)
         out.append(s)
     causal = [s for s in out if s["causal"]]
     mask = pareto_mask([s["budget_pct_steps"] for s in causal], [s["success_rate"] for s in causal])

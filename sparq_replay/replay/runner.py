@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 from sparq_replay.cluster.pool import LocalPool, TaskPool
+from sparq_replay.errors import InputError
 from sparq_replay.learners.base import DEFAULT_LEARNER, LEARNERS
 from sparq_replay.replay.cell import CellResult, CellSpec, walk_cells
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
@@ -60,9 +61,9 @@ class PoolRunner:
 
     def __init__(self, pool: TaskPool, learner: str = DEFAULT_LEARNER, chunk: int = DEFAULT_CHUNK) -> None:
         if learner not in LEARNERS:
-            raise ValueError(f"unknown learner {learner!r} (known: {', '.join(LEARNERS)})")
+            raise InputError(f"unknown `learner` {learner!r} (known: {', '.join(LEARNERS)})")
         if chunk < 1:
-            raise ValueError(f"chunk must be >= 1, got {chunk}")
+            raise InputError(f"chunk must be >= 1, got {chunk}")
         self.pool, self.learner, self.chunk = pool, learner, chunk
 
     def run(self, cells: Sequence[CellSpec], on_done: Callable[[CellSpec, CellResult], None]) -> None:

@@ -179,5 +179,5 @@ def default_log(runs_root: Path) -> Path:
         raise LogError(f"no runs folder {runs_root}; collect a log first (sparq-replay collect)")
     found = [r for r in list_runs(runs_root) if r.manifest.status == "complete" and r.manifest.policy == "no_oracle"]
     if not found:
-        raise LogError(f"no complete no_oracle run in {runs_root}; collect one or pass --log")
+        raise LogError(f"no complete no_oracle run in {runs_root}; collect one or pass `log`")
     return found[-1].path

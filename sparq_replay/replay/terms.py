@@ -1,11 +1,62 @@
-"""The replay frontier's names that a command line needs without loading the replay (torch, the learners): the
-default policies, the budget-free ones, and its error. ``replay.frontier`` re-exports them."""
+"""The replay's names that a command line needs without loading the replay (torch, the learners): the default
+policies, the budget-free ones, the replay modes, and its error. ``replay.frontier`` re-exports them."""
 
 from __future__ import annotations
+
+from enum import StrEnum
+from typing import Any
+
+from sparq_replay.errors import SparqError
 
 DEFAULT_POLICIES = ("no_oracle", "random", "always", "sparq", "uncertainty", "hindsight")
 BUDGET_FREE = ("no_oracle",)
 
 
-class FrontierError(ValueError):
+class FrontierError(SparqError):
     """A frontier cannot be planned or resumed as asked."""
+
+
+class ReplayMode(StrEnum):
+    """What an unqueried step of a cell executes and what its policy's progress statistics see. In every mode a
+    queried step executes the oracle's logged branch, and the states, cubes and episode boundaries are the log's.
+
+    * ``logged``: the log's learner branch (the logged learner's proposal and its outcome), the default;
+    * ``own``: the cell's own learner's proposal, simulated again from the logged pre-attempt state (schema 2),
+      and the policy's progress statistics from those outcomes;
+    * ``own-actions``: the own proposals and outcomes for the learner, but the progress statistics of ``logged``
+      (so that the two effects can be told apart in ``validate``'s decomposition).
+    """
+
+    LOGGED = "logged"
+    OWN_ACTIONS = "own-actions"
+    OWN = "own"
+
+    @property
+    def own_proposals(self) -> bool:
+        """An unqueried step executes the cell's own learner's proposal, simulated again from the logged state."""
+        return self is not ReplayMode.LOGGED
+
+    @property
+    def own_progress(self) -> bool:
+        """The policy's progress statistics see the cell's own executed outcomes (not the log's)."""
+        return self is ReplayMode.OWN
+
+    @property
+    def diagnostic(self) -> bool:
+        """A mode for measuring the replay (``validate``'s decomposition), not for mapping a frontier."""
+        return self is ReplayMode.OWN_ACTIONS
+
+    @property
+    def needs_state(self) -> bool:
+        """The log must hold the pre-attempt state (schema 2) to simulate an attempt again."""
+        return self.own_proposals
+
+    def check(self, log: Any) -> None:
+        """Raise :class:`~sparq_replay.log.reader.LogError` if ``log`` (a replay log) lacks what this mode needs:
+        the one check, and the one message, of every command that replays in this mode."""
+        from sparq_replay.log.reader import LogError
+
+        if self.needs_state and not log.has_state:
+            raise LogError(f"{log.run.path} is a schema version {log.run.manifest.schema_version} log without the "
+                           f"pre-attempt state; `replay` {self.value} needs a log of schema 2: collect it again with "
+                           "this version, or replay it logged")

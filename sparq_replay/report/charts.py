@@ -9,6 +9,7 @@ import polars as pl
 import pyarrow as pa
 
 from sparq_replay.db import connect
+from sparq_replay.errors import InputError
 
 NOT_ONLINE = "hindsight: non-causal (it knows the whole log), not achievable online"
 REPLAY_NOTE = ("replay estimates of online runs, not online runs: sparq-replay validate measures their error "
@@ -57,9 +58,9 @@ def frontier_chart(summary: pa.Table, source: str = "replay") -> alt.LayerChart:
         width=560, height=340,
         title=alt.TitleParams({"online": "Success vs. budget online (anytime-valid 95 % CI over seeds; diamonds: "
                                          "Pareto front)",
-                               "online-fixed": "Success vs. budget online (95 % bootstrap CI of each cell over its "
+                               "online-fixed": "Success vs. budget online (95 % t interval of each cell over its "
                                                "seeds; diamonds: Pareto front)"}.get(
-                                  source, "Success vs. budget in the replay (95 % bootstrap CI over seeds; diamonds: "
+                                  source, "Success vs. budget in the replay (95 % t interval over seeds; diamonds: "
                                           "Pareto front)"),
                               subtitle=[ONLINE_NOTE if online else REPLAY_NOTE,
                                         *([] if online else [NOT_ONLINE + " (dashed)"])] + (
@@ -134,17 +135,17 @@ def write_paper_figures(runs: Path, out: Path, frontier: Path | None = None,
     evals = con.sql(f"SELECT policy, seed, step, success_rate FROM evals WHERE {complete}").pl()
     episodes = con.sql(f"SELECT policy, run_id, start_step, queries FROM episodes WHERE {complete}").pl()
     if evals.height == 0 or episodes.height == 0:
-        raise ValueError(f"no complete runs with evaluations in {runs}")
+        raise InputError(f"no complete runs with evaluations in {runs}")
     out.mkdir(parents=True, exist_ok=True)
     paths = [*save_chart(learning_curves_chart(evals), out / "figure2a"),
              *save_chart(query_usage_chart(episodes), out / "figure2b")]
     if frontier is not None:
         file = Path(frontier) / "curves.parquet"
         if not file.exists():
-            raise ValueError(f"{frontier} holds no curves.parquet: not a frontier results folder with its curves")
+            raise InputError(f"{frontier} holds no curves.parquet: not a frontier results folder with its curves")
         curves = pl.read_parquet(file)
         if curves.height == 0:
-            raise ValueError(f"{file} holds no evaluations yet")
+            raise InputError(f"{file} holds no evaluations yet")
         paths += save_chart(replay_beside_online_chart(evals, curves), out / "figure2a-replay")
     return paths
 

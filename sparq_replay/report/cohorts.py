@@ -9,10 +9,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sparq_replay.config import CampaignConfig, from_dict, settings_diff, settings_digest, to_dict
+from sparq_replay.errors import SparqError
 from sparq_replay.log.reader import LogError, list_runs
 
 
-class CohortError(ValueError):
+class CohortError(SparqError):
     """The runs asked for are not one cohort (or there are none); the message says how to choose."""
 
 
@@ -58,7 +59,7 @@ def choose(runs_root: Path, campaign: str | None = None) -> Cohort:
     except LogError as err:
         raise CohortError(str(err)) from err
     if not found:
-        raise CohortError(f"no complete online runs in {runs_root} (sparq-replay collect --policy ...)")
+        raise CohortError(f"no complete online runs in {runs_root} (sparq-replay collect `policy` ...)")
     if campaign is not None:
         named = [g for g in found if g.campaign == campaign]
         if not named:
@@ -69,7 +70,7 @@ def choose(runs_root: Path, campaign: str | None = None) -> Cohort:
         return found[0]
     if len({g.campaign for g in found}) > 1:
         raise CohortError(f"{runs_root} holds runs of {len(found)} different settings, not to be pooled: "
-                          f"{'; '.join(g.label for g in found)}; choose one with --campaign NAME")
+                          f"{'; '.join(g.label for g in found)}; choose one with `campaign` NAME")
     a, b = found[0], found[1]
     raise CohortError(f"{runs_root} holds runs of campaign {a.campaign!r} with {len(found)} different settings "
-                      f"({'; '.join(settings_diff(a.config, b.config)[:3])}); collect them into separate --runs folders")
+                      f"({'; '.join(settings_diff(a.config, b.config)[:3])}); collect them into separate `runs` folders")

@@ -22,10 +22,11 @@ from typing import Any
 import numpy as np
 
 from sparq_replay.config import to_dict
+from sparq_replay.errors import SparqError
 from sparq_replay.replay.stream import load_replay_log
 
 
-class ExportError(ValueError):
+class ExportError(SparqError):
     """A dataset that cannot be written (its folder exists, an id Minari refuses)."""
 
 
@@ -108,7 +109,7 @@ def export_minari(run_dir: Path, root: Path) -> Path:
     ds_id = dataset_id(manifest.run_id)
     target = Path(root) / ds_id
     if target.exists():
-        raise ExportError(f"{target} exists; choose another --out (nothing is overwritten)")
+        raise ExportError(f"{target} exists; choose another `out` (nothing is overwritten)")
     digest = hashlib.blake2b((Path(run_dir) / "manifest.json").read_bytes(), digest_size=16).hexdigest()
     env_table = to_dict(log.config.env)
     spec = gymnasium.envs.registration.EnvSpec(ENV_ID, entry_point="sparq_replay.sim.env:make_cube_pick",

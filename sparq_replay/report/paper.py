@@ -11,7 +11,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sparq_replay.db import read_sql
-from sparq_replay.stats.intervals import BASELINE, grouped, mean_ci
+from sparq_replay.errors import InputError
+from sparq_replay.stats.intervals import BASELINE, WILSON, grouped, summary_interval
 from sparq_replay.stats.metrics import budget_metrics
 
 #: Table 1 of the paper (50k steps, one seed): success, budget %, cost-adjusted return, queries/success, dist.
@@ -41,7 +42,8 @@ def online_runs(con: duckdb.DuckDBPyConnection, run_ids: tuple[str, ...] | None 
 
 
 def summarise_online(rows: list[dict[str, Any]]) -> pa.Table:
-    """Mean and 95 % bootstrap CI over seeds, per policy (the rows of one cohort: runs that differ in seed only),
+    """Mean and 95 % t interval over seeds (:func:`~sparq_replay.stats.intervals.summary_interval`), per policy
+    (the rows of one cohort: runs that differ in seed only),
     and rliable's interquartile mean of final success and probability of beating random (:mod:`aggregate`)."""
     out = []
     groups = grouped([{k: v for k, v in r.items() if k != "config_json"} for r in rows], ("policy",))
@@ -49,7 +51,8 @@ def summarise_online(rows: list[dict[str, Any]]) -> pa.Table:
     for (policy,), runs in groups:
         s: dict[str, Any] = {"policy": policy, "seeds": len(runs), "steps": runs[0]["steps"]}
         for m in (*COLUMNS, "final_dist_mad", "budget_pct_steps"):
-            s[m], s[f"{m}_ci_low"], s[f"{m}_ci_high"] = mean_ci([r[m] for r in runs])
+            s[m], s[f"{m}_ci_low"], s[f"{m}_ci_high"] = summary_interval(m, [r[m] for r in runs])
+        s["ci_method"] = WILSON  # of success (the other columns: t)
         s.update(rliable_columns(finals[policy], finals.get(BASELINE) if policy != BASELINE else None))
         out.append(s)
     return pa.Table.from_pylist(out)
@@ -72,7 +75,7 @@ def frontier_for_table(folder: Path) -> pa.Table:
     the label names the budget as the replay means it (a share of the log's steps)."""
     path = Path(folder) / "summary.parquet"
     if not path.exists():
-        raise ValueError(f"{folder} holds no summary.parquet (run sparq-replay frontier first)")
+        raise InputError(f"{folder} holds no summary.parquet (run sparq-replay frontier first)")
     rows = []
     for r in pq.read_table(path).to_pylist():
         label = r["policy"] if r["budget_pct"] == 0 else f"{r['policy']} @ {r['budget_pct']:g} % of steps"

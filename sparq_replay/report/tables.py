@@ -15,9 +15,18 @@ import pyarrow as pa
 from rich.console import Group
 from rich.table import Table
 
+from sparq_replay.errors import InputError
+from sparq_replay.stats.designs import Design
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, format_interval, format_number
+from sparq_replay.stats.outcomes import Outcome
 
 FORMATS = ("table", "markdown", "csv", "json")
+
+#: How a summary's success interval is made and how far it is measured to hold (``stats.proportion_interval``).
+SUCCESS_INTERVAL_NOTE = ("Success intervals: a Wilson score interval over seeds (quasi-binomial), measured to cover at "
+                         "0.945 or more for mean success in [0.1, 0.9], 0.92-0.94 at 0.95; the other columns' "
+                         "intervals are Student's t.")
+OURS_NOTE = f"Ours: mean [95 % interval] over seeds ({SUCCESS_INTERVAL_NOTE[:1].lower()}{SUCCESS_INTERVAL_NOTE[1:-1]})"
 
 
 def _ci(row: dict[str, Any], metric: str, digits: int) -> str:
@@ -70,7 +79,7 @@ class Tables:
             writer.writeheader()
             writer.writerows(records)
             return buf.getvalue()
-        raise ValueError(f"unknown format {fmt!r} (known: {', '.join(FORMATS)})")
+        raise InputError(f"unknown format {fmt!r} (known: {', '.join(FORMATS)})")
 
 
 def _json_number(v: Any) -> Any:
@@ -127,10 +136,11 @@ def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
     if source == "online-fixed":
         most = max((r["seeds"] for r in rows), default=0)
         spread = f"{seeds} seeds per cell" if seeds == most else f"{seeds} to {most} seeds per cell (at planned looks)"
-        return Tables(blocks, f"Online runs, {spread}; each cell's 95 % bootstrap interval describes the cell, the "
+        return Tables(blocks, f"Online runs, {spread}; each cell's 95 % interval describes the cell, the "
                               "verdicts above are judged on paired differences with the design's intervals.")
-    note = (f"{seeds} seeds per cell: bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough."
+    note = (f"{seeds} seeds per cell: intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are wide."
             if seeds < MIN_SEEDS_FOR_CI else f"{seeds} seeds per cell.")
+    note += f" {SUCCESS_INTERVAL_NOTE}"
     note += (" Action gap: the mean distance between each cell's own proposals and the logged actions it trains "
              "on (0: its data is what it would have done; large: another policy's data). Compare it between the "
              "cells of one frontier only: in the error map (docs/fidelity.md) it ranked the replay's errors within "
@@ -184,8 +194,8 @@ def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str =
         records.append(clean_record({"label": label, **r, **{f"paper_{c}": (pub[i] if pub else None)
                                                        for i, c in enumerate(COLUMNS)}}))
     seeds = min((r["seeds"] for r in summary.to_pylist()), default=0)
-    note = ("Ours: mean [95 % bootstrap CI] over seeds; Budget % = queries per episode / 5; Cost-Adj. Return per "
-            "100 training episodes (scale differs from the paper's).")
+    note = (f"{OURS_NOTE}; Budget % = queries per episode / 5; Cost-Adj. Return per 100 training episodes (scale "
+            "differs from the paper's).")
     if paper:
         note = "Paper: 50,000 steps, one seed, mean ± std. " + note
     if source == "replay":
@@ -214,7 +224,7 @@ def online_table(runs_root: Any, campaign: str | None = None, paper: bool = True
     cohort = choose(runs_root, campaign)
     rows = online_runs(connect(runs_root), cohort.run_ids)
     if not rows:
-        raise ValueError(f"the runs of {cohort.label} in {runs_root} have no evaluations")
+        raise InputError(f"the runs of {cohort.label} in {runs_root} have no evaluations")
     return paper_table(summarise_online(rows), f"Table 1 from online runs in {runs_root}: {cohort.label}", paper)
 
 
@@ -227,9 +237,9 @@ def frontier_table(folder: Any, paper: bool = True) -> Tables:
     if "source" in summary.column_names and set(summary.column("source").to_pylist()) == {"online"}:
         tables = paper_table(summary, f"Table 1 from an online frontier's runs: {folder}", paper, source="online")
         designs = summary.column("design").to_pylist() if "design" in summary.column_names else ["anytime"]
-        if "anytime" in designs or "sequential" in designs:
+        if any(Design.read(d).seeds_added_while_looking for d in designs):
             tables = Tables(tables.blocks, tables.note.replace(
-                "Ours: mean [95 % bootstrap CI] over seeds", "Ours: mean [95 % CI] over seeds, anytime-valid for success "
+                OURS_NOTE, "Ours: mean [95 % CI] over seeds, anytime-valid for success "
                 "(the seeds were added while looking)"))
         return tables
     return paper_table(summary, f"Table 1 from replay cells: {folder}", paper, source="replay")
@@ -276,9 +286,6 @@ def ceiling_tables(results: list[Any]) -> Tables:
     return Tables([Block("searched placement ceiling (non-causal), in the replay", columns, cells, records)], note)
 
 
-DESIGN_WORDS = {"group": "group-sequential repeated", "fixed": "fixed-n t", "anytime": "anytime-valid"}
-
-
 def online_frontier_tables(result: Any, plan: Any) -> Tables:
     """The online frontier's verdicts: per budget and policy, the paired difference with random over the seeds it
     took, the design's interval, the verdict, and what the frontier cost against a fixed-seed design; with a
@@ -286,9 +293,9 @@ def online_frontier_tables(result: Any, plan: Any) -> Tables:
     (:func:`frontier_tables` of the online cells)."""
     screened = any("screened" in v for v in result.verdicts)
     exploratory = any(v.get("exploratory_verdict") for v in result.verdicts)
-    design = result.design
-    outcome = plan.outcome if plan.outcome == "final" else f"mean of the last {plan.outcome[4:]} evaluations"
-    columns = ("budget %", "policy", f"minus random [{DESIGN_WORDS[design]} 95% CI]", "verdict", "seeds", "runs",
+    design = Design.read(result.design)
+    outcome = Outcome(plan.outcome).words
+    columns = ("budget %", "policy", f"minus random [{design.interval_words} 95% CI]", "verdict", "seeds", "runs",
                *(("replay: minus random", "screened") if screened else ()),
                *((f"exploratory: fixed-n t of the same {plan.max_seeds} seeds",) if exploratory else ()))
     cells = []
@@ -308,13 +315,13 @@ def online_frontier_tables(result: Any, plan: Any) -> Tables:
     held = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if v.get("screened")]
     collapsed = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if v.get("collapses")]
     note = f"Online runs, not replay estimates; outcome: {outcome}. "
-    if design == "group":
+    if design is Design.GROUP:
         note += (f"A group-sequential design: looks at {', '.join(map(str, plan.planned_looks()))} seeds, "
                  f"{'O' + chr(39) + 'Brien-Fleming' if plan.spending == 'obf' else 'Pocock'}-type alpha spending; "
                  f"{result.runs_spent} runs in {result.rounds} look(s), against {result.fixed_cost(plan)} for a "
                  f"fixed design of {plan.max_seeds} seeds a cell. Each pair's repeated 95 % intervals hold at all "
                  "its looks at once, so a verdict read at any look keeps its 95 %. ")
-    elif design == "anytime":
+    elif design is Design.ANYTIME:
         note += (f"{result.runs_spent} runs in {result.rounds} round(s), against {result.fixed_cost(plan)} for a "
                  f"fixed design of {plan.max_seeds} seeds a cell. Intervals are anytime-valid (valid although seeds "
                  "were added while looking), each at 95 % on its own. "
@@ -331,7 +338,7 @@ def online_frontier_tables(result: Any, plan: Any) -> Tables:
              "calibration may not cover such tails; --design anytime holds there." if collapsed else "")
     verdicts = Block(f"online frontier of {plan.log_run_id} ({plan.cubes} cubes)", columns, cells,
                      [clean_record(v) for v in result.verdicts])
-    table1 = frontier_tables(result.summary, source="online" if design == "anytime" else "online-fixed")
+    table1 = frontier_tables(result.summary, source="online" if design.seeds_added_while_looking else "online-fixed")
     return Tables([verdicts, *table1.blocks], note + "\n" + table1.note)
 
 

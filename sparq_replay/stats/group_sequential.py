@@ -37,6 +37,9 @@ from scipy import optimize
 from scipy.stats import norm
 from scipy.stats import t as student_t
 
+from sparq_replay.errors import SparqError
+from sparq_replay.stats.intervals import Interval
+
 SPENDINGS = ("obf", "pocock")
 #: Points of the integration grid on each look's continuation region (odd, for Simpson's rule).
 GRID = 1201
@@ -45,7 +48,7 @@ GRID = 1201
 CALIBRATION_STUDIES = 200_000
 
 
-class DesignError(ValueError):
+class DesignError(SparqError):
     """A design that cannot be built (looks not increasing, too few seeds at the first look, a bad spending)."""
 
 
@@ -189,7 +192,7 @@ class GroupDesign:
         if self.looks[0] < 3:
             raise DesignError(f"the first look needs at least 3 seeds (a spread to scale by), got {self.looks[0]}")
         if self.spending not in SPENDINGS:
-            raise DesignError(f"--spending must be one of {', '.join(SPENDINGS)}, got {self.spending!r}")
+            raise DesignError(f"`spending` must be one of {', '.join(SPENDINGS)}, got {self.spending!r}")
         if not 0 < self.alpha < 0.5:
             raise DesignError(f"alpha must be in (0, 0.5), got {self.alpha}")
 
@@ -214,13 +217,13 @@ class GroupDesign:
             raise DesignError(f"{n} seeds is not a planned look ({list(self.looks)})")
         return self.looks.index(n)
 
-    def interval(self, diffs: Sequence[float]) -> tuple[float, float, float]:
-        """The repeated confidence interval at the look of ``len(diffs)`` seeds: (mean, low, high)."""
+    def interval(self, diffs: Sequence[float]) -> Interval:
+        """The repeated confidence interval at the look of ``len(diffs)`` seeds."""
         x = np.asarray(diffs, dtype=float)
         crit = self.critical[self.look_index(len(x))]
         mean = float(x.mean())
         half = crit * float(x.std(ddof=1)) / math.sqrt(len(x))
-        return mean, mean - half, mean + half
+        return Interval(mean, mean - half, mean + half, len(x), "group-sequential repeated")
 
 
 def decided(low: np.ndarray, high: np.ndarray, margin: float) -> np.ndarray:

@@ -21,18 +21,59 @@ MIN_SEEDS_FOR_CI = 5
 MARGIN = 0.1
 #: The policy every other is judged against (the verdicts, rliable's probability of improvement).
 BASELINE = "random"
+#: The method names an :class:`Interval` carries.
+BOOTSTRAP = "percentile bootstrap"
+
+
+class Interval(tuple):
+    """A mean and its 95 % interval over ``n`` values, with the ``method`` that made it: ``Interval(mean, low, high,
+    n, method)``. It unpacks, indexes and compares as the ``(mean, low, high)`` the library returned before it had
+    a type (so ``judge(*interval)`` and a JSON list keep working); ``n`` and ``method`` ride along. Frozen."""
+
+    _fields = ("mean", "low", "high")  # dataclasses.asdict rebuilds it as a namedtuple: Interval(mean, low, high)
+    n: int
+    """How many values (seeds) it rests on."""
+    method: str
+    """'t' (Student's t, fixed n), 'percentile bootstrap', 'anytime-valid' or 'group-sequential repeated'."""
+
+    def __new__(cls, mean: float, low: float, high: float, n: int = 0, method: str = "") -> Interval:
+        self = super().__new__(cls, (mean, low, high))
+        object.__setattr__(self, "n", int(n))
+        object.__setattr__(self, "method", method)
+        return self
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError("an Interval is frozen")
+
+    def __reduce__(self) -> tuple:
+        return Interval, (*self, self.n, self.method)
+
+    @property
+    def mean(self) -> float:
+        return self[0]
+
+    @property
+    def low(self) -> float:
+        return self[1]
+
+    @property
+    def high(self) -> float:
+        return self[2]
+
+    def __repr__(self) -> str:
+        return f"Interval(mean={self[0]!r}, low={self[1]!r}, high={self[2]!r}, n={self.n}, method={self.method!r})"
 
 
 def _finite(values: Sequence[float]) -> np.ndarray:
     return np.asarray([v for v in values if not math.isnan(v)], dtype=np.float64)
 
 
-def _too_few(x: np.ndarray) -> tuple[float, float, float]:
+def _too_few(x: np.ndarray, method: str) -> Interval:
     """No interval: (NaN, NaN, NaN) for no value, (v, NaN, NaN) for one."""
-    return (float(x.mean()) if len(x) else math.nan, math.nan, math.nan)
+    return Interval(float(x.mean()) if len(x) else math.nan, math.nan, math.nan, len(x), method)
 
 
-def t_interval(values: Sequence[float], confidence: float = 0.95) -> tuple[float, float, float]:
+def t_interval(values: Sequence[float], confidence: float = 0.95) -> Interval:
     """Mean and Student's t interval over the values (fixed n: the seeds were chosen before looking).
 
     Its coverage is measured in ``tests/test_group_sequential.py`` at n = 3..20 on normal and skewed-Beta paired
@@ -42,15 +83,15 @@ def t_interval(values: Sequence[float], confidence: float = 0.95) -> tuple[float
     """
     x = _finite(values)
     if len(x) < 2:
-        return _too_few(x)
+        return _too_few(x, "t")
     mean = float(x.mean())
     from scipy.stats import t as student_t
 
     half = float(student_t.isf((1 - confidence) / 2, len(x) - 1)) * float(x.std(ddof=1)) / math.sqrt(len(x))
-    return (mean, mean - half, mean + half)
+    return Interval(mean, mean - half, mean + half, len(x), "t")
 
 
-def mean_ci(values: Sequence[float], confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+def mean_ci(values: Sequence[float], confidence: float = 0.95, seed: int = 0) -> Interval:
     """Mean and a percentile-bootstrap CI (scipy.stats.bootstrap, 10,000 resamples) over the values.
 
     One value gives (v, NaN, NaN); identical values give a zero-width interval; NaN values are left out.
@@ -59,15 +100,57 @@ def mean_ci(values: Sequence[float], confidence: float = 0.95, seed: int = 0) ->
     """
     x = _finite(values)
     if len(x) < 2:
-        return _too_few(x)
+        return _too_few(x, BOOTSTRAP)
     mean = float(x.mean())
     if np.ptp(x) == 0:
-        return (mean, mean, mean)
+        return Interval(mean, mean, mean, len(x), BOOTSTRAP)
     from scipy.stats import bootstrap  # here: scipy.stats takes 2 s to import, and most commands never need it
 
     res = bootstrap((x,), np.mean, confidence_level=confidence, n_resamples=10_000, method="percentile",
                     rng=np.random.default_rng(seed))
-    return (mean, float(res.confidence_interval.low), float(res.confidence_interval.high))
+    return Interval(mean, float(res.confidence_interval.low), float(res.confidence_interval.high), len(x), BOOTSTRAP)
+
+
+#: The method of a summary's success interval: a Wilson score interval of the mean success over seeds, its
+#: effective number of trials read from the seeds' spread (a quasi-binomial model: each seed's success rate is a
+#: proportion whose mean is the cell's, its variance what the seeds show) and its z from Student's t at n - 1.
+WILSON = "wilson over seeds"
+#: The summary columns that are proportions in [0, 1] (the others get the t interval).
+PROPORTIONS = ("success_rate", "first_attempt_success")
+
+
+def proportion_interval(values: Sequence[float], confidence: float = 0.95) -> Interval:
+    """Mean of proportions (held-out success rates over seeds) and its Wilson-score interval (:data:`WILSON`).
+
+    Where the t interval is symmetric and runs past 1 near the ceiling, this one is pulled inward by the bound, as
+    the data are. Its coverage is measured in ``tests/test_replay.py`` (simulated success rates over 50 cubes, seeds
+    drawn around the cell's mean with the spread the quick log's cells show and wider, n = 3, 5, 10, 20): at least
+    0.945 for mean success in [0.1, 0.9]; at 0.95 it covers 0.94 (0.92 with twice the spread), where the t interval
+    covers 0.88 and the percentile bootstrap it replaces 0.71-0.74 at 3 seeds (docs/statistics.md). Identical values
+    give a zero-width interval, one value (v, NaN, NaN); NaN values are left out."""
+    x = _finite(values)
+    if len(x) < 2:
+        return _too_few(x, WILSON)
+    if np.any((x < 0) | (x > 1)):
+        raise ValueError("proportion_interval takes proportions in [0, 1]")
+    n, mean = len(x), float(x.mean())
+    var = float(x.var(ddof=1)) / n
+    if var == 0:
+        return Interval(mean, mean, mean, n, WILSON)
+    from scipy.stats import t as student_t
+
+    z = float(student_t.isf((1 - confidence) / 2, n - 1))
+    trials = mean * (1 - mean) / var  # the effective number of trials (values differ, so 0 < mean < 1)
+    denom = 1 + z * z / trials
+    centre = (mean + z * z / (2 * trials)) / denom
+    half = z * math.sqrt(mean * (1 - mean) / trials + z * z / (4 * trials * trials)) / denom
+    return Interval(mean, max(0.0, centre - half), min(1.0, centre + half), n, WILSON)
+
+
+def summary_interval(column: str, values: Sequence[float]) -> Interval:
+    """The interval of a summary over seeds (a frontier's ``summary``, its chart, Table 1): a proportion's
+    (:func:`proportion_interval`) for the columns of :data:`PROPORTIONS`, Student's t for the others."""
+    return proportion_interval(values) if column in PROPORTIONS else t_interval(values)
 
 
 def by_seed(rows: Iterable[Mapping[str, Any]], value: str, **where: Any) -> dict[int, float]:

@@ -26,6 +26,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sparq_replay.stats.intervals import Interval
+
 #: Candidate means on [0, 1]: the interval's ends are exact to one step of this grid (then widened by it).
 GRID = 1001
 #: Truncation of the bets, c in (0, 1): Waudby-Smith & Ramdas name 1/2 and 3/4 as defaults. 3/4 because the outcomes
@@ -88,11 +90,10 @@ def confidence_sequence(values: Sequence[float], alpha: float = 0.05, lo: float 
 
 
 def anytime_interval(values: Sequence[float], alpha: float = 0.05, lo: float = 0.0,
-                     hi: float = 1.0) -> tuple[float, float, float]:
-    """Mean and the confidence sequence's interval after the last outcome: (mean, low, high), the shape of
-    :func:`sparq_replay.stats.intervals.mean_ci`, valid under optional stopping."""
+                     hi: float = 1.0) -> Interval:
+    """Mean and the confidence sequence's interval after the last outcome, valid under optional stopping."""
     low, high = confidence_sequence(values, alpha, lo, hi)[-1]
-    return (float(np.mean(values)), low, high)
+    return Interval(float(np.mean(values)), low, high, len(values), "anytime-valid")
 
 
 def batch_bounds(x: np.ndarray, alpha: float = 0.05, lo: float = 0.0, hi: float = 1.0,

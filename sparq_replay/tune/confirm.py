@@ -32,6 +32,7 @@ from sparq_replay.online.runs import OnlineRun, online_config
 from sparq_replay.querying.tuning import query_digest
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.stats.intervals import BASELINE
+from sparq_replay.stats.outcomes import Outcome
 from sparq_replay.tune.plan import TunePlan
 
 
@@ -77,13 +78,10 @@ def rung_steps(plan: TunePlan, steps: int) -> list[int | None]:
     return [*sorted({max(1, round(steps * r)) for r in plan.rungs}), None]
 
 
-def outcome_of(evals: Sequence[dict[str, Any]], outcome: str) -> float:
+def outcome_of(evals: Sequence[dict[str, Any]], outcome: Outcome) -> float:
     """The outcome of a run's evaluations so far: the last held-out success, or the mean of the last k."""
     ordered = sorted(evals, key=lambda e: e["step"])
-    if not ordered:
-        return math.nan
-    k = 1 if outcome == "final" else int(outcome[4:])
-    return float(np.mean([e["success_rate"] for e in ordered[-k:]]))
+    return Outcome(outcome).of([e["success_rate"] for e in ordered])
 
 
 def run_state(run: OnlineRun) -> dict[str, Any]:

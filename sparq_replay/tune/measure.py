@@ -75,7 +75,7 @@ def arm_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, An
     per_seed = {n: arm_value(runs_of(plan, log, folder, a), plan.outcome)[1] for n, a in arms.items()}
     random, paper = per_seed[-1], per_seed[-2]
     rows = []
-    screened = plan.screen == "replay"
+    screened = plan.screen.by_replay
     entries = [(c.number, c.params, c.replay) for c in candidates]
     entries += [(a.candidate, {}, replay_score(cache, cells_of(plan, a.policy, ()), plan) if screened else {})
                 for a in references(plan)]
@@ -121,7 +121,7 @@ def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[
     out: dict[str, Any] = {"plan": plan.settings(), "candidates": len(cands), "confirmed": len(reached["arms"]),
                            "rho": corr.rho, "rho_low": corr.low, "rho_high": corr.high, "rho_points": corr.points,
                            "screen_ranks": screen_ranks(corr.low, corr.high)}
-    if plan.screen == "replay" and scored and best:
+    if plan.screen.by_replay and scored and best:
         by_replay = sorted(cands, key=lambda r: (-r["replay"], r["candidate"]))
         top1 = by_replay[0]
         k = min(REGRET_K, len(reached["arms"]))
@@ -160,7 +160,7 @@ def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[
         pick, spent = simulate_halving(curves, plan.reduction, stops, plan.online_seeds)
         out["online_only_halving"] = {"pick": pick, "steps": spent, "pick_online": curves[pick][-1],
                                       "steps_all_to_the_end": len(cands) * plan.online_seeds * log.steps}
-        if plan.screen == "replay":
+        if plan.screen.by_replay:
             out["screened_halving"] = screened_halving(cands, curves, plan, stops, out)
     return out
 

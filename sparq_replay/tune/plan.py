@@ -5,21 +5,22 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from sparq_replay.config import CampaignConfig
+from sparq_replay.config import DEFAULT_EVAL_EPISODES, CampaignConfig
+from sparq_replay.errors import SparqError
 from sparq_replay.querying.registry import require_online, resolve
 from sparq_replay.querying.tuning import SPARQ_TUNINGS
 from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, validate_budgets
 from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.stats.intervals import BASELINE
+from sparq_replay.stats.outcomes import Outcome
 from sparq_replay.tune.space import Param, parse_space
 
 SAMPLERS = ("qmc", "tpe", "random")
-SCREENS = ("replay", "none")
 PRUNERS = ("halving", "none")
-OUTCOMES = ("final", "last2", "last3", "last4")
 #: A study folder's record of what it asked (``TunePlan.settings``).
 RECORD = "tune.json"
 #: What a resumed study must share with the one in its folder (the rest may change: more candidates, another k).
@@ -27,8 +28,24 @@ COMPARED = ("log_run_id", "policy", "budget_pct", "space", "sampler", "seed", "r
             "sparq_tuning", "online_seeds", "outcome", "rungs", "pruner", "reduction", "screen")
 
 
-class TuneError(ValueError):
+class TuneError(SparqError):
     """A tuning study that cannot be run as asked."""
+
+
+class Screen(StrEnum):
+    """What scores the candidates before online runs confirm them: ``replay`` cells, or nothing (``none``: the
+    first candidates asked go online unscreened)."""
+
+    REPLAY = "replay"
+    NONE = "none"
+
+    @property
+    def by_replay(self) -> bool:
+        return self is Screen.REPLAY
+
+
+SCREENS = tuple(Screen)
+OUTCOMES = tuple(Outcome)
 
 
 @dataclass(frozen=True)
@@ -48,13 +65,13 @@ class TunePlan:
     online_seeds: int = 6
     sampler: str = "qmc"
     seed: int = 0
-    screen: str = "none"
+    screen: Screen = Screen.NONE
     """'replay': every candidate scored by replay cells, the best go online; 'none' (the default since the second
     log's study, docs/tuning.md: there the replay's ranking of 16 SPARQ candidates held 0 in its interval): the first
     ``online_top`` candidates asked go online unscreened."""
-    eval_episodes: int = 50
+    eval_episodes: int = DEFAULT_EVAL_EPISODES
     sparq_tuning: str = "rate"
-    outcome: str = "last4"
+    outcome: Outcome = Outcome.LAST4
     """What an online candidate is scored on: its last held-out evaluation, or the mean of its last k (the
     default, as the online frontier's: the steadier outcome, chosen there by measurement)."""
     rungs: tuple[float, ...] = (1 / 3, 2 / 3)
@@ -70,27 +87,33 @@ class TunePlan:
     """The log's own seed: replay cells take seeds from it on (as the replay frontier's), online runs from the
     next one on (as the online frontier's), so that both reuse those frontiers' cells and runs."""
 
+    def __post_init__(self) -> None:  # a caller's or a record's strings, as the types (check() refuses others)
+        if self.screen in set(Screen):
+            object.__setattr__(self, "screen", Screen(self.screen))
+        if self.outcome in set(Outcome):
+            object.__setattr__(self, "outcome", Outcome(self.outcome))
+
     def check(self, base: CampaignConfig) -> tuple[Param, ...]:
         """The plan checked (one-line :class:`TuneError`), and its parsed space."""
         require_online(self.policy)
         resolve(self.policy)
         if self.policy in BUDGET_FREE or self.policy == BASELINE:
-            raise TuneError(f"--policy {self.policy}: tune a policy that decides when to ask ({BASELINE} is the "
+            raise TuneError(f"`policy` {self.policy}: tune a policy that decides when to ask ({BASELINE} is the "
                             "baseline every candidate is judged against)")
         validate_budgets((self.budget_pct,))
-        for name, value, low in (("--candidates", self.candidates, 1), ("--replay-seeds", self.replay_seeds, 2),
-                                 ("--online-top", self.online_top, 0), ("--online-seeds", self.online_seeds, 2),
-                                 ("--eval-episodes", self.eval_episodes, 1), ("--reduction", self.reduction, 2),
-                                 ("--check-pruned", self.check_pruned, 0)):
+        for name, value, low in (("candidates", self.candidates, 1), ("replay_seeds", self.replay_seeds, 2),
+                                 ("online_top", self.online_top, 0), ("online_seeds", self.online_seeds, 2),
+                                 ("eval_episodes", self.eval_episodes, 1), ("reduction", self.reduction, 2),
+                                 ("check_pruned", self.check_pruned, 0)):
             if value < low:
-                raise TuneError(f"{name} must be >= {low}, got {value}")
-        for name, value, allowed in (("--sampler", self.sampler, SAMPLERS), ("--screen", self.screen, SCREENS),
-                                     ("--pruner", self.pruner, PRUNERS), ("--outcome", self.outcome, OUTCOMES),
-                                     ("--sparq-tuning", self.sparq_tuning, SPARQ_TUNINGS)):
+                raise TuneError(f"`{name}` must be >= {low}, got {value}")
+        for name, value, allowed in (("sampler", self.sampler, SAMPLERS), ("screen", self.screen, SCREENS),
+                                     ("pruner", self.pruner, PRUNERS), ("outcome", self.outcome, OUTCOMES),
+                                     ("sparq_tuning", self.sparq_tuning, SPARQ_TUNINGS)):
             if value not in allowed:
-                raise TuneError(f"{name} must be one of {', '.join(allowed)}, got {value!r}")
+                raise TuneError(f"`{name}` must be one of {', '.join(allowed)}, got {value!r}")
         if any(not 0 < r < 1 for r in self.rungs) or list(self.rungs) != sorted(set(self.rungs)):
-            raise TuneError(f"--rungs must be increasing fractions of the run in (0, 1), got {self.rungs}")
+            raise TuneError(f"`rungs` must be increasing fractions of the run in (0, 1), got {self.rungs}")
         return parse_space(self.space, base)
 
     @property
@@ -108,14 +131,14 @@ class TunePlan:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
 
-def plan_tune(log: Path | None, runs_root: Path, policy: str, budget: float, space: str,
+def plan_tune(log: Path | None, runs_root: Path, policy: str, budget_pct: float, space: str,
               **settings: Any) -> tuple[TunePlan, ReplayLog, tuple[Param, ...]]:
     """What ``sparq-replay tune`` asks, checked before anything runs: the plan, its log and its space."""
     log_dir, replay_log = resolve_log(log, runs_root)
     m = replay_log.run.manifest
-    plan = TunePlan(str(Path(log_dir).resolve()), m.run_id, policy, budget, space, log_seed=m.seed, **settings)
+    plan = TunePlan(str(Path(log_dir).resolve()), m.run_id, policy, budget_pct, space, log_seed=m.seed, **settings)
     return plan, replay_log, plan.check(replay_log.config)
 
 
-def default_folder(run_id: str, policy: str, budget: float, root: Path = RESULTS_ROOT) -> Path:
-    return Path(root) / f"tune-{run_id}-{policy}-b{budget:g}"
+def default_folder(run_id: str, policy: str, budget_pct: float, root: Path = RESULTS_ROOT) -> Path:
+    return Path(root) / f"tune-{run_id}-{policy}-b{budget_pct:g}"

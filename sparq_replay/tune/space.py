@@ -18,19 +18,32 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any
 
-import optuna
-
 from sparq_replay.config import CampaignConfig, ConfigError, QueryConfig
+from sparq_replay.errors import SparqError
 from sparq_replay.querying.tuning import with_settings
 
 #: Fields of QueryConfig a space may not name: the budget is the study's, one for every candidate.
 NOT_TUNABLE = ("budget_pct",)
 
 
-class SpaceError(ValueError):
+class SpaceError(SparqError):
     """A search space that cannot be read or names a setting no candidate may take."""
+
+
+class ParamKind(StrEnum):
+    """How a searched setting varies: over an integer or a real range, among choices, or not at all (fixed)."""
+
+    INT = "int"
+    FLOAT = "float"
+    CHOICE = "choice"
+    FIXED = "fixed"
+
+    @property
+    def ranged(self) -> bool:
+        return self in (ParamKind.INT, ParamKind.FLOAT)
 
 
 @dataclass(frozen=True)
@@ -38,23 +51,14 @@ class Param:
     """One searched (or fixed) query setting."""
 
     name: str
-    kind: str
-    """'int', 'float', 'choice' or 'fixed'."""
+    kind: ParamKind
     low: float = 0.0
     high: float = 0.0
     log: bool = False
     choices: tuple[Any, ...] = ()
 
-    def distribution(self) -> optuna.distributions.BaseDistribution:
-        """Optuna's distribution of the setting (a fixed one is a single-choice categorical)."""
-        if self.kind == "int":
-            return optuna.distributions.IntDistribution(int(self.low), int(self.high), log=self.log)
-        if self.kind == "float":
-            return optuna.distributions.FloatDistribution(self.low, self.high, log=self.log)
-        return optuna.distributions.CategoricalDistribution(self.choices)
-
     def describe(self) -> str:
-        if self.kind in ("int", "float"):
+        if self.kind.ranged:
             return f"{self.name}={self.low:g}:{self.high:g}{':log' if self.log else ''}"
         return f"{self.name}={'|'.join(str(c) for c in self.choices)}"
 
@@ -69,33 +73,33 @@ def _value(name: str, typ: type, text: str) -> Any:
     try:
         return typ(text) if typ is not int else int(text, 10)
     except ValueError:
-        raise SpaceError(f"--space {name}: {text!r} is not {'an integer' if typ is int else 'a number'}") from None
+        raise SpaceError(f"`space` {name}: {text!r} is not {'an integer' if typ is int else 'a number'}") from None
 
 
 def _param(item: str, fields: dict[str, type]) -> Param:
     name, eq, spec = (part.strip() for part in item.partition("="))
     if not eq or not name or not spec:
-        raise SpaceError(f"--space: {item.strip()!r} is not name=low:high, name=a|b or name=value")
+        raise SpaceError(f"`space`: {item.strip()!r} is not name=low:high, name=a|b or name=value")
     if name not in fields:
-        raise SpaceError(f"--space: {name!r} is not a tunable query setting (known: {', '.join(fields)})")
+        raise SpaceError(f"`space`: {name!r} is not a tunable query setting (known: {', '.join(fields)})")
     typ = fields[name]
     if ":" in spec:
         if typ is str:
-            raise SpaceError(f"--space {name}: a text setting takes choices (a|b), not a range")
+            raise SpaceError(f"`space` {name}: a text setting takes choices (a|b), not a range")
         parts = spec.split(":")
         log = len(parts) == 3 and parts[2].strip() == "log"
         if len(parts) not in (2, 3) or (len(parts) == 3 and not log):
-            raise SpaceError(f"--space {name}: a range is low:high or low:high:log, got {spec!r}")
+            raise SpaceError(f"`space` {name}: a range is low:high or low:high:log, got {spec!r}")
         low, high = (_value(name, typ, p.strip()) for p in parts[:2])
         if not low < high:
-            raise SpaceError(f"--space {name}: low must be below high, got {spec!r}")
+            raise SpaceError(f"`space` {name}: low must be below high, got {spec!r}")
         if log and low <= 0:
-            raise SpaceError(f"--space {name}: a log range needs low > 0, got {spec!r}")
-        return Param(name, "int" if typ is int else "float", float(low), float(high), log)
+            raise SpaceError(f"`space` {name}: a log range needs low > 0, got {spec!r}")
+        return Param(name, ParamKind.INT if typ is int else ParamKind.FLOAT, float(low), float(high), log)
     values = tuple(_value(name, typ, v.strip()) for v in spec.split("|"))
     if len(set(values)) != len(values):
-        raise SpaceError(f"--space {name}: a choice is listed twice in {spec!r}")
-    return Param(name, "fixed" if len(values) == 1 else "choice", choices=values)
+        raise SpaceError(f"`space` {name}: a choice is listed twice in {spec!r}")
+    return Param(name, ParamKind.FIXED if len(values) == 1 else ParamKind.CHOICE, choices=values)
 
 
 def parse_space(text: str, base: CampaignConfig) -> tuple[Param, ...]:
@@ -103,27 +107,23 @@ def parse_space(text: str, base: CampaignConfig) -> tuple[Param, ...]:
     :class:`SpaceError` in one line otherwise."""
     items = [i for i in text.split(",") if i.strip()]
     if not items:
-        raise SpaceError("--space is empty: name at least one setting, e.g. 'patience=2:30'")
+        raise SpaceError("`space` is empty: name at least one setting, e.g. 'patience=2:30'")
     fields = tunable_fields()
     params = [_param(i, fields) for i in items]
     names = [p.name for p in params]
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
-        raise SpaceError(f"--space names {', '.join(twice)} twice")
+        raise SpaceError(f"`space` names {', '.join(twice)} twice")
     for p in params:
-        for value in (p.low, p.high) if p.kind in ("int", "float") else p.choices:
-            value = int(value) if p.kind == "int" else value
+        for value in (p.low, p.high) if p.kind.ranged else p.choices:
+            value = int(value) if p.kind is ParamKind.INT else value
             try:
                 dataclasses.replace(base, query=with_settings(base.query, {p.name: value})).validate()
             except ConfigError as err:
-                raise SpaceError(f"--space {p.name}={value}: {err}") from None
-    if not any(p.kind != "fixed" for p in params):
-        raise SpaceError("--space fixes every setting it names: give at least one a range or choices to search")
+                raise SpaceError(f"`space` {p.name}={value}: {err}") from None
+    if all(p.kind is ParamKind.FIXED for p in params):
+        raise SpaceError("`space` fixes every setting it names: give at least one a range or choices to search")
     return tuple(params)
-
-
-def distributions(space: tuple[Param, ...]) -> dict[str, optuna.distributions.BaseDistribution]:
-    return {p.name: p.distribution() for p in space}
 
 
 def settings_of(params: dict[str, Any]) -> tuple[tuple[str, Any], ...]:

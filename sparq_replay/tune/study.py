@@ -21,14 +21,10 @@ Everything is written as it finishes; a killed study run again with the same com
 
 from __future__ import annotations
 
-import logging
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import optuna
 
 from sparq_replay import faults, numerics
 from sparq_replay.cluster.pool import TaskPool
@@ -39,35 +35,15 @@ from sparq_replay.numerics import numerics_label
 from sparq_replay.online.runs import link_finished_runs, run_online
 from sparq_replay.replay.runner import PoolRunner
 from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.tune import optuna_study
 from sparq_replay.tune.confirm import Arm, arm_value, halve, references, rung_steps, runs_of
+from sparq_replay.tune.optuna_study import JOURNAL, Study  # noqa: F401 (JOURNAL re-exported)
 from sparq_replay.tune.plan import COMPARED, RECORD, TunePlan
 from sparq_replay.tune.screen import CellCache, cells_of, link_finished_cells, reference_cells, replay_score, run_cells
-from sparq_replay.tune.space import Param, distributions, settings_of
+from sparq_replay.tune.space import Param, settings_of
 
-JOURNAL = "study.journal"
 Progress = Callable[[str, int, int], None]
-
-
-def _quiet_optuna() -> None:
-    optuna.logging.set_verbosity(logging.WARNING)
-    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    warnings.filterwarnings("ignore", message=".*QMCSampler.*")
-
-
-def sampler_of(plan: TunePlan) -> optuna.samplers.BaseSampler:
-    """The seeded sampler: scrambled Sobol points (quasi-random, the default: every candidate known before any
-    is scored, spread evenly), TPE (adaptive, asks in batches) or plain random."""
-    if plan.sampler == "qmc":
-        return optuna.samplers.QMCSampler(qmc_type="sobol", scramble=True, seed=plan.seed)
-    if plan.sampler == "tpe":
-        return optuna.samplers.TPESampler(seed=plan.seed, n_startup_trials=8)
-    return optuna.samplers.RandomSampler(seed=plan.seed)
-
-
-def storage_of(folder: Path) -> optuna.storages.BaseStorage:
-    from optuna.storages.journal import JournalFileBackend
-
-    return optuna.storages.JournalStorage(JournalFileBackend(str(Path(folder) / JOURNAL)))
+storage_of = optuna_study.storage
 
 
 @dataclass
@@ -87,32 +63,34 @@ def _batch(plan: TunePlan) -> int:
     return 8 if plan.sampler == "tpe" else plan.candidates
 
 
-def propose_and_screen(plan: TunePlan, study: optuna.Study, space: tuple[Param, ...], cache: CellCache,
+def propose_and_screen(plan: TunePlan, study: Study, space: tuple[Param, ...], cache: CellCache,
                        runner: PoolRunner | None, on_progress: Progress | None) -> list[Candidate]:
     """Ask Optuna for the candidates (a batch at a time), score each by replay cells (``runner``; None: no screen,
     the candidates are only asked) and tell the study; a trial left running by a killed study is scored again."""
-    dists = distributions(space)
+    dists = optuna_study.distributions(space)
     wanted = plan.candidates if runner else plan.confirmed  # without a screen only the confirmed are asked
     while True:
-        trials = study.get_trials(deepcopy=False)
-        running = [optuna.trial.Trial(study, t._trial_id) for t in trials if t.state.name == "RUNNING"]
-        left = wanted - len(trials)
+        running = study.running()
+        left = wanted - len(study.trials())
         if runner is None:
             for _ in range(max(0, left)):
-                study.ask(dists).set_user_attr("candidate", len(study.get_trials(deepcopy=False)) - 1)
+                number = study.ask(dists)
+                study.set_attr(number, "candidate", len(study.trials()) - 1)
             break
         if not running and left <= 0:
             break
         batch = running or [study.ask(dists) for _ in range(min(_batch(plan), left))]
-        specs = reference_cells(plan) + [c for t in batch for c in cells_of(plan, plan.policy, settings_of(t.params))]
+        params = {number: study.params(number) for number in batch}
+        specs = reference_cells(plan) + [c for n in batch for c in cells_of(plan, plan.policy, settings_of(params[n]))]
         run_cells(cache, runner, specs, (lambda d, n: on_progress("replay cells", d, n)) if on_progress else None)
-        for t in batch:
-            study.tell(t, replay_score(cache, cells_of(plan, plan.policy, settings_of(t.params)), plan)["replay"])
+        for number in batch:
+            study.tell(number, replay_score(cache, cells_of(plan, plan.policy, settings_of(params[number])),
+                                            plan)["replay"])
         if on_progress:
-            best = study.best_trial
+            best = study.best()
             on_progress(f"best so far, replay: c{best.number} {best.value:.3f}", 1, 1)
     out = []
-    for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)[:wanted]:
+    for t in sorted(study.trials(), key=lambda t: t.number)[:wanted]:
         score = replay_score(cache, cells_of(plan, plan.policy, settings_of(t.params)), plan) if runner else {}
         out.append(Candidate(t.number, dict(t.params), score))
     return out
@@ -121,32 +99,32 @@ def propose_and_screen(plan: TunePlan, study: optuna.Study, space: tuple[Param, 
 def choose(plan: TunePlan, candidates: list[Candidate]) -> list[Candidate]:
     """The candidates confirmed online: the best replay scores (ties: the earlier candidate), or without a screen
     the first ones asked."""
-    if plan.screen == "none":
+    if not plan.screen.by_replay:
         return candidates[: plan.confirmed]
     ranked = sorted(candidates, key=lambda c: (-c.replay["replay"], c.number))
     return ranked[: plan.confirmed]
 
 
-def _online_trials(study: optuna.Study, chosen: list[Candidate]) -> dict[int, optuna.trial.FrozenTrial]:
-    """The online study's trial of each chosen candidate (user attribute 'candidate'), created where missing."""
-    have = {t.user_attrs.get("candidate"): t for t in study.get_trials(deepcopy=False)}
+def _online_trials(study: Study, chosen: list[Candidate]) -> dict[int, Any]:
+    """The online study's trial (a frozen view) of each chosen candidate (user attribute 'candidate'), created
+    where missing."""
+    have = {t.user_attrs.get("candidate"): t for t in study.trials()}
     for c in chosen:
         if c.number not in have:
-            study.enqueue_trial(c.params, user_attrs={"candidate": c.number})
-            study.ask()
-    return {t.user_attrs["candidate"]: t for t in study.get_trials(deepcopy=False)
+            study.ask_for(c.params, {"candidate": c.number})
+    return {t.user_attrs["candidate"]: t for t in study.trials()
             if t.user_attrs.get("candidate") in {c.number for c in chosen}}
 
 
-def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: optuna.Study, chosen: list[Candidate],
+def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, chosen: list[Candidate],
                    pool: TaskPool, on_progress: Progress | None) -> dict[str, Any]:
     """Online runs of the chosen candidates and the references, rung by rung; at each rung but the last the
     synchronous halving (``confirm.halve``) prunes; returns what each arm reached."""
     trials = _online_trials(study, chosen)
     arms = {c.number: Arm(c.number, plan.policy, c.settings) for c in chosen}
-    alive = {n for n in arms if trials[n].state.name != "PRUNED"}
+    alive = {n for n in arms if not Study.is_pruned(trials[n])}
     pruned_at: dict[int, int] = {n: int(max(t.intermediate_values, default=0)) for n, t in trials.items()
-                                 if t.state.name == "PRUNED"}
+                                 if Study.is_pruned(t)}
     rungs = rung_steps(plan, log.steps)
     for j, stop in enumerate(rungs):
         going = [arms[n] for n in sorted(alive)] + references(plan)
@@ -159,26 +137,23 @@ def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: optuna.S
             lead = max(sorted(values), key=lambda n: values[n])
             on_progress(f"best so far, online rung {j + 1}: c{lead} {values[lead]:.3f}", 1, 1)
         for n, v in values.items():
-            t = optuna.trial.Trial(study, trials[n]._trial_id)
             if stop is not None and (j + 1) not in trials[n].intermediate_values:
-                t.report(v, j + 1)
+                study.report(trials[n].number, j + 1, v)
         faults.point("tune-rung")  # reported, not yet judged: the runs paused at the rung, the halving not done
         if stop is None:
             for n, v in values.items():
-                if trials[n].state.name == "RUNNING":
-                    study.tell(optuna.trial.Trial(study, trials[n]._trial_id), v)
+                if Study.is_running(trials[n]):
+                    study.tell(trials[n].number, v)
             break
         kept = halve(values, plan.reduction) if len(values) > 1 else set(values)
         for n in sorted(alive - kept):
-            t = optuna.trial.Trial(study, trials[n]._trial_id)
-            t.set_user_attr("steps_at_prune", sum(open_run(r.run_dir).manifest.steps_done
-                                                  for r in runs_of(plan, log, folder, arms[n])))
-            study.tell(t, state=optuna.trial.TrialState.PRUNED)
+            study.set_attr(trials[n].number, "steps_at_prune", sum(open_run(r.run_dir).manifest.steps_done
+                                                                   for r in runs_of(plan, log, folder, arms[n])))
+            study.prune(trials[n].number)
             pruned_at[n] = j + 1
         alive = kept
     checked = check_pruned(plan, log, folder, arms, pruned_at, pool, on_progress)
-    at_prune = {t.user_attrs["candidate"]: t.user_attrs.get("steps_at_prune", 0)
-                for t in study.get_trials(deepcopy=False) if t.state.name == "PRUNED"}
+    at_prune = {t.user_attrs["candidate"]: t.user_attrs.get("steps_at_prune", 0) for t in study.pruned()}
     return {"arms": arms, "pruned_at": pruned_at, "checked": checked, "rungs": rungs, "steps_at_prune": at_prune}
 
 
@@ -199,7 +174,7 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
              force: bool = False, reuse: tuple[Path, ...] = (), on_progress: Progress | None = None,
              learner: str = "batched") -> dict[str, Any]:
     """Run (or continue) the study in ``folder``; returns what ``tune.measure.write_tables`` reads."""
-    _quiet_optuna()
+    optuna_study.quiet()
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     lock.acquire(lock.folder_lock(folder), f"tuning study folder {folder}")
@@ -207,17 +182,15 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
     # journal, cells and runs would mix two).
     claim(folder, RECORD, {**plan.settings(), "numerics": numerics_label(numerics.here())}, (*COMPARED, "numerics"),
           force, "a tuning study")
-    screened = plan.screen == "replay"
+    screened = plan.screen.by_replay
     for source in reuse if screened else ():  # an unscreened study reads no cell
         link_finished_cells(Path(source), folder, plan)
-    storage = storage_of(folder)
+    storage = optuna_study.storage(folder)
     cache = CellCache(folder)
-    proposer = optuna.create_study(study_name="replay" if screened else "online", storage=storage,
-                                   sampler=sampler_of(plan), direction="maximize", load_if_exists=True)
+    proposer = Study(storage, "replay" if screened else "online", optuna_study.sampler(plan.sampler, plan.seed))
     runner = PoolRunner(pool, learner) if screened else None
     candidates = propose_and_screen(plan, proposer, space, cache, runner, on_progress)
-    online = proposer if not screened else optuna.create_study(study_name="online", storage=storage,
-                                                               direction="maximize", load_if_exists=True)
+    online = proposer if not screened else Study(storage, "online")
     chosen = choose(plan, candidates)
     if reuse:  # the chosen's and the references' runs that a --reuse folder holds with the same settings
         wanted = [Arm(c.number, plan.policy, c.settings) for c in chosen] + references(plan)

@@ -104,7 +104,7 @@ def ready_runs(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Pat
 
 def cost_note(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Path] = ()) -> str:
     """What the study will run, before it starts: cells, runs, and times measured here where there are any."""
-    cells = (plan.candidates + 2) * plan.replay_seeds if plan.screen == "replay" else 0
+    cells = (plan.candidates + 2) * plan.replay_seeds if plan.screen.by_replay else 0
     runs = (plan.confirmed + 2) * plan.online_seeds
     done = sorted(Path(folder, "replay").glob("*.parquet")) if Path(folder, "replay").exists() else []
     here = {p.name for p in done}

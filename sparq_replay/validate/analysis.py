@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import kendalltau
 
+from sparq_replay.replay.terms import ReplayMode
 from sparq_replay.stats.intervals import by_seed, grouped, mean_ci, replay_verdict
 from sparq_replay.stats.intervals import paired as paired_by_seed
 
@@ -43,8 +44,8 @@ def outcomes(curves: Sequence[dict[str, Any]], last_k: int) -> list[dict[str, An
     return rows
 
 
-def _by_seed(rows: Sequence[dict[str, Any]], source: str, policy: str, budget: float, outcome: str) -> dict[int, float]:
-    return by_seed(rows, outcome, source=source, policy=policy, budget_pct=budget)
+def _by_seed(rows: Sequence[dict[str, Any]], source: str, policy: str, budget_pct: float, outcome: str) -> dict[int, float]:
+    return by_seed(rows, outcome, source=source, policy=policy, budget_pct=budget_pct)
 
 
 def paired(a: dict[int, float], b: dict[int, float]) -> dict[str, Any]:
@@ -53,7 +54,7 @@ def paired(a: dict[int, float], b: dict[int, float]) -> dict[str, Any]:
     return {"diff": d.mean, "diff_ci_low": d.low, "diff_ci_high": d.high, "paired_seeds": d.seeds}
 
 
-def compare(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Sequence[str],
+def compare(rows: Sequence[dict[str, Any]], replays: Sequence[ReplayMode], cubes: Sequence[str],
             policies: Sequence[str], budgets: Sequence[float]) -> list[dict[str, Any]]:
     """Per (replay mode, cubes, policy, budget, outcome): online and replay means with intervals, the paired
     difference replay - online with its interval, the verdict, and each side's spread over seeds."""
@@ -103,7 +104,7 @@ def ranks(comparison: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Sequence[str],
+def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[ReplayMode], cubes: Sequence[str],
               policies: Sequence[str], budgets: Sequence[float]) -> list[dict[str, Any]]:
     """The logged replay's error against online runs on the log's cubes, split by source, per (policy, budget,
     outcome); each part a paired mean difference with its interval:
@@ -125,16 +126,17 @@ def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[str], cubes: Seq
             for o in OUTCOMES:
                 get = lambda s: _by_seed(rows, s, p, b, o)  # noqa: E731, B023
                 parts: list[tuple[str, str, str]] = []
-                if "log" in cubes and "logged" in replays:
-                    parts.append(("total", src("replay", "logged"), src("online", "log")))
-                if "logged" in replays and "own-actions" in replays and get(src("replay", "own-actions")):
-                    parts.append(("actions", src("replay", "logged"), src("replay", "own-actions")))
-                    if "own" in replays:
-                        parts.append(("progress", src("replay", "own-actions"), src("replay", "own")))
-                elif "logged" in replays and "own" in replays:
-                    parts.append(("actions", src("replay", "logged"), src("replay", "own")))
+                logged, own_actions, own = ReplayMode.LOGGED, ReplayMode.OWN_ACTIONS, ReplayMode.OWN
+                if "log" in cubes and logged in replays:
+                    parts.append(("total", src("replay", logged), src("online", "log")))
+                if logged in replays and own_actions in replays and get(src("replay", own_actions)):
+                    parts.append(("actions", src("replay", logged), src("replay", own_actions)))
+                    if own in replays:
+                        parts.append(("progress", src("replay", own_actions), src("replay", own)))
+                elif logged in replays and own in replays:
+                    parts.append(("actions", src("replay", logged), src("replay", own)))
                 if "log" in cubes:
-                    last = "own" if "own" in replays else "own-actions" if "own-actions" in replays else None
+                    last = own if own in replays else own_actions if own_actions in replays else None
                     if last:
                         parts.append(("states", src("replay", last), src("online", "log")))
                 if "log" in cubes and "fresh" in cubes:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pyarrow as pa
 
+from sparq_replay.errors import SparqError
 from sparq_replay.log.integrity import FolderRecords, IntegrityError
 from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierStore
 from sparq_replay.validate.plan import default_folder
@@ -21,7 +22,7 @@ BIAS_COLUMNS = ("validated_bias", "validated_bias_ci_low", "validated_bias_ci_hi
                 "validated_verdict")
 
 
-class ValidationReadError(ValueError):
+class ValidationReadError(SparqError):
     """A validation folder cannot be read."""
 
 
@@ -64,7 +65,7 @@ def validation_of(run_id: str, given: Path | None = None, results: Path = RESULT
         found = default_folder(run_id, results)
         return found if (found / "summary.parquet").is_file() else None
     if not (Path(given) / "summary.parquet").is_file():
-        raise ValidationReadError(f"--validation {given} is not a validation folder (no summary.parquet)")
+        raise ValidationReadError(f"`validation` {given} is not a validation folder (no summary.parquet)")
     return Path(given)
 
 

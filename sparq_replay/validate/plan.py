@@ -28,18 +28,19 @@ from pathlib import Path
 from typing import Any
 
 from sparq_replay.config import CampaignConfig, ConfigError, safe_name
+from sparq_replay.errors import SparqError
 from sparq_replay.online.collect import cube_seed_of
 from sparq_replay.online.runs import OnlineRun, online_config
 from sparq_replay.querying.registry import reads_progress, require_online
-from sparq_replay.replay.cell import REPLAY_MODES
 from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierPlan, resolve_seeds
 from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.replay.terms import ReplayMode
 
 CUBES = ("log", "fresh")
 DEFAULT_POLICIES = ("random", "always", "sparq")
 
 
-class ValidationError(ValueError):
+class ValidationError(SparqError):
     """A validation cannot be planned as asked; the message names the problem in one line."""
 
 
@@ -54,7 +55,7 @@ class ValidationPlan:
     budgets: tuple[float, ...]
     seeds: tuple[int, ...]
     cubes: tuple[str, ...] = CUBES
-    replays: tuple[str, ...] = ("logged", "own")
+    replays: tuple[ReplayMode, ...] = (ReplayMode.LOGGED, ReplayMode.OWN)
     sparq_tuning: str = "rate"
     last_k: int = 3
     """The steadier outcome: mean held-out success over the last k evaluations (the final one included)."""
@@ -79,10 +80,10 @@ class ValidationPlan:
             require_online(p)
         if not self.policies or not self.budgets or not self.seeds:
             raise ValidationError("give at least one policy, budget and seed")
-        bad = [c for c in self.cubes if c not in CUBES] + [r for r in self.replays if r not in REPLAY_MODES]
+        bad = [c for c in self.cubes if c not in CUBES] + [r for r in self.replays if r not in set(ReplayMode)]
         if bad:
             raise ValidationError(f"unknown cubes or replay mode {bad[0]!r} (cubes: {', '.join(CUBES)}; replay: "
-                                  f"{', '.join(REPLAY_MODES)})")
+                                  f"{', '.join(ReplayMode)})")
         if not self.cubes or not self.replays:
             raise ValidationError("give at least one kind of cubes and one replay mode")
         if "fresh" in self.cubes and self.log_cube_seed in self.seeds:
@@ -92,10 +93,9 @@ class ValidationPlan:
             raise ValidationError(f"fresh budgets {list(self.fresh_budgets)} must be among the budgets {list(self.budgets)}")
         if self.last_k < 1 or self.fresh_seeds < 0:
             raise ValidationError(f"last k must be >= 1 and fresh seeds >= 0, got {self.last_k}, {self.fresh_seeds}")
-        if any(r != "logged" for r in self.replays) and not log.has_state:
-            raise ValidationError(f"{self.log} has no pre-attempt state (schema version "
-                                  f"{log.run.manifest.schema_version}); the own-proposal replay needs a log of "
-                                  "schema 2: collect it again, or pass --replay logged")
+        object.__setattr__(self, "replays", tuple(ReplayMode(r) for r in self.replays))
+        for mode in self.replays:
+            mode.check(log)
         return self
 
     def settings(self) -> dict[str, Any]:
@@ -105,10 +105,10 @@ class ValidationPlan:
         """Evaluations per cell, so that a cell evaluates at the steps its online runs do."""
         return max(1, round(log.steps / log.config.eval.every))
 
-    def online_config(self, log: ReplayLog, cubes: str, budget: float, policy: str, seed: int) -> CampaignConfig:
+    def online_config(self, log: ReplayLog, cubes: str, budget_pct: float, policy: str, seed: int) -> CampaignConfig:
         """An online run's campaign: the log's, with the policy at the budget, the cubes, and a sparse log."""
         try:
-            return online_config(log.config, log.steps, self.log_cube_seed if cubes == "log" else -1, budget, policy,
+            return online_config(log.config, log.steps, self.log_cube_seed if cubes == "log" else -1, budget_pct, policy,
                                  seed, self.sparq_tuning)
         except ConfigError as err:
             raise ValidationError(str(err)) from err
@@ -125,10 +125,11 @@ class ValidationPlan:
                         out.append(OnlineRun(cubes, p, b, s, where, self.online_config(log, cubes, b, p, s)))
         return out
 
-    def frontier_plan(self, log: ReplayLog, replay: str) -> FrontierPlan:
+    def frontier_plan(self, log: ReplayLog, replay: ReplayMode) -> FrontierPlan:
         """The replay cells of one mode, evaluated where the online runs are. ``own-actions`` differs from ``own``
         only for a policy that reads the progress statistics, so it is planned for those alone."""
-        policies = tuple(p for p in self.policies if reads_progress(p)) if replay == "own-actions" else self.policies
+        alone = replay is ReplayMode.OWN_ACTIONS
+        policies = tuple(p for p in self.policies if reads_progress(p)) if alone else self.policies
         return FrontierPlan(self.log, self.budgets, policies, self.seeds, curve_points=self.eval_points(log),
                             eval_episodes=log.config.eval.episodes, sparq_tuning=self.sparq_tuning, replay=replay)
 
