@@ -67,3 +67,26 @@ def test_behaviour_cloning_from_the_dataset(dataset, tiny_run, monkeypatch):
     error = np.abs(design @ weights - y).mean()
     assert len(x) > 100 and error < 0.1  # the scripted teacher aims at the cube: nearly linear in the observation
     assert os.environ["MINARI_DATASETS_PATH"] == str(root)
+
+
+def test_the_default_relative_out_from_another_working_folder(tiny_run, tmp_path):
+    """The documented call, ``export --minari runs/X`` with its default ``--out`` (a relative results/minari):
+    Minari's Arrow storage joined the relative path twice and the export failed after a traceback, exit 0."""
+    import subprocess
+    import sys
+
+    import minari
+
+    work = tmp_path / "work"
+    (work / "runs").mkdir(parents=True)
+    os.symlink(tiny_run, work / "runs" / tiny_run.name)
+    exe = os.path.join(os.path.dirname(sys.executable), "sparq-replay")
+    done = subprocess.run([exe, "export", "--minari", f"runs/{tiny_run.name}"], cwd=work, capture_output=True,
+                          text=True, env={**os.environ, "COLUMNS": "300"})
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stdout + done.stderr
+    os.environ["MINARI_DATASETS_PATH"] = str(work / "results" / "minari")
+    try:
+        ds = minari.load_dataset(f"sparq_replay/CubePick/{tiny_run.name}-v0")
+        assert ds.total_steps > 0 and sum(len(e.actions) for e in ds.iterate_episodes()) == ds.total_steps
+    finally:
+        del os.environ["MINARI_DATASETS_PATH"]

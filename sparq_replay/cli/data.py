@@ -146,7 +146,7 @@ def export(run: RunArgument, minari: MinariOption = False, out: DatasetsOption =
         fail("give the format: --minari (the only one so far)")
     if not (run / "manifest.json").exists():
         fail(f"{run} is not a run folder (no manifest.json)")
-    root = out or results / "minari"
-    target = guarded(lambda: export_minari(run, root))  # an existing dataset: ExportError, a ValueError: one line
+    root = (out or results / "minari").resolve()
+    target = guarded(lambda: export_minari(run, root))  # an existing dataset: ExportError, one line
     out_console().print(f"Minari dataset: {target} (load it with MINARI_DATASETS_PATH={root} and "
                         f"minari.load_dataset('{target.relative_to(root)}'))", highlight=False, soft_wrap=True)

@@ -29,6 +29,9 @@ def label(
     seed: Annotated[int, typer.Option("--seed", help="The sample's seed.")] = 0,
     who: Annotated[str | None, typer.Option("--who", help="Who answers (stored with each answer; default: the "
                                             "login name).")] = None,
+    allow_host: Annotated[list[str] | None, typer.Option("--allow-host", help="Another name or address the page "
+                          "is opened under (repeatable); with --host 0.0.0.0 this machine's own names count "
+                          "already.")] = None,
 ) -> None:
     """Serve a page where a person answers the log's states (a click where the gripper should close)."""
     from sparq_replay.label.server import label_run
@@ -40,15 +43,16 @@ def label(
 
     if host not in ("127.0.0.1", "localhost", "::1"):
         err_console().print(f"warning: --host {host} makes the page and its token reachable from other machines, "
-                            "over plain HTTP (anyone who sees the URL can answer)", highlight=False, soft_wrap=True)
+                            "over plain HTTP (anyone who sees the URL can answer); it answers only under this "
+                            "machine's names and --allow-host's", highlight=False, soft_wrap=True)
 
     def announce(url: str, question: dict) -> None:
         err_console().print(f"{question['answered']} of {question['asked']} asked steps answered; answers go to "
                             f"{path}/human/", highlight=False, soft_wrap=True)
         out_console().print(url, highlight=False, soft_wrap=True)
 
-    guarded(lambda: label_run(path, host, port, announce, every=every, sample=sample, seed=seed,
-                              who=who or getpass.getuser()))
+    guarded(lambda: label_run(path, host, port, announce, tuple(allow_host or ()), every=every, sample=sample,
+                              seed=seed, who=who or getpass.getuser()))
 
 
 @app.command()

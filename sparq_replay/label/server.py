@@ -28,6 +28,7 @@ import math
 import secrets
 import socket
 from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,8 @@ STALE = ("<!doctype html><meta charset=utf-8><title>sparq-replay label: use the 
          "<p>This page's address is from an earlier <code>sparq-replay label</code> session (or it was mistyped). "
          "Use the address the running command printed; every answer given so far is kept.</p>")
 LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
+#: Addresses that bind every interface: the page is served under the machine's own names too.
+WILDCARD = ("0.0.0.0", "::")
 
 
 def new_token() -> str:
@@ -108,92 +111,144 @@ def _step(body: dict[str, Any]) -> int:
     return value
 
 
-def build_app(session: LabelSession, token: str, host: str = "127.0.0.1", port: int = 0) -> Starlette:
-    """The app; every route checks the Host, the Origin and the token first, then hands the request to the
-    session. ``host`` and ``port`` are what the server is bound to (the Host and Origin a request may name)."""
-    hosts = {host, *LOOPBACK} if host in LOOPBACK else {host}
-    if ":" in host:
-        hosts.add(f"[{host}]")
+def served_names(host: str, allow: tuple[str, ...] = ()) -> frozenset[str]:
+    """The names a request's ``Host`` (and ``Origin``) may give for a server bound to ``host``: the loopback names
+    for a loopback address; for a wildcard address (``0.0.0.0``, ``::``) the machine's own names and addresses as
+    well; for another address that address; and every name in ``allow`` (``--allow-host``) in each case."""
+    names = {host, *allow}
+    if host in LOOPBACK or host in WILDCARD:
+        names.update(LOOPBACK)
+    if host in WILDCARD:
+        names.update(_own_names())
+    return frozenset(names | {f"[{n}]" for n in names if ":" in n and not n.startswith("[")})
 
-    def guard(request: Request) -> None:
+
+def _own_names() -> set[str]:
+    """This machine's host name, its fully qualified name and the addresses they resolve to."""
+    names = {socket.gethostname(), socket.getfqdn()}
+    for name in list(names):
+        try:
+            names.update(str(info[4][0]) for info in socket.getaddrinfo(name, None))
+        except OSError:  # a name that does not resolve here: the name itself still counts
+            continue
+    return {n for n in names if n}
+
+
+@dataclass(frozen=True)
+class Guard:
+    """What every request must carry: a ``Host`` this server is served under, an ``Origin`` (if any) of its own
+    page, and the session's token, exactly once."""
+
+    names: frozenset[str]
+    port: int
+    token: str
+
+    def check(self, request: Request) -> None:
         named = request.headers.get("host", "")
         name = named.rsplit(":", 1)[0] if named.count(":") == 1 or named.startswith("[") else named
-        if name not in hosts:
-            raise Refused(403, f"Host {named!r} is not this server's address")
+        if name not in self.names:
+            raise Refused(403, f"Host {named!r} is not a name this server is served under (--allow-host adds one)")
         origin = request.headers.get("origin")
-        if origin is not None and origin not in {f"http://{h}:{port}" for h in hosts}:
+        if origin is not None and origin not in {f"http://{n}:{self.port}" for n in self.names}:
             raise Refused(403, f"Origin {origin!r} is not this page's")
-        given = request.query_params.get("token", "")
-        if not hmac.compare_digest(given.encode(), token.encode()):
+        given = request.query_params.getlist("token")
+        if len(given) > 1:
+            raise Refused(403, "the token is given more than once: use the URL the label command printed")
+        if not hmac.compare_digest((given[0] if given else "").encode(), self.token.encode()):
             raise Refused(403, "missing or wrong token: use the URL the label command printed")
 
-    async def body_of(request: Request) -> dict[str, Any]:
-        if request.headers.get("content-type", "").split(";")[0].strip().lower() != "application/json":
-            raise Refused(415, "an answer must be sent as Content-Type: application/json")
-        raw = b""
-        async for chunk in request.stream():
-            raw += chunk
-            if len(raw) > MAX_BODY:
-                raise Refused(413, f"the body is over {MAX_BODY} bytes")
-        if _depth(raw) > MAX_DEPTH:
-            raise Refused(400, f"the body is nested deeper than {MAX_DEPTH}")
-        try:
-            body = json.loads(raw, parse_int=_bounded_int, parse_constant=_no_constant)
-        except (ValueError, RecursionError):  # JSONDecodeError, bad UTF-8, an int Python will not convert
-            raise Refused(400, "the body is not JSON") from None
-        if not isinstance(body, dict):
-            raise Refused(400, "the body must be a JSON object")
-        return body
 
-    def refusals(handler: Endpoint) -> Endpoint:
+async def _body_of(request: Request) -> dict[str, Any]:
+    """An answer's JSON object, refused unless it is JSON, small, shallow and of bounded integers."""
+    if request.headers.get("content-type", "").split(";")[0].strip().lower() != "application/json":
+        raise Refused(415, "an answer must be sent as Content-Type: application/json")
+    raw = b""
+    async for chunk in request.stream():
+        raw += chunk
+        if len(raw) > MAX_BODY:
+            raise Refused(413, f"the body is over {MAX_BODY} bytes")
+    if _depth(raw) > MAX_DEPTH:
+        raise Refused(400, f"the body is nested deeper than {MAX_DEPTH}")
+    try:
+        body = json.loads(raw, parse_int=_bounded_int, parse_constant=_no_constant)
+    except (ValueError, RecursionError):  # JSONDecodeError, bad UTF-8, an int Python will not convert
+        raise Refused(400, "the body is not JSON") from None
+    if not isinstance(body, dict):
+        raise Refused(400, "the body must be a JSON object")
+    return body
+
+
+def ascii_step(text: str) -> int:
+    """A step number from a URL: ASCII digits only (``str.isdigit`` also takes '²', '٢' and '２')."""
+    if not (text.isascii() and text.isdigit()) or len(text) > MAX_DIGITS:
+        raise Refused(400, f"the picture's step must be an integer of at most {MAX_DIGITS} ASCII digits")
+    return int(text)
+
+
+@dataclass(frozen=True)
+class Routes:
+    """The page's routes over one session, each behind the guard; a refusal is its 4xx in JSON."""
+
+    session: LabelSession
+    guard: Guard
+
+    def guarded(self, handler: Endpoint) -> Endpoint:
         async def wrapped(request: Request) -> Response:
             try:
-                guard(request)
+                self.guard.check(request)
                 return await handler(request)
             except Refused as err:
-                if handler is page_handler and err.status == 403 and "token" in str(err):
+                if handler == self.page and err.status == 403 and "token" in str(err):
                     return HTMLResponse(STALE, status_code=403)
                 return JSONResponse({"error": str(err)}, status_code=err.status)
         return wrapped
 
-    async def page_handler(request: Request) -> Response:
-        return HTMLResponse(PAGE.replace("{{LOG}}", session.log.run.manifest.run_id))
+    async def page(self, request: Request) -> Response:
+        return HTMLResponse(PAGE.replace("{{LOG}}", self.session.log.run.manifest.run_id))
 
-    page = refusals(page_handler)
+    async def question(self, request: Request) -> Response:
+        return JSONResponse(_finite(self.session.question()))
 
-    @refusals
-    async def question(request: Request) -> Response:
-        return JSONResponse(_finite(session.question()))
+    async def picture(self, request: Request) -> Response:
+        png = self.session.png(ascii_step(request.path_params["step"]))
+        return Response(png, media_type="image/png", headers={"Cache-Control": "no-store"})
 
-    @refusals
-    async def picture(request: Request) -> Response:
-        text = request.path_params["step"]
-        if not text.isdigit() or len(text) > MAX_DIGITS:
-            raise Refused(400, "the picture's step must be an integer of at most 12 digits")
-        step = int(text)
-        return Response(session.png(step), media_type="image/png", headers={"Cache-Control": "no-store"})
-
-    @refusals
-    async def answer(request: Request) -> Response:
-        body = await body_of(request)
+    async def answer(self, request: Request) -> Response:
+        body = await _body_of(request)
         step, seconds = _step(body), _number(body, "seconds")
         if body.get("abstain") is True:
-            return JSONResponse(session.abstain(step, seconds))
-        return JSONResponse(session.answer(step, _number(body, "col"), _number(body, "row"), seconds))
+            return JSONResponse(self.session.abstain(step, seconds))
+        return JSONResponse(self.session.answer(step, _number(body, "col"), _number(body, "row"), seconds))
 
-    @refusals
-    async def undo(request: Request) -> Response:
-        return JSONResponse(session.undo())
+    async def undo(self, request: Request) -> Response:
+        return JSONResponse(self.session.undo())
 
-    async def not_found(request: Request, exc: Exception) -> Response:
-        status = getattr(exc, "status_code", 404)
-        words = {404: "no such route", 405: "method not allowed here"}.get(status, "refused")
-        return JSONResponse({"error": f"{words}: {request.method} {request.url.path}"}, status_code=status)
+    def table(self) -> list[Route]:
+        return [Route("/", self.guarded(self.page)), Route("/api/question", self.guarded(self.question)),
+                Route("/api/picture/{step}.png", self.guarded(self.picture)),
+                Route("/api/answer", self.guarded(self.answer), methods=["POST"]),
+                Route("/api/undo", self.guarded(self.undo), methods=["POST"])]
 
-    app = Starlette(routes=[
-        Route("/", page), Route("/api/question", question), Route("/api/picture/{step}.png", picture),
-        Route("/api/answer", answer, methods=["POST"]), Route("/api/undo", undo, methods=["POST"]),
-    ], exception_handlers={404: not_found, 405: not_found}, middleware=[Middleware(SecurityHeaders)])
+
+async def _not_found(request: Request, exc: Exception) -> Response:
+    status = getattr(exc, "status_code", 404)
+    words = {404: "no such route", 405: "method not allowed here"}.get(status, "refused")
+    return JSONResponse({"error": f"{words}: {request.method} {request.url.path}"}, status_code=status)
+
+
+async def _server_error(request: Request, exc: Exception) -> Response:
+    """A bug's 500, in JSON and with the security headers (Starlette answers it outside the middleware)."""
+    return JSONResponse({"error": "internal error (a bug in sparq-replay): the server's log has the traceback"},
+                        status_code=500, headers=HEADERS)
+
+
+def build_app(session: LabelSession, token: str, host: str = "127.0.0.1", port: int = 0,
+              allow: tuple[str, ...] = ()) -> Starlette:
+    """The app; every route checks the Host, the Origin and the token first, then hands the request to the
+    session. ``host`` and ``port`` are what the server is bound to; ``allow`` adds names it is served under."""
+    routes = Routes(session, Guard(served_names(host, allow), port, token))
+    app = Starlette(routes=routes.table(), middleware=[Middleware(SecurityHeaders)],
+                    exception_handlers={404: _not_found, 405: _not_found, 500: _server_error})
     app.router.redirect_slashes = False
     return app
 
@@ -231,20 +286,29 @@ def bind(host: str, port: int) -> socket.socket:
     return sock
 
 
-def serve(session: LabelSession, token: str, sock: socket.socket, host: str = "127.0.0.1") -> None:
+def serve(session: LabelSession, token: str, sock: socket.socket, host: str = "127.0.0.1",
+          allow: tuple[str, ...] = ()) -> None:
     """Serve until interrupted (Ctrl-C or SIGTERM); every acknowledged answer is on disk already."""
     import uvicorn
 
-    app = build_app(session, token, host, sock.getsockname()[1])
+    app = build_app(session, token, host, sock.getsockname()[1], allow)
     server = uvicorn.Server(uvicorn.Config(app, log_level="warning", access_log=False,
                                            h11_max_incomplete_event_size=MAX_BODY * 4))
     server.run(sockets=[sock])
 
 
+def page_url(host: str, port: int, token: str, allow: tuple[str, ...] = ()) -> str:
+    """The URL to print: the bound address, or for a wildcard one the first ``allow`` name or this machine's name
+    (``0.0.0.0`` is not an address another machine can open)."""
+    shown = (allow[0] if allow else socket.gethostname()) if host in WILDCARD else host
+    return f"http://{f'[{shown}]' if ':' in shown else shown}:{port}/?token={token}"
+
+
 def label_run(run_dir: Path, host: str, port: int, announce: Callable[[str, dict[str, Any]], None],
-              **session: Any) -> None:
+              allow: tuple[str, ...] = (), **session: Any) -> None:
     """``sparq-replay label``: hold the run's lock, open its session, bind, ``announce`` the page's URL and the
-    first question, and serve until interrupted; the session and the lock are released however it ends."""
+    first question, and serve until interrupted; the session and the lock are released however it ends.
+    ``allow``: more names the page is served under (``--allow-host``)."""
     from sparq_replay.log.lock import locked, run_lock
 
     run_dir = Path(run_dir)
@@ -256,8 +320,7 @@ def label_run(run_dir: Path, host: str, port: int, announce: Callable[[str, dict
             except OSError as err:
                 raise InputError(f"cannot bind {host}:{port}: {err.strerror or err}") from None
             token = new_token()
-            shown = f"[{host}]" if ":" in host else host
-            announce(f"http://{shown}:{sock.getsockname()[1]}/?token={token}", labelling.question())
-            serve(labelling, token, sock, host)
+            announce(page_url(host, sock.getsockname()[1], token, allow), labelling.question())
+            serve(labelling, token, sock, host, allow)
         finally:
             labelling.close()

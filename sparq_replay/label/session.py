@@ -140,6 +140,12 @@ class LabelSession:
     def close(self) -> None:
         self.renderer.close()
 
+    def __enter__(self) -> LabelSession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     # -- checks --------------------------------------------------------------------------------------------
     def _check_asked(self, step: int) -> None:
         if step not in self._asked:

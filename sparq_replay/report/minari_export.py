@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -41,6 +42,16 @@ def _datasets_root(root: Path) -> Any:
             os.environ.pop("MINARI_DATASETS_PATH", None)
         else:
             os.environ["MINARI_DATASETS_PATH"] = old
+
+
+@contextmanager
+def _removed_unless_complete(target: Path) -> Any:
+    """``target`` (which did not exist) is removed if the block raises: no half-written dataset blocks a retry."""
+    try:
+        yield
+    except BaseException:
+        shutil.rmtree(target, ignore_errors=True)
+        raise
 
 
 def dataset_id(run_id: str) -> str:
@@ -98,7 +109,9 @@ def _episode_buffers(log: Any) -> list[Any]:
 
 def export_minari(run_dir: Path, root: Path) -> Path:
     """Write the log at ``run_dir`` as a Minari dataset under ``root`` (the datasets folder); returns the
-    dataset's folder. Refuses to replace one that exists."""
+    dataset's folder. Refuses to replace one that exists; a dataset that fails half-written is removed (it did
+    not exist before). ``root`` may be relative: Minari's Arrow storage joins a relative path twice, so it gets
+    the absolute one."""
     import gymnasium
     import minari
 
@@ -107,7 +120,8 @@ def export_minari(run_dir: Path, root: Path) -> Path:
     log = load_replay_log(Path(run_dir))
     manifest = log.run.manifest
     ds_id = dataset_id(manifest.run_id)
-    target = Path(root) / ds_id
+    root = Path(root).resolve()
+    target = root / ds_id
     if target.exists():
         raise ExportError(f"{target} exists; choose another `out` (nothing is overwritten)")
     digest = hashlib.blake2b((Path(run_dir) / "manifest.json").read_bytes(), digest_size=16).hexdigest()
@@ -115,7 +129,7 @@ def export_minari(run_dir: Path, root: Path) -> Path:
     spec = gymnasium.envs.registration.EnvSpec(ENV_ID, entry_point="sparq_replay.sim.env:make_cube_pick",
                                                kwargs={"env": env_table, "gamma": log.config.learner.gamma})
     space = gymnasium.spaces.Box(-1.0, 1.0, shape=(log.obs.shape[1],), dtype=np.float32)
-    with _datasets_root(Path(root)):
+    with _datasets_root(root), _removed_unless_complete(target):
         minari.create_dataset_from_buffers(
             dataset_id=ds_id, buffer=_episode_buffers(log), env=spec,
             observation_space=space, action_space=gymnasium.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32),
