@@ -186,3 +186,64 @@ def test_no_module_over_450_lines_without_a_reason():
         if len(text.splitlines()) > MODULE_LINES and "long because" not in doc:
             long.append(f"{path.relative_to(ROOT)} ({len(text.splitlines())} lines)")
     assert not long, "modules over 450 lines without a reason: " + ", ".join(long)
+
+
+#: Functions that return a dict across a wing because a dict is what they are: a row or record at the Arrow or
+#: JSON boundary, or keyword arguments for a library. Any other result that crosses a wing is a frozen dataclass.
+BOUNDARY_DICTS = {
+    "sparq_replay.config.to_dict": "a config as its TOML/JSON table",
+    "sparq_replay.learners.gated_sac.sac_kwargs": "keyword arguments of stable-baselines3's SAC",
+    "sparq_replay.online.step_log.branch_columns": "Arrow columns of the steps table",
+    "sparq_replay.online.runs.online_evals": "an online run's evals table, as its rows",
+    "sparq_replay.stats.intervals.grouped": "table rows grouped by key columns (rows in, rows out)",
+    "sparq_replay.replay.frontier.read_record": "a frontier folder's JSON record, as read from disk",
+    "sparq_replay.report.tables.clean_record": "a row cleaned for JSON (NaN as null)",
+}
+
+
+def _dict_returns() -> dict[str, str]:
+    """'module.function' -> its return annotation, for every function that returns a dict of strings to Any (or
+    a list or mapping of them)."""
+    out = {}
+    for path in SOURCES:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.returns is not None:
+                annotation = ast.unparse(node.returns)
+                if "dict[str, Any]" in annotation:
+                    out[f"{_module_of(path)}.{node.name}"] = annotation
+    return out
+
+
+def test_no_dict_is_returned_across_a_wing():
+    """A result that leaves its wing is a type a reader can follow (issue 42: verdicts read as ``v["decided"]``);
+    dicts stay at the Arrow/JSON boundary (:data:`BOUNDARY_DICTS`, each with its reason)."""
+    returns = _dict_returns()
+    crossing = set()
+    for path in SOURCES:
+        here = _unit(_module_of(path))
+        for module, name, line in _imports(path):
+            key = f"{module}.{name}"
+            if key in returns and _unit(module) != here and key not in BOUNDARY_DICTS:
+                crossing.add(f"{key} -> {returns[key]} (imported by {path.relative_to(ROOT)}:{line})")
+    assert not crossing, "dicts returned across a wing: " + "; ".join(sorted(crossing))
+    assert set(BOUNDARY_DICTS) <= set(returns), "a boundary that no longer returns a dict: drop it from the list"
+
+
+def test_the_dict_scan_finds_the_functions_that_return_dicts():
+    assert "sparq_replay.config.to_dict" in _dict_returns()
+    assert "sparq_replay.tune.measure.tune_study" not in _dict_returns()  # a StudyOutcome now
+
+
+FUNCTION_LINES = 50
+#: Functions longer than :data:`FUNCTION_LINES` say why in their docstring ('long because').
+
+
+def test_no_function_over_50_lines_without_a_reason():
+    long = []
+    for path in SOURCES:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                lines = node.end_lineno - node.lineno + 1  # type: ignore[operator]
+                if lines > FUNCTION_LINES and "long because" not in (ast.get_docstring(node) or "").lower():
+                    long.append(f"{path.relative_to(ROOT)}:{node.name} ({lines} lines)")
+    assert not long, "functions over 50 lines without a reason: " + ", ".join(long)

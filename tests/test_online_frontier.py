@@ -32,14 +32,14 @@ def _outcomes(plan: OnlinePlan, n: int) -> dict:
 def test_the_group_design_stops_a_clear_gap_at_its_first_look_and_grows_a_tie():
     plan = _plan(design="group", looks=(4, 8, 12))
     assert plan.planned_looks() == (4, 8, 12)
-    verdicts = {v["policy"]: v for v in judge_pairs(plan, _outcomes(plan, 4))}
-    assert verdicts["always"]["decided"] and verdicts["always"]["verdict"] == "better by more than the margin"
-    assert not verdicts["no_oracle"]["decided"] and verdicts["always"]["design"] == "group"
+    verdicts = {v.policy: v for v in judge_pairs(plan, _outcomes(plan, 4))}
+    assert verdicts["always"].decided and verdicts["always"].verdict == "better by more than the margin"
+    assert not verdicts["no_oracle"].decided and verdicts["always"].design == "group"
     seeds = {cell: 4 for cell in plan.cells()}
     grown = next_seeds(plan, seeds, list(verdicts.values()))
     assert grown == {("no_oracle", 0.0): 8, ("random", 5.0): 8, ("always", 5.0): 4}
-    assert verdicts["always"]["diff"] == pytest.approx(0.6) and verdicts["always"]["seeds"] == 4
-    last = {v["policy"]: v for v in judge_pairs(plan, _outcomes(plan, 12))}
+    assert verdicts["always"].diff == pytest.approx(0.6) and verdicts["always"].seeds == 4
+    last = {v.policy: v for v in judge_pairs(plan, _outcomes(plan, 12))}
     assert next_seeds(plan, {cell: 12 for cell in plan.cells()}, list(last.values())) == {c: 12 for c in plan.cells()}
 
 
@@ -65,15 +65,15 @@ def test_a_clear_gap_is_decided_and_a_tie_gets_more_seeds():
             outcomes[("random", 5.0, s)] = 0.3 + 0.01 * (s % 3)
             outcomes[("always", 5.0, s)] = 0.9 + 0.01 * (s % 3)
             outcomes[("no_oracle", 0.0, s)] = 0.3 + 0.01 * ((s + 1) % 3)
-        verdicts = {v["policy"]: v for v in judge_pairs(plan, outcomes)}
-        assert verdicts["always"]["decided"] is always_decided and verdicts["always"]["seeds"] == n
-        assert not verdicts["no_oracle"]["decided"]
+        verdicts = {v.policy: v for v in judge_pairs(plan, outcomes)}
+        assert verdicts["always"].decided is always_decided and verdicts["always"].seeds == n
+        assert not verdicts["no_oracle"].decided
         seeds = {cell: n for cell in plan.cells()}
         grown = next_seeds(plan, seeds, list(verdicts.values()))
         assert grown[("no_oracle", 0.0)] == grown[("random", 5.0)] == min(n + 2, 12)
         assert grown[("always", 5.0)] == (n if always_decided else n + 2)
     # the anytime interval at 12 seeds clears zero, not the margin: "better", not "by more than the margin"
-    assert verdicts["always"]["verdict"] == "better" and 0 < verdicts["always"]["diff_low"] <= 0.1
+    assert verdicts["always"].verdict == "better" and 0 < verdicts["always"].diff_low <= 0.1
 
 
 def test_the_plan_refuses_what_it_cannot_answer():

@@ -85,5 +85,5 @@ def teacher(
         fail(f"{target} exists; choose another --out")
     measures = guarded(lambda: measure_teacher(log))
     guarded(lambda: write_teacher_config(measures, target, log))
-    out_console().print(json.dumps(measures, indent=1), highlight=False, soft_wrap=True)
+    out_console().print(json.dumps(measures.to_dict(), indent=1), highlight=False, soft_wrap=True)
     err_console().print(f"teacher config: {target}", highlight=False)

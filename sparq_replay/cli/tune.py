@@ -101,7 +101,7 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
           task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
         found = guarded(lambda: tune_study(plan, replay_log, parsed, folder, pool, force, tuple(reuse or ()),
                                            labelled(bar)))
-    paths = write_page(folder, found["rows"], found)
+    paths = write_page(folder, found)
     print_tables(tune_tables(found), str(fmt))
     say(f"results: {folder}/ (candidates, online-runs .parquet, tune-summary.json, study.journal); report: "
         + ", ".join(str(p) for p in paths), str(fmt))

@@ -156,19 +156,51 @@ def search(plan: CeilingPlan, log: ReplayLog, runner: CellRunner, folder: Path,
     cells = _Cells(folder)
     budget = budget_queries(plan.budget_pct, log.steps)
     time_bin, space_bin, eligible = bins(log)
+    total = plan.population * plan.generations + 3 * len(plan.check_seeds)
+    searched = _cross_entropy(plan, cells, runner, (time_bin, space_bin, eligible), budget, progress, total)
+    mu, best, history = searched
+    mean_draw = draw(mu, time_bin, space_bin, eligible, budget, np.random.default_rng([plan.search_seed, 10**6]))
+    check = [*(_placement_cell(plan, s, best[1]) for s in plan.check_seeds),
+             *(_placement_cell(plan, s, mean_draw) for s in plan.check_seeds),
+             *(CellSpec("random", plan.budget_pct, s, plan.log, curve_points=1, eval_episodes=plan.eval_episodes)
+               for s in plan.check_seeds)]
+    rows = cells.run(check, runner)
+    n = len(plan.check_seeds)
+    best_s, mean_s, random_s = ([r["success_rate"] for r in rows[i * n:(i + 1) * n]] for i in range(3))
+    if progress:
+        progress(f"ceiling {plan.budget_pct:g} %", total, total)
+    time_share, space_share, ratio = _shares(np.asarray(best[1], dtype=np.int64), time_bin, space_bin, eligible)
+    result = CeilingResult(
+        plan.budget_pct, budget, mean_ci(random_s), mean_ci([b - r for b, r in zip(best_s, random_s, strict=True)]),
+        mean_ci([m - r for m, r in zip(mean_s, random_s, strict=True)]), best[0], total, n,
+        time_share, space_share, ratio, history)
+    _write(folder, plan, result, {"best": best_s, "final_mean": mean_s, "random": random_s})
+    return result
+
+
+def _placement_cell(plan: CeilingPlan, seed: int, steps: tuple[int, ...]) -> CellSpec:
+    """The cell that queries exactly ``steps`` (a placement) at the plan's budget."""
+    return CellSpec(PLACEMENT, plan.budget_pct, seed, plan.log, curve_points=1, eval_episodes=plan.eval_episodes,
+                    placement=steps)
+
+
+def _cross_entropy(plan: CeilingPlan, cells: _Cells, runner: CellRunner,
+                   binned: tuple[np.ndarray, np.ndarray, np.ndarray], budget: int,
+                   progress: Callable[[str, int, int], None] | None, total: int,
+                   ) -> tuple[np.ndarray, tuple[float, tuple[int, ...]], list[dict[str, Any]]]:
+    """The generations of the search: the final mean, the best placement seen (its success and steps), and
+    every candidate's row."""
+    time_bin, space_bin, eligible = binned
     dim = TIME_BINS + SPACE_BINS * SPACE_BINS
     rng = np.random.default_rng([plan.search_seed, round(plan.budget_pct * 1000)])
     mu, sd = np.zeros(dim), np.full(dim, plan.init_sd)
-    spec = lambda seed, steps: CellSpec(PLACEMENT, plan.budget_pct, seed, plan.log, curve_points=1,  # noqa: E731
-                                        eval_episodes=plan.eval_episodes, placement=steps)
     history: list[dict[str, Any]] = []
     best: tuple[float, tuple[int, ...]] = (-math.inf, ())
-    total = plan.population * plan.generations + 3 * len(plan.check_seeds)
     for g in range(plan.generations):
         thetas = mu + sd * rng.standard_normal((plan.population, dim))
         draws = [draw(t, time_bin, space_bin, eligible, budget, np.random.default_rng([plan.search_seed, g, k]))
                  for k, t in enumerate(thetas)]
-        rows = cells.run([spec(plan.search_seed, d) for d in draws], runner)
+        rows = cells.run([_placement_cell(plan, plan.search_seed, d) for d in draws], runner)
         success = np.array([r["success_rate"] for r in rows])
         for k, s in enumerate(success):
             history.append({"generation": g, "candidate": k, "success_rate": float(s),
@@ -180,33 +212,29 @@ def search(plan: CeilingPlan, log: ReplayLog, runner: CellRunner, folder: Path,
         sd = plan.smoothing * elites.std(axis=0) + (1 - plan.smoothing) * sd
         if progress:
             progress(f"ceiling {plan.budget_pct:g} %", (g + 1) * plan.population, total)
-    mean_draw = draw(mu, time_bin, space_bin, eligible, budget, np.random.default_rng([plan.search_seed, 10**6]))
-    check = [*(spec(s, best[1]) for s in plan.check_seeds), *(spec(s, mean_draw) for s in plan.check_seeds),
-             *(CellSpec("random", plan.budget_pct, s, plan.log, curve_points=1, eval_episodes=plan.eval_episodes)
-               for s in plan.check_seeds)]
-    rows = cells.run(check, runner)
-    n = len(plan.check_seeds)
-    best_s, mean_s, random_s = ([r["success_rate"] for r in rows[i * n:(i + 1) * n]] for i in range(3))
-    if progress:
-        progress(f"ceiling {plan.budget_pct:g} %", total, total)
-    chosen = np.asarray(best[1], dtype=np.int64)
+    return mu, best, history
+
+
+def _shares(chosen: np.ndarray, time_bin: np.ndarray, space_bin: np.ndarray, eligible: np.ndarray,
+            ) -> tuple[list[float], list[float], list[float]]:
+    """Where a placement's queries fall: its share per time bin, per space bin, and the space share over the
+    eligible steps' own share (1: no preference)."""
     time_share = np.bincount(time_bin[chosen], minlength=TIME_BINS) / max(1, len(chosen))
     space_share = np.bincount(space_bin[chosen], minlength=SPACE_BINS ** 2) / max(1, len(chosen))
     base = np.bincount(space_bin[eligible], minlength=SPACE_BINS ** 2) / max(1, int(eligible.sum()))
     ratio = np.where(base > 0, space_share / np.where(base > 0, base, 1), 0.0)
-    result = CeilingResult(
-        plan.budget_pct, budget, mean_ci(random_s), mean_ci([b - r for b, r in zip(best_s, random_s, strict=True)]),
-        mean_ci([m - r for m, r in zip(mean_s, random_s, strict=True)]), best[0], total, n,
-        [float(v) for v in time_share], [float(v) for v in space_share], [float(v) for v in ratio], history)
+    return [float(v) for v in time_share], [float(v) for v in space_share], [float(v) for v in ratio]
+
+
+def _write(folder: Path, plan: CeilingPlan, result: CeilingResult, checked: dict[str, list[float]]) -> None:
+    """The search's tables: every candidate, the re-measured checks, and the result as JSON."""
     records = FolderRecords(folder)
-    records.write(folder / "candidates.parquet", pa.Table.from_pylist(history))
+    records.write(folder / "candidates.parquet", pa.Table.from_pylist(result.history))
     records.write(folder / "check.parquet", pa.Table.from_pylist(
-        [{"placement": which, "seed": s, "success_rate": v}
-         for which, values in (("best", best_s), ("final_mean", mean_s), ("random", random_s))
+        [{"placement": which, "seed": s, "success_rate": v} for which, values in checked.items()
          for s, v in zip(plan.check_seeds, values, strict=True)]))
     write_json(folder / "ceiling.json", {"plan": dataclasses.asdict(plan), "sentence": result.sentence(),
                                          **{k: v for k, v in dataclasses.asdict(result).items() if k != "history"}})
-    return result
 
 
 def default_folder(run_id: str, budget_pct: float, root: Path = Path("results")) -> Path:

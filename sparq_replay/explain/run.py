@@ -215,6 +215,28 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
             progress: ProgressCallback | None = None, pool: TaskPool | None = None) -> ExplainReport:
     """Compute every finding and write the report under ``opts.out``; online scenarios run on ``pool`` (default:
     one local process)."""
+    pool = pool or LocalPool(1)
+    findings = _log_findings(opts, log, runner, progress) + _chosen_findings(opts, log, runner, pool, progress)
+    if opts.counterpart_seeds:
+        findings.insert(0, _online_counterparts(opts, log, runner, pool, progress))
+    head = headline(findings)
+    if head is not None:
+        findings.insert(0, head)
+    preamble = (f"Log {log.run.manifest.run_id}: {log.steps} steps, {log.episodes} episodes. Seeds per cell: "
+                f"{len(opts.seeds)} (bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough). Each "
+                "sentence is measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the "
+                "held-out cubes), from the log itself, or, for scenario (e), the interventions and the online "
+                "counterparts, from online runs (their sentences give the seeds). Replay numbers are estimates of "
+                "online runs, not online runs: sparq-replay validate measures their error for this log "
+                "(docs/fidelity.md). 'hindsight' knows the whole log: not achievable online.")
+    opts.out.mkdir(parents=True, exist_ok=True)
+    return ExplainReport(write_report(findings, opts.out, "Why does Random do so well here?", preamble), findings)
+
+
+def _log_findings(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
+                  progress: ProgressCallback | None) -> list[Finding]:
+    """The findings every report has, from the log and its replay cells: label efficiency, placement headroom,
+    query value, SPARQ's anatomy, temporal allocation, forgetting."""
     n = log.steps
     grid = label_grid(n, max(opts.requested), opts.grid_points)
     rows, _ = _cells(_store(opts, log, ("no_oracle", "random"), tuple(grid)), runner, "label efficiency", progress)
@@ -227,44 +249,33 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
     low = min(opts.requested)
     store_a = _store(opts, log, ("random", "sparq", "uncertainty", "always"), (low,))
     _rows_a, queries_a = _cells(store_a, runner, "allocation", progress)
-    findings: list[Finding] = [
-        eff,
-        placement_headroom(rows_h, list(head_pcts), n),
-        query_value(log),
-        sparq_anatomy(queries_a, log, low),
-        temporal_allocation(queries_a, n, low, opts.window),
-        forgetting(store_a.load("curves").to_pylist(), queries_a, n, low),
-    ]
+    return [eff, placement_headroom(rows_h, list(head_pcts), n), query_value(log),
+            sparq_anatomy(queries_a, log, low), temporal_allocation(queries_a, n, low, opts.window),
+            forgetting(store_a.load("curves").to_pylist(), queries_a, n, low)]
+
+
+def _chosen_findings(opts: ExplainOptions, log: ReplayLog, runner: CellRunner, pool: TaskPool,
+                     progress: ProgressCallback | None) -> list[Finding]:
+    """The findings the options ask for: the scenarios, the interventions, the sweep."""
+    low = min(opts.requested)
+    findings = []
     replayed = tuple(k for k in opts.scenarios if k in SCENARIOS)
     if replayed:
         findings.append(scenario_finding(dataclasses.replace(opts, scenarios=replayed), runner, progress))
     if "e" in opts.scenarios:
         findings.append(stability_finding(load_base(campaigns_dir()), opts.out / "scenarios" / "e", low,
-                                          tuple(opts.seeds), pool or LocalPool(1), progress))
+                                          tuple(opts.seeds), pool, progress))
     if opts.intervention_seeds:
         replayed_arms, _ = _cells(_store(opts, log, INTERVENTION_ARMS, (opts.intervention_budget,)), runner,
                                   "interventions (replay)", progress)
         findings.append(interventions_finding(log, opts.out / "interventions", opts.intervention_budget,
-                                              opts.intervention_seeds, pool or LocalPool(1), progress, replayed_arms))
-    if opts.counterpart_seeds:
-        findings.insert(0, _online_counterparts(opts, log, runner, pool or LocalPool(1), progress))
+                                              opts.intervention_seeds, pool, progress, replayed_arms))
     if opts.sweep:
         population, elite, generations = opts.sweep_ceiling
         findings.append(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds), runner,
                                       opts.eval_episodes, {"population": population, "elite": elite,
                                                            "generations": generations}, progress))
-    head = headline(findings)
-    if head is not None:
-        findings.insert(0, head)
-    preamble = (f"Log {log.run.manifest.run_id}: {n} steps, {log.episodes} episodes. Seeds per cell: "
-                f"{len(opts.seeds)} (bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough). Each "
-                "sentence is measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the "
-                "held-out cubes), from the log itself, or, for scenario (e), the interventions and the online "
-                "counterparts, from online runs (their sentences give the seeds). Replay numbers are estimates of "
-                "online runs, not online runs: sparq-replay validate measures their error for this log "
-                "(docs/fidelity.md). 'hindsight' knows the whole log: not achievable online.")
-    opts.out.mkdir(parents=True, exist_ok=True)
-    return ExplainReport(write_report(findings, opts.out, "Why does Random do so well here?", preamble), findings)
+    return findings
 
 
 __all__ = [

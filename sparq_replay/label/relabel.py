@@ -27,7 +27,7 @@ from sparq_replay.log.manifest import MANIFEST, Manifest
 from sparq_replay.log.reader import LogError
 from sparq_replay.log.schema import TABLES
 from sparq_replay.online.step_log import branch_columns
-from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.replay.stream import ReplayLog, load_replay_log
 from sparq_replay.sim.env import PickCubeEnv, as_executed
 
 ORACLE_COLUMNS = ("oracle_abstained", *branch_columns("oracle", None, None))
@@ -58,14 +58,7 @@ def relabel(log_dir: Path, out_dir: Path, answers_from: Path | None = None) -> M
     if out_dir.exists():
         raise LogError(f"{out_dir} exists; relabel never writes over a folder (choose another `out`)")
     log = load_replay_log(log_dir)
-    if not log.has_state:
-        raise LogError(f"{log_dir} is a version-1 log without the pre-attempt state; its teacher cannot be simulated")
-    steps = log.run.read("steps").sort_by("step")
-    queried = int(np.asarray(steps.column("queried").to_numpy(zero_copy_only=False), dtype=bool).sum())
-    if queried:
-        raise LogError(f"{log_dir} executed its teacher at {queried} steps; relabel needs a log whose executed branch "
-                       "is always the learner's (a no_oracle log), since another teacher would have changed what "
-                       "followed those steps")
+    steps = _relabelable_steps(log, log_dir)
     answers = read_answers(source)
     if not answers:
         raise LogError(f"{source} has no answers (sparq-replay label `log` {source} collects them)")
@@ -76,7 +69,33 @@ def relabel(log_dir: Path, out_dir: Path, answers_from: Path | None = None) -> M
         teacher = teacher_columns(env, log, answers)
     finally:
         env.close()
-    run_id = out_dir.name
+    tables = _relabelled_tables(log, steps, teacher, out_dir.name)
+    m = log.run.manifest
+    manifest = dataclasses.replace(
+        m, run_id=out_dir.name, files={}, rows={},
+        source={"log": m.run_id, "log_manifest_blake2b": digest((log_dir / MANIFEST).read_bytes()),
+                "answers": str(source.resolve()), "answers_blake2b": answers_digest(source),
+                "answered": sum(not a.abstained for a in answers.values()),
+                "abstained": sum(a.abstained for a in answers.values()), "teacher": "human"})
+    _write_run(out_dir, tables, manifest)
+    return manifest
+
+
+def _relabelable_steps(log: ReplayLog, log_dir: Path) -> pa.Table:
+    """The log's steps, in order, if a teacher can be simulated on them and none was executed."""
+    if not log.has_state:
+        raise LogError(f"{log_dir} is a version-1 log without the pre-attempt state; its teacher cannot be simulated")
+    steps = log.run.read("steps").sort_by("step")
+    queried = int(np.asarray(steps.column("queried").to_numpy(zero_copy_only=False), dtype=bool).sum())
+    if queried:
+        raise LogError(f"{log_dir} executed its teacher at {queried} steps; relabel needs a log whose executed branch "
+                       "is always the learner's (a no_oracle log), since another teacher would have changed what "
+                       "followed those steps")
+    return steps
+
+
+def _relabelled_tables(log: ReplayLog, steps: pa.Table, teacher: dict[str, Any], run_id: str) -> dict[str, pa.Table]:
+    """The log's tables under the new run id, the steps' teacher columns replaced by ``teacher``."""
     tables = {name: log.run.read(name) for name in TABLES}
     tables["steps"] = steps
     for name, table in tables.items():
@@ -87,15 +106,13 @@ def relabel(log_dir: Path, out_dir: Path, answers_from: Path | None = None) -> M
         field = TABLES["steps"].field(col)
         i = tables["steps"].column_names.index(col)
         tables["steps"] = tables["steps"].set_column(i, field, pa.array(values, field.type))
-    m = log.run.manifest
-    manifest = dataclasses.replace(
-        m, run_id=run_id, files={}, rows={},
-        source={"log": m.run_id, "log_manifest_blake2b": digest((log_dir / MANIFEST).read_bytes()),
-                "answers": str(source.resolve()), "answers_blake2b": answers_digest(source),
-                "answered": sum(not a.abstained for a in answers.values()),
-                "abstained": sum(a.abstained for a in answers.values()), "teacher": "human"})
+    return tables
+
+
+def _write_run(out_dir: Path, tables: dict[str, pa.Table], manifest: Manifest) -> None:
+    """The run folder, written in a staging folder under the run's lock and renamed into place whole."""
     staging = out_dir.parent / f".{out_dir.name}.relabel"
-    with locked(run_lock(out_dir.parent, run_id), f"run {run_id}"):
+    with locked(run_lock(out_dir.parent, manifest.run_id), f"run {manifest.run_id}"):
         shutil.rmtree(staging, ignore_errors=True)
         for name, table in tables.items():
             rel = f"{name}/part-0000.parquet"
@@ -104,4 +121,3 @@ def relabel(log_dir: Path, out_dir: Path, answers_from: Path | None = None) -> M
             manifest.rows[name] = table.num_rows
         manifest.save(staging)
         staging.rename(out_dir)
-    return manifest

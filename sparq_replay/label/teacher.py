@@ -15,7 +15,9 @@ and whether the answer's simulated attempt (the log's teacher branch) succeeded.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +35,43 @@ MISTAKE_M = CUBE_SIZE
 not noise around it."""
 
 
-def measure_teacher(relabelled: Path) -> dict[str, Any]:
+@dataclass(frozen=True)
+class DriftPart:
+    """One third of the session (answer order): its answers, mean |offset| (m) and failing share."""
+
+    part: int
+    answers: int
+    offset_mean_abs_m: float
+    fail_share: float
+
+
+@dataclass(frozen=True)
+class TeacherMeasures:
+    """The measures of the module docstring, and the teacher model they give (``oracle``). NaN where there were
+    too few answers for a measure."""
+
+    answers: int
+    given: int
+    abstained: int
+    abstain_share: float
+    offset_mean_m: tuple[float, float]
+    offset_sd_m: tuple[float, float]
+    offset_median_m: float
+    fail_share: float
+    mistake_share: float
+    seconds_median: float
+    seconds_mean: float
+    drift: tuple[DriftPart, ...]
+    oracle: OracleConfig
+
+    def to_dict(self) -> dict[str, Any]:
+        """As ``sparq-replay teacher`` prints it (JSON)."""
+        out = dataclasses.asdict(self)
+        out["offset_mean_m"], out["offset_sd_m"] = list(self.offset_mean_m), list(self.offset_sd_m)
+        return out
+
+
+def measure_teacher(relabelled: Path) -> TeacherMeasures:
     """The measures of the module docstring over a relabelled log's answers."""
     log = load_replay_log(relabelled)
     source = log.run.manifest.source
@@ -53,36 +91,32 @@ def measure_teacher(relabelled: Path) -> dict[str, Any]:
     noise = off[~mistakes] / scale
     thirds = np.array_split(np.arange(len(given)), 3) if len(given) >= 3 else [np.arange(len(given))]
     seconds = np.array([a.seconds for a in live if not math.isnan(a.seconds)])
-    out = {
-        "answers": len(live), "given": len(given), "abstained": len(live) - len(given),
-        "abstain_share": (len(live) - len(given)) / len(live),
-        "offset_mean_m": off.mean(axis=0).tolist() if len(off) else [math.nan, math.nan],
-        "offset_sd_m": off.std(axis=0, ddof=1).tolist() if len(off) > 1 else [math.nan, math.nan],
-        "offset_median_m": float(np.median(dist)) if len(dist) else math.nan,
-        "fail_share": float(np.mean(~success)) if len(success) else math.nan,
-        "mistake_share": float(np.mean(mistakes)) if len(mistakes) else math.nan,
-        "seconds_median": float(np.median(seconds)) if len(seconds) else math.nan,
-        "seconds_mean": float(np.mean(seconds)) if len(seconds) else math.nan,
-        "drift": [{"part": k, "answers": len(ix), "offset_mean_abs_m": float(dist[ix].mean()) if len(ix) else math.nan,
-                   "fail_share": float(np.mean(~success[ix])) if len(ix) else math.nan}
-                  for k, ix in enumerate(thirds)],
-    }
-    out["oracle"] = {
+    mistake_share = float(np.mean(mistakes)) if len(mistakes) else math.nan
+    abstain_share = (len(live) - len(given)) / len(live)
+    oracle = from_dict(OracleConfig, {  # the config the simulated teacher loads
         "noise_std": float(np.sqrt(noise.var(axis=0, ddof=1).mean())) if len(noise) > 1 else 0.0,
-        "mistake_rate": out["mistake_share"] if not math.isnan(out["mistake_share"]) else 0.0,
-        "abstain_rate": out["abstain_share"],
-    }
-    from_dict(OracleConfig, out["oracle"], "teacher")  # the config the simulated teacher loads
-    return out
+        "mistake_rate": mistake_share if not math.isnan(mistake_share) else 0.0,
+        "abstain_rate": abstain_share}, "teacher")
+    return TeacherMeasures(
+        answers=len(live), given=len(given), abstained=len(live) - len(given), abstain_share=abstain_share,
+        offset_mean_m=tuple(off.mean(axis=0).tolist()) if len(off) else (math.nan, math.nan),
+        offset_sd_m=tuple(off.std(axis=0, ddof=1).tolist()) if len(off) > 1 else (math.nan, math.nan),
+        offset_median_m=float(np.median(dist)) if len(dist) else math.nan,
+        fail_share=float(np.mean(~success)) if len(success) else math.nan, mistake_share=mistake_share,
+        seconds_median=float(np.median(seconds)) if len(seconds) else math.nan,
+        seconds_mean=float(np.mean(seconds)) if len(seconds) else math.nan,
+        drift=tuple(DriftPart(k, len(ix), float(dist[ix].mean()) if len(ix) else math.nan,
+                              float(np.mean(~success[ix])) if len(ix) else math.nan) for k, ix in enumerate(thirds)),
+        oracle=oracle)
 
 
-def write_teacher_config(measures: dict[str, Any], path: Path, relabelled: Path) -> None:
+def write_teacher_config(measures: TeacherMeasures, path: Path, relabelled: Path) -> None:
     """The ``[oracle]`` section of a campaign (TOML), with where it came from as comments."""
-    o = measures["oracle"]
+    o = measures.oracle
     text = (f"# A teacher model measured from a person's answers: sparq-replay teacher {relabelled}\n"
-            f"# {measures['given']} answers, {measures['abstained']} abstentions; median offset "
-            f"{1000 * measures['offset_median_m']:.1f} mm; {100 * measures['fail_share']:.1f} % of answers fail\n"
+            f"# {measures.given} answers, {measures.abstained} abstentions; median offset "
+            f"{1000 * measures.offset_median_m:.1f} mm; {100 * measures.fail_share:.1f} % of answers fail\n"
             "[oracle]\n"
-            f"noise_std = {o['noise_std']:.6g}\nmistake_rate = {o['mistake_rate']:.6g}\n"
-            f"abstain_rate = {o['abstain_rate']:.6g}\n")
+            f"noise_std = {o.noise_std:.6g}\nmistake_rate = {o.mistake_rate:.6g}\n"
+            f"abstain_rate = {o.abstain_rate:.6g}\n")
     write_text(Path(path), text)

@@ -297,6 +297,10 @@ class BatchedSAC:
     def train(self, gradient_steps: int, batch_size: int) -> TrainInfo:
         """``gradient_steps`` SAC updates of every member, as ``SAC.train``; the last step's losses.
 
+        Long because it follows ``SAC.train`` line by line, in its order (the actor's noise, the alpha step, the
+        next-state noise, the critic, the actor, the polyak update): split, the order of the random draws and of
+        the optimiser steps would be harder to check against SB3's (``tests/test_batched.py`` compares them).
+
         Args:
             gradient_steps: updates to make.
             batch_size: minibatch size.

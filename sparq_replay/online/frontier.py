@@ -55,6 +55,7 @@ from sparq_replay.log.reader import open_run
 from sparq_replay.log.record import claim
 from sparq_replay.online.collect import cube_seed_of
 from sparq_replay.online.runs import OnlineRun, online_config, run_online
+from sparq_replay.online.verdicts import UNDECIDED, PairVerdict, ReplayScreen
 from sparq_replay.querying.registry import require_online
 from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, FrontierError, summarise, validate_budgets
 from sparq_replay.replay.stream import ReplayLog, resolve_log
@@ -66,7 +67,6 @@ from sparq_replay.stats.outcomes import Outcome
 from sparq_replay.stats.sequential import anytime_interval
 
 RECORD = "online-frontier.json"
-UNDECIDED = ("undecided", "too few seeds")
 DESIGNS = tuple(Design)
 #: The outcomes a verdict may be judged on (:class:`~sparq_replay.stats.outcomes.Outcome`).
 OUTCOMES = tuple(Outcome)
@@ -174,7 +174,7 @@ class OnlineFrontier:
 
     folder: Path
     runs: list[dict[str, Any]]
-    verdicts: list[dict[str, Any]]
+    verdicts: list[PairVerdict]
     rounds: int
     design: Design = Design.GROUP
 
@@ -239,7 +239,7 @@ def online_summary(finals: list[dict[str, Any]], design: Design = Design.GROUP) 
     return pa.Table.from_pylist(summary)
 
 
-def replay_screen(plan: OnlinePlan) -> dict[tuple[str, float], dict[str, Any]]:
+def replay_screen(plan: OnlinePlan) -> dict[tuple[str, float], ReplayScreen]:
     """Each pair's replay verdict against random from the replay frontier ``plan.screen`` (paired by seed, bootstrap
     95 % CI over the replay's seeds); empty without a screen. Refuses a frontier of another log, or one that lacks
     a pair's cells."""
@@ -261,8 +261,7 @@ def replay_screen(plan: OnlinePlan) -> dict[tuple[str, float], dict[str, Any]]:
             raise FrontierError(f"`screen` {plan.screen} has no cells of {policy} @ {own:g} % paired with "
                                 f"{BASELINE} @ {budget:g} %")
         verdict = judge(*mean_ci([by[(policy, own, s)] - by[(BASELINE, budget, s)] for s in seeds]))
-        out[(policy, budget)] = {"replay_diff": verdict.mean, "replay_verdict": verdict.kind,
-                                 "replay_seeds": len(seeds), "screened": verdict.kind.startswith("worse")}
+        out[(policy, budget)] = ReplayScreen(verdict.mean, verdict.kind, len(seeds), verdict.kind.startswith("worse"))
     return out
 
 
@@ -273,7 +272,7 @@ def pair_interval(plan: OnlinePlan, diffs: list[float]) -> tuple[float, float, f
 
 
 def judge_pairs(plan: OnlinePlan, outcomes: dict[tuple[str, float, int], float],
-                looks: dict[tuple[str, float], int] | None = None) -> list[dict[str, Any]]:
+                looks: dict[tuple[str, float], int] | None = None) -> list[PairVerdict]:
     """Each policy against random at each budget: the paired difference of the outcome over the seeds of the
     pair's look (``looks``: seeds per pair; default every seed both cells have), the design's 95 % interval
     (:func:`pair_interval`) and the verdict of ``stats.judge`` on it. An anytime pair that reached ``max_seeds``
@@ -291,36 +290,34 @@ def judge_pairs(plan: OnlinePlan, outcomes: dict[tuple[str, float, int], float],
         extra = (judge(*t_interval(diffs)) if plan.design.seeds_added_while_looking and len(seeds) == plan.max_seeds
                  else None)
         flagged = collapses(diffs)
-        out.append({"policy": policy, "budget_pct": budget, "baseline": BASELINE, "seeds": len(seeds),
-                    "runs": 2 * len(seeds), "diff": verdict.mean, "diff_low": verdict.low, "diff_high": verdict.high,
-                    "diff_sd": float(np.std(diffs, ddof=1)) if len(diffs) > 1 else nan,
-                    "verdict": verdict.kind, "decided": verdict.kind not in UNDECIDED, "design": plan.design,
-                    "outcome": plan.outcome, "collapses": len(flagged),
-                    "exploratory_low": extra.low if extra else nan, "exploratory_high": extra.high if extra else nan,
-                    "exploratory_verdict": extra.kind if extra else ""})
+        out.append(PairVerdict(
+            policy, budget, BASELINE, len(seeds), 2 * len(seeds), verdict.mean, verdict.low, verdict.high,
+            float(np.std(diffs, ddof=1)) if len(diffs) > 1 else nan, verdict.kind, verdict.kind not in UNDECIDED,
+            plan.design, plan.outcome, len(flagged), extra.low if extra else nan, extra.high if extra else nan,
+            extra.kind if extra else ""))
     return out
 
 
 def next_seeds(plan: OnlinePlan, seeds: dict[tuple[str, float], int],
-               verdicts: list[dict[str, Any]]) -> dict[tuple[str, float], int]:
+               verdicts: list[PairVerdict]) -> dict[tuple[str, float], int]:
     """The seeds each cell has after the next round: the next look (anytime: ``round_seeds`` more, up to
     ``max_seeds``) for each policy whose verdict is undecided and not screened, and for random at that budget;
     the others keep theirs."""
     grown = dict(seeds)
     looks = plan.planned_looks()
     for v in verdicts:
-        if v["decided"] or v.get("screened"):
+        if not v.open:
             continue
-        own = 0.0 if v["policy"] in BUDGET_FREE else v["budget_pct"]
-        later = [n for n in looks if n > v["seeds"]]
+        own = 0.0 if v.policy in BUDGET_FREE else v.budget_pct
+        later = [n for n in looks if n > v.seeds]
         if not later:
             continue
-        for cell in ((v["policy"], own), (BASELINE, v["budget_pct"])):
+        for cell in ((v.policy, own), (BASELINE, v.budget_pct)):
             grown[cell] = max(grown[cell], later[0])
     return grown
 
 
-def pair_looks(plan: OnlinePlan, verdicts: list[dict[str, Any]] | None) -> dict[tuple[str, float], int]:
+def pair_looks(plan: OnlinePlan, verdicts: list[PairVerdict] | None) -> dict[tuple[str, float], int]:
     """Seeds of each pair's next reading: the first look, then the next look of each undecided pair."""
     looks = plan.planned_looks()
     first = {(p, b): looks[0] for p, _, b in plan.pairs()}
@@ -328,9 +325,8 @@ def pair_looks(plan: OnlinePlan, verdicts: list[dict[str, Any]] | None) -> dict[
         return first
     out = {}
     for v in verdicts:
-        key = (v["policy"], v["budget_pct"])
-        later = [n for n in looks if n > v["seeds"]]
-        out[key] = later[0] if not v["decided"] and not v.get("screened") and later else v["seeds"]
+        later = [n for n in looks if n > v.seeds]
+        out[v.pair] = later[0] if v.open and later else v.seeds
     return out
 
 
@@ -357,7 +353,7 @@ def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: Ta
         finals = [_final(r) for r in runs]
         key = plan.outcome.column
         outcomes = {(f["policy"], f["budget_pct"], f["seed"]): f[key] for f in finals}
-        verdicts = [{**v, **screen.get((v["policy"], v["budget_pct"]), {}), "rounds": rounds}
+        verdicts = [dataclasses.replace(v, screen=screen.get(v.pair), rounds=rounds)
                     for v in judge_pairs(plan, outcomes, looks)]
         _write(records, folder, finals, verdicts, plan.design)
         grown = next_seeds(plan, seeds, verdicts)
@@ -367,8 +363,8 @@ def run_online_frontier(plan: OnlinePlan, log: ReplayLog, folder: Path, pool: Ta
     return OnlineFrontier(folder, finals, verdicts, rounds, plan.design)
 
 
-def _write(records: FolderRecords, folder: Path, finals: list[dict[str, Any]], verdicts: list[dict[str, Any]],
-           design: str) -> None:
+def _write(records: FolderRecords, folder: Path, finals: list[dict[str, Any]], verdicts: list[PairVerdict],
+           design: Design) -> None:
     records.write(folder / "runs.parquet", pa.Table.from_pylist(finals))
     records.write(folder / "summary.parquet", online_summary(finals, design))
-    records.write(folder / "verdicts.parquet", pa.Table.from_pylist(verdicts))
+    records.write(folder / "verdicts.parquet", pa.Table.from_pylist([v.to_row() for v in verdicts]))

@@ -19,6 +19,7 @@ import numpy as np
 from scipy.stats import t as student_t
 
 from sparq_replay.online.frontier import OnlinePlan
+from sparq_replay.online.verdicts import PairVerdict
 from sparq_replay.replay.frontier import BUDGET_FREE
 from sparq_replay.stats.group_sequential import decided, running_mean_sd
 from sparq_replay.stats.intervals import BASELINE, MARGIN
@@ -152,11 +153,6 @@ def plan_forecasts(plan: OnlinePlan, folder: Any, log_steps_wall: float, expect_
             for d in (0.0, MARGIN / 2, MARGIN, 2 * MARGIN)]
 
 
-def follow_ups(verdicts: Sequence[Mapping[str, Any]]) -> dict[tuple[str, float], list[int]]:
+def follow_ups(verdicts: Sequence[PairVerdict]) -> dict[tuple[str, float], list[int]]:
     """For each undecided pair (not screened): :func:`seeds_to_decide` at 80 and 90 % from its own seeds."""
-    out = {}
-    for v in verdicts:
-        if v["decided"] or v.get("screened") or v.get("diff_sd") is None or v["diff_sd"] != v["diff_sd"]:
-            continue
-        out[(v["policy"], v["budget_pct"])] = seeds_to_decide(float(v["diff"]), float(v["diff_sd"]))
-    return out
+    return {v.pair: seeds_to_decide(float(v.diff), float(v.diff_sd)) for v in verdicts if v.open and v.has_spread}

@@ -16,6 +16,7 @@ from rich.console import Group
 from rich.table import Table
 
 from sparq_replay.errors import InputError
+from sparq_replay.online.verdicts import PairVerdict
 from sparq_replay.stats.designs import Design
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, format_interval, format_number
 from sparq_replay.stats.outcomes import Outcome
@@ -110,34 +111,40 @@ def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
     rows = summary.to_pylist()
     free = [r for r in rows if r["budget_pct"] == 0]
     budgets = sorted({r["budget_pct"] for r in rows if r["budget_pct"] > 0})
+    validated = "validated_bias" in summary.column_names
+    columns = (*FRONTIER_COLUMNS, *(("Action gap",) if source == "replay" else ()),
+               *(("Replay bias (validated)",) if validated else ()))
     blocks = []
     for b in budgets:
         chosen = [*free, *sorted((r for r in rows if r["budget_pct"] == b), key=lambda r: r["policy"])]
-        cells = []
-        validated = "validated_bias" in summary.column_names
-        for r in chosen:
-            name = r["policy"] if r["causal"] else f"{r['policy']} (not online)"
-            cells.append([name, _ci(r, "success_rate", 3), format_number(r["budget_pct_steps"], 1),
-                          format_number(r["budget_pct_episode"], 1), format_number(r["cost_adj_return"], 1),
-                          format_number(r["queries_per_success"], 2),
-                          f"{format_number(r['final_dist_median'], 3)} ± {format_number(r['final_dist_mad'], 3)}",
-                          "*" if r["pareto"] else "",
-                          *([format_number(r.get("action_gap"), 2)] if source == "replay" else []),
-                          *([_bias(r)] if validated else [])])
-        columns = (*FRONTIER_COLUMNS, *(("Action gap",) if source == "replay" else ()),
-                   *(("Replay bias (validated)",) if validated else ()))
-        blocks.append(Block(f"budget {b:g} % of steps", columns, cells,
+        blocks.append(Block(f"budget {b:g} % of steps", columns, [_frontier_row(r, source, validated) for r in chosen],
                             [clean_record({**r, "block_budget_pct": b}) for r in chosen]))
+    return Tables(blocks, _frontier_note(rows, source, validated))
+
+
+def _frontier_row(r: dict[str, Any], source: str, validated: bool) -> list[str]:
+    """One policy's row of a Table 1 block."""
+    name = r["policy"] if r["causal"] else f"{r['policy']} (not online)"
+    return [name, _ci(r, "success_rate", 3), format_number(r["budget_pct_steps"], 1),
+            format_number(r["budget_pct_episode"], 1), format_number(r["cost_adj_return"], 1),
+            format_number(r["queries_per_success"], 2),
+            f"{format_number(r['final_dist_median'], 3)} ± {format_number(r['final_dist_mad'], 3)}",
+            "*" if r["pareto"] else "",
+            *([format_number(r.get("action_gap"), 2)] if source == "replay" else []),
+            *([_bias(r)] if validated else [])]
+
+
+def _frontier_note(rows: list[dict[str, Any]], source: str, validated: bool) -> str:
+    """What Table 1's numbers rest on: seeds per cell, the intervals, and (for a replay) what a replay is."""
     seeds = min((r["seeds"] for r in rows), default=0)
+    most = max((r["seeds"] for r in rows), default=0)
     if source == "online":
-        most = max((r["seeds"] for r in rows), default=0)
-        return Tables(blocks, f"Online runs, {seeds} to {most} seeds per cell (seeds added where a verdict was "
-                              "undecided); success intervals are anytime-valid 95 % confidence sequences.")
+        return (f"Online runs, {seeds} to {most} seeds per cell (seeds added where a verdict was undecided); "
+                "success intervals are anytime-valid 95 % confidence sequences.")
     if source == "online-fixed":
-        most = max((r["seeds"] for r in rows), default=0)
         spread = f"{seeds} seeds per cell" if seeds == most else f"{seeds} to {most} seeds per cell (at planned looks)"
-        return Tables(blocks, f"Online runs, {spread}; each cell's 95 % interval describes the cell, the "
-                              "verdicts above are judged on paired differences with the design's intervals.")
+        return (f"Online runs, {spread}; each cell's 95 % interval describes the cell, the verdicts above are judged "
+                "on paired differences with the design's intervals.")
     note = (f"{seeds} seeds per cell: intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are wide."
             if seeds < MIN_SEEDS_FOR_CI else f"{seeds} seeds per cell.")
     note += f" {SUCCESS_INTERVAL_NOTE}"
@@ -146,14 +153,14 @@ def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
              "cells of one frontier only: in the error map (docs/fidelity.md) it ranked the replay's errors within "
              "a reward but not across rewards, and no value of it marked a cell as within 0.05 of its online runs, "
              "so no cell is exempt from what follows.")
-    validated = "validated_bias" in summary.column_names and any(r.get("validated_bias") is not None for r in rows)
+    measured = validated and any(r.get("validated_bias") is not None for r in rows)
     note += (" Success rates are replay estimates of online runs, not online runs"
              + (": the last column is the replay's error that validate measured on this log (replay - online, "
-                "paired by seed), where it was measured." if validated else
+                "paired by seed), where it was measured." if measured else
                 "; this log is not validated, and on this task the replay's measured error has been larger than the "
                 "differences between policies (docs/fidelity.md): `sparq-replay validate --log <this log>` measures "
                 "it against online runs, and `sparq-replay frontier --online` maps the frontier from online runs."))
-    return Tables(blocks, note)
+    return note
 
 
 PAPER_COLUMNS = ("Method", "Success Rate", "paper", "Budget % (per ep.)", "paper", "Cost-Adj. Return", "paper",
@@ -291,30 +298,38 @@ def online_frontier_tables(result: Any, plan: Any) -> Tables:
     took, the design's interval, the verdict, and what the frontier cost against a fixed-seed design; with a
     screen, the replay's own difference and whether it held the pair at its first seeds. Then its Table 1 blocks
     (:func:`frontier_tables` of the online cells)."""
-    screened = any("screened" in v for v in result.verdicts)
-    exploratory = any(v.get("exploratory_verdict") for v in result.verdicts)
+    verdicts: list[PairVerdict] = result.verdicts
+    screened = any(v.screen is not None for v in verdicts)
+    exploratory = any(v.exploratory_verdict for v in verdicts)
     design = Design.read(result.design)
-    outcome = Outcome(plan.outcome).words
     columns = ("budget %", "policy", f"minus random [{design.interval_words} 95% CI]", "verdict", "seeds", "runs",
                *(("replay: minus random", "screened") if screened else ()),
                *((f"exploratory: fixed-n t of the same {plan.max_seeds} seeds",) if exploratory else ()))
     cells = []
-    for v in result.verdicts:
-        row = [f"{v['budget_pct']:g}", v["policy"], format_interval(v["diff"], v["diff_low"], v["diff_high"],
-                                                                    signed=True),
-               v["verdict"], str(v["seeds"]), str(v["runs"])]
-        if screened:
-            row += [f"{format_number(v['replay_diff'], 3, signed=True)} ({v['replay_verdict']})",
-                    "yes" if v["screened"] else ""]
+    for v in verdicts:
+        row = [f"{v.budget_pct:g}", v.policy, format_interval(v.diff, v.diff_low, v.diff_high, signed=True),
+               v.verdict, str(v.seeds), str(v.runs)]
+        if screened and v.screen is not None:
+            row += [f"{format_number(v.screen.replay_diff, 3, signed=True)} ({v.screen.replay_verdict})",
+                    "yes" if v.screened else ""]
         if exploratory:
-            row += [f"{format_interval(v['diff'], v['exploratory_low'], v['exploratory_high'], signed=True)} "
-                    f"{v['exploratory_verdict']}" if v.get("exploratory_verdict") else ""]
+            row += [f"{format_interval(v.diff, v.exploratory_low, v.exploratory_high, signed=True)} "
+                    f"{v.exploratory_verdict}" if v.exploratory_verdict else ""]
         cells.append(row)
-    undecided = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts
-                 if not v["decided"] and not v.get("screened")]
-    held = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if v.get("screened")]
-    collapsed = [f"{v['policy']} @ {v['budget_pct']:g} %" for v in result.verdicts if v.get("collapses")]
-    note = f"Online runs, not replay estimates; outcome: {outcome}. "
+    block = Block(f"online frontier of {plan.log_run_id} ({plan.cubes} cubes)", columns, cells,
+                  [clean_record(v.to_row()) for v in verdicts])
+    table1 = frontier_tables(result.summary, source="online" if design.seeds_added_while_looking else "online-fixed")
+    return Tables([block, *table1.blocks], _online_note(result, plan, design, exploratory) + "\n" + table1.note)
+
+
+def _online_note(result: Any, plan: Any, design: Design, exploratory: bool) -> str:
+    """What the online frontier's verdicts rest on: its design and cost, and the pairs left open, held or
+    flagged."""
+    verdicts: list[PairVerdict] = result.verdicts
+    undecided = [v.label() for v in verdicts if v.open]
+    held = [v.label() for v in verdicts if v.screened]
+    collapsed = [v.label() for v in verdicts if v.collapses]
+    note = f"Online runs, not replay estimates; outcome: {Outcome(plan.outcome).words}. "
     if design is Design.GROUP:
         note += (f"A group-sequential design: looks at {', '.join(map(str, plan.planned_looks()))} seeds, "
                  f"{'O' + chr(39) + 'Brien-Fleming' if plan.spending == 'obf' else 'Pocock'}-type alpha spending; "
@@ -336,10 +351,7 @@ def online_frontier_tables(result: Any, plan: Any) -> Tables:
              f"random): {', '.join(held)}." if held else "")
     note += (f" A run far from the rest (beyond 5 robust sd) in {', '.join(collapsed)}: the normal model's "
              "calibration may not cover such tails; --design anytime holds there." if collapsed else "")
-    verdicts = Block(f"online frontier of {plan.log_run_id} ({plan.cubes} cubes)", columns, cells,
-                     [clean_record(v) for v in result.verdicts])
-    table1 = frontier_tables(result.summary, source="online" if design.seeds_added_while_looking else "online-fixed")
-    return Tables([verdicts, *table1.blocks], note + "\n" + table1.note)
+    return note
 
 
 def planner_tables(plan: Any, forecasts: list[tuple[str, Any]]) -> Tables:
@@ -361,16 +373,15 @@ def planner_tables(plan: Any, forecasts: list[tuple[str, Any]]) -> Tables:
                          columns, cells, records)], note)
 
 
-def follow_up_note(verdicts: list[dict[str, Any]], needs: dict[tuple[str, float], list[int]]) -> str:
+def follow_up_note(verdicts: list[PairVerdict], needs: dict[tuple[str, float], list[int]]) -> str:
     """For each pair left undecided: the seeds a new fixed-n study would need to decide it with 80 / 90 %."""
     lines = []
     for v in verdicts:
-        key = (v["policy"], v["budget_pct"])
-        if key in needs:
-            n80, n90 = needs[key]
+        if v.pair in needs:
+            n80, n90 = needs[v.pair]
             words = [f"{n} seeds" if n <= 400 else "more than 400 seeds" for n in (n80, n90)]
-            lines.append(f"{v['policy']} @ {v['budget_pct']:g} %: undecided after {v['seeds']} seeds "
-                         f"({format_number(v['diff'], 3, signed=True)}, sd {format_number(v.get('diff_sd'), 3)}); a "
+            lines.append(f"{v.label()}: undecided after {v.seeds} seeds "
+                         f"({format_number(v.diff, 3, signed=True)}, sd {format_number(v.diff_sd, 3)}); a "
                          f"new fixed-n study would decide it with 80 % probability at {words[0]}, 90 % at {words[1]}, "
                          "if the difference and spread are what these seeds show.")
     return "\n".join(lines)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pybullet
 
+from sparq_replay.errors import SparqError
 from sparq_replay.sim.bullet import ASSETS, Simulator
 
 UR5_URDF = "robots/ur_description/urdf/ur5_robot.urdf"
@@ -35,7 +36,7 @@ FINGER_FORCE = 40.0
 ARM_FORCE = 300.0
 
 
-class AssetError(RuntimeError):
+class AssetError(SparqError):
     """The UR5 description could not be found in the installed packages."""
 
 

@@ -123,7 +123,7 @@ def proportion_interval(values: Sequence[float], confidence: float = 0.95) -> In
     """Mean of proportions (held-out success rates over seeds) and its Wilson-score interval (:data:`WILSON`).
 
     Where the t interval is symmetric and runs past 1 near the ceiling, this one is pulled inward by the bound, as
-    the data are. Its coverage is measured in ``tests/test_replay.py`` (simulated success rates over 50 cubes, seeds
+    the data are. Its coverage is measured in ``tests/test_summary_intervals.py`` (simulated success rates over 50 cubes, seeds
     drawn around the cell's mean with the spread the quick log's cells show and wider, n = 3, 5, 10, 20): at least
     0.945 for mean success in [0.1, 0.9]; at 0.95 it covers 0.94 (0.92 with twice the spread), where the t interval
     covers 0.88 and the percentile bootstrap it replaces 0.71-0.74 at 3 seeds (docs/statistics.md). Identical values

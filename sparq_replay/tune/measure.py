@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,7 @@ from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.reader import open_run
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.stats.correlation import rank_correlation
-from sparq_replay.stats.intervals import judge, t_interval
+from sparq_replay.stats.intervals import Interval, judge, t_interval
 from sparq_replay.tune.confirm import Arm, arm_value, outcome_of, references, run_state, runs_of, simulate_halving
 from sparq_replay.tune.plan import TunePlan
 from sparq_replay.tune.screen import CellCache, cells_of, reference_cells, replay_score
@@ -112,43 +113,23 @@ def _curves(plan: TunePlan, log: ReplayLog, folder: Path, arm: Arm, stops: list[
 
 def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, Any],
                     rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """The measurement: rho, regret, costs, the best candidate and the pruner's savings."""
+    """The measurement: rho, regret, costs, the best candidate and the pruner's savings (tune-summary.json)."""
     cands = [r for r in rows if r["candidate"] >= 0]
     scored = [r for r in cands if r.get("online_complete")]
     corr = rank_correlation([r["replay"] for r in scored], [r["online"] for r in scored])
-    nan = math.nan
     best = max(scored, key=lambda r: (r["online"], -r["candidate"])) if scored else None
     out: dict[str, Any] = {"plan": plan.settings(), "candidates": len(cands), "confirmed": len(reached["arms"]),
                            "rho": corr.rho, "rho_low": corr.low, "rho_high": corr.high, "rho_points": corr.points,
                            "screen_ranks": screen_ranks(corr.low, corr.high)}
     if plan.screen.by_replay and scored and best:
-        by_replay = sorted(cands, key=lambda r: (-r["replay"], r["candidate"]))
-        top1 = by_replay[0]
-        k = min(REGRET_K, len(reached["arms"]))
-        topk = [r for r in by_replay[:k] if r.get("online_complete")]
-        out["regret_top1"] = best["online"] - top1["online"] if top1.get("online_complete") else nan
-        out["regret_topk"] = best["online"] - max(r["online"] for r in topk) if topk else nan
-        out["regret_k"] = k
-        out["replay_pick"] = top1["candidate"]
+        out.update(_regret(cands, best, min(REGRET_K, len(reached["arms"]))))
     if best:
         out["best"] = {k: best.get(k) for k in ("candidate", "settings", "replay", "online", "online_low",
                                                   "online_high", "vs_random_diff", "vs_random_low", "vs_random_high",
                                                   "vs_random_verdict", "vs_paper_diff", "vs_paper_low",
                                                   "vs_paper_high", "vs_paper_verdict")}
         out["best"]["exploratory"] = True
-    cells = CellCache(folder)
-    specs = reference_cells(plan) + [s for r in cands for s in cells_of(plan, plan.policy, _settings(r))]
-    finished = [cells.row(s) for s in dict.fromkeys(specs) if cells.finished(s)]
-    online = [r for r in rows if r["confirmed"]]
-    n_runs = len(online) * plan.online_seeds
-    out["cost"] = {"replay_cells": len(finished), "replay_core_seconds": float(sum(r["wall_time"] for r in finished)),
-                   "online_runs": n_runs, "online_steps": int(sum(r["online_steps"] for r in online)),
-                   "online_core_seconds": float(sum(r["online_seconds"] for r in online)),
-                   "online_steps_unpruned": n_runs * log.steps}
-    # Steps the pruned candidates' runs had left when pruned (the check of pruned candidates then runs some of
-    # them anyway: that is the measurement's cost, not the search's, and is in online_steps).
-    pruned = reached.get("steps_at_prune", {})
-    out["cost"]["pruner_saved_steps"] = int(sum(plan.online_seeds * log.steps - s for s in pruned.values()))
+    out["cost"] = _cost(plan, log, folder, reached, rows)
     checked = [r for r in rows if r["checked"] and r.get("online_complete")]
     if checked and best:
         out["pruned_checked"] = [{"candidate": r["candidate"], "online": r["online"], "pruned_at": r["pruned_at"],
@@ -163,6 +144,36 @@ def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[
         if plan.screen.by_replay:
             out["screened_halving"] = screened_halving(cands, curves, plan, stops, out)
     return out
+
+
+def _regret(cands: list[dict[str, Any]], best: dict[str, Any], k: int) -> dict[str, Any]:
+    """The online success the replay's top-1 and top-``k`` picks give up against the online best."""
+    by_replay = sorted(cands, key=lambda r: (-r["replay"], r["candidate"]))
+    top1 = by_replay[0]
+    topk = [r for r in by_replay[:k] if r.get("online_complete")]
+    return {"regret_top1": best["online"] - top1["online"] if top1.get("online_complete") else math.nan,
+            "regret_topk": best["online"] - max(r["online"] for r in topk) if topk else math.nan,
+            "regret_k": k, "replay_pick": top1["candidate"]}
+
+
+def _cost(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, Any],
+          rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """What the study spent: replay cells and their core-seconds, online runs, steps and core-seconds, and the
+    steps the pruner saved."""
+    cands = [r for r in rows if r["candidate"] >= 0]
+    cells = CellCache(folder)
+    specs = reference_cells(plan) + [s for r in cands for s in cells_of(plan, plan.policy, _settings(r))]
+    finished = [cells.row(s) for s in dict.fromkeys(specs) if cells.finished(s)]
+    online = [r for r in rows if r["confirmed"]]
+    n_runs = len(online) * plan.online_seeds
+    # Steps the pruned candidates' runs had left when pruned (the check of pruned candidates then runs some of
+    # them anyway: that is the measurement's cost, not the search's, and is in online_steps).
+    pruned = reached.get("steps_at_prune", {})
+    return {"replay_cells": len(finished), "replay_core_seconds": float(sum(r["wall_time"] for r in finished)),
+            "online_runs": n_runs, "online_steps": int(sum(r["online_steps"] for r in online)),
+            "online_core_seconds": float(sum(r["online_seconds"] for r in online)),
+            "online_steps_unpruned": n_runs * log.steps,
+            "pruner_saved_steps": int(sum(plan.online_seeds * log.steps - s for s in pruned.values()))}
 
 
 def screen_ranks(low: float, high: float) -> str:
@@ -213,7 +224,37 @@ def run_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, An
     return out
 
 
-def write_tables(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, Any]) -> dict[str, Any]:
+@dataclass(frozen=True)
+class StudyOutcome:
+    """What a study measured: ``summary`` as ``tune-summary.json`` holds it (the JSON boundary: the plan, rho,
+    regret, cost, the best candidate, the halving simulations) and ``rows``, one per candidate and reference as
+    ``candidates.parquet`` holds them (the Arrow boundary)."""
+
+    summary: Mapping[str, Any]
+    rows: tuple[Mapping[str, Any], ...]
+
+    @property
+    def rho(self) -> Interval:
+        """Spearman's rho between the replay's and the online scores, with its bootstrap interval over the
+        candidates both scored (NaN with too few)."""
+        s = self.summary
+        return Interval(s["rho"], s["rho_low"], s["rho_high"], s["rho_points"], "percentile bootstrap")
+
+    @property
+    def best(self) -> Mapping[str, Any] | None:
+        """The online best candidate (chosen after looking: exploratory), or None before any finished."""
+        return self.summary.get("best")
+
+    @property
+    def cost(self) -> Mapping[str, Any]:
+        return self.summary["cost"]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The summary, as written to ``tune-summary.json``."""
+        return dict(self.summary)
+
+
+def write_tables(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, Any]) -> StudyOutcome:
     """candidates.parquet, online-runs.parquet and tune-summary.json; returns the summary with the rows."""
     rows = arm_rows(plan, log, folder, reached, reached["candidates"])
     records = FolderRecords(folder)
@@ -223,7 +264,7 @@ def write_tables(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str
     tmp = folder / (SUMMARY + ".tmp")
     tmp.write_text(json.dumps(summary, indent=1, default=str))
     tmp.replace(folder / SUMMARY)
-    return {**summary, "rows": rows}
+    return StudyOutcome(summary, tuple(rows))
 
 
 def read_candidates(folder: Path) -> list[dict[str, Any]]:
@@ -232,7 +273,7 @@ def read_candidates(folder: Path) -> list[dict[str, Any]]:
 
 def tune_study(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: Path, pool: TaskPool,
                force: bool = False, reuse: tuple[Path, ...] = (),
-               on_progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
+               on_progress: Callable[[str, int, int], None] | None = None) -> StudyOutcome:
     """``sparq-replay tune``'s library entry: run (or continue) the study, write its tables and summary."""
     reached = run_tune(plan, log, space, Path(folder), pool, force, reuse, on_progress)
     return write_tables(plan, log, Path(folder), reached)

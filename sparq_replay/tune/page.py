@@ -4,23 +4,22 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import altair as alt
 import polars as pl
 
 from sparq_replay.report.charts import save_chart
+from sparq_replay.tune.measure import StudyOutcome
 
 
-def tune_chart(rows: list[dict[str, Any]], summary: dict[str, Any]) -> alt.VConcatChart:
-    """The two panels of ``tune.html`` from ``measure.write_tables``' rows and summary."""
+def tune_chart(outcome: StudyOutcome) -> alt.VConcatChart:
+    """The two panels of ``tune.html`` from a study's outcome (``measure.write_tables``)."""
+    rows, rho = outcome.rows, outcome.rho
     keep = ("candidate", "label", "settings", "replay", "replay_low", "replay_high", "online", "online_low",
             "online_high", "pruned_at")
     df = pl.DataFrame([{k: r.get(k) for k in keep} for r in rows], infer_schema_length=None)
-    rho = summary.get("rho")
-    title = (f"replay against online, {summary.get('rho_points', 0)} candidates: Spearman rho "
-             f"{rho:+.2f} [{summary['rho_low']:+.2f}, {summary['rho_high']:+.2f}]"
-             if rho is not None and rho == rho else "replay against online (too few candidates online for rho)")
+    title = (f"replay against online, {rho.n} candidates: Spearman rho {rho.mean:+.2f} [{rho.low:+.2f}, "
+             f"{rho.high:+.2f}]" if rho.mean == rho.mean else "replay against online (too few candidates online for rho)")
     both = df.filter(pl.col("online").is_not_null() & pl.col("online").is_not_nan()
                      & pl.col("replay").is_not_null() & pl.col("replay").is_not_nan())
     base = alt.Chart(both).encode(
@@ -43,5 +42,5 @@ def tune_chart(rows: list[dict[str, Any]], summary: dict[str, Any]) -> alt.VConc
     return alt.vconcat(scatter, trace)
 
 
-def write_page(folder: Path, rows: list[dict[str, Any]], summary: dict[str, Any]) -> list[Path]:
-    return save_chart(tune_chart(rows, summary), Path(folder) / "tune")
+def write_page(folder: Path, outcome: StudyOutcome) -> list[Path]:
+    return save_chart(tune_chart(outcome), Path(folder) / "tune")

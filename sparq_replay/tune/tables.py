@@ -14,6 +14,7 @@ from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.report.tables import Block, Tables, clean_record
 from sparq_replay.stats.intervals import format_interval, format_number
 from sparq_replay.tune.confirm import references, runs_of
+from sparq_replay.tune.measure import StudyOutcome
 from sparq_replay.tune.plan import TunePlan
 from sparq_replay.tune.screen import reference_cells, same_log_cells
 
@@ -45,18 +46,16 @@ def _versus(r: dict[str, Any], name: str) -> str:
             f"{r[f'{name}_verdict']}")
 
 
-def tune_tables(found: dict[str, Any]) -> Tables:
+def tune_tables(outcome: StudyOutcome) -> Tables:
     """One row per candidate (confirmed first, best online first), then the screen's measurement."""
-    rows = found["rows"]
+    found, rows = outcome.summary, outcome.rows
     order = sorted(rows, key=lambda r: (not r["confirmed"], -(r.get("online") or -1)
                                         if r.get("online") == r.get("online") else 1, -(r["replay"] or 0)))
     columns = ("candidate", "settings", "replay (estimate)", "online", "online − random", "online − paper")
     cells = [[r["label"], _settings(r["settings"]), format_interval(r["replay"], r["replay_low"], r["replay_high"]),
               _online_cell(r), _versus(r, "vs_random"), _versus(r, "vs_paper")] for r in order]
-    cost = found["cost"]
-    plan = found["plan"]
-    measured = [f"Spearman rho (replay vs online) over {found['rho_points']} candidates: "
-                + format_interval(found["rho"], found["rho_low"], found["rho_high"], 2, True)]
+    cost, plan, rho = outcome.cost, found["plan"], outcome.rho
+    measured = [f"Spearman rho (replay vs online) over {rho.n} candidates: " + format_interval(*rho, 2, True)]
     ranks = {"yes": "the replay ranks these candidates (the interval lies above 0)",
              "no": "the interval holds 0: on this log the replay's ranking is not told apart from none, so the screen "
                    "is not worth its cost here (--screen none)",
@@ -86,7 +85,7 @@ def tune_tables(found: dict[str, Any]) -> Tables:
         measured.append(f"pruned c{c['candidate']} (rung {c['pruned_at']}) run to the end: "
                         f"{format_number(c['online'], 3)}, {'would' if c['would_have_won'] else 'would not'} "
                         "have won")
-    best = found.get("best")
+    best = outcome.best
     note = (f"{plan['policy']} at {plan['budget_pct']:g} %, outcome {plan['outcome']}, {plan['online_seeds']} online "
             f"seeds a candidate, replay {plan['replay_seeds']} seeds. " + "; ".join(measured) + ".")
     if best:
