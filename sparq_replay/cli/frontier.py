@@ -190,6 +190,7 @@ def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     from sparq_replay.online.planner import follow_ups, plan_forecasts
     from sparq_replay.querying.registry import is_causal
     from sparq_replay.report.charts import frontier_chart, save_chart
+    from sparq_replay.report.sources import Source
     from sparq_replay.report.tables import follow_up_note, online_frontier_tables, planner_tables
 
     names = parse_list(policy, str, "--policy")
@@ -207,8 +208,7 @@ def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     with (interruptible(f"finished online runs are kept in {folder}; run the same command to resume"),
           task_pool(*where) as pool, progress_bar(err_console()) as bar):
         result = guarded(lambda: run_online_frontier(plan, replay_log, folder, pool, force, labelled(bar)))
-    paths = save_chart(frontier_chart(result.summary, source="online" if result.design.seeds_added_while_looking
-                                      else "online-fixed"), Path(folder) / "frontier")
+    paths = save_chart(frontier_chart(result.summary, Source.of_design(result.design)), Path(folder) / "frontier")
     print_tables(online_frontier_tables(result, plan), str(fmt))
     say(follow_up_note(result.verdicts, follow_ups(result.verdicts)), str(fmt))
     say(f"results: {folder}/ (runs, summary, verdicts .parquet); chart: " + ", ".join(str(p) for p in paths), str(fmt))

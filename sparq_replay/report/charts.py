@@ -10,6 +10,7 @@ import pyarrow as pa
 
 from sparq_replay.db import connect
 from sparq_replay.errors import InputError
+from sparq_replay.report.sources import Source
 
 NOT_ONLINE = "hindsight: non-causal (it knows the whole log), not achievable online"
 REPLAY_NOTE = ("replay estimates of online runs, not online runs: sparq-replay validate measures their error "
@@ -26,11 +27,12 @@ def save_chart(chart: alt.TopLevelMixin, stem: Path) -> list[Path]:
     return paths
 
 
-def frontier_chart(summary: pa.Table, source: str = "replay") -> alt.LayerChart:
+def frontier_chart(summary: pa.Table, source: Source = Source.REPLAY) -> alt.LayerChart:
     """Held-out success against queries spent, per policy, with 95 % CI bands and the Pareto front marked.
     ``source``: 'replay' (a frontier's cells), 'online' (a sequential online frontier's runs: anytime-valid bands)
     or 'online-fixed' (a fixed design's runs)."""
-    online = source.startswith("online")
+    source = Source(source)
+    online = source.online
     df = pl.from_arrow(summary).with_columns(
         pl.when(pl.col("causal")).then(pl.col("policy")).otherwise(pl.col("policy") + " (not achievable online)")
         .alias("label"))
@@ -56,12 +58,8 @@ def frontier_chart(summary: pa.Table, source: str = "replay") -> alt.LayerChart:
                      "validated_bias_ci_high", "validated_seeds", "validated_verdict"]))
     return alt.layer(*layers).properties(
         width=560, height=340,
-        title=alt.TitleParams({"online": "Success vs. budget online (anytime-valid 95 % CI over seeds; diamonds: "
-                                         "Pareto front)",
-                               "online-fixed": "Success vs. budget online (95 % t interval of each cell over its "
-                                               "seeds; diamonds: Pareto front)"}.get(
-                                  source, "Success vs. budget in the replay (95 % t interval over seeds; diamonds: "
-                                          "Pareto front)"),
+        title=alt.TitleParams(f"Success vs. budget {'online' if online else 'in the replay'} "
+                              f"({source.success_interval}; diamonds: Pareto front)",
                               subtitle=[ONLINE_NOTE if online else REPLAY_NOTE,
                                         *([] if online else [NOT_ONLINE + " (dashed)"])] + (
                                   ["triangles: minus the replay bias validate measured against online runs"]

@@ -42,8 +42,9 @@ def online_runs(con: duckdb.DuckDBPyConnection, run_ids: tuple[str, ...] | None 
 
 
 def summarise_online(rows: list[dict[str, Any]]) -> pa.Table:
-    """Mean and 95 % t interval over seeds (:func:`~sparq_replay.stats.intervals.summary_interval`), per policy
-    (the rows of one cohort: runs that differ in seed only),
+    """Mean and 95 % interval over seeds (Wilson for success rates, t otherwise:
+    :func:`~sparq_replay.stats.intervals.summary_interval`), per policy (the rows of one cohort: runs that differ in
+    seed only),
     and rliable's interquartile mean of final success and probability of beating random (:mod:`aggregate`)."""
     out = []
     groups = grouped([{k: v for k, v in r.items() if k != "config_json"} for r in rows], ("policy",))

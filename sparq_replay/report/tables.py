@@ -17,6 +17,7 @@ from rich.table import Table
 
 from sparq_replay.errors import InputError
 from sparq_replay.online.verdicts import PairVerdict
+from sparq_replay.report.sources import Source
 from sparq_replay.stats.designs import Design
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, format_interval, format_number
 from sparq_replay.stats.outcomes import Outcome
@@ -104,15 +105,16 @@ FRONTIER_COLUMNS = ("Method", "Success Rate [95% CI]", "Budget % (steps)", "Budg
                     "Queries / Success", "Final Dist (m)", "Pareto")
 
 
-def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
+def frontier_tables(summary: pa.Table, source: Source = Source.REPLAY) -> Tables:
     """One Table 1 block per budget (budget-free policies, e.g. no_oracle, in every block). ``source``: 'replay'
     (a frontier's cells), 'online' (a sequential online frontier's runs, whose success intervals are
     anytime-valid) or 'online-fixed' (a fixed design's runs)."""
+    source = Source(source)
     rows = summary.to_pylist()
     free = [r for r in rows if r["budget_pct"] == 0]
     budgets = sorted({r["budget_pct"] for r in rows if r["budget_pct"] > 0})
     validated = "validated_bias" in summary.column_names
-    columns = (*FRONTIER_COLUMNS, *(("Action gap",) if source == "replay" else ()),
+    columns = (*FRONTIER_COLUMNS, *(("Action gap",) if source is Source.REPLAY else ()),
                *(("Replay bias (validated)",) if validated else ()))
     blocks = []
     for b in budgets:
@@ -122,7 +124,7 @@ def frontier_tables(summary: pa.Table, source: str = "replay") -> Tables:
     return Tables(blocks, _frontier_note(rows, source, validated))
 
 
-def _frontier_row(r: dict[str, Any], source: str, validated: bool) -> list[str]:
+def _frontier_row(r: dict[str, Any], source: Source, validated: bool) -> list[str]:
     """One policy's row of a Table 1 block."""
     name = r["policy"] if r["causal"] else f"{r['policy']} (not online)"
     return [name, _ci(r, "success_rate", 3), format_number(r["budget_pct_steps"], 1),
@@ -130,18 +132,18 @@ def _frontier_row(r: dict[str, Any], source: str, validated: bool) -> list[str]:
             format_number(r["queries_per_success"], 2),
             f"{format_number(r['final_dist_median'], 3)} ± {format_number(r['final_dist_mad'], 3)}",
             "*" if r["pareto"] else "",
-            *([format_number(r.get("action_gap"), 2)] if source == "replay" else []),
+            *([format_number(r.get("action_gap"), 2)] if source is Source.REPLAY else []),
             *([_bias(r)] if validated else [])]
 
 
-def _frontier_note(rows: list[dict[str, Any]], source: str, validated: bool) -> str:
+def _frontier_note(rows: list[dict[str, Any]], source: Source, validated: bool) -> str:
     """What Table 1's numbers rest on: seeds per cell, the intervals, and (for a replay) what a replay is."""
     seeds = min((r["seeds"] for r in rows), default=0)
     most = max((r["seeds"] for r in rows), default=0)
-    if source == "online":
+    if source is Source.ONLINE:
         return (f"Online runs, {seeds} to {most} seeds per cell (seeds added where a verdict was undecided); "
                 "success intervals are anytime-valid 95 % confidence sequences.")
-    if source == "online-fixed":
+    if source is Source.ONLINE_FIXED:
         spread = f"{seeds} seeds per cell" if seeds == most else f"{seeds} to {most} seeds per cell (at planned looks)"
         return (f"Online runs, {spread}; each cell's 95 % interval describes the cell, the verdicts above are judged "
                 "on paired differences with the design's intervals.")
@@ -174,7 +176,7 @@ def _same_in_every_seed(r: dict[str, Any], metric: str) -> bool:
     return r.get("seeds", 0) > 1 and lo is not None and lo == hi
 
 
-def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str = "online") -> Tables:
+def paper_table(summary: pa.Table, title: str, paper: bool = True, source: Source = Source.ONLINE) -> Tables:
     """Our Table 1 (mean [95 % CI] over seeds) beside the paper's published numbers (``paper``). ``source``:
     'online' (runs) or 'replay' (a frontier's cells, whose training-stream columns come from the log)."""
     from sparq_replay.report.paper import COLUMNS, PUBLISHED
@@ -205,7 +207,7 @@ def paper_table(summary: pa.Table, title: str, paper: bool = True, source: str =
             "differs from the paper's).")
     if paper:
         note = "Paper: 50,000 steps, one seed, mean ± std. " + note
-    if source == "replay":
+    if Source(source) is Source.REPLAY:
         note += (" Replay cells: success is each cell's own learner on held-out cubes (a replay estimate, not an "
                  "online run); Budget %, Cost-Adj. Return and Queries / Success come from the logged stream with the "
                  "cell's queried steps, so they vary by seed only through the queries ('every seed': the same in "
@@ -242,14 +244,14 @@ def frontier_table(folder: Any, paper: bool = True) -> Tables:
 
     summary = frontier_for_table(folder)
     if "source" in summary.column_names and set(summary.column("source").to_pylist()) == {"online"}:
-        tables = paper_table(summary, f"Table 1 from an online frontier's runs: {folder}", paper, source="online")
+        tables = paper_table(summary, f"Table 1 from an online frontier's runs: {folder}", paper, source=Source.ONLINE)
         designs = summary.column("design").to_pylist() if "design" in summary.column_names else ["anytime"]
         if any(Design.read(d).seeds_added_while_looking for d in designs):
             tables = Tables(tables.blocks, tables.note.replace(
                 OURS_NOTE, "Ours: mean [95 % CI] over seeds, anytime-valid for success "
                 "(the seeds were added while looking)"))
         return tables
-    return paper_table(summary, f"Table 1 from replay cells: {folder}", paper, source="replay")
+    return paper_table(summary, f"Table 1 from replay cells: {folder}", paper, source=Source.REPLAY)
 
 
 def runs_table(summaries: list[Any], title: str) -> Tables:
@@ -266,7 +268,7 @@ def validation_tables(comparison: list[dict[str, Any]], ranks: list[dict[str, An
     """``validate``'s terminal table (final outcome; replay - online paired by seed) and its rank lines."""
     columns = ("replay", "cubes", "policy", "budget %", "online [95% CI]", "replay [95% CI]", "difference [95% CI]",
                "verdict", "seeds")
-    rows = [r for r in comparison if r["outcome"] == "final"]
+    rows = [r for r in comparison if r["outcome"] == Outcome.FINAL]
     cells = [[r["replay"], r["cubes"], r["policy"], f"{r['budget_pct']:g}",
               format_interval(r["online"], r["online_ci_low"], r["online_ci_high"]),
               format_interval(r["replay_mean"], r["replay_ci_low"], r["replay_ci_high"]),
@@ -274,7 +276,7 @@ def validation_tables(comparison: list[dict[str, Any]], ranks: list[dict[str, An
               str(r["paired_seeds"])] for r in rows]
     note = "\n".join(f"{r['replay']}, {r['cubes']} cubes, {r['budget_pct']:g} %: Kendall tau "
                      f"{format_number(r['kendall_tau'], 2, signed=True)}; online {r['order_online']}; replay "
-                     f"{r['order_replay']}" for r in ranks if r["outcome"] == "final")
+                     f"{r['order_replay']}" for r in ranks if r["outcome"] == Outcome.FINAL)
     return Tables([Block("replay against online runs (final held-out success; replay - online paired by seed)",
                          columns, cells, [clean_record(r) for r in rows])], note)
 
@@ -318,7 +320,7 @@ def online_frontier_tables(result: Any, plan: Any) -> Tables:
         cells.append(row)
     block = Block(f"online frontier of {plan.log_run_id} ({plan.cubes} cubes)", columns, cells,
                   [clean_record(v.to_row()) for v in verdicts])
-    table1 = frontier_tables(result.summary, source="online" if design.seeds_added_while_looking else "online-fixed")
+    table1 = frontier_tables(result.summary, source=Source.of_design(design))
     return Tables([block, *table1.blocks], _online_note(result, plan, design, exploratory) + "\n" + table1.note)
 
 

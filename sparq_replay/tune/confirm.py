@@ -73,7 +73,7 @@ def runs_of(plan: TunePlan, log: ReplayLog, folder: Path, arm: Arm) -> list[Onli
 
 def rung_steps(plan: TunePlan, steps: int) -> list[int | None]:
     """The pause points of the online runs (the last, None, is the end)."""
-    if plan.pruner == "none":
+    if not plan.pruner.prunes:
         return [None]
     return [*sorted({max(1, round(steps * r)) for r in plan.rungs}), None]
 

@@ -20,7 +20,6 @@ from sparq_replay.stats.outcomes import Outcome
 from sparq_replay.tune.space import Param, parse_space
 
 SAMPLERS = ("qmc", "tpe", "random")
-PRUNERS = ("halving", "none")
 #: A study folder's record of what it asked (``TunePlan.settings``).
 RECORD = "tune.json"
 #: What a resumed study must share with the one in its folder (the rest may change: more candidates, another k).
@@ -44,7 +43,20 @@ class Screen(StrEnum):
         return self is Screen.REPLAY
 
 
+class Pruner(StrEnum):
+    """How online runs of the candidates are cut short: successive ``halving`` at the rungs, or ``none`` (every
+    confirmed candidate runs to the end)."""
+
+    HALVING = "halving"
+    NONE = "none"
+
+    @property
+    def prunes(self) -> bool:
+        return self is Pruner.HALVING
+
+
 SCREENS = tuple(Screen)
+PRUNERS = tuple(Pruner)
 OUTCOMES = tuple(Outcome)
 
 
@@ -77,7 +89,7 @@ class TunePlan:
     rungs: tuple[float, ...] = (1 / 3, 2 / 3)
     """Where online runs pause for the pruner, as fractions of the log's steps (a run pauses at its first
     checkpoint past each)."""
-    pruner: str = "halving"
+    pruner: Pruner = Pruner.HALVING
     reduction: int = 2
     """Successive halving's reduction factor: at each rung the best 1/reduction of the candidates go on."""
     check_pruned: int = 1
@@ -92,6 +104,8 @@ class TunePlan:
             object.__setattr__(self, "screen", Screen(self.screen))
         if self.outcome in set(Outcome):
             object.__setattr__(self, "outcome", Outcome(self.outcome))
+        if self.pruner in set(Pruner):
+            object.__setattr__(self, "pruner", Pruner(self.pruner))
 
     def check(self, base: CampaignConfig) -> tuple[Param, ...]:
         """The plan checked (one-line :class:`TuneError`), and its parsed space."""

@@ -16,6 +16,7 @@ import pyarrow as pa
 from sparq_replay.errors import SparqError
 from sparq_replay.log.integrity import FolderRecords, IntegrityError
 from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierStore
+from sparq_replay.stats.outcomes import Outcome
 from sparq_replay.validate.plan import default_folder
 
 BIAS_COLUMNS = ("validated_bias", "validated_bias_ci_low", "validated_bias_ci_high", "validated_seeds",
@@ -40,7 +41,7 @@ def measured_bias(folder: Path, replay: str) -> dict[tuple[str, float], dict[str
         "validated_bias": r["diff"], "validated_bias_ci_low": r["diff_ci_low"],
         "validated_bias_ci_high": r["diff_ci_high"], "validated_seeds": r["paired_seeds"],
         "validated_verdict": r["verdict"]}
-        for r in rows if r["replay"] == replay and r["cubes"] == "log" and r["outcome"] == "final"}
+        for r in rows if r["replay"] == replay and r["cubes"] == "log" and r["outcome"] == Outcome.FINAL}
 
 
 def attach_bias(summary: pa.Table, folder: Path, replay: str) -> pa.Table:

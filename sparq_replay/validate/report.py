@@ -15,6 +15,7 @@ import polars as pl
 from sparq_replay.log.atomic import write_text
 from sparq_replay.report.writer import Finding, write_report
 from sparq_replay.stats.intervals import format_interval, format_number
+from sparq_replay.stats.outcomes import Outcome
 from sparq_replay.validate.analysis import OUTCOMES
 from sparq_replay.validate.plan import ValidationPlan
 
@@ -24,7 +25,7 @@ CUBE_WORDS = {"log": "on the log's cubes (like with like)", "fresh": "on fresh c
 def scatter(comparison: Sequence[dict[str, Any]], replay: str, cubes: str) -> alt.LayerChart:
     """Replay mean against online mean per (policy, budget), with both intervals and the identity line."""
     df = pl.DataFrame([r for r in comparison if r["replay"] == replay and r["cubes"] == cubes
-                       and r["outcome"] == "final"]).with_columns(pl.format("{} %", pl.col("budget_pct")).alias("budget"))
+                       and r["outcome"] == Outcome.FINAL]).with_columns(pl.format("{} %", pl.col("budget_pct")).alias("budget"))
     scale = alt.Scale(domain=[0, 1])
     identity = alt.Chart(pl.DataFrame({"a": [0.0, 1.0]})).mark_line(color="gray", strokeDash=[4, 4]).encode(
         x=alt.X("a:Q", scale=scale, title="online held-out success (mean over seeds)"),
@@ -52,7 +53,7 @@ def curves_chart(curves: Sequence[dict[str, Any]]) -> alt.FacetChart:
 
 def decomposition_chart(parts: Sequence[dict[str, Any]]) -> alt.FacetChart:
     """Each source's share of the logged replay's error, with its interval, per policy and budget."""
-    df = pl.DataFrame([p for p in parts if p["outcome"] == "final"])
+    df = pl.DataFrame([p for p in parts if p["outcome"] == Outcome.FINAL])
     base = alt.Chart().encode(x=alt.X("part:N", title=None, sort=["total", "actions", "progress", "states",
                                                                   "cube sequence"]))
     bars = base.mark_bar().encode(y=alt.Y("diff:Q", title="paired difference in held-out success"),
@@ -80,7 +81,7 @@ def _bias_finding(comparison: Sequence[dict[str, Any]], rank_rows: Sequence[dict
                 f"at {sum(r['same_best'] for r in rk)} of {len(rk)} budgets ({', '.join(map(str, seeds))} seeds a "
                 f"side).")
     return Finding(f"bias-{replay}-{cubes}-{outcome}", f"Replay '{replay}' vs online, {cubes} cubes ({outcome})",
-                   sentence, scatter(comparison, replay, cubes) if outcome == "final" else None,
+                   sentence, scatter(comparison, replay, cubes) if outcome == Outcome.FINAL else None,
                    {"counts": counts, "mean_diff": float(np.mean(diffs)) if diffs else math.nan})
 
 
@@ -107,7 +108,7 @@ def _steady_finding(rows: Sequence[dict[str, Any]], comparison: Sequence[dict[st
 
 
 def _decomposition_finding(parts: Sequence[dict[str, Any]]) -> Finding:
-    final = [p for p in parts if p["outcome"] == "final"]
+    final = [p for p in parts if p["outcome"] == Outcome.FINAL]
     names = [n for n in ("total", "actions", "progress", "states", "cube sequence") if any(p["part"] == n for p in final)]
     means = {n: float(np.nanmean([p["diff"] for p in final if p["part"] == n])) for n in names}
     sentence = ("The logged replay's error on the log's cubes, split by source (final outcome, mean over (policy, "
