@@ -130,10 +130,11 @@ def part_memory(k: int = 64, steps: int = 50_000) -> None:
 
 
 def part_grid(log: Path, seeds: int, jobs: int, check_seeds: int, eval_episodes: int) -> None:
-    from sparq_replay.replay.cell import CellSpec, run_cell, walk_cells
+    from sparq_replay.replay.cell import CellSpec
     from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier
     from sparq_replay.replay.runner import LocalRunner
     from sparq_replay.replay.stream import load_replay_log
+    from sparq_replay.replay.walk import run_cell, walk_cells
 
     replay_log = load_replay_log(log)
     first = replay_log.run.manifest.seed

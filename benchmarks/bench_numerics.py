@@ -65,8 +65,9 @@ def worker(measure: str, log: str, steps: int, sac_steps: int) -> float:
         model.train(gradient_steps=sac_steps, batch_size=256)
         return time.perf_counter() - t0
     if measure == "cells":
-        from sparq_replay.replay.cell import CellSpec, walk_cells
+        from sparq_replay.replay.cell import CellSpec
         from sparq_replay.replay.stream import load_replay_log
+        from sparq_replay.replay.walk import walk_cells
 
         replay_log = load_replay_log(Path(log))
         specs = [CellSpec("random", 10.0, s, log, curve_points=1, eval_episodes=10) for s in range(16)]

@@ -24,8 +24,9 @@ from _hotspots import print_hotspots
 
 from sparq_replay.config import CampaignConfig, EvalConfig, QueryConfig
 from sparq_replay.online.collect import collect_run
-from sparq_replay.replay.cell import CellSpec, run_cell
+from sparq_replay.replay.cell import CellSpec
 from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.replay.walk import run_cell
 
 
 def main() -> None:

@@ -316,6 +316,11 @@ def _json_ready(value: Any) -> Any:
     return value
 
 
+def cube_seed_of(config: CampaignConfig, seed: int) -> int:
+    """The cube sequence a run of learner seed ``seed`` sees: the campaign's ``cube_seed``, else ``seed``."""
+    return seed if config.cube_seed < 0 else config.cube_seed
+
+
 def safe_name(text: str) -> str:
     """A folder name from free text (run ids, cell ids): runs of anything but letters, digits, '_', '.', '-'
     become one '_'."""

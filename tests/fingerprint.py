@@ -40,7 +40,8 @@ def log_digest(run_dir: Path) -> str:
 
 def cell_digest(run_dir: Path) -> str:
     """The tiny cell's frontier row (without its wall time), its chosen steps and its curve."""
-    from sparq_replay.replay.cell import CellSpec, run_cell
+    from sparq_replay.replay.cell import CellSpec
+    from sparq_replay.replay.walk import run_cell
 
     policy, budget, seed = CELL
     result, _ = run_cell(CellSpec(policy, budget, seed, str(run_dir), curve_points=CELL_EVALS[0],

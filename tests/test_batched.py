@@ -15,8 +15,9 @@ from sparq_replay.config import LearnerConfig
 from sparq_replay.learners.batched import BatchedSAC
 from sparq_replay.learners.gated_sac import GatedSAC, sac_kwargs
 from sparq_replay.querying import REGISTRY
-from sparq_replay.replay.cell import CellSpec, run_cell, walk_cells
+from sparq_replay.replay.cell import CellSpec
 from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.replay.walk import run_cell, walk_cells
 from sparq_replay.sim.env import PickCubeEnv
 
 STEPS = 200

@@ -298,7 +298,8 @@ def test_the_interventions_run_online_and_judge_each_pair_from_the_runs_files(tm
     run_online(runs, LocalPool(2))
     assert mtimes == [(r.run_dir / "manifest.json").stat().st_mtime_ns for r in runs]
     from sparq_replay.explain.interventions import replay_view
-    from sparq_replay.replay.cell import CellSpec, walk_cells
+    from sparq_replay.replay.cell import CellSpec
+    from sparq_replay.replay.walk import walk_cells
 
     specs = [CellSpec(a, 20.0, s, str(log_dir), curve_points=1, eval_episodes=2)
              for a in ("first-attempts", "late-attempts") for s in (0, 1)]
@@ -330,7 +331,8 @@ def test_the_online_counterparts_run_the_replay_findings_designs_online_and_set_
     from sparq_replay.explain.online_counterparts import counterparts_finding, designs, plan_runs
     from sparq_replay.log.reader import open_run
     from sparq_replay.online.collect import collect_run
-    from sparq_replay.replay.cell import CellSpec, walk_cells
+    from sparq_replay.replay.cell import CellSpec
+    from sparq_replay.replay.walk import walk_cells
     from sparq_replay.stats.intervals import paired
     from tests.conftest import tiny_config
 

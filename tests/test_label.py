@@ -136,7 +136,8 @@ def test_relabel_with_the_scripted_oracles_answers_reproduces_its_branch_bit_for
     assert np.array_equal(back.learner.reward, log.learner.reward) and np.array_equal(back.obs, log.obs)
     with pytest.raises(LogError, match="never writes over"):
         relabel(log_copy, out)
-    from sparq_replay.replay.cell import CellSpec, walk_cells
+    from sparq_replay.replay.cell import CellSpec
+    from sparq_replay.replay.walk import walk_cells
 
     rows = [walk_cells([CellSpec("random", 20.0, 0, str(d), curve_points=1, eval_episodes=2)], load_replay_log(d))[0][0]
             .row for d in (log_copy, out)]  # the frontier takes it as any log: the same cell, bit for bit

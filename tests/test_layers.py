@@ -20,7 +20,7 @@ FLOORS: dict[str, int] = {
     "errors": 0,
     "config": 1, "faults": 1, "numerics": 1,
     "stats": 2, "log": 2, "querying": 2, "sim": 2, "cluster": 2,
-    "learners": 3,
+    "learners": 3, "attempts": 3,
     "replay": 4,
     "online": 5, "db": 5,
     "report": 6,
@@ -29,7 +29,7 @@ FLOORS: dict[str, int] = {
     "cli": 9, "__main__": 10,
 }
 #: The wings: every sub-package of the package. A new folder needs a floor here and a line in docs/architecture.md.
-WINGS = {"stats", "log", "querying", "sim", "cluster", "learners", "replay", "online", "report", "validate",
+WINGS = {"stats", "log", "querying", "sim", "cluster", "learners", "attempts", "replay", "online", "report", "validate",
          "explain", "label", "tune", "cli"}
 #: Loose modules at the top of the package, each with a reason to stand alone.
 LOOSE = {"errors", "config", "faults", "numerics", "db", "__init__", "__main__"}

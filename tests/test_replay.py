@@ -14,10 +14,11 @@ from typer.testing import CliRunner
 from sparq_replay.cli import app
 from sparq_replay.querying import REGISTRY
 from sparq_replay.querying.tuning import sparq_cooldown_for
-from sparq_replay.replay.cell import CellSpec, run_cell, walk_cells
+from sparq_replay.replay.cell import CellSpec
 from sparq_replay.replay.frontier import FrontierStore, run_frontier, summarise
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.replay.walk import run_cell, walk_cells
 from sparq_replay.stats.intervals import mean_ci, pareto_mask
 
 from .conftest import rows_of

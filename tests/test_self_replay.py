@@ -15,8 +15,9 @@ import pytest
 
 from sparq_replay.log.reader import open_run
 from sparq_replay.querying.tuning import query_config_for
-from sparq_replay.replay.cell import CellSpec, run_cell
+from sparq_replay.replay.cell import CellSpec
 from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.replay.walk import run_cell
 from tests.conftest import tiny_config
 
 BUDGET = 30.0

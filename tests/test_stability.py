@@ -58,8 +58,9 @@ def test_a_log_of_the_variant_replays_its_own_run_exactly(tmp_path):
     the log's own policy and seed, proposing for itself (``own``), is the logged run: the same evaluation."""
     from sparq_replay.log.reader import open_run
     from sparq_replay.online.collect import collect_run
-    from sparq_replay.replay.cell import CellSpec, run_cell
+    from sparq_replay.replay.cell import CellSpec
     from sparq_replay.replay.stream import load_replay_log
+    from sparq_replay.replay.walk import run_cell
 
     config = tiny_config(steps=150, env=dataclasses.replace(tiny_config().env, observe_aim=True),
                          eval=dataclasses.replace(tiny_config().eval, every=150, episodes=3))

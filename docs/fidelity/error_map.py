@@ -26,17 +26,17 @@ REWARDS = {"quick": "paper's shaping", "quick-sparse-1k": "no shaping (1,000 ste
 BASES = {"no_oracle-s0": "no_oracle", "random-s0": "random 10 %", "always-s0": "always 10 %"}
 
 
-def points(data: Path) -> tuple[list[dict], list[str]]:
+def points(data: Path, replay: str = "logged") -> tuple[list[dict], list[str]]:
     out, missing = [], []
     for name, reward in REWARDS.items():
         for suffix, base in BASES.items():
             folder = data / "results" / f"validate-{name}-{suffix}"
-            summary, cells = folder / "summary.parquet", folder / "replay-logged" / "frontier.parquet"
+            summary, cells = folder / "summary.parquet", folder / f"replay-{replay}" / "frontier.parquet"
             if not (summary.exists() and cells.exists()):
                 missing.append(folder.name)
                 continue
             out += trust_points(pq.read_table(summary).to_pylist(), pq.read_table(cells).to_pylist(),
-                                {"reward": reward, "base": base})
+                                {"reward": reward, "base": base}, replay=replay)
     return out, missing
 
 
@@ -44,8 +44,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, required=True)
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent)
+    parser.add_argument("--replay", default="logged", help="the replay mode measured (logged, chain, ...)")
     args = parser.parse_args()
-    rows, missing = points(args.data)
+    rows, missing = points(args.data, args.replay)
     if missing:
         print(f"not finished (left out): {', '.join(missing)}")
     if not rows:
@@ -71,7 +72,8 @@ def main() -> None:
             print(f"  {reward}: rho {format_number(c.rho, 2)} [{format_number(c.low, 2)}, {format_number(c.high, 2)}]"
                   f" over {c.points} points")
     args.out.mkdir(parents=True, exist_ok=True)
-    pq.write_table(pa.Table.from_pylist(rows), args.out / "error-map.parquet")
+    suffix = "" if args.replay == "logged" else f"-{args.replay}"
+    pq.write_table(pa.Table.from_pylist(rows), args.out / f"error-map{suffix}.parquet")
     df = pl.DataFrame(rows).with_columns((pl.col("policy") + " @ " + pl.col("budget_pct").cast(pl.Utf8) + " %")
                                          .alias("cell"))
     base = alt.Chart(df).encode(
@@ -88,7 +90,7 @@ def main() -> None:
         "The replay's error against its action gap", subtitle=[
             f"each point: one (reward, base log, policy, budget), 6 seeds a side; dashed: +-{BAND:g}",
             f"Spearman's rho (gap, |error|) = {format_number(corr.rho, 2)} over {corr.points} points"]))
-    for p in save_chart(chart, args.out / "error-map"):
+    for p in save_chart(chart, args.out / f"error-map{suffix}"):
         print(f"wrote {p}")
 
 

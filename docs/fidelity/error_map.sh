@@ -7,14 +7,16 @@
 #   base logs no_oracle, and random at 10 % (a labelled log: its executed branch is sometimes the teacher's;
 #             run id <name>-random-s0, its config's query table at budget 10 %, p = 0.1), and always at 10 %
 #             (<name>-always-s0: the teacher executes the first 10 % of the steps)
-#   cells     random, always, sparq at 5 and 10 %, learner seeds 1-6, the log's cubes, the default replay
+#   cells     random, always, sparq at 5 and 10 %, learner seeds 1-6, the log's cubes, the replay modes of
+#             REPLAY (default: logged; REPLAY=logged,chain measures the chain replay beside it on the same runs)
 #
 # Every step resumes: run it again to continue. Online runs do not depend on the base log (the same config, seeds
 # and cubes), so the random base's validation reuses the no_oracle base's runs (hard links), and the paper
 # reward's reuses an online frontier's where one is given (ONLINE_RUNS=<its online/ folder>).
 #
-#   SPARQ=<sparq-replay executable> DATA=<folder> [ONLY="<campaign> ..."] docs/fidelity/error_map.sh
-# then: python docs/fidelity/error_map.py --data <folder>   (the table and chart of docs/fidelity.md)
+#   SPARQ=<sparq-replay executable> DATA=<folder> [ONLY="<campaign> ..."] [REPLAY=logged,chain] [JOBS=2] \
+#     docs/fidelity/error_map.sh
+# then: python docs/fidelity/error_map.py --data <folder> [--replay chain]   (the table and chart of docs/fidelity.md)
 set -euo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 SPARQ="${SPARQ:-sparq-replay}"
@@ -56,7 +58,7 @@ for campaign in ${ONLY:-fidelity_no_shaping fidelity_aim_observed quick}; do
     out="results/validate-$log"
     [ "$out" != "$base" ] && link_runs "$base/online" "$out"
     "$SPARQ" validate --log "runs/$log" --budgets 5,10 --policy random,always,sparq --n-seeds 6 --cubes log \
-      --replay logged --out "$out" --jobs 1
+      --replay "${REPLAY:-logged}" --out "$out" --jobs "${JOBS:-1}"
   done
 done
 echo "$(date -Is) error map complete"

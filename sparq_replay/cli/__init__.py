@@ -9,10 +9,11 @@ stderr with exit code 2, never a traceback. One module per command group, all re
 * ``label``: ``label``, ``relabel`` and ``teacher``;
 * ``data``: ``sql``, ``table``, ``plots`` and ``check``;
 * ``tune``: ``tune``;
+* ``model``: ``model`` (the chain replay's attempt model against physics);
 * ``words``: the options, parsers, errors, consoles and progress bars they share (``bars``: the bars' columns).
 """
 
-from sparq_replay.cli import runs, frontier, explain, label, data, tune  # noqa: F401  # isort: skip  (registers the commands in this order)
+from sparq_replay.cli import runs, frontier, explain, label, data, tune, model  # noqa: F401  # isort: skip  (registers the commands in this order)
 from sparq_replay.cli.app import app, main
 
 __all__ = ["app", "main"]

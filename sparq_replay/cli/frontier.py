@@ -56,9 +56,10 @@ LearnerOption = Annotated[LearnerKind, typer.Option("--learner", help="'batched'
                                                     "stacked tensors, bit-equal to SB3's; 'sb3': one "
                                                     "stable-baselines3 SAC per cell (the reference).")]
 ReplayOption = Annotated[FrontierReplay, typer.Option("--replay", help="What an unqueried step executes: 'logged' (the "
-                                                  "log's learner branch, fast) or 'own' (each cell's own proposal, "
+                                                  "log's learner branch, fast), 'own' (each cell's own proposal, "
                                                   "simulated again from the logged state, about 10 ms of physics per "
-                                                  "cell-step; docs/fidelity.md).")]
+                                                  "cell-step; docs/fidelity.md) or 'chain' (each cell lives its own "
+                                                  "episodes, outcomes from the attempt model; docs/chain.md).")]
 ValidationOption = Annotated[Path | None, typer.Option("--validation", help="A validate folder of this log whose "
                                                        "measured replay bias the outputs carry (default: its default "
                                                        "folder under --results, if it exists).")]
@@ -221,7 +222,9 @@ ValidateCubesOption = Annotated[str, typer.Option("--cubes", help="Online runs o
                                                   "like) and/or on fresh cubes ('fresh': what a user predicts).")]
 ValidateReplayOption = Annotated[str, typer.Option("--replay", help="Replay modes: 'logged' (the default replay), "
                                                    "'own' (own proposals simulated again from the logged states), "
-                                                   "'own-actions' (own proposals, logged progress statistics).")]
+                                                   "'own-actions' (own proposals, logged progress statistics), "
+                                                   "'chain' (each cell its own episodes on the attempt model), "
+                                                   "'chain-physics' (the same in PyBullet: the chain's reference).")]
 LastKOption = Annotated[int, typer.Option("--last-k", help="The steadier outcome: mean over the last k evaluations.")]
 FreshSeedsOption = Annotated[int, typer.Option("--fresh-seeds", help="Online runs on fresh cubes for the first N "
                                                "seeds only (0: all).")]

@@ -25,9 +25,8 @@ import numpy as np
 import polars as pl
 
 from sparq_replay.cluster.pool import TaskPool
-from sparq_replay.config import safe_name
+from sparq_replay.config import cube_seed_of, safe_name
 from sparq_replay.log.reader import open_run
-from sparq_replay.online.collect import cube_seed_of
 from sparq_replay.online.runs import OnlineRun, online_config, run_online
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.report.writer import Finding

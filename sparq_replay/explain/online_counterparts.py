@@ -32,10 +32,9 @@ import polars as pl
 from scipy.stats import bootstrap
 
 from sparq_replay.cluster.pool import TaskPool
-from sparq_replay.config import safe_name
+from sparq_replay.config import cube_seed_of, safe_name
 from sparq_replay.explain.findings import drops_by_seed, forgetting, label_efficiency
 from sparq_replay.log.reader import open_run
-from sparq_replay.online.collect import cube_seed_of
 from sparq_replay.online.runs import OnlineRun, online_config, online_evals, run_online
 from sparq_replay.replay.frontier import FrontierStore, run_unfinished
 from sparq_replay.replay.runner import CellRunner

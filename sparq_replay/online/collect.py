@@ -25,7 +25,7 @@ import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sparq_replay import faults, numerics
-from sparq_replay.config import RUN_LIST_FIELDS, CampaignConfig, from_dict, safe_name, settings_diff, to_dict
+from sparq_replay.config import RUN_LIST_FIELDS, CampaignConfig, cube_seed_of, from_dict, safe_name, settings_diff, to_dict
 from sparq_replay.errors import SparqError
 from sparq_replay.learners.gated_sac import GatedSAC, sac_kwargs, step_rewards
 from sparq_replay.log.lock import locked, run_lock
@@ -58,11 +58,6 @@ class RunProgress:
     successes: int
     episodes: int
     queries: int
-
-
-def cube_seed_of(config: CampaignConfig, seed: int) -> int:
-    """The cube sequence a run of learner seed ``seed`` sees: the campaign's ``cube_seed``, else ``seed``."""
-    return seed if config.cube_seed < 0 else config.cube_seed
 
 
 def run_id_for(campaign: str, policy: str, seed: int) -> str:

@@ -48,12 +48,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sparq_replay.cluster.pool import TaskPool
-from sparq_replay.config import safe_name
+from sparq_replay.config import cube_seed_of, safe_name
 from sparq_replay.log import lock
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.reader import open_run
 from sparq_replay.log.record import claim
-from sparq_replay.online.collect import cube_seed_of
 from sparq_replay.online.runs import OnlineRun, online_config, run_online
 from sparq_replay.online.verdicts import UNDECIDED, PairVerdict, ReplayScreen
 from sparq_replay.querying.registry import require_online

@@ -19,27 +19,22 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-import time
 from collections.abc import Sequence
-from contextlib import ExitStack
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from sparq_replay.config import DEFAULT_EVAL_EPISODES, QueryConfig, safe_name
-from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner, make_learner
-from sparq_replay.learners.gated_sac import step_rewards
+from sparq_replay.learners.base import Learner
 from sparq_replay.querying import make_policy
-from sparq_replay.querying.gate import budget_queries, build_gate, oracle_executes
+from sparq_replay.querying.gate import budget_queries, build_gate
 from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
 from sparq_replay.querying.tuning import query_config_for, query_digest, with_settings
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
 from sparq_replay.replay.terms import ReplayMode
-from sparq_replay.sim.env import PickCubeEnv, as_executed
 from sparq_replay.sim.evaluate import EvalResult, Evaluator
 from sparq_replay.stats.metrics import budget_metrics
 
@@ -51,12 +46,15 @@ every mode, as the online learner draws it, so that the cell of a log's own poli
 run (``tests/test_self_replay.py``); 1 (before): no draws in ``logged`` mode, and the learners' noise drifted
 from the online run's."""
 
+DEFAULT_ATTEMPT_DRAWS = 20_000
+"""Physics draws of the ``chain`` mode's attempt model (docs/chain.md: its accuracy at this size)."""
+
 REPLAY_MODES = tuple(ReplayMode)
 """Every :class:`~sparq_replay.replay.terms.ReplayMode`, in the order the decomposition reads them."""
 
 
 @dataclass(frozen=True)
-class _Outcome:
+class StepOutcome:
     """One executed transition's outcome as a cell stores it."""
 
     next_obs: np.ndarray
@@ -67,34 +65,14 @@ class _Outcome:
     truncated: bool
 
     @classmethod
-    def of(cls, branch: Branch, i: int) -> _Outcome:
+    def of(cls, branch: Branch, i: int) -> StepOutcome:
         return cls(branch.next_obs[i], float(branch.reward[i]), bool(branch.success[i]), float(branch.dist[i]),
                    bool(branch.terminated[i]), bool(branch.truncated[i]))
 
 
-class _Resimulator:
-    """The own-proposal modes' physics: an attempt simulated from a logged pre-attempt state. A context manager
-    that closes its world."""
-
-    def __init__(self, log: ReplayLog, mode: ReplayMode) -> None:
-        mode.check(log)
-        self.log = log
-        self.env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
-
-    def attempt(self, i: int, action: np.ndarray) -> _Outcome:
-        out = self.env.attempt_from(self.log.state(i), as_executed(action))
-        # Online the executed reward passes SB3's float32 vec-env buffer before Eq. 1 is applied to it.
-        return _Outcome(out.obs.astype(np.float32), float(np.float32(out.reward)), out.success, out.dist,
-                        out.terminated, out.truncated)
-
-    def __enter__(self) -> _Resimulator:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.env.close()
 
 
-class _Evaluators:
+class Evaluators:
     """One held-out evaluator per number of cubes the walk's cells ask, made when first asked; a context manager
     that closes them all."""
 
@@ -109,7 +87,7 @@ class _Evaluators:
                                                    cfg.learner.gamma)
         return self.by_episodes[episodes]
 
-    def __enter__(self) -> _Evaluators:
+    def __enter__(self) -> Evaluators:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -135,6 +113,11 @@ class CellSpec:
     query: tuple[tuple[str, Any], ...] = ()
     """Query parameters set over the log's after the budget rule (``tune``'s candidates: e.g. (('patience', 5),));
     empty: the log's own."""
+    attempt_draws: int = DEFAULT_ATTEMPT_DRAWS
+    """The physics draws the ``chain`` mode's attempt model is fitted on (:mod:`~sparq_replay.attempts`)."""
+
+    def __post_init__(self) -> None:  # a caller's or a record's string, as the type
+        object.__setattr__(self, "replay", ReplayMode(self.replay))
 
     @property
     def cell_id(self) -> str:
@@ -142,6 +125,8 @@ class CellSpec:
         folder holds the cells of one log): policy, budget, seed, held-out cubes, evaluations, SPARQ's tuning when
         not the default, replay mode when not the default, a placement's digest and a candidate's (``query``)."""
         mode = "" if self.replay is ReplayMode.LOGGED else f"-{self.replay.value}"
+        if self.replay is ReplayMode.CHAIN and self.attempt_draws != DEFAULT_ATTEMPT_DRAWS:
+            mode += f"-d{self.attempt_draws}"
         tuning = "" if self.sparq_tuning == "rate" else f"-t{self.sparq_tuning}"
         mask = ""
         if self.placement:
@@ -171,12 +156,12 @@ def cell_query_config(base: QueryConfig, spec: CellSpec) -> QueryConfig:
 
 
 @cache
-def _cached_log(path: str) -> ReplayLog:
+def cached_log(path: str) -> ReplayLog:
     """One load per worker process: every cell of a frontier reads the same log."""
     return load_replay_log(Path(path))
 
 
-class _Member:
+class Member:
     """One cell's own state in a lockstep replay: its policy and gate (the same objects as ``collect``), its
     chosen steps and its stream statistics."""
 
@@ -207,158 +192,58 @@ class _Member:
 
 
 @dataclass(frozen=True)
-class _MemberStep:
+class MemberStep:
     """What one member did at one step: executed (the action stored, its reward under Eq. 1, its outcome) and,
     when the teacher's answer was executed, the shadow transition of its own proposal."""
 
     action: np.ndarray
     reward_eff: float
-    outcome: _Outcome
+    outcome: StepOutcome
     shadow: tuple[np.ndarray, float] | None
 
 
-def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: str = DEFAULT_LEARNER,
-              threads: int = 1) -> tuple[list[CellResult], Learner]:
-    """Replay, retrain and evaluate cells of one log in lockstep, one learner member per cell.
-
-    Every cell walks the log with its own policy, gate and context; the learner's diagnostics come from one call
-    for all members (skipped when no member's policy reads them); members are trained together on the online
-    schedule. A cell's result does not depend on which other cells share its walk (members are independent, and
-    the batched learner is bit-equal to SB3 member by member). ``threads``: torch threads (one per core).
-
-    Each step of the log is four named parts: :func:`_propose` (every member's proposal and diagnostics),
-    :func:`_decide_and_execute` (each member's gate, the branch it executes, and its statistics), :func:`_store`
-    and the training on the online schedule, and the evaluations due (:func:`_evaluate_due`).
-    """
-    torch.set_num_threads(threads)
-    started = time.perf_counter()
-    log = _walk_log(specs, log)
-    mode = _walk_mode(specs)
-    gain = log.gain()
-    members = [_Member(spec, log, gain) for spec in specs]
-    config = log.config.learner
-    with ExitStack() as closing:
-        evaluators = closing.enter_context(_Evaluators(log))
-        model = make_learner(learner, config, evaluators(specs[0].eval_episodes).env, [s.seed for s in specs],
-                             2 * log.steps)
-        physics = closing.enter_context(_Resimulator(log, mode)) if mode.own_proposals else None
-        episode_over = log.episode_over()
-        everyone = np.arange(len(members))
-        for step in range(log.steps):
-            drawn, proposals, diagnostics = _propose(model, members, log, step, mode)
-            done = [_decide_and_execute(member, log, step, proposals[k], diagnostics[k], physics, mode,
-                                        bool(episode_over[step]), drawn[k])
-                    for k, member in enumerate(members)]
-            _store(model, everyone, log.obs[step], done)
-            if step + 1 > config.learning_starts and (step + 1) % config.train_freq == 0:
-                model.train(gradient_steps=config.gradient_steps, batch_size=config.batch_size)
-            _evaluate_due(model, members, evaluators, step + 1)
-        finals = []
-        for k, member in enumerate(members):
-            finals.append(evaluators(member.spec.eval_episodes).evaluate(model.actor(k)))
-            member.curve.append(_curve_row(member.spec, log.steps, finals[-1]))
-    share = (time.perf_counter() - started) / len(members)  # a walk's cells share its time
-    return [_result(m, log, final, share) for m, final in zip(members, finals, strict=True)], model
 
 
-def _walk_log(specs: Sequence[CellSpec], log: ReplayLog | None) -> ReplayLog:
-    """The one log the cells share (loaded once per process if not given)."""
-    if not specs:
-        raise ValueError("no cells to run")
-    logs = {s.log for s in specs}
-    if len(logs) != 1:
-        raise ValueError(f"cells of one lockstep walk must share a log, got {sorted(logs)}")
-    return log or _cached_log(specs[0].log)
 
 
-def _walk_mode(specs: Sequence[CellSpec]) -> ReplayMode:
-    """The one replay mode the cells share."""
-    modes = {s.replay for s in specs}
-    if len(modes) != 1:
-        raise ValueError(f"cells of one lockstep walk share one replay mode, got {sorted(modes)}")
-    return ReplayMode(modes.pop())
 
 
-def _propose(model: Learner, members: Sequence[_Member], log: ReplayLog, step: int,
-             mode: ReplayMode) -> tuple[np.ndarray, np.ndarray, list[Any]]:
-    """Every member's drawn proposal, the proposal its gate sees, and its diagnostics there.
-
-    Every mode draws each member's proposal, as its online learner would have drawn it, so that the members'
-    generators advance as online; ``logged`` then shows (and executes) the log's learner action instead."""
-    obs = log.obs[step]
-    drawn = model.propose(np.tile(obs, (len(members), 1)), step)
-    proposals = drawn if mode.own_proposals else np.tile(log.learner.action[step], (len(members), 1))
-    read = any(m.reads_diagnostics for m in members)
-    diagnostics = model.diagnostics(obs, proposals) if read else [UNREAD] * len(members)
-    return drawn, proposals, [d if m.reads_diagnostics else UNREAD for m, d in zip(members, diagnostics,
-                                                                                   strict=True)]
 
 
-def _decide_and_execute(member: _Member, log: ReplayLog, step: int, proposal: np.ndarray, diagnostics: Any,
-                        physics: _Resimulator | None, mode: ReplayMode, log_episode_over: bool,
-                        drawn: np.ndarray) -> _MemberStep:
-    """One member's step: its gate decides; the oracle's logged branch executes if asked (and answered), else the
-    learner's (the log's, or its own proposal simulated again); its statistics, gap and progress are updated."""
-    obs = log.obs[step]
-    context = member.gate.context(step, int(log.episode[step]), int(log.t[step]), obs, proposal, diagnostics)
-    decision = member.gate.decide(context)
-    teacher_executes = oracle_executes(decision, not log.abstained[step])
-    logged = _Outcome.of(log.oracle if teacher_executes else log.learner, step)
-    outcome = physics.attempt(step, proposal) if physics and not teacher_executes else logged
-    if decision.query:
-        member.queries.append(step)
-        member.reasons.append(decision.reason)
-    config = log.config.learner
-    answer = log.oracle.action[step]
-    rewards = step_rewards(outcome.reward, decision.query, teacher_executes, proposal, answer, config)
-    shadow = None if math.isnan(rewards.reward_shadow) else (proposal, rewards.reward_shadow)
-    if not teacher_executes and step >= config.learning_starts:
-        member.gap_sum += float(np.linalg.norm(drawn - log.learner.action[step]))
-        member.gap_steps += 1
-    seen = outcome if mode.own_progress or not mode.own_proposals else logged
-    # The episode ends where the log's does or where the cell's own executed outcome ends it: a cell that queried a
-    # step the log's learner failed sees the teacher's success end its episode, as online.
-    ended = log_episode_over or seen.terminated or seen.truncated
-    member.gate.observe(seen.reward, seen.dist, ended)
-    member.episodes += int(ended)
-    member.stream_return += outcome.reward
-    member.stream_successes += int(outcome.success)
-    return _MemberStep(answer if teacher_executes else proposal, rewards.reward_eff, outcome, shadow)
 
 
-def _store(model: Learner, everyone: np.ndarray, obs: np.ndarray, done: Sequence[_MemberStep]) -> None:
+def store(model: Learner, everyone: np.ndarray, obs: np.ndarray, done: Sequence[MemberStep]) -> None:
     """The step's transitions into each member's buffer: the shadows first (as SB3 stores them online), then the
-    executed ones."""
+    executed ones. ``obs``: the step's observation, one for all members or one row per member (a chain)."""
     shadows = [(k, d) for k, d in enumerate(done) if d.shadow is not None]
     if shadows:
-        _add(model, np.array([k for k, _ in shadows]), obs,
-             [(d.shadow[0], d.shadow[1], d.outcome) for _, d in shadows])  # type: ignore[index]
-    _add(model, everyone, obs, [(d.action, d.reward_eff, d.outcome) for d in done])
+        listed = np.array([k for k, _ in shadows])
+        add_transitions(model, listed, obs[listed] if obs.ndim == 2 else obs,
+                        [(d.shadow[0], d.shadow[1], d.outcome) for _, d in shadows])  # type: ignore[index]
+    add_transitions(model, everyone, obs, [(d.action, d.reward_eff, d.outcome) for d in done])
 
 
-def _evaluate_due(model: Learner, members: Sequence[_Member], evaluators: _Evaluators, steps_done: int) -> None:
+def evaluate_due(model: Learner, members: Sequence[Member], evaluators: Evaluators, steps_done: int) -> None:
     """The held-out evaluations due after ``steps_done`` steps (each member's curve points)."""
     for k, member in enumerate(members):
         if steps_done in member.curve_at:
             result = evaluators(member.spec.eval_episodes).evaluate(model.actor(k))
-            member.curve.append(_curve_row(member.spec, steps_done, result))
+            member.curve.append(curve_row(member.spec, steps_done, result))
 
 
-def run_cell(spec: CellSpec, log: ReplayLog | None = None, learner: str = DEFAULT_LEARNER) -> tuple[CellResult, Learner]:
-    """Replay, retrain and evaluate one cell; returns its result and the trained learner (one member)."""
-    results, model = walk_cells([spec], log, learner)
-    return results[0], model
 
 
-def _add(model: Learner, members: np.ndarray, obs: np.ndarray,
-         rows: Sequence[tuple[np.ndarray, float, _Outcome]]) -> None:
-    """One transition (action, reward, outcome) per listed member, all from the step's observation."""
-    model.add(members, np.tile(obs, (len(members), 1)), np.stack([o.next_obs for _, _, o in rows]),
+def add_transitions(model: Learner, members: np.ndarray, obs: np.ndarray,
+         rows: Sequence[tuple[np.ndarray, float, StepOutcome]]) -> None:
+    """One transition (action, reward, outcome) per listed member, from the step's observation (one for all, or
+    one row per listed member)."""
+    rows_obs = obs if obs.ndim == 2 else np.tile(obs, (len(members), 1))  # one per member (a chain), or shared
+    model.add(members, rows_obs, np.stack([o.next_obs for _, _, o in rows]),
               np.stack([a for a, _, _ in rows]), np.asarray([r for _, r, _ in rows], dtype=np.float64),
               np.array([o.terminated for _, _, o in rows]), np.array([o.truncated for _, _, o in rows]))
 
 
-def _result(member: _Member, log: ReplayLog, final: EvalResult, wall_time: float) -> CellResult:
+def cell_result(member: Member, log: ReplayLog, final: EvalResult, wall_time: float) -> CellResult:
     spec, config = member.spec, log.config
     used = len(member.queries)
     costs = budget_metrics(member.stream_return, used, member.stream_successes, member.episodes, log.steps,
@@ -377,6 +262,24 @@ def _result(member: _Member, log: ReplayLog, final: EvalResult, wall_time: float
     return CellResult(row, member.queries, member.curve, member.reasons)
 
 
-def _curve_row(spec: CellSpec, step: int, result: EvalResult) -> dict[str, Any]:
+def curve_row(spec: CellSpec, step: int, result: EvalResult) -> dict[str, Any]:
     return {"policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed, "step": step,
             **dataclasses.asdict(result)}
+
+
+def walk_log_of(specs: Sequence[CellSpec], log: ReplayLog | None) -> ReplayLog:
+    """The one log the cells share (loaded once per process if not given)."""
+    if not specs:
+        raise ValueError("no cells to run")
+    logs = {s.log for s in specs}
+    if len(logs) != 1:
+        raise ValueError(f"cells of one lockstep walk must share a log, got {sorted(logs)}")
+    return log or cached_log(specs[0].log)
+
+
+def walk_mode_of(specs: Sequence[CellSpec]) -> ReplayMode:
+    """The one replay mode the cells share."""
+    modes = {s.replay for s in specs}
+    if len(modes) != 1:
+        raise ValueError(f"cells of one lockstep walk share one replay mode, got {sorted(modes)}")
+    return ReplayMode(modes.pop())

@@ -15,8 +15,9 @@ from typing import Any, Protocol
 from sparq_replay.cluster.pool import LocalPool, TaskPool
 from sparq_replay.errors import InputError
 from sparq_replay.learners.base import DEFAULT_LEARNER, LEARNERS
-from sparq_replay.replay.cell import CellResult, CellSpec, walk_cells
+from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
+from sparq_replay.replay.walk import walk_cells
 
 #: Members per lockstep walk: past about 16 the batched update costs the same per member (benchmarks/
 #: bench_frontier.py), and smaller chunks lose less work to an interruption.

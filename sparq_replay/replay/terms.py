@@ -17,39 +17,62 @@ class FrontierError(SparqError):
 
 
 class ReplayMode(StrEnum):
-    """What an unqueried step of a cell executes and what its policy's progress statistics see. In every mode a
-    queried step executes the oracle's logged branch, and the states, cubes and episode boundaries are the log's.
+    """What an unqueried step of a cell executes and what its policy's progress statistics see. In the first three
+    a queried step executes the oracle's logged branch, and the states, cubes and episode boundaries are the log's:
 
     * ``logged``: the log's learner branch (the logged learner's proposal and its outcome), the default;
     * ``own``: the cell's own learner's proposal, simulated again from the logged pre-attempt state (schema 2),
       and the policy's progress statistics from those outcomes;
     * ``own-actions``: the own proposals and outcomes for the learner, but the progress statistics of ``logged``
       (so that the two effects can be told apart in ``validate``'s decomposition).
+
+    In the chain modes each cell lives its own episodes on the log's cube sequence: its own proposals, its own
+    states (the cube where its own attempts left it), its episode ended by its own success or last attempt, the
+    teacher answering its own state (:mod:`~sparq_replay.replay.chain`):
+
+    * ``chain``: each attempt's outcome from the attempt model (:mod:`~sparq_replay.attempts`);
+    * ``chain-physics``: each attempt simulated in PyBullet: the chain's reference, which equals the online run of
+      the same policy, budget, seed and cubes (as costly as that run; a diagnostic).
     """
 
     LOGGED = "logged"
     OWN_ACTIONS = "own-actions"
     OWN = "own"
+    CHAIN = "chain"
+    CHAIN_PHYSICS = "chain-physics"
+
+    @property
+    def walks_chain(self) -> bool:
+        """Each cell lives its own episodes on the log's cube sequence (not the log's trajectory)."""
+        return self in (ReplayMode.CHAIN, ReplayMode.CHAIN_PHYSICS)
+
+    @property
+    def physics_outcomes(self) -> bool:
+        """A chain's attempts simulated in PyBullet (the reference: as costly as an online run) instead of the
+        attempt model's."""
+        return self is ReplayMode.CHAIN_PHYSICS
 
     @property
     def own_proposals(self) -> bool:
-        """An unqueried step executes the cell's own learner's proposal, simulated again from the logged state."""
+        """An unqueried step executes the cell's own learner's proposal (simulated again from the logged state, or
+        from the cell's own state in a chain)."""
         return self is not ReplayMode.LOGGED
 
     @property
     def own_progress(self) -> bool:
         """The policy's progress statistics see the cell's own executed outcomes (not the log's)."""
-        return self is ReplayMode.OWN
+        return self in (ReplayMode.OWN, ReplayMode.CHAIN, ReplayMode.CHAIN_PHYSICS)
 
     @property
     def diagnostic(self) -> bool:
-        """A mode for measuring the replay (``validate``'s decomposition), not for mapping a frontier."""
-        return self is ReplayMode.OWN_ACTIONS
+        """A mode for measuring the replay (``validate``'s decomposition, the chain's physics reference), not for
+        mapping a frontier."""
+        return self in (ReplayMode.OWN_ACTIONS, ReplayMode.CHAIN_PHYSICS)
 
     @property
     def needs_state(self) -> bool:
-        """The log must hold the pre-attempt state (schema 2) to simulate an attempt again."""
-        return self.own_proposals
+        """The log must hold the pre-attempt state (schema 2) to simulate an attempt again from a logged step."""
+        return self.own_proposals and not self.walks_chain
 
     def check(self, log: Any) -> None:
         """Raise :class:`~sparq_replay.log.reader.LogError` if ``log`` (a replay log) lacks what this mode needs:

@@ -25,9 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from sparq_replay.config import safe_name
+from sparq_replay.config import cube_seed_of, safe_name
 from sparq_replay.log.reader import open_run
-from sparq_replay.online.collect import cube_seed_of
 from sparq_replay.online.runs import OnlineRun, online_config
 from sparq_replay.querying.tuning import query_digest
 from sparq_replay.replay.stream import ReplayLog

@@ -27,9 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sparq_replay.config import CampaignConfig, ConfigError, safe_name
+from sparq_replay.config import CampaignConfig, ConfigError, cube_seed_of, safe_name
 from sparq_replay.errors import SparqError
-from sparq_replay.online.collect import cube_seed_of
 from sparq_replay.online.runs import OnlineRun, online_config
 from sparq_replay.querying.registry import reads_progress, require_online
 from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierPlan, resolve_seeds

@@ -1,0 +1,145 @@
+"""Physics attempts drawn once per physics and cached on disk, content-addressed.
+
+An attempt starts from the env's pristine snapshot with the cube placed at its committed pose
+(``PickCubeEnv._begin_attempt``), so its physical outcome — success, where the tool closed, the cube's resting pose —
+is a function of the cube's pose (x, y, yaw) and the action only: not of the episode, the attempt index or the aim
+point (those enter the reward and the observation, which the chain computes exactly). Of the env config, only
+:data:`PHYSICS_FIELDS` change it; the cache key is those fields, the PyBullet version and :data:`DRAWS_VERSION`.
+
+Where the draws fall (a choice, with its reason): the cube uniform over the spawn box widened by 2 cm (a knocked
+cube rests outside it), its yaw 0 in 40 % of draws (every first attempt) and uniform in [−45°, 45°) otherwise
+(a knocked cube's yaw; the cube is symmetric under quarter turns); the action aimed at the cube's centre plus a
+Gaussian offset of sd 3 cm per axis in 75 % of draws — success falls from 0.98 to 0.12 between 1.5 and 5 cm of
+offset and every failure inside 5 cm knocks the cube, so that is where the model must be dense — and uniform over
+the action box in 25 % (a learner's early, far proposals, which leave the cube where it was).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sparq_replay.cluster.pool import LocalPool, TaskPool
+from sparq_replay.config import EnvConfig
+from sparq_replay.sim.task import SPAWN_X, SPAWN_Y, to_normalised
+
+DRAWS_VERSION = 1
+PHYSICS_FIELDS = ("phase_steps",)
+"""The env config's fields an attempt's physics depends on (the others change rewards, observations or cubes)."""
+MARGIN_M = 0.02
+NEAR_SD_M = 0.03
+NEAR_SHARE = 0.75
+FLAT_YAW_SHARE = 0.4
+
+
+def cache_root() -> Path:
+    """Where draws are cached: ``$SPARQ_CACHE/attempts`` (default ``~/.cache/sparq-replay/attempts``)."""
+    return Path(os.environ.get("SPARQ_CACHE", Path.home() / ".cache" / "sparq-replay")) / "attempts"
+
+
+def physics_key(env: EnvConfig) -> str:
+    """The content address of an env config's physics: its physics fields, PyBullet's version, the draws'."""
+    from importlib.metadata import version
+
+    fields = {name: getattr(env, name) for name in PHYSICS_FIELDS}
+    text = json.dumps({"fields": fields, "pybullet": version("pybullet"), "draws": DRAWS_VERSION}, sort_keys=True)
+    return hashlib.blake2b(text.encode(), digest_size=8).hexdigest()
+
+
+@dataclass(frozen=True)
+class Draws:
+    """Physics attempts: the cube's pose before (x, y, yaw), the action (normalised), and what physics gave."""
+
+    cube: np.ndarray
+    """[n, 3] (m, m, rad)."""
+    action: np.ndarray
+    """[n, 2], normalised, as executed."""
+    success: np.ndarray
+    """[n] bool."""
+    tcp: np.ndarray
+    """[n, 2]: where the tool centre point closed (m): the next aim point."""
+    rest: np.ndarray
+    """[n, 3]: the cube's resting pose after the attempt (m, m, rad)."""
+
+    def __len__(self) -> int:
+        return len(self.success)
+
+    def subset(self, index: np.ndarray) -> Draws:
+        return Draws(*(getattr(self, f.name)[index] for f in dataclasses.fields(self)))
+
+    @classmethod
+    def concat(cls, parts: list[Draws]) -> Draws:
+        return cls(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in dataclasses.fields(cls)))
+
+    def save(self, path: Path) -> None:
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: Path) -> Draws:
+        with np.load(path) as data:
+            return cls(*(data[f.name] for f in dataclasses.fields(cls)))
+
+
+def draw_inputs(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The cube poses and actions of ``n`` draws (the design of the module docstring), from ``seed`` only."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xA77E]))
+    x = rng.uniform(SPAWN_X[0] - MARGIN_M, SPAWN_X[1] + MARGIN_M, n)
+    y = rng.uniform(SPAWN_Y[0] - MARGIN_M, SPAWN_Y[1] + MARGIN_M, n)
+    yaw = np.where(rng.random(n) < FLAT_YAW_SHARE, 0.0, rng.uniform(-math.pi / 4, math.pi / 4, n))
+    near = rng.random(n) < NEAR_SHARE
+    offset = rng.normal(0.0, NEAR_SD_M, (n, 2))
+    aimed = np.stack([to_normalised(cx + dx, cy + dy) for cx, cy, (dx, dy) in zip(x, y, offset, strict=True)])
+    far = rng.uniform(-1.0, 1.0, (n, 2))
+    action = np.where(near[:, None], aimed, far).astype(np.float32)
+    return np.stack([x, y, yaw], axis=1), action
+
+
+def simulate(env_config: EnvConfig, cube: np.ndarray, action: np.ndarray) -> Draws:
+    """Each (cube, action) attempted in PyBullet from a first-attempt state (the outcome does not depend on it)."""
+    from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
+
+    env = PickCubeEnv(env_config)
+    try:
+        outs = [env.attempt_from(AttemptState(0, 0, (float(c[0]), float(c[1]), float(c[2])), env.home),
+                                 as_executed(a)) for c, a in zip(cube, action, strict=True)]
+    finally:
+        env.close()
+    return Draws(cube.astype(np.float64), action.astype(np.float32), np.array([o.success for o in outs]),
+                 np.array([o.aim for o in outs], dtype=np.float64),
+                 np.array([o.cube_pose for o in outs], dtype=np.float64))
+
+
+def _simulate_part(env_config: EnvConfig, cube: np.ndarray, action: np.ndarray) -> Draws:
+    import torch
+
+    torch.set_num_threads(1)
+    return simulate(env_config, cube, action)
+
+
+def physics_draws(env_config: EnvConfig, n: int, seed: int = 0, pool: TaskPool | None = None,
+                  folder: Path | None = None) -> Draws:
+    """``n`` physics draws for ``env_config``'s physics from ``seed``: read from the cache, or simulated (on
+    ``pool``'s slots, default here) and cached. The same arguments give the same draws on any machine of the same
+    numerics, however many slots made them."""
+    folder = Path(folder) if folder is not None else cache_root()
+    path = folder / f"{physics_key(env_config)}-n{n}-s{seed}.npz"
+    if path.exists():
+        return Draws.load(path)
+    cube, action = draw_inputs(n, seed)
+    pool = pool or LocalPool(1)
+    parts = np.array_split(np.arange(n), max(1, min(pool.slots * 4, n // 50)))
+    done: dict[int, Draws] = {}
+    pool.map(_simulate_part, [(env_config, cube[p], action[p]) for p in parts], done.__setitem__)
+    draws = Draws.concat([done[i] for i in range(len(parts))])
+    folder.mkdir(parents=True, exist_ok=True)
+    draws.save(path)
+    return draws

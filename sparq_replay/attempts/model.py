@@ -1,0 +1,111 @@
+"""The model of one pick attempt, fitted on physics draws (:mod:`~sparq_replay.attempts.draws`).
+
+Two parts, each chosen for what the physics showed (measured on 1,500 draws, ``docs/chain.md``):
+
+* **where the tool closes** is a smooth function of the action alone (the arm's inverse kinematics miss the
+  target by up to 3.5 cm, by the target's position; contact barely moves it): a degree-4 polynomial in the
+  action's world position, fitted by least squares (numpy), 0.2 mm mean error on held-out draws;
+* **success and the cube's resting pose** depend on where the tool closed relative to the cube and on the cube's
+  yaw, and near the grasp boundary they are close to chaotic (a failed grasp within 5 cm knocks the cube 6–8 cm and
+  turns it by about a radian): a deterministic regression would return the mean of outcomes that never occur.
+  So the model *samples*: one of the ``k`` nearest physics draws (scipy's k-d tree over the closing offset in cm,
+  the yaw as a point on the circle of quarter turns, and the cube's position at a tenth of the offset's weight),
+  chosen with the caller's generator, gives the success and the cube's displacement (and turn). Its success
+  probability is the share of those neighbours that succeeded: calibrated as the draws grow dense.
+
+Batched: every call takes arrays of cubes and actions (one row per chain cell).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from sparq_replay.attempts.draws import Draws
+from sparq_replay.sim.task import X_MAX, X_MIN, Y_MAX, Y_MIN
+
+DEGREE = 4
+NEIGHBOURS = 8
+OFFSET_UNIT_M = 0.01
+"""One feature unit of the closing offset: 1 cm."""
+POSITION_UNIT_M = 0.10
+"""One feature unit of the cube's position: 10 cm (a tenth of the offset's weight)."""
+
+
+def world(action: np.ndarray) -> np.ndarray:
+    """Normalised actions [n, 2] on the workspace (m), as ``sim.task.to_world`` maps one (clipped)."""
+    a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+    return np.stack([X_MIN + (a[:, 0] + 1.0) / 2.0 * (X_MAX - X_MIN),
+                     Y_MIN + (a[:, 1] + 1.0) / 2.0 * (Y_MAX - Y_MIN)], axis=1)
+
+
+def _poly(points: np.ndarray) -> np.ndarray:
+    x, y = points[:, 0], points[:, 1]
+    return np.stack([x ** i * y ** j for i in range(DEGREE + 1) for j in range(DEGREE + 1 - i)], axis=1)
+
+
+def _features(cube: np.ndarray, tcp: np.ndarray) -> np.ndarray:
+    offset = (tcp - cube[:, :2]) / OFFSET_UNIT_M
+    turn = 4.0 * cube[:, 2]  # quarter turns of the cube map onto one full circle
+    return np.column_stack([offset, np.cos(turn), np.sin(turn), cube[:, :2] / POSITION_UNIT_M])
+
+
+@dataclass(frozen=True)
+class Predicted:
+    """Outcomes of attempts, one row each: success, where the tool closed (m) and the cube's resting pose."""
+
+    success: np.ndarray
+    tcp: np.ndarray
+    rest: np.ndarray
+    probability: np.ndarray
+    """The share of the neighbours that succeeded: the model's success probability."""
+
+
+class AttemptModel:
+    """Fitted on physics draws; :meth:`sample` gives outcomes of attempts from cubes and actions."""
+
+    def __init__(self, draws: Draws, neighbours: int = NEIGHBOURS) -> None:
+        if len(draws) < neighbours:
+            raise ValueError(f"an attempt model needs at least {neighbours} draws, got {len(draws)}")
+        self.draws = draws
+        self.neighbours = neighbours
+        at = world(draws.action)
+        self.tcp_coef, *_ = np.linalg.lstsq(_poly(at), draws.tcp - at, rcond=None)
+        self.tree = cKDTree(_features(draws.cube, draws.tcp))
+        self.displacement = draws.rest - draws.cube
+        self.displacement[:, 2] = np.arctan2(np.sin(self.displacement[:, 2]), np.cos(self.displacement[:, 2]))
+
+    def tcp(self, action: np.ndarray) -> np.ndarray:
+        """Where the tool closes for each action [n, 2] (m)."""
+        at = world(action)
+        return at + _poly(at) @ self.tcp_coef
+
+    def neighbours_of(self, cube: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The predicted closing points [n, 2] and the indices [n, k] of each attempt's nearest draws."""
+        cube = np.atleast_2d(np.asarray(cube, dtype=np.float64))
+        tcp = self.tcp(np.atleast_2d(action))
+        _, index = self.tree.query(_features(cube, tcp), k=self.neighbours)
+        return tcp, np.asarray(index).reshape(len(cube), self.neighbours)
+
+    def probability(self, cube: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """Each attempt's success probability: the share of its neighbours that succeeded."""
+        _, index = self.neighbours_of(cube, action)
+        return self.draws.success[index].mean(axis=1)
+
+    def sample(self, cube: np.ndarray, action: np.ndarray, rng: np.random.Generator) -> Predicted:
+        """One outcome per attempt: a neighbour drawn with ``rng`` (one draw per row, whatever the outcome) gives
+        the success and the cube's displacement; a success leaves the cube where the neighbour's did."""
+        cube = np.atleast_2d(np.asarray(cube, dtype=np.float64))
+        tcp, index = self.neighbours_of(cube, action)
+        pick = index[np.arange(len(cube)), rng.integers(0, self.neighbours, len(cube))]
+        rest = cube + self.displacement[pick]
+        rest[:, 2] = np.arctan2(np.sin(rest[:, 2]), np.cos(rest[:, 2]))
+        return Predicted(self.draws.success[pick].copy(), tcp, rest, self.draws.success[index].mean(axis=1))
+
+
+def yaw_folded(yaw: np.ndarray) -> np.ndarray:
+    """A yaw in [-pi/4, pi/4): the cube looks the same a quarter turn on."""
+    return (np.asarray(yaw) + math.pi / 4) % (math.pi / 2) - math.pi / 4

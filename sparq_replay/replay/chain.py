@@ -1,0 +1,219 @@
+"""The chain replay: each cell lives its own episodes, as its online run would.
+
+A cell of a ``logged`` replay trains on the log's trajectory: the logged learner's attempts and the log's cubes,
+whatever its own learner would have done (docs/fidelity.md measured what that costs). In a chain each cell keeps
+its own state — episode, attempt, where its cube rests, where its tool last closed — on the log's cube sequence
+(episode e's cube is the log's e-th cube, ``sim.task.spawn_position``): its own learner proposes at every step (as
+SB3 samples), its gate decides on its own context, the teacher answers *its* state (the scripted oracle and the
+log's teacher model, seeded as the online run's, asked at every step as ``collect`` asks it), and the attempt's
+outcome comes from the attempt model (``chain``) or from PyBullet (``chain-physics``, the reference). Its episode
+ends on its own success or its own last attempt; its policy's progress statistics see its own outcomes. Rewards
+and observations are computed exactly from the outcome (the shaping potential of ``PickCubeEnv._attempt``), so
+with physics standing in for the model a chain cell *is* the online run of its policy, budget, seed and cubes
+(``tests/test_chain.py``): whatever error remains in ``chain`` is the model's.
+
+Held-out evaluation stays in physics. Cells walk in lockstep, trained together by the batched learner; each draws
+its model samples from its own generator (seeded by the cell), so a cell's result does not depend on its walk's
+other cells. A log relabelled from a person is refused: states the log does not hold would need the teacher model
+``sparq-replay teacher`` fits, which the chain does not take yet.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from contextlib import ExitStack
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from sparq_replay.attempts.draws import physics_draws
+from sparq_replay.attempts.model import AttemptModel
+from sparq_replay.config import cube_seed_of
+from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner, make_learner
+from sparq_replay.learners.gated_sac import step_rewards
+from sparq_replay.log.reader import LogError
+from sparq_replay.querying.gate import oracle_executes
+from sparq_replay.querying.registry import is_causal
+from sparq_replay.replay.cell import (
+    CellResult,
+    CellSpec,
+    Evaluators,
+    Member,
+    MemberStep,
+    StepOutcome,
+    cell_result,
+    curve_row,
+    evaluate_due,
+    store,
+    walk_log_of,
+    walk_mode_of,
+)
+from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.replay.terms import FrontierError
+from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
+from sparq_replay.sim.oracle import GroundTruth, Oracle, build_oracle
+from sparq_replay.sim.task import spawn_position
+
+CHAIN_STREAM = 0xC4A1
+"""Mixed into a cell's seed for its attempt-model generator (apart from every generator its online run has)."""
+
+
+@dataclass
+class ChainState:
+    """Where one cell's own chain stands before its next attempt."""
+
+    episode: int
+    attempt: int
+    cube: tuple[float, float, float]
+    aim: tuple[float, float]
+
+    def attempt_state(self) -> AttemptState:
+        return AttemptState(self.episode, self.attempt, self.cube, self.aim)
+
+
+@dataclass(frozen=True)
+class ChainStep:
+    """One executed attempt of a chain: the stored outcome, and where it leaves the cube and the aim."""
+
+    outcome: StepOutcome
+    cube: tuple[float, float, float]
+    aim: tuple[float, float]
+
+
+class Chains:
+    """Every cell's chain of one walk: the world (for observations and, in ``chain-physics``, the attempts), the
+    attempt model (``chain``), each cell's state, teacher and generator. A context manager that closes its world."""
+
+    def __init__(self, specs: Sequence[CellSpec], log: ReplayLog, physics: bool) -> None:
+        if log.run.manifest.source.get("teacher") == "human":
+            raise LogError(f"{log.run.path} is relabelled from a person's answers; the chain replay asks the teacher "
+                           "at states the log does not hold and has no teacher model for them yet: replay it logged")
+        other = sorted({s.policy for s in specs if not is_causal(s.policy)})
+        if other:
+            raise FrontierError(f"`replay` chain: {', '.join(other)} place their queries on the log's steps, which a "
+                                "chain does not walk; replay them logged")
+        self.log, self.physics = log, physics
+        self.config = log.config
+        self.env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
+        self.cube_seed = cube_seed_of(log.config, log.run.manifest.seed)
+        draws = {s.attempt_draws for s in specs}
+        if len(draws) != 1:
+            raise ValueError(f"cells of one chain walk share their attempt model, got draws {sorted(draws)}")
+        self.model = None if physics else AttemptModel(physics_draws(log.config.env, draws.pop()))
+        self.states = [self._first(0) for _ in specs]
+        self.teachers: list[Oracle] = [build_oracle(log.config.oracle, s.seed) for s in specs]
+        self.rngs = [np.random.default_rng([s.seed, CHAIN_STREAM]) for s in specs]
+
+    def _first(self, episode: int) -> ChainState:
+        x, y = spawn_position(self.cube_seed, episode, 0, self.config.env.hard_fraction)
+        return ChainState(episode, 0, (float(x), float(y), 0.0), self.env.home)
+
+    def observations(self) -> np.ndarray:
+        """Every cell's observation of its own state, [K, obs]."""
+        return np.stack([self.env.observe_state(s.attempt_state()) for s in self.states]).astype(np.float32)
+
+    def answer(self, k: int) -> np.ndarray | None:
+        """Cell ``k``'s teacher's answer at its own state (asked at every step, as online)."""
+        raw = self.teachers[k].answer(GroundTruth(self.states[k].cube[:2]))
+        return None if raw is None else np.asarray(raw, dtype=np.float32)
+
+    def attempt(self, k: int, action: np.ndarray) -> ChainStep:
+        """Cell ``k``'s attempt at ``action`` (as stored) from its own state: PyBullet's or the model's outcome."""
+        state = self.states[k]
+        if self.physics:
+            out = self.env.attempt_from(state.attempt_state(), as_executed(action))
+            # Online the executed reward passes SB3's float32 vec-env buffer before Eq. 1 is applied to it.
+            outcome = StepOutcome(out.obs.astype(np.float32), float(np.float32(out.reward)), out.success, out.dist,
+                                  out.terminated, out.truncated)
+            return ChainStep(outcome, out.cube_pose, out.aim)
+        assert self.model is not None
+        got = self.model.sample(np.array([state.cube]), as_executed(action)[None, :], self.rngs[k])
+        success, aim = bool(got.success[0]), (float(got.tcp[0, 0]), float(got.tcp[0, 1]))
+        rest = (float(got.rest[0, 0]), float(got.rest[0, 1]), float(got.rest[0, 2]))
+        kappa, before = self.config.env.shaping_scale, state.cube[:2]
+        phi_now = -kappa * math.dist(state.aim, before)
+        phi_next = 0.0 if success else -kappa * math.dist(aim, rest[:2])
+        reward = float(success) + self.env.gamma * phi_next - phi_now
+        truncated = (not success) and state.attempt + 1 >= self.config.env.max_attempts
+        obs = self.env.observe_state(AttemptState(state.episode, state.attempt + 1, rest, aim))
+        outcome = StepOutcome(obs.astype(np.float32), float(np.float32(reward)), success, math.dist(aim, before),
+                              success, truncated)
+        return ChainStep(outcome, rest, aim)
+
+    def advance(self, k: int, step: ChainStep) -> None:
+        """Cell ``k``'s state after its attempt: the next attempt of the episode, or the next episode's cube."""
+        state = self.states[k]
+        if step.outcome.terminated or step.outcome.truncated:
+            self.states[k] = self._first(state.episode + 1)
+        else:
+            self.states[k] = ChainState(state.episode, state.attempt + 1, step.cube, step.aim)
+
+    def __enter__(self) -> Chains:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.env.close()
+
+
+def walk_chain(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: str = DEFAULT_LEARNER,
+               threads: int = 1) -> tuple[list[CellResult], Learner]:
+    """Cells of one log walking their own chains in lockstep for the log's number of steps (each step: every
+    cell's proposal, its gate, the executed attempt, the stored transitions, training on the online schedule,
+    the evaluations due)."""
+    torch.set_num_threads(threads)
+    started = time.perf_counter()
+    log = walk_log_of(specs, log)
+    mode = walk_mode_of(specs)
+    members = [Member(spec, log, log.gain()) for spec in specs]
+    config = log.config.learner
+    with ExitStack() as closing:
+        evaluators = closing.enter_context(Evaluators(log))
+        model = make_learner(learner, config, evaluators(specs[0].eval_episodes).env, [s.seed for s in specs],
+                             2 * log.steps)
+        chains = closing.enter_context(Chains(specs, log, mode.physics_outcomes))
+        everyone = np.arange(len(members))
+        for step in range(log.steps):
+            obs = chains.observations()
+            proposals = model.propose(obs, step)
+            done = [_decide_and_attempt(chains, k, member, model, step, obs[k], proposals[k])
+                    for k, member in enumerate(members)]
+            store(model, everyone, obs, done)
+            if step + 1 > config.learning_starts and (step + 1) % config.train_freq == 0:
+                model.train(gradient_steps=config.gradient_steps, batch_size=config.batch_size)
+            evaluate_due(model, members, evaluators, step + 1)
+        finals = []
+        for k, member in enumerate(members):
+            finals.append(evaluators(member.spec.eval_episodes).evaluate(model.actor(k)))
+            member.curve.append(curve_row(member.spec, log.steps, finals[-1]))
+    share = (time.perf_counter() - started) / len(members)
+    return [cell_result(m, log, final, share) for m, final in zip(members, finals, strict=True)], model
+
+
+def _decide_and_attempt(chains: Chains, k: int, member: Member, model: Learner, step: int, obs: np.ndarray,
+                        proposal: np.ndarray) -> MemberStep:
+    """Cell ``k``'s step on its own chain: its gate decides on its own context, the teacher's answer (at its own
+    state) or its own proposal is attempted, its statistics and its state move on."""
+    state = chains.states[k]
+    diagnostics = model.diagnostics(obs, proposal[None, :])[k] if member.reads_diagnostics else UNREAD
+    answer = chains.answer(k)
+    decision = member.gate.decide(member.gate.context(step, state.episode, state.attempt, obs, proposal,
+                                                      diagnostics))
+    teacher_executes = oracle_executes(decision, answer is not None)
+    executed = answer if teacher_executes and answer is not None else proposal
+    attempted = chains.attempt(k, executed)
+    outcome = attempted.outcome
+    if decision.query:
+        member.queries.append(step)
+        member.reasons.append(decision.reason)
+    rewards = step_rewards(outcome.reward, decision.query, teacher_executes, proposal, answer, chains.config.learner)
+    shadow = None if math.isnan(rewards.reward_shadow) else (proposal, rewards.reward_shadow)
+    ended = outcome.terminated or outcome.truncated
+    member.gate.observe(outcome.reward, outcome.dist, ended)
+    member.episodes += int(ended)
+    member.stream_return += outcome.reward
+    member.stream_successes += int(outcome.success)
+    chains.advance(k, attempted)
+    return MemberStep(executed, rewards.reward_eff, outcome, shadow)

@@ -1,0 +1,125 @@
+"""The chain replay (issue 43): with PyBullet standing in for the attempt model, a chain cell *is* the online run of
+its policy, budget, seed and cubes — every queried step and every evaluation, digit for digit — so whatever error
+remains in ``chain`` is the model's. Then the model chain: reproducible from its seed, independent of the cells it
+walks with; and the attempt model itself: cached by its physics, fitted, sampled from a seeded generator."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sparq_replay.config import EnvConfig, cube_seed_of
+from sparq_replay.log.reader import open_run
+from sparq_replay.querying.tuning import query_config_for
+from sparq_replay.replay.cell import CellSpec
+from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.replay.terms import FrontierError
+from sparq_replay.replay.walk import run_cell, walk_cells
+from tests.conftest import tiny_config
+
+BUDGET = 30.0
+LOG_SEED = 3
+CELL_SEED = 5
+DRAWS = 300
+
+
+@pytest.fixture(autouse=True)
+def own_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The attempt model's draws cached in this module's folder, not the user's."""
+    monkeypatch.setenv("SPARQ_CACHE", str(tmp_path_factory.getbasetemp() / "chain-cache"))
+
+
+@pytest.fixture(scope="module")
+def chain_world(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Path]]:
+    """A tiny no_oracle log (learning, queries and two evaluations all happen), and the online runs of three
+    policies at 30 % with another learner seed on the log's cubes, as ``frontier --online`` makes them."""
+    from sparq_replay.online.collect import collect_run
+    from sparq_replay.online.runs import online_config
+
+    out = tmp_path_factory.mktemp("chain")
+    tiny = tiny_config()
+    base = tiny_config(steps=160, learner=dataclasses.replace(tiny.learner, learning_starts=60),
+                       eval=dataclasses.replace(tiny.eval, every=80, episodes=3))
+    config = dataclasses.replace(base, query=query_config_for(base.query, 0.0))
+    log_dir = out / collect_run(out, config, "no_oracle", LOG_SEED).run_id
+    cubes = cube_seed_of(config, LOG_SEED)
+    online = {}
+    for policy in ("random", "always", "sparq"):
+        run = online_config(config, config.steps, cubes, BUDGET, policy, CELL_SEED)
+        online[policy] = out / "online" / collect_run(out / "online", run, policy, CELL_SEED).run_id
+    return log_dir, online
+
+
+def _spec(log_dir: Path, policy: str, replay: str, seed: int = CELL_SEED) -> CellSpec:
+    log = load_replay_log(log_dir)
+    return CellSpec(policy, BUDGET, seed, str(log_dir), curve_points=log.steps // log.config.eval.every,
+                    eval_episodes=log.config.eval.episodes, replay=replay, attempt_draws=DRAWS)
+
+
+@pytest.mark.parametrize("policy", ["random", "always", "sparq"])
+def test_a_physics_chain_is_the_online_run(chain_world, policy):
+    log_dir, online = chain_world
+    result, _ = run_cell(_spec(log_dir, policy, "chain-physics"))
+    run = open_run(online[policy], require_complete=True)
+    steps = run.read("steps").sort_by("step").to_pydict()
+    evals = sorted(run.read("evals").to_pylist(), key=lambda e: e["step"])
+    queried = [i for i, q in enumerate(steps["queried"]) if q]
+    assert queried and result.queries == queried
+    assert [c["step"] for c in result.curve] == [e["step"] for e in evals]
+    for c, e in zip(result.curve, evals, strict=True):
+        for key in ("success_rate", "mean_return", "final_dist_median", "first_attempt_success"):
+            assert c[key] == e[key], (policy, c["step"], key)
+    assert result.row["episodes"] == run.read("episodes").num_rows  # the episodes it ended
+    success = np.where(np.asarray(steps["executed"]) == "oracle", steps["oracle_success"], steps["learner_success"])
+    assert result.row["stream_successes"] == int(np.sum(success))
+
+
+def test_the_logged_replay_is_not_the_online_run(chain_world):
+    """The control: the same cell replayed along the log (the default) misses its online run."""
+    log_dir, online = chain_world
+    result, _ = run_cell(_spec(log_dir, "sparq", "logged"))
+    evals = sorted(open_run(online["sparq"]).read("evals").to_pylist(), key=lambda e: e["step"])
+    assert [c["mean_return"] for c in result.curve] != [e["mean_return"] for e in evals]
+
+
+def test_a_model_chain_is_reproducible_and_independent_of_its_walk(chain_world):
+    log_dir, _ = chain_world
+    alone, _ = run_cell(_spec(log_dir, "sparq", "chain"))
+    again, _ = run_cell(_spec(log_dir, "sparq", "chain"))
+    together, _ = walk_cells([_spec(log_dir, "random", "chain", seed=1), _spec(log_dir, "sparq", "chain")])
+    for other in (again, together[1]):
+        assert other.queries == alone.queries and other.curve == alone.curve
+        assert {k: v for k, v in other.row.items() if k != "wall_time"} == {
+            k: v for k, v in alone.row.items() if k != "wall_time"}
+
+
+def test_a_chain_refuses_a_policy_that_reads_the_log(chain_world):
+    log_dir, _ = chain_world
+    with pytest.raises(FrontierError, match="hindsight"):
+        run_cell(_spec(log_dir, "hindsight", "chain"))
+
+
+def test_the_attempt_model_is_cached_by_its_physics_and_sampled_from_a_seed(tmp_path):
+    from sparq_replay.attempts.draws import physics_draws, physics_key
+    from sparq_replay.attempts.measure import measure
+    from sparq_replay.attempts.model import AttemptModel
+
+    env = EnvConfig(phase_steps=15)
+    assert physics_key(env) == physics_key(dataclasses.replace(env, shaping_scale=0.0, observe_aim=True))
+    assert physics_key(env) != physics_key(EnvConfig(phase_steps=30))
+    draws = physics_draws(env, DRAWS, seed=0, folder=tmp_path)
+    (cached,) = tmp_path.iterdir()
+    assert cached.name.startswith(physics_key(env))
+    again = physics_draws(env, DRAWS, seed=0, folder=tmp_path)  # read back, not simulated
+    assert all(np.array_equal(getattr(draws, f.name), getattr(again, f.name)) for f in dataclasses.fields(draws))
+    model = AttemptModel(draws)
+    held_out = physics_draws(env, 200, seed=1, folder=tmp_path)
+    a = model.sample(held_out.cube, held_out.action, np.random.default_rng(0))
+    b = model.sample(held_out.cube, held_out.action, np.random.default_rng(0))
+    assert np.array_equal(a.success, b.success) and np.array_equal(a.rest, b.rest)
+    accuracy = measure(model, held_out)
+    assert accuracy.tcp_error_mm_mean < 2.0  # the closing point: a smooth function of the action
+    assert accuracy.majority_accuracy > 0.8 and 0.0 <= accuracy.brier < 0.2
