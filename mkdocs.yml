@@ -42,6 +42,7 @@ nav:
       - "frontier (replay)": replay.md
       - "frontier --online": online-frontier.md
       - "validate": fidelity.md
+      - "frontier --replay chain, model": chain.md
       - "explain and ceiling": explain.md
       - "label, relabel, teacher": label.md
       - "tune": tuning.md
