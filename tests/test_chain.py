@@ -123,3 +123,29 @@ def test_the_attempt_model_is_cached_by_its_physics_and_sampled_from_a_seed(tmp_
     accuracy = measure(model, held_out)
     assert accuracy.tcp_error_mm_mean < 2.0  # the closing point: a smooth function of the action
     assert accuracy.majority_accuracy > 0.8 and 0.0 <= accuracy.brier < 0.2
+
+
+def test_a_physics_chain_is_the_online_run_with_a_noisy_teacher_too(tmp_path):
+    """A teacher that adds noise, makes mistakes and abstains draws from its own generators at every step, online
+    and in a chain alike (both ask it at every step, seeded by the learner seed): the chain still is the run."""
+    from sparq_replay.config import OracleConfig
+    from sparq_replay.online.collect import collect_run
+    from sparq_replay.online.runs import online_config
+
+    tiny = tiny_config()
+    base = tiny_config(steps=120, learner=dataclasses.replace(tiny.learner, learning_starts=40),
+                       eval=dataclasses.replace(tiny.eval, every=60, episodes=2),
+                       oracle=OracleConfig(noise_std=0.1, mistake_rate=0.2, abstain_rate=0.2))
+    config = dataclasses.replace(base, query=query_config_for(base.query, 0.0))
+    log_dir = tmp_path / collect_run(tmp_path, config, "no_oracle", LOG_SEED).run_id
+    run_config = online_config(config, config.steps, cube_seed_of(config, LOG_SEED), 50.0, "always", CELL_SEED)
+    online = tmp_path / "online" / collect_run(tmp_path / "online", run_config, "always", CELL_SEED).run_id
+    spec = dataclasses.replace(_spec(log_dir, "always", "chain-physics"), budget_pct=50.0)
+    result, _ = run_cell(spec)
+    run = open_run(online, require_complete=True)
+    steps = run.read("steps").sort_by("step").to_pydict()
+    assert any(steps["oracle_abstained"]), "the teacher must abstain somewhere for the test to say anything"
+    assert result.queries == [i for i, q in enumerate(steps["queried"]) if q]
+    evals = sorted(run.read("evals").to_pylist(), key=lambda e: e["step"])
+    assert [(c["success_rate"], c["mean_return"]) for c in result.curve] == [(e["success_rate"], e["mean_return"])
+                                                                             for e in evals]
