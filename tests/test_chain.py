@@ -149,3 +149,25 @@ def test_a_physics_chain_is_the_online_run_with_a_noisy_teacher_too(tmp_path):
     evals = sorted(run.read("evals").to_pylist(), key=lambda e: e["step"])
     assert [(c["success_rate"], c["mean_return"]) for c in result.curve] == [(e["success_rate"], e["mean_return"])
                                                                              for e in evals]
+
+
+def test_the_logs_own_attempts_and_the_model_command(chain_world):
+    from typer.testing import CliRunner
+
+    from sparq_replay.cli import app
+    from sparq_replay.replay.stream import logged_attempts
+
+    log_dir, _ = chain_world
+    log = load_replay_log(log_dir)
+    attempts = logged_attempts(log, "learner")
+    assert len(attempts) == log.steps and np.array_equal(attempts.success, log.learner.success)
+    continues = np.isfinite(attempts.tcp).all(axis=1)
+    assert continues.any() and not continues[-1]  # known where the next step continues the episode
+    assert np.array_equal(attempts.tcp[:-1][continues[:-1]], log.aim[1:][continues[:-1]])
+    result = CliRunner().invoke(app, ["model", "-c", str(Path(__file__).parent / "data" / "tiny.toml"), "--draws",
+                                      str(DRAWS), "--held-out", "60", "--log", str(log_dir), "-j", "1", "-f", "json"],
+                                env={"COLUMNS": "300"})
+    assert result.exit_code == 0, result.output
+    assert '"branch": "learner"' in result.output and '"phase_steps": 15' in result.output
+    bad = CliRunner().invoke(app, ["model", "-c", "quick", "--draws", "3"])
+    assert bad.exit_code == 2 and "draws" in bad.output

@@ -68,31 +68,37 @@ def calibration_error(probability: np.ndarray, outcome: np.ndarray, bins: int = 
 
 
 def measure(model: AttemptModel, held_out: Draws, seed: int = 0) -> ModelAccuracy:
-    """The measures of the module docstring on ``held_out`` (draws the model was not fitted on)."""
+    """The measures of the module docstring on ``held_out`` (draws the model was not fitted on). Rows whose
+    closing point or resting pose physics did not record (NaN: a log's last attempt of an episode) count for
+    success only."""
     rng = np.random.default_rng(seed)
     got = model.sample(held_out.cube, held_out.action, rng)
     truth = held_out.success
-    offset = np.hypot(*(held_out.tcp - held_out.cube[:, :2]).T)
+    known = np.isfinite(held_out.tcp).all(axis=1)
+    offset = np.hypot(*(np.where(known[:, None], held_out.tcp, got.tcp) - held_out.cube[:, :2]).T)
     edge = boundary_offset(offset, truth)
     band = np.abs(offset - edge) < BOUNDARY_BAND_M
     majority = got.probability > 0.5
-    tcp_err = 1000 * np.hypot(*(got.tcp - held_out.tcp).T)
-    failed = ~truth & ~got.success
-    moved = np.hypot(*(held_out.rest[:, :2] - held_out.cube[:, :2]).T) > MOVED_M
+    tcp_err = 1000 * np.hypot(*(got.tcp[known] - held_out.tcp[known]).T)
+    rested = np.isfinite(held_out.rest).all(axis=1)
+    failed = ~truth & ~got.success & rested
+    moved = np.hypot(*(np.nan_to_num(held_out.rest[:, :2]) - held_out.cube[:, :2]).T) > MOVED_M
     moved_model = np.hypot(*(got.rest[:, :2] - held_out.cube[:, :2]).T) > MOVED_M
     both_moved = failed & moved & moved_model
+    nan = float("nan")
     return ModelAccuracy(
         fitted=len(model.draws), held_out=len(held_out), success_share=float(truth.mean()),
         sampled_accuracy=float((got.success == truth).mean()), majority_accuracy=float((majority == truth).mean()),
         boundary_m=edge, boundary_attempts=int(band.sum()),
-        boundary_sampled_accuracy=float((got.success[band] == truth[band]).mean()) if band.any() else float("nan"),
-        boundary_majority_accuracy=float((majority[band] == truth[band]).mean()) if band.any() else float("nan"),
+        boundary_sampled_accuracy=float((got.success[band] == truth[band]).mean()) if band.any() else nan,
+        boundary_majority_accuracy=float((majority[band] == truth[band]).mean()) if band.any() else nan,
         brier=float(np.mean((got.probability - truth) ** 2)),
         calibration_error=calibration_error(got.probability, truth),
-        tcp_error_mm_mean=float(tcp_err.mean()), tcp_error_mm_p95=float(np.percentile(tcp_err, 95)),
-        moved_agreement=float((moved[failed] == moved_model[failed]).mean()) if failed.any() else float("nan"),
+        tcp_error_mm_mean=float(tcp_err.mean()) if len(tcp_err) else nan,
+        tcp_error_mm_p95=float(np.percentile(tcp_err, 95)) if len(tcp_err) else nan,
+        moved_agreement=float((moved[failed] == moved_model[failed]).mean()) if failed.any() else nan,
         moved_position_error_mm_median=float(np.median(1000 * np.hypot(
-            *(got.rest[both_moved, :2] - held_out.rest[both_moved, :2]).T))) if both_moved.any() else float("nan"))
+            *(got.rest[both_moved, :2] - held_out.rest[both_moved, :2]).T))) if both_moved.any() else nan)
 
 
 @dataclass(frozen=True)

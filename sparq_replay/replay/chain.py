@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from sparq_replay.attempts.draws import physics_draws
+from sparq_replay.attempts.measure import ModelAccuracy, measure
 from sparq_replay.attempts.model import AttemptModel
 from sparq_replay.config import cube_seed_of
 from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner, make_learner
@@ -38,6 +39,7 @@ from sparq_replay.log.reader import LogError
 from sparq_replay.querying.gate import oracle_executes
 from sparq_replay.querying.registry import is_causal
 from sparq_replay.replay.cell import (
+    DEFAULT_ATTEMPT_DRAWS,
     CellResult,
     CellSpec,
     Evaluators,
@@ -51,7 +53,7 @@ from sparq_replay.replay.cell import (
     walk_log_of,
     walk_mode_of,
 )
-from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.replay.stream import ReplayLog, logged_attempts
 from sparq_replay.replay.terms import FrontierError
 from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
 from sparq_replay.sim.oracle import GroundTruth, Oracle, build_oracle
@@ -217,3 +219,10 @@ def _decide_and_attempt(chains: Chains, k: int, member: Member, model: Learner, 
     member.stream_successes += int(outcome.success)
     chains.advance(k, attempted)
     return MemberStep(executed, rewards.reward_eff, outcome, shadow)
+
+
+def model_on_log(log: ReplayLog, draws: int = DEFAULT_ATTEMPT_DRAWS) -> list[tuple[str, ModelAccuracy]]:
+    """The chain's attempt model measured on a log's own physics attempts, per branch (the learner's, and the
+    teacher's where it answered): the states and actions a chain meets, not the draws' design."""
+    model = AttemptModel(physics_draws(log.config.env, draws))
+    return [(branch, measure(model, logged_attempts(log, branch))) for branch in ("learner", "teacher")]

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sparq_replay.attempts.draws import Draws
 from sparq_replay.config import CampaignConfig, from_dict
 from sparq_replay.log.reader import LogError, RunLog, list_runs, open_run
 from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
@@ -159,6 +160,30 @@ def _with_aim_observed(log: ReplayLog) -> ReplayLog:
     return dataclasses.replace(
         log, obs=obs, learner=dataclasses.replace(log.learner, next_obs=nexts["learner"]),
         oracle=dataclasses.replace(log.oracle, next_obs=nexts["oracle"]))
+
+
+def logged_attempts(log: ReplayLog, branch: str = "learner") -> Draws:
+    """The log's own physics attempts of one branch as attempt-model draws: each step's pre-attempt cube pose,
+    the branch's action and success, and — where the next step continues the episode — where the tool closed
+    (the next step's aim) and where the cube came to rest (its cube pose); NaN where the log does not say (an
+    episode's last attempt, or the teacher's branch, which was not executed). What the chain replay's model
+    meets: measured by ``sparq-replay model --log``."""
+    if not log.has_state:
+        raise LogError(f"{log.run.path} has no pre-attempt state (schema version 1): its attempts cannot be read")
+    if branch not in ("learner", "teacher"):
+        raise ValueError(f"branch must be 'learner' or 'teacher', got {branch!r}")
+    chosen = log.learner if branch == "learner" else log.oracle
+    answered = np.ones(log.steps, dtype=bool) if branch == "learner" else ~log.abstained
+    steps = log.run.read("steps").sort_by("step").column("executed").to_pylist()
+    executed = np.asarray(steps) == ("learner" if branch == "learner" else "oracle")
+    follows = np.zeros(log.steps, dtype=bool)
+    follows[:-1] = (log.episode[1:] == log.episode[:-1]) & executed[:-1]
+    tcp = np.full((log.steps, 2), np.nan)
+    rest = np.full((log.steps, 3), np.nan)
+    tcp[:-1][follows[:-1]] = log.aim[1:][follows[:-1]]
+    rest[:-1][follows[:-1]] = log.cube_pose[1:][follows[:-1]]
+    keep = np.flatnonzero(answered)
+    return Draws(log.cube_pose[keep], chosen.action[keep], chosen.success[keep], tcp[keep], rest[keep])
 
 
 def _floats(column: np.ndarray) -> np.ndarray:
