@@ -3,6 +3,8 @@ site_description: Dense human-in-the-loop RL logs for SPARQ cube picking, replay
 docs_dir: docs
 site_dir: site
 strict: true
+hooks:
+  - docs/hooks/changelog.py
 theme:
   name: material
   features:
@@ -23,6 +25,7 @@ markdown_extensions:
       permalink: true
   - pymdownx.superfences
   - pymdownx.highlight
+  - def_list
 plugins:
   - search
   - mkdocstrings:
@@ -36,6 +39,7 @@ plugins:
             heading_level: 3
 nav:
   - Home: index.md
+  - Installation: install.md
   - Getting started: getting-started.md
   - Commands:
       - "collect and runs": collect.md
@@ -60,6 +64,10 @@ nav:
   - Results:
       - Paper scale: paper-results.md
       - "The quick log's validation tables": fidelity/quick-tables.md
+  - Help:
+      - Glossary: glossary.md
+      - FAQ: faq.md
+      - Changelog: changelog.md
   - Code:
       - Architecture: architecture.md
       - API reference: api.md

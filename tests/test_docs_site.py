@@ -26,3 +26,20 @@ def test_every_docs_page_is_in_the_nav():
     nav = (ROOT / "mkdocs.yml").read_text()
     pages = [p.relative_to(ROOT / "docs").as_posix() for p in (ROOT / "docs").rglob("*.md")]
     assert pages and all(p in nav for p in pages), [p for p in pages if p not in nav]
+
+
+def test_the_citation_and_the_licence_say_what_the_package_says():
+    import tomllib
+
+    import yaml
+
+    import sparq_replay
+
+    root = Path(__file__).resolve().parents[1]
+    cff = yaml.safe_load((root / "CITATION.cff").read_text())
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    assert cff["cff-version"] == "1.2.0" and cff["message"] and cff["authors"]
+    assert str(cff["version"]) == project["version"] == sparq_replay.__version__
+    assert cff["license"] == project["license"]["text"] == "MIT"
+    assert "Selective Progress-Aware Querying" in cff["preferred-citation"]["title"]
+    assert (root / "LICENSE").read_text().startswith("MIT License")
