@@ -388,3 +388,15 @@ def test_no_verdict_is_read_from_two_paired_seeds():
     assert two["low"] == two["high"] and two["verdict"] == "too few seeds"
     three = _paired({1: 0.9, 2: 0.92, 3: 0.95}, {1: 0.6, 2: 0.61, 3: 0.66})
     assert three["verdict"].startswith("better") and three["seeds"] == 3
+
+
+def test_the_screen_replays_in_the_mode_asked(tiny_no_oracle_run):
+    from sparq_replay.replay.terms import ReplayMode
+    from sparq_replay.tune.plan import TuneError, plan_tune
+    from sparq_replay.tune.screen import cells_of
+
+    plan, _, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, screen="replay",
+                           replay="chain")
+    assert {c.replay for c in cells_of(plan, "sparq", ())} == {ReplayMode.CHAIN} and "replay" in plan.settings()
+    with pytest.raises(TuneError, match="replay"):
+        plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, replay="chain-physics")

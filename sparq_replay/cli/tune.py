@@ -14,6 +14,7 @@ from sparq_replay.cli.words import (
     EvalEpisodesOption,
     ForceOption,
     FormatOption,
+    FrontierReplay,
     JobsOption,
     LogOption,
     OutOption,
@@ -53,6 +54,8 @@ OnlineSeedsOption = Annotated[int, typer.Option("--online-seeds", help="Online r
 SamplerOption = Annotated[str, typer.Option("--sampler", help="Optuna's sampler, seeded: 'qmc' (scrambled Sobol), "
                                             "'tpe' or 'random'.")]
 SeedOption = Annotated[int, typer.Option("--seed", help="The sampler's seed.")]
+TuneReplayOption = Annotated[FrontierReplay, typer.Option("--replay", help="With --screen replay: the screen's "
+                                                         "replay mode ('chain': each cell its own episodes).")]
 ScreenOption = Annotated[str, typer.Option("--screen", help="'none': the first --online-top candidates go online "
                                            "unscreened (the default: the replay ranked SPARQ's candidates on one log "
                                            "of two, docs/tuning.md); 'replay': candidates scored by replay cells "
@@ -76,6 +79,7 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
          policy: TunePolicyOption = "sparq", budget_pct: BudgetOption = 10.0, candidates: CandidatesOption = 32,
          replay_seeds: ReplaySeedsOption = 10, online_top: OnlineTopOption = 4, online_seeds: OnlineSeedsOption = 6,
          sampler: SamplerOption = "qmc", seed: SeedOption = 0, screen: ScreenOption = "none",
+         replay: TuneReplayOption = FrontierReplay.logged,
          outcome: TuneOutcomeOption = "last4", rungs: RungsOption = "0.333,0.667", pruner: PrunerOption = "halving",
          reduction: ReductionOption = 2, check_pruned: CheckPrunedOption = 1,
          eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES,
@@ -90,7 +94,7 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
 
     plan, replay_log, parsed = guarded(lambda: plan_tune(
         log, runs_root, policy, budget_pct, space, candidates=candidates, replay_seeds=replay_seeds,
-        online_top=online_top, online_seeds=online_seeds, sampler=sampler, seed=seed, screen=screen,
+        online_top=online_top, online_seeds=online_seeds, sampler=sampler, seed=seed, screen=screen, replay=str(replay),
         outcome=outcome, rungs=parse_list(rungs, float, "--rungs"), pruner=pruner, reduction=reduction,
         check_pruned=check_pruned, eval_episodes=eval_episodes, sparq_tuning=str(sparq_tuning)))
     folder = out or default_folder(plan.log_run_id, plan.policy, plan.budget_pct, results)

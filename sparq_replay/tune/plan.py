@@ -15,6 +15,7 @@ from sparq_replay.querying.registry import require_online, resolve
 from sparq_replay.querying.tuning import SPARQ_TUNINGS
 from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, validate_budgets
 from sparq_replay.replay.stream import ReplayLog, resolve_log
+from sparq_replay.replay.terms import ReplayMode
 from sparq_replay.stats.intervals import BASELINE
 from sparq_replay.stats.outcomes import Outcome
 from sparq_replay.tune.space import Param, parse_space
@@ -24,7 +25,7 @@ SAMPLERS = ("qmc", "tpe", "random")
 RECORD = "tune.json"
 #: What a resumed study must share with the one in its folder (the rest may change: more candidates, another k).
 COMPARED = ("log_run_id", "policy", "budget_pct", "space", "sampler", "seed", "replay_seeds", "eval_episodes",
-            "sparq_tuning", "online_seeds", "outcome", "rungs", "pruner", "reduction", "screen")
+            "sparq_tuning", "online_seeds", "outcome", "rungs", "pruner", "reduction", "screen", "replay")
 
 
 class TuneError(SparqError):
@@ -81,6 +82,8 @@ class TunePlan:
     """'replay': every candidate scored by replay cells, the best go online; 'none' (the default since the second
     log's study, docs/tuning.md: there the replay's ranking of 16 SPARQ candidates held 0 in its interval): the first
     ``online_top`` candidates asked go online unscreened."""
+    replay: ReplayMode = ReplayMode.LOGGED
+    """With ``screen`` 'replay': the replay mode of the screen's cells (``chain``: each its own episodes)."""
     eval_episodes: int = DEFAULT_EVAL_EPISODES
     sparq_tuning: str = "rate"
     outcome: Outcome = Outcome.LAST4
@@ -106,6 +109,8 @@ class TunePlan:
             object.__setattr__(self, "outcome", Outcome(self.outcome))
         if self.pruner in set(Pruner):
             object.__setattr__(self, "pruner", Pruner(self.pruner))
+        if self.replay in set(ReplayMode):
+            object.__setattr__(self, "replay", ReplayMode(self.replay))
 
     def check(self, base: CampaignConfig) -> tuple[Param, ...]:
         """The plan checked (one-line :class:`TuneError`), and its parsed space."""
@@ -121,7 +126,9 @@ class TunePlan:
                                  ("check_pruned", self.check_pruned, 0)):
             if value < low:
                 raise TuneError(f"`{name}` must be >= {low}, got {value}")
+        replays = tuple(m for m in ReplayMode if not m.diagnostic)
         for name, value, allowed in (("sampler", self.sampler, SAMPLERS), ("screen", self.screen, SCREENS),
+                                     ("replay", self.replay, replays),
                                      ("pruner", self.pruner, PRUNERS), ("outcome", self.outcome, OUTCOMES),
                                      ("sparq_tuning", self.sparq_tuning, SPARQ_TUNINGS)):
             if value not in allowed:

@@ -32,7 +32,7 @@ PAPER: tuple[tuple[str, Any], ...] = ()
 def cells_of(plan: TunePlan, policy: str, settings: tuple[tuple[str, Any], ...]) -> list[CellSpec]:
     """A candidate's (or a reference's) replay cells: one per replay seed."""
     return [CellSpec(policy, plan.budget_pct, s, plan.log, eval_episodes=plan.eval_episodes,
-                     sparq_tuning=plan.sparq_tuning, query=settings) for s in plan.replay_seed_list()]
+                     sparq_tuning=plan.sparq_tuning, query=settings, replay=plan.replay) for s in plan.replay_seed_list()]
 
 
 def reference_cells(plan: TunePlan) -> list[CellSpec]:
