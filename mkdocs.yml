@@ -62,6 +62,14 @@ nav:
       - Schema: schema.md
       - Reproducibility: reproducibility.md
   - Results:
+      - "The replay against online runs": results/fidelity.md
+      - "The online frontier": results/online-frontier.md
+      - "Tuning studies": results/tuning.md
+      - "The explainer": results/explain.md
+      - "A replay frontier's bounds": results/replay.md
+      - "The labelling page": results/label.md
+      - "Scaling": results/scale.md
+      - "The designs against the cases": results/statistics.md
       - Paper scale: paper-results.md
       - "The quick log's validation tables": fidelity/quick-tables.md
   - Help:
