@@ -5,6 +5,7 @@ site_dir: site
 strict: true
 hooks:
   - docs/hooks/changelog.py
+  - docs/hooks/api_roles.py
 theme:
   name: material
   features:
@@ -36,6 +37,9 @@ plugins:
             docstring_style: sphinx
             show_source: false
             show_root_heading: true
+            show_root_full_path: false
+            show_signature_annotations: true
+            separate_signature: true
             heading_level: 3
 nav:
   - Home: index.md

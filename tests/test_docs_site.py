@@ -17,9 +17,17 @@ def test_the_site_builds_strict_with_the_api_reference(tmp_path):
                           text=True, env={"NO_MKDOCS_2_WARNING": "1", "PATH": "/usr/bin:/bin"}, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     api = (site / "api" / "index.html").read_text()
-    for name in ("open_run", "StepContext", "QueryPolicy", "connect", "CampaignConfig"):
+    import re
+
+    import sparq_replay
+
+    for name in sparq_replay.__all__:  # every public name, under the name a user imports
         assert name in api, name
+    assert not re.search(r":(class|func|meth|data|mod|attr|exc):<code>", api), "a Sphinx role left as literal text"
+    assert re.search(r'<span class="nf">decide</span><span class="p">\(</span><span class="n">ctx</span>'
+                     r'<span class="p">:</span> <span class="n">StepContext', api), "signatures show their types"
     assert (site / "getting-started" / "index.html").exists() and (site / "architecture" / "index.html").exists()
+    assert "0.3.0" in (site / "changelog" / "index.html").read_text()  # the site shows CHANGELOG.md
 
 
 def test_every_docs_page_is_in_the_nav():
