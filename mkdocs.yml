@@ -45,6 +45,7 @@ nav:
   - Home: index.md
   - Installation: install.md
   - Getting started: getting-started.md
+  - "Tutorial: your own query policy": tutorial.md
   - Commands:
       - "collect and runs": collect.md
       - "frontier (replay)": replay.md

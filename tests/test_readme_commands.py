@@ -27,7 +27,7 @@ SLOW_MARK = "<!-- runnable, slow (tests/test_readme_commands.py) -->"
 """A block that takes a minute even at tiny sizes (several collects, a frontier): run under ``-m slow``."""
 
 
-PAGES = ("README.md", "docs/getting-started.md", "docs/analysis.md", "docs/collect.md")
+PAGES = ("README.md", "docs/getting-started.md", "docs/analysis.md", "docs/collect.md", "docs/tutorial.md")
 
 
 def page_blocks(page: str) -> list[tuple[str, list[str], bool]]:
@@ -55,7 +55,7 @@ SMALL = [  # (pattern, replacement): sizes only
     (r"--steps \d+", "--steps 60"),
     (r"--n-seeds \d+", "--n-seeds 1"),
 ]
-FRONTIER_SMALL = " --n-seeds 1 --curve-points 1 --eval-episodes 2"
+FRONTIER_SMALL = (("--n-seeds", 1), ("--curve-points", 1), ("--eval-episodes", 2))
 
 
 def shell_command(line: str) -> str:
@@ -68,13 +68,15 @@ def shell_command(line: str) -> str:
     for pattern, repl in SMALL:
         cmd = re.sub(pattern, repl, cmd)
     parts = cmd.split(" && ")
-    parts = [p + FRONTIER_SMALL if f"{script} frontier" in p and "--n-seeds" not in p else p for p in parts]
+    parts = [p + "".join(f" {flag} {value}" for flag, value in FRONTIER_SMALL if flag not in p)
+             if f"{script} frontier" in p and "--online" not in p else p for p in parts]
     return " && ".join(parts)
 
 
 def tiny_campaigns(folder: Path) -> None:
     """The shipped campaigns, each with the tiny test campaign's sizes under its own name and policies."""
     shutil.copytree(ROOT / "campaigns", folder / "campaigns")
+    shutil.copytree(ROOT / "examples", folder / "examples")  # the tutorial's policy, as a fresh clone has it
     tiny = TINY_TOML.read_text()
     for name, policies in (("quick", '["no_oracle"]'), ("paper", '["no_oracle", "random", "always", "sparq"]')):
         text = tiny.replace('name = "tiny"', f'name = "{name}"').replace('policies = ["random"]', f"policies = {policies}")
