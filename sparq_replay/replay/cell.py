@@ -19,16 +19,19 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+import time
 from collections.abc import Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from sparq_replay.config import DEFAULT_EVAL_EPISODES, QueryConfig, safe_name
-from sparq_replay.learners.base import Learner
+from sparq_replay.learners.base import Learner, make_learner
 from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import budget_queries, build_gate
 from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
@@ -265,6 +268,53 @@ def cell_result(member: Member, log: ReplayLog, final: EvalResult, wall_time: fl
 def curve_row(spec: CellSpec, step: int, result: EvalResult) -> dict[str, Any]:
     return {"policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed, "step": step,
             **dataclasses.asdict(result)}
+
+
+class Walk:
+    """What every lockstep walk of cells shares, whatever it walks: the log and its mode, one member per cell, the
+    held-out evaluators, the learner (one member per cell), the training on the online schedule, the evaluations
+    due and the final one. A context manager that closes everything it opened (:meth:`enter` adds more)."""
+
+    def __init__(self, specs: Sequence[CellSpec], log: ReplayLog | None, learner: str, threads: int) -> None:
+        torch.set_num_threads(threads)
+        self.started = time.perf_counter()
+        self.log = walk_log_of(specs, log)
+        self.mode = walk_mode_of(specs)
+        gain = self.log.gain()
+        self.members = [Member(spec, self.log, gain) for spec in specs]
+        self.config = self.log.config.learner
+        self.everyone = np.arange(len(self.members))
+        self._closing = ExitStack()
+        self.evaluators = self._closing.enter_context(Evaluators(self.log))
+        self.model = make_learner(learner, self.config, self.evaluators(specs[0].eval_episodes).env,
+                                  [s.seed for s in specs], 2 * self.log.steps)
+
+    def enter(self, resource: Any) -> Any:
+        """``resource`` entered, and closed with the walk."""
+        return self._closing.enter_context(resource)
+
+    def after_step(self, step: int) -> None:
+        """Training on the online schedule after step ``step``, then the evaluations due."""
+        config = self.config
+        if step + 1 > config.learning_starts and (step + 1) % config.train_freq == 0:
+            self.model.train(gradient_steps=config.gradient_steps, batch_size=config.batch_size)
+        evaluate_due(self.model, self.members, self.evaluators, step + 1)
+
+    def results(self) -> tuple[list[CellResult], Learner]:
+        """Every member's final evaluation and result (a walk's cells share its time), and the learner."""
+        finals = []
+        for k, member in enumerate(self.members):
+            finals.append(self.evaluators(member.spec.eval_episodes).evaluate(self.model.actor(k)))
+            member.curve.append(curve_row(member.spec, self.log.steps, finals[-1]))
+        share = (time.perf_counter() - self.started) / len(self.members)
+        return [cell_result(m, self.log, final, share) for m, final in zip(self.members, finals, strict=True)], \
+            self.model
+
+    def __enter__(self) -> Walk:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._closing.close()
 
 
 def walk_log_of(specs: Sequence[CellSpec], log: ReplayLog | None) -> ReplayLog:

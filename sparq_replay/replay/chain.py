@@ -21,19 +21,16 @@ other cells. A log relabelled from a person is refused: states the log does not 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
-from contextlib import ExitStack
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from sparq_replay.attempts.draws import physics_draws
 from sparq_replay.attempts.measure import ModelAccuracy, measure
 from sparq_replay.attempts.model import AttemptModel
 from sparq_replay.config import cube_seed_of
-from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner, make_learner
+from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner
 from sparq_replay.learners.gated_sac import step_rewards
 from sparq_replay.log.reader import LogError
 from sparq_replay.querying.gate import oracle_executes
@@ -42,16 +39,11 @@ from sparq_replay.replay.cell import (
     DEFAULT_ATTEMPT_DRAWS,
     CellResult,
     CellSpec,
-    Evaluators,
     Member,
     MemberStep,
     StepOutcome,
-    cell_result,
-    curve_row,
-    evaluate_due,
+    Walk,
     store,
-    walk_log_of,
-    walk_mode_of,
 )
 from sparq_replay.replay.stream import ReplayLog, logged_attempts
 from sparq_replay.replay.terms import FrontierError
@@ -165,33 +157,16 @@ def walk_chain(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
     """Cells of one log walking their own chains in lockstep for the log's number of steps (each step: every
     cell's proposal, its gate, the executed attempt, the stored transitions, training on the online schedule,
     the evaluations due)."""
-    torch.set_num_threads(threads)
-    started = time.perf_counter()
-    log = walk_log_of(specs, log)
-    mode = walk_mode_of(specs)
-    members = [Member(spec, log, log.gain()) for spec in specs]
-    config = log.config.learner
-    with ExitStack() as closing:
-        evaluators = closing.enter_context(Evaluators(log))
-        model = make_learner(learner, config, evaluators(specs[0].eval_episodes).env, [s.seed for s in specs],
-                             2 * log.steps)
-        chains = closing.enter_context(Chains(specs, log, mode.physics_outcomes))
-        everyone = np.arange(len(members))
-        for step in range(log.steps):
+    with Walk(specs, log, learner, threads) as walk:
+        chains = walk.enter(Chains(specs, walk.log, walk.mode.physics_outcomes))
+        for step in range(walk.log.steps):
             obs = chains.observations()
-            proposals = model.propose(obs, step)
-            done = [_decide_and_attempt(chains, k, member, model, step, obs[k], proposals[k])
-                    for k, member in enumerate(members)]
-            store(model, everyone, obs, done)
-            if step + 1 > config.learning_starts and (step + 1) % config.train_freq == 0:
-                model.train(gradient_steps=config.gradient_steps, batch_size=config.batch_size)
-            evaluate_due(model, members, evaluators, step + 1)
-        finals = []
-        for k, member in enumerate(members):
-            finals.append(evaluators(member.spec.eval_episodes).evaluate(model.actor(k)))
-            member.curve.append(curve_row(member.spec, log.steps, finals[-1]))
-    share = (time.perf_counter() - started) / len(members)
-    return [cell_result(m, log, final, share) for m, final in zip(members, finals, strict=True)], model
+            proposals = walk.model.propose(obs, step)
+            done = [_decide_and_attempt(chains, k, member, walk.model, step, obs[k], proposals[k])
+                    for k, member in enumerate(walk.members)]
+            store(walk.model, walk.everyone, obs, done)
+            walk.after_step(step)
+        return walk.results()
 
 
 def _decide_and_attempt(chains: Chains, k: int, member: Member, model: Learner, step: int, obs: np.ndarray,

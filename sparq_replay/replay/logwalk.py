@@ -7,30 +7,22 @@ for what a cell is, and :mod:`~sparq_replay.replay.chain` for the walk in which 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
-from contextlib import ExitStack
 from typing import Any
 
 import numpy as np
-import torch
 
-from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner, make_learner
+from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner
 from sparq_replay.learners.gated_sac import step_rewards
 from sparq_replay.querying.gate import oracle_executes
 from sparq_replay.replay.cell import (
     CellResult,
     CellSpec,
-    Evaluators,
     Member,
     MemberStep,
     StepOutcome,
-    cell_result,
-    curve_row,
-    evaluate_due,
+    Walk,
     store,
-    walk_log_of,
-    walk_mode_of,
 )
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.replay.terms import ReplayMode
@@ -72,35 +64,18 @@ def walk_logged(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner
     :func:`_decide_and_execute` (each member's gate, the branch it executes, and its statistics), :func:`store`
     and the training on the online schedule, and the evaluations due (:func:`evaluate_due`).
     """
-    torch.set_num_threads(threads)
-    started = time.perf_counter()
-    log = walk_log_of(specs, log)
-    mode = walk_mode_of(specs)
-    gain = log.gain()
-    members = [Member(spec, log, gain) for spec in specs]
-    config = log.config.learner
-    with ExitStack() as closing:
-        evaluators = closing.enter_context(Evaluators(log))
-        model = make_learner(learner, config, evaluators(specs[0].eval_episodes).env, [s.seed for s in specs],
-                             2 * log.steps)
-        physics = closing.enter_context(Resimulator(log, mode)) if mode.own_proposals else None
+    with Walk(specs, log, learner, threads) as walk:
+        log, mode, members, model = walk.log, walk.mode, walk.members, walk.model
+        physics = walk.enter(Resimulator(log, mode)) if mode.own_proposals else None
         episode_over = log.episode_over()
-        everyone = np.arange(len(members))
         for step in range(log.steps):
             drawn, proposals, diagnostics = _propose(model, members, log, step, mode)
             done = [_decide_and_execute(member, log, step, proposals[k], diagnostics[k], physics, mode,
                                         bool(episode_over[step]), drawn[k])
                     for k, member in enumerate(members)]
-            store(model, everyone, log.obs[step], done)
-            if step + 1 > config.learning_starts and (step + 1) % config.train_freq == 0:
-                model.train(gradient_steps=config.gradient_steps, batch_size=config.batch_size)
-            evaluate_due(model, members, evaluators, step + 1)
-        finals = []
-        for k, member in enumerate(members):
-            finals.append(evaluators(member.spec.eval_episodes).evaluate(model.actor(k)))
-            member.curve.append(curve_row(member.spec, log.steps, finals[-1]))
-    share = (time.perf_counter() - started) / len(members)  # a walk's cells share its time
-    return [cell_result(m, log, final, share) for m, final in zip(members, finals, strict=True)], model
+            store(model, walk.everyone, log.obs[step], done)
+            walk.after_step(step)
+        return walk.results()
 
 
 def _propose(model: Learner, members: Sequence[Member], log: ReplayLog, step: int,
