@@ -38,6 +38,7 @@ from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
 from sparq_replay.querying.tuning import query_config_for, query_digest, with_settings
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
 from sparq_replay.replay.terms import ReplayMode
+from sparq_replay.sim.env import AttemptOutcome
 from sparq_replay.sim.evaluate import EvalResult, Evaluator
 from sparq_replay.stats.metrics import budget_metrics
 
@@ -66,6 +67,13 @@ class StepOutcome:
     dist: float
     terminated: bool
     truncated: bool
+
+    @classmethod
+    def simulated(cls, out: AttemptOutcome) -> StepOutcome:
+        """An attempt simulated in PyBullet, as the online run stores it: its reward passes SB3's float32 vec-env
+        buffer before Eq. 1 is applied to it."""
+        return cls(out.obs.astype(np.float32), float(np.float32(out.reward)), out.success, out.dist, out.terminated,
+                   out.truncated)
 
     @classmethod
     def of(cls, branch: Branch, i: int) -> StepOutcome:

@@ -119,10 +119,7 @@ class Chains:
         state = self.states[k]
         if self.physics:
             out = self.env.attempt_from(state.attempt_state(), as_executed(action))
-            # Online the executed reward passes SB3's float32 vec-env buffer before Eq. 1 is applied to it.
-            outcome = StepOutcome(out.obs.astype(np.float32), float(np.float32(out.reward)), out.success, out.dist,
-                                  out.terminated, out.truncated)
-            return ChainStep(outcome, out.cube_pose, out.aim)
+            return ChainStep(StepOutcome.simulated(out), out.cube_pose, out.aim)
         assert self.model is not None
         got = self.model.sample(np.array([state.cube]), as_executed(action)[None, :], self.rngs[k])
         success, aim = bool(got.success[0]), (float(got.tcp[0, 0]), float(got.tcp[0, 1]))

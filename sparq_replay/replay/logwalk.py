@@ -39,10 +39,7 @@ class Resimulator:
         self.env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
 
     def attempt(self, i: int, action: np.ndarray) -> StepOutcome:
-        out = self.env.attempt_from(self.log.state(i), as_executed(action))
-        # Online the executed reward passes SB3's float32 vec-env buffer before Eq. 1 is applied to it.
-        return StepOutcome(out.obs.astype(np.float32), float(np.float32(out.reward)), out.success, out.dist,
-                        out.terminated, out.truncated)
+        return StepOutcome.simulated(self.env.attempt_from(self.log.state(i), as_executed(action)))
 
     def __enter__(self) -> Resimulator:
         return self
