@@ -171,3 +171,19 @@ def test_the_logs_own_attempts_and_the_model_command(chain_world):
     assert '"branch": "learner"' in result.output and '"phase_steps": 15' in result.output
     bad = CliRunner().invoke(app, ["model", "-c", "quick", "--draws", "3"])
     assert bad.exit_code == 2 and "draws" in bad.output
+
+
+def test_a_chain_frontier_makes_its_draws_once_on_the_pool_then_walks(chain_world, tmp_path):
+    from sparq_replay.attempts.draws import cache_root, physics_key
+    from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_frontier
+    from sparq_replay.replay.runner import LocalRunner
+
+    log_dir, _ = chain_world
+    log = load_replay_log(log_dir)
+    plan = FrontierPlan(str(log_dir), (BUDGET,), ("random", "sparq"), (1, 2), curve_points=1, eval_episodes=2,
+                        replay="chain", attempt_draws=DRAWS + 1)
+    cached = cache_root() / f"{physics_key(log.config.env)}-n{DRAWS + 1}-s0.npz"
+    assert not cached.exists()
+    frontier, summary = run_frontier(FrontierStore(tmp_path / "frontier", plan, log), LocalRunner(2))
+    assert cached.exists() and frontier.num_rows == 4 and plan.settings()["attempt_draws"] == DRAWS + 1
+    assert "attempt_draws" not in dataclasses.replace(plan, replay="logged").settings()

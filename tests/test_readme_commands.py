@@ -61,6 +61,8 @@ FRONTIER_SMALL = (("--n-seeds", 1), ("--curve-points", 1), ("--eval-episodes", 2
 def shell_command(line: str) -> str:
     """One README line as this test runs it: the installed console script and interpreter, tiny sizes."""
     cmd = line.split(" # ")[0].strip()
+    if cmd == "python3 -m venv .venv && .venv/bin/pip install -e .":
+        return "true"  # installed already
     cmd = cmd.replace("python3 -m venv .venv && .venv/bin/pip install -e . && ", "")  # installed already
     script = console_script()[0]
     cmd = re.sub(r"(\.venv/bin/)?sparq-replay ", f"{script} ", cmd)
@@ -90,7 +92,7 @@ def after_main_job(tmp_path_factory) -> Path:
     folder.mkdir()
     tiny_campaigns(folder)
     lang, lines, _ = runnable_blocks()[0]
-    assert lang == "bash" and "frontier" in lines[0], "the first runnable block is the main job"
+    assert lang == "bash" and any("frontier" in line for line in lines), "the first runnable block is the main job"
     for line in lines:
         _run(line, folder)
     return folder

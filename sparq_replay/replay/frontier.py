@@ -30,7 +30,7 @@ from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords, IntegrityError
 from sparq_replay.log.manifest import now
-from sparq_replay.replay.cell import REPLAY_VERSION, CellResult, CellSpec
+from sparq_replay.replay.cell import DEFAULT_ATTEMPT_DRAWS, REPLAY_VERSION, CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
 from sparq_replay.replay.stream import ReplayLog, resolve_log
@@ -58,6 +58,8 @@ class FrontierPlan:
     eval_episodes: int = DEFAULT_EVAL_EPISODES
     sparq_tuning: str = "rate"
     replay: ReplayMode = ReplayMode.LOGGED
+    attempt_draws: int = DEFAULT_ATTEMPT_DRAWS
+    """The ``chain`` mode's attempt model: the physics draws it is fitted on (recorded in chain mode only)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "replay", ReplayMode(self.replay))  # a record's or a caller's string, as the mode
@@ -70,12 +72,14 @@ class FrontierPlan:
             for b in budgets:
                 for s in self.seeds:
                     out.append(CellSpec(policy, b, s, self.log, self.curve_points, self.eval_episodes,
-                                        self.sparq_tuning, self.replay))
+                                        self.sparq_tuning, self.replay, attempt_draws=self.attempt_draws))
         return out
 
     def settings(self) -> dict[str, Any]:
         d = to_dict(self)
         d.pop("log")
+        if self.replay is not ReplayMode.CHAIN:
+            d.pop("attempt_draws")
         return d
 
     @classmethod

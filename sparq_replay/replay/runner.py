@@ -12,11 +12,13 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
+from sparq_replay.attempts.draws import physics_draws
 from sparq_replay.cluster.pool import LocalPool, TaskPool
 from sparq_replay.errors import InputError
 from sparq_replay.learners.base import DEFAULT_LEARNER, LEARNERS
-from sparq_replay.replay.cell import CellResult, CellSpec
+from sparq_replay.replay.cell import CellResult, CellSpec, cached_log
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
+from sparq_replay.replay.terms import ReplayMode
 from sparq_replay.replay.walk import walk_cells
 
 #: Members per lockstep walk: past about 16 the batched update costs the same per member (benchmarks/
@@ -68,6 +70,10 @@ class PoolRunner:
         self.pool, self.learner, self.chunk = pool, learner, chunk
 
     def run(self, cells: Sequence[CellSpec], on_done: Callable[[CellSpec, CellResult], None]) -> None:
+        # The chain cells' attempt model: its physics draws made once, on the pool, before any walk needs them
+        # (each walk would otherwise simulate them on its one core); a cached set is read, not made.
+        for path, draws in sorted({(c.log, c.attempt_draws) for c in cells if c.replay is ReplayMode.CHAIN}):
+            physics_draws(cached_log(path).config.env, draws, pool=self.pool)
         chunks = plan_chunks(cells, self.learner, self.pool.slots, self.chunk)
         logs: dict[str, Any] = {}
         for log in dict.fromkeys(specs[0].log for specs in chunks):  # each log once: object store on Ray, path here
