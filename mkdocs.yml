@@ -67,6 +67,7 @@ nav:
       - Schema: schema.md
       - Reproducibility: reproducibility.md
   - Results:
+      - "The chain replay": results/chain.md
       - "The replay against online runs": results/fidelity.md
       - "The online frontier": results/online-frontier.md
       - "Tuning studies": results/tuning.md

@@ -17,14 +17,14 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-from scipy.stats import pearsonr, spearmanr
+from scipy.stats import pearsonr
 
 REWARDS = {"quick": "paper's shaping", "quick-sparse-1k": "no shaping (1,000 steps)", "aim-1k": "aim observed (1,000 steps)"}
 BASES = {"no_oracle-s0": "no_oracle", "random-s0": "random 10 %", "always-s0": "always 10 %"}
 BAND = 0.05
 
 
-def points(data: Path, mode: str) -> tuple[list[dict], list[tuple[float, float]], list[str]]:
+def points(data: Path, mode: str) -> tuple[list[dict], list[tuple[float, float, str]], list[str]]:
     out, pairs, missing = [], [], []
     for name, reward in REWARDS.items():
         for suffix, base in BASES.items():
@@ -44,7 +44,7 @@ def points(data: Path, mode: str) -> tuple[list[dict], list[tuple[float, float]]
             for c in pq.read_table(cells).to_pylist() if cells.exists() else []:
                 key = (c["policy"], c["budget_pct"], c["seed"])
                 if key in online:
-                    pairs.append((c["success_rate"], online[key]))
+                    pairs.append((c["success_rate"], online[key], f"{name}/{suffix}/{key[0]}/{key[1]:g}"))
     return out, pairs, missing
 
 
@@ -61,12 +61,20 @@ def main() -> None:
             continue
         within = sum(abs(r["error"]) <= BAND for r in rows)
         holds0 = sum(r["error_low"] <= 0 <= r["error_high"] for r in rows)
-        x, y = np.array(pairs).T if pairs else (np.array([]), np.array([]))
+        x = np.array([a for a, _, _ in pairs])
+        y = np.array([b for _, b, _ in pairs])
+        point = np.array([k for _, _, k in pairs])
         pear = pearsonr(x, y)[0] if len(x) > 2 and x.std() > 0 and y.std() > 0 else float("nan")
-        spear = spearmanr(x, y)[0] if len(x) > 2 else float("nan")
-        print(f"{mode}: within +-{BAND}: {within} of {len(rows)} points; intervals holding 0: {holds0}; per-seed "
-              f"correlation with the online run of the same seed and cubes over {len(x)} pairs: Pearson {pear:+.2f}, "
-              f"Spearman {spear:+.2f}")
+        # Within a point: each side less its point's mean over seeds, so that the levels of the points (which differ
+        # by reward and policy) do not make the correlation; this is whether a cell tracks its own run's seed.
+        rx, ry = x.copy(), y.copy()
+        for k in set(point):
+            rx[point == k] -= x[point == k].mean()
+            ry[point == k] -= y[point == k].mean()
+        within_r = pearsonr(rx, ry)[0] if len(x) > 2 and rx.std() > 0 and ry.std() > 0 else float("nan")
+        print(f"{mode}: within +-{BAND}: {within} of {len(rows)} points; intervals holding 0: {holds0}; correlation "
+              f"with the online run of the same seed and cubes over {len(x)} pairs: Pearson {pear:+.2f} over all "
+              f"(the points' levels included), {within_r:+.2f} within points (seed by seed)")
         for reward in REWARDS.values():
             sub = [r for r in rows if r["reward"] == reward]
             if sub:
