@@ -185,5 +185,6 @@ def test_a_chain_frontier_makes_its_draws_once_on_the_pool_then_walks(chain_worl
     cached = cache_root() / f"{physics_key(log.config.env)}-n{DRAWS + 1}-s0.npz"
     assert not cached.exists()
     frontier, summary = run_frontier(FrontierStore(tmp_path / "frontier", plan, log), LocalRunner(2))
-    assert cached.exists() and frontier.num_rows == 4 and plan.settings()["attempt_draws"] == DRAWS + 1
+    assert cached.exists() and frontier.num_rows == 4 and summary.num_rows == 2
+    assert plan.settings()["attempt_draws"] == DRAWS + 1
     assert "attempt_draws" not in dataclasses.replace(plan, replay="logged").settings()

@@ -142,3 +142,11 @@ def test_a_misspelt_key_is_an_error_naming_it(tmp_path):
     path.write_text("[learner]\nlearning_rate = nan\n")
     with pytest.raises(ConfigError, match="finite"):
         load_campaign(path)
+
+
+def test_a_vanishing_budget_gives_a_config_not_an_overflow():
+    """Found by the fuzz test above: a budget of 1.1e-308 % overflowed SPARQ's rate rule (100 / b is inf)."""
+    cfg = campaign_from(None, None, None, None, 1.1125369292536007e-308, "rate", None)
+    from sparq_replay.querying.tuning import COOLDOWN_CAP
+
+    assert cfg.query.cooldown == COOLDOWN_CAP and cfg.query.random_p == 1.1125369292536007e-310

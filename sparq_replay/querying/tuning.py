@@ -22,9 +22,16 @@ from sparq_replay.config import ConfigError, QueryConfig, budget_problem
 SPARQ_TUNINGS = ("rate", "fixed")
 
 
+COOLDOWN_CAP = 10**9
+"""SPARQ's cooldown for a vanishing budget: longer than any run (100 / b overflows a float below b ~ 1e-306)."""
+
+
 def sparq_cooldown_for(budget_pct: float) -> int:
-    """The paper's tuning rule: C = round(100 / b) - 1, so that SPARQ's stagnant query rate tracks b."""
-    return max(0, round(100.0 / budget_pct) - 1) if budget_pct > 0 else 0
+    """The paper's tuning rule: C = round(100 / b) - 1, so that SPARQ's stagnant query rate tracks b (at most
+    :data:`COOLDOWN_CAP`)."""
+    if budget_pct <= 0:
+        return 0
+    return max(0, round(min(100.0 / budget_pct, COOLDOWN_CAP + 1)) - 1)
 
 
 def query_config_for(base: QueryConfig, budget_pct: float, sparq_tuning: str = "rate") -> QueryConfig:
