@@ -79,6 +79,7 @@ def test_bad_spaces_are_one_line_and_exit_2(tiny_no_oracle_run, tmp_path, text, 
     (["--online-seeds", "1"], "--online-seeds must be >= 2"),
     (["--sampler", "grid"], "--sampler must be one of"),
     (["--screen", "maybe"], "--screen must be one of"),
+    (["--pruner", "prior"], "--pruner prior plays the candidates in the replay's order: it needs --screen replay"),
     (["--rungs", "0.7,0.2"], "--rungs must be increasing"),
     (["--rungs", "1.5"], "--rungs must be increasing"),
 ])
@@ -336,6 +337,30 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_no_oracle_
     for run_dir in references_runs:  # random's and the paper's settings' runs at 2 seeds: the study's own files
         twin = out / run_dir.relative_to(unscreened)
         assert (run_dir / "manifest.json").stat().st_ino == (twin / "manifest.json").stat().st_ino, run_dir
+
+    # The prior halving (--pruner prior) on the same log and seeds, --reuse of this study (its cells and finished
+    # runs linked): the three candidates one at a time in the replay's order; ceil(3 / 2) = 2 go past the one
+    # rung, the third is pruned there (no check of pruned candidates).
+    prior = tmp_path / "prior"
+    r = runner.invoke(app, ["tune", "--log", str(short_no_oracle_run), "--policy", "sparq", "--budget", "20",
+                            "--space", SPACE, "--candidates", "3", "--replay-seeds", "2", "--online-top", "0",
+                            "--online-seeds", "2", "--rungs", "0.5", "--eval-episodes", "2", "--screen", "replay",
+                            "--pruner", "prior", "--check-pruned", "0", "--jobs", "1", "--reuse", str(out),
+                            "--out", str(prior), "--format", "json"])
+    assert r.exit_code == 0, r.output[-2000:]
+    assert not list((prior / "replay").glob("*.parquet")) or all(
+        p.stat().st_ino == (out / "replay" / p.name).stat().st_ino for p in (prior / "replay").glob("*.parquet"))
+    rows = {row["candidate"]: row for row in pq.read_table(prior / "candidates.parquet").to_pylist()}
+    assert sorted(rows[c]["pruned_at"] for c in (0, 1, 2)) == [0, 0, 1]
+    assert sum(rows[c]["online_complete"] for c in (0, 1, 2)) == 2
+    dropped = next(c for c in (0, 1, 2) if rows[c]["pruned_at"])
+    kept = [c for c in (0, 1, 2) if c != dropped]
+    # Pruned on its online value at the rung: below both that went on (they were measured there too).
+    rung = {t.user_attrs["candidate"]: t.intermediate_values[1]
+            for t in optuna.load_study(study_name="online", storage=storage_of(prior)).trials}
+    assert all(rung[dropped] <= rung[c] for c in kept)
+    summary = json.loads((prior / "tune-summary.json").read_text())
+    assert summary["plan"]["pruner"] == "prior" and 0 < summary["cost"]["pruner_saved_steps"] <= 2 * 40
 
     # The report opens offline in a real browser, both panels drawn.
     chromium = shutil.which("chromium")

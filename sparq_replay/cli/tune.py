@@ -64,7 +64,9 @@ TuneOutcomeOption = Annotated[str, typer.Option("--outcome", help="The online sc
                                                 "evaluation) or 'lastK' (the mean of the last K).")]
 RungsOption = Annotated[str, typer.Option("--rungs", help="Where online runs pause for the pruner, as fractions of "
                                           "the run, comma-separated.")]
-PrunerOption = Annotated[str, typer.Option("--pruner", help="'halving' (successive halving at the rungs) or 'none'.")]
+PrunerOption = Annotated[str, typer.Option("--pruner", help="'halving' (successive halving at the rungs), "
+                                           "'prior' (the same quotas, one candidate at a time in the order of the "
+                                           "replay calibrated online; with --screen replay) or 'none'.")]
 ReductionOption = Annotated[int, typer.Option("--reduction", help="Successive halving keeps 1/R at each rung.")]
 CheckPrunedOption = Annotated[int, typer.Option("--check-pruned", help="Pruned candidates run to the end anyway, to "
                                                 "measure whether the pruner dropped a winner.")]

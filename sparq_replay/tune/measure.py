@@ -34,6 +34,7 @@ from sparq_replay.stats.correlation import rank_correlation
 from sparq_replay.stats.intervals import Interval, judge, t_interval
 from sparq_replay.tune.confirm import Arm, arm_value, outcome_of, references, run_state, runs_of, simulate_halving
 from sparq_replay.tune.plan import TunePlan
+from sparq_replay.tune.prior_halving import simulate_prior_halving
 from sparq_replay.tune.screen import CellCache, cells_of, reference_cells, replay_score
 from sparq_replay.tune.space import Param
 from sparq_replay.tune.study import Candidate, run_tune
@@ -143,6 +144,7 @@ def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[
                                       "steps_all_to_the_end": len(cands) * plan.online_seeds * log.steps}
         if plan.screen.by_replay:
             out["screened_halving"] = screened_halving(cands, curves, plan, stops, out)
+            out["prior_halving"] = prior_halving(cands, curves, plan, stops)
     return out
 
 
@@ -204,6 +206,37 @@ def screened_halving(cands: list[dict[str, Any]], curves: dict[int, list[float]]
             "online_only_regret": best - only["pick_online"], "steps": spent,
             "runs_saved": (only["steps"] - spent) / steps_per_run,
             "core_hours_saved": ((only["steps"] - spent) * pace - cost["replay_core_seconds"]) / 3600}
+
+
+#: Priors of no information drawn to measure what a wrong prior costs (the replay's scores shuffled over the
+#: candidates, a fixed seed).
+SHUFFLED_PRIORS = 200
+
+
+def prior_halving(cands: list[dict[str, Any]], curves: dict[int, list[float]], plan: TunePlan,
+                  stops: list[int]) -> dict[str, Any]:
+    """The fallback replayed on complete curves (``tune.prior_halving``): the replay as the order of play, against
+    the same schedule with no prior (every first rung before any promotion, the synchronous halving's order) and
+    with the replay's scores shuffled over the candidates (a prior of no information). Each: the pick, its regret,
+    the online steps in all and the steps spent when the pick reached the end."""
+    best = max(c[-1] for c in curves.values())
+    replay = {r["candidate"]: float(r["replay"]) for r in cands}
+
+    def run(prior: dict[int, float]) -> dict[str, Any]:
+        got = simulate_prior_halving(curves, prior, plan.reduction, stops, plan.online_seeds)
+        return {"pick": got.pick, "regret": best - curves[got.pick][-1], "steps": got.steps,
+                "steps_to_pick": got.steps_to_pick, "finished": len(got.finished)}
+
+    rng = np.random.default_rng(0)
+    names, scores = list(replay), list(replay.values())
+    shuffled = [run(dict(zip(names, rng.permutation(scores), strict=True))) for _ in range(SHUFFLED_PRIORS)]
+    return {"replay": run(replay), "no_prior": run(dict.fromkeys(replay, 0.0)),
+            "shuffled": {"draws": SHUFFLED_PRIORS,
+                         "steps_mean": float(np.mean([s["steps"] for s in shuffled])),
+                         "steps_to_pick_mean": float(np.mean([s["steps_to_pick"] for s in shuffled])),
+                         "steps_to_pick_p95": float(np.percentile([s["steps_to_pick"] for s in shuffled], 95)),
+                         "regret_zero_share": float(np.mean([s["regret"] == 0 for s in shuffled])),
+                         "regret_max": float(max(s["regret"] for s in shuffled))}}
 
 
 def _settings(row: dict[str, Any]) -> tuple[tuple[str, Any], ...]:

@@ -45,15 +45,17 @@ class Screen(StrEnum):
 
 
 class Pruner(StrEnum):
-    """How online runs of the candidates are cut short: successive ``halving`` at the rungs, or ``none`` (every
-    confirmed candidate runs to the end)."""
+    """How online runs of the candidates are cut short: successive ``halving`` at the rungs (every candidate side
+    by side), ``prior`` (the same quotas, one candidate at a time in the order of the replay calibrated online:
+    ``tune.prior_halving``; needs the replay's screen) or ``none`` (every confirmed candidate runs to the end)."""
 
     HALVING = "halving"
+    PRIOR = "prior"
     NONE = "none"
 
     @property
     def prunes(self) -> bool:
-        return self is Pruner.HALVING
+        return self is not Pruner.NONE
 
 
 SCREENS = tuple(Screen)
@@ -133,6 +135,8 @@ class TunePlan:
                                      ("sparq_tuning", self.sparq_tuning, SPARQ_TUNINGS)):
             if value not in allowed:
                 raise TuneError(f"`{name}` must be one of {', '.join(allowed)}, got {value!r}")
+        if self.pruner is Pruner.PRIOR and not self.screen.by_replay:
+            raise TuneError("`pruner` prior plays the candidates in the replay's order: it needs `screen` replay")
         if any(not 0 < r < 1 for r in self.rungs) or list(self.rungs) != sorted(set(self.rungs)):
             raise TuneError(f"`rungs` must be increasing fractions of the run in (0, 1), got {self.rungs}")
         return parse_space(self.space, base)

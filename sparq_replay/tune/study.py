@@ -38,7 +38,8 @@ from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.tune import optuna_study
 from sparq_replay.tune.confirm import Arm, arm_value, halve, references, rung_steps, runs_of
 from sparq_replay.tune.optuna_study import JOURNAL, Study  # noqa: F401 (JOURNAL re-exported)
-from sparq_replay.tune.plan import COMPARED, RECORD, TunePlan
+from sparq_replay.tune.plan import COMPARED, RECORD, Pruner, TunePlan
+from sparq_replay.tune.prior_online import confirm_prior
 from sparq_replay.tune.screen import CellCache, cells_of, link_finished_cells, reference_cells, replay_score, run_cells
 from sparq_replay.tune.space import Param, settings_of
 
@@ -118,10 +119,26 @@ def _online_trials(study: Study, chosen: list[Candidate]) -> dict[int, Any]:
 
 def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, chosen: list[Candidate],
                    pool: TaskPool, on_progress: Progress | None) -> dict[str, Any]:
-    """Online runs of the chosen candidates and the references, rung by rung; at each rung but the last the
-    synchronous halving (``confirm.halve``) prunes; returns what each arm reached."""
+    """Online runs of the chosen candidates and the references: side by side with the synchronous halving, or
+    one at a time in the replay's order (``--pruner prior``); then the check of pruned candidates. Returns what
+    each arm reached."""
     trials = _online_trials(study, chosen)
     arms = {c.number: Arm(c.number, plan.policy, c.settings) for c in chosen}
+    if plan.pruner is Pruner.PRIOR:
+        prior = {c.number: float(c.replay["replay"]) for c in chosen}
+        pruned_at = confirm_prior(plan, log, folder, study, trials, arms, prior, pool, on_progress)["pruned_at"]
+    else:
+        pruned_at = _side_by_side(plan, log, folder, study, trials, arms, pool, on_progress)
+    checked = check_pruned(plan, log, folder, arms, pruned_at, pool, on_progress)
+    at_prune = {t.user_attrs["candidate"]: t.user_attrs.get("steps_at_prune", 0) for t in study.pruned()}
+    return {"arms": arms, "pruned_at": pruned_at, "checked": checked, "rungs": rung_steps(plan, log.steps),
+            "steps_at_prune": at_prune}
+
+
+def _side_by_side(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, trials: dict[int, Any],
+                  arms: dict[int, Arm], pool: TaskPool, on_progress: Progress | None) -> dict[int, int]:
+    """Every candidate still running and the references to each rung together; at each rung but the last the
+    synchronous halving (``confirm.halve``) prunes. Returns the rung each pruned candidate stopped at."""
     alive = {n for n in arms if not Study.is_pruned(trials[n])}
     pruned_at: dict[int, int] = {n: int(max(t.intermediate_values, default=0)) for n, t in trials.items()
                                  if Study.is_pruned(t)}
@@ -152,9 +169,7 @@ def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, c
             study.prune(trials[n].number)
             pruned_at[n] = j + 1
         alive = kept
-    checked = check_pruned(plan, log, folder, arms, pruned_at, pool, on_progress)
-    at_prune = {t.user_attrs["candidate"]: t.user_attrs.get("steps_at_prune", 0) for t in study.pruned()}
-    return {"arms": arms, "pruned_at": pruned_at, "checked": checked, "rungs": rungs, "steps_at_prune": at_prune}
+    return pruned_at
 
 
 def check_pruned(plan: TunePlan, log: ReplayLog, folder: Path, arms: dict[int, Arm], pruned_at: dict[int, int],
