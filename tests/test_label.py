@@ -145,6 +145,59 @@ def test_relabel_with_the_scripted_oracles_answers_reproduces_its_branch_bit_for
         k: v for k, v in rows[1].items() if k not in ("log_run_id", "wall_time")}
 
 
+def _chain_row(log_dir: Path) -> dict:
+    from sparq_replay.replay.cell import CellSpec
+    from sparq_replay.replay.walk import walk_cells
+
+    spec = CellSpec("random", 30.0, 1, str(log_dir), curve_points=1, eval_episodes=2, replay="chain",
+                    attempt_draws=300)
+    return walk_cells([spec], load_replay_log(log_dir))[0][0].row
+
+
+def test_a_chain_on_a_relabelled_log_asks_the_person_where_they_saw_its_state_and_the_model_elsewhere(
+        log_copy, tmp_path):
+    """The scripted oracle's answers at every step, as a person's: where a chain cell's state is one the person saw
+    the person answers, elsewhere the teacher model measured from those answers (here no noise, no mistake, no
+    abstention: the scripted oracle itself), so the cell is the chain cell of the original log, bit for bit, and
+    its row counts the labels from each. (300 attempt draws, as tests/test_chain.py: a model good enough to walk on.)"""
+    log = load_replay_log(log_copy)
+    table = AnswerTable(log_copy)
+    for i in range(log.steps):
+        table.append({"step": i, "kind": "answer", "abstained": False, "ax": float(log.oracle.action[i, 0]),
+                      "ay": float(log.oracle.action[i, 1]), "who": "oracle", "seconds": 0.0})
+    out = tmp_path / "runs" / "tiny-human"
+    m = relabel(log_copy, out)
+    assert m.source["asked"] == [[0, log.steps - 1]]
+    assert m.source["teacher_model"]["noise_std"] == 0.0 and m.source["teacher_model"]["mistake_rate"] == 0.0
+    original, person = _chain_row(log_copy), _chain_row(out)
+    assert "labels_from_person" not in original
+    assert person["labels_from_person"] > 0 and person["labels_from_teacher_model"] > 0
+    assert person["labels_from_person"] + person["labels_from_teacher_model"] == person["queries_used"]
+    same = ("log_run_id", "wall_time", "labels_from_person", "labels_from_teacher_model")
+    assert {k: v for k, v in original.items() if k not in same} == {k: v for k, v in person.items() if k not in same}
+
+    # A person shown only the first 20 steps: every label past their episodes is the model's.
+    other = log_copy.parent.parent / "partial" / log_copy.name
+    shutil.copytree(log_copy, other)
+    shutil.rmtree(other / "human")
+    table = AnswerTable(other)
+    for i in range(20):
+        table.append({"step": i, "kind": "answer", "abstained": False, "ax": float(log.oracle.action[i, 0]),
+                      "ay": float(log.oracle.action[i, 1]), "who": "p", "seconds": 1.0})
+    partial = tmp_path / "runs" / "tiny-partial"
+    assert relabel(other, partial).source["asked"] == [[0, 19]]
+    row = _chain_row(partial)
+    assert row["labels_from_teacher_model"] > row["labels_from_person"] >= 0
+
+    # A log relabelled before the teacher model was recorded is refused in one line, not guessed at.
+    from sparq_replay.replay.chain_teacher import ChainTeachers
+
+    old = load_replay_log(partial)
+    old.run.manifest.source.pop("teacher_model")
+    with pytest.raises(LogError, match="relabelled by an older sparq-replay"):
+        ChainTeachers([], old)
+
+
 def test_a_wrong_answer_is_data_and_its_branch_fails_and_the_teacher_says_so(log_copy, tmp_path):
     log = load_replay_log(log_copy)
     table = AnswerTable(log_copy)

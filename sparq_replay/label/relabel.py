@@ -21,6 +21,7 @@ import numpy as np
 import pyarrow as pa
 
 from sparq_replay.label.answers import Answer, answers_digest, read_answers
+from sparq_replay.label.teacher import teacher_measures
 from sparq_replay.log.integrity import digest, write_recorded
 from sparq_replay.log.lock import locked, run_lock
 from sparq_replay.log.manifest import MANIFEST, Manifest
@@ -70,15 +71,30 @@ def relabel(log_dir: Path, out_dir: Path, answers_from: Path | None = None) -> M
     finally:
         env.close()
     tables = _relabelled_tables(log, steps, teacher, out_dir.name)
+    model = teacher_measures(answers, log.cube_pose, np.array([bool(v) for v in teacher["oracle_success"]])).oracle
     m = log.run.manifest
     manifest = dataclasses.replace(
         m, run_id=out_dir.name, files={}, rows={},
         source={"log": m.run_id, "log_manifest_blake2b": digest((log_dir / MANIFEST).read_bytes()),
                 "answers": str(source.resolve()), "answers_blake2b": answers_digest(source),
                 "answered": sum(not a.abstained for a in answers.values()),
-                "abstained": sum(a.abstained for a in answers.values()), "teacher": "human"})
+                "abstained": sum(a.abstained for a in answers.values()), "teacher": "human",
+                # What the chain replay needs where a cell's state is not one the person saw: the steps the person
+                # was shown (answered or abstained), as [first, last] ranges, and the teacher model of the answers.
+                "asked": step_ranges(sorted(answers)), "teacher_model": dataclasses.asdict(model)})
     _write_run(out_dir, tables, manifest)
     return manifest
+
+
+def step_ranges(steps: list[int]) -> list[list[int]]:
+    """Sorted steps as inclusive [first, last] ranges (a labelling session's are runs of consecutive steps)."""
+    out: list[list[int]] = []
+    for i in steps:
+        if out and i == out[-1][1] + 1:
+            out[-1][1] = i
+        else:
+            out.append([i, i])
+    return out
 
 
 def _relabelable_steps(log: ReplayLog, log_dir: Path) -> pa.Table:

@@ -24,11 +24,11 @@ from typing import Any
 import numpy as np
 
 from sparq_replay.config import OracleConfig, from_dict
-from sparq_replay.label.answers import read_answers
+from sparq_replay.label.answers import Answer, read_answers
 from sparq_replay.log.atomic import write_text
 from sparq_replay.log.reader import LogError
 from sparq_replay.replay.stream import load_replay_log
-from sparq_replay.sim.task import CUBE_SIZE, X_MAX, X_MIN
+from sparq_replay.sim.task import CUBE_SIZE, X_MAX, X_MIN, to_world
 
 MISTAKE_M = CUBE_SIZE
 """An answer this far (m) or farther from the cube's centre is a mistake (a click off the 5 cm cube's reach),
@@ -80,12 +80,36 @@ def measure_teacher(relabelled: Path) -> TeacherMeasures:
     answers = read_answers(Path(source["answers"]))
     if not answers:
         raise LogError(f"{source['answers']} holds no answers")
+    return teacher_measures(answers, log.cube_pose, log.oracle.success)
+
+
+#: A spread of answers below this (normalised units, 0.2 µm) is the float32 rounding of a stored action, not a
+#: teacher's noise: the model gets none.
+NOISE_FLOOR = 1e-6
+
+
+def _noise(offsets: np.ndarray) -> float:
+    sd = float(np.sqrt(offsets.var(axis=0, ddof=1).mean())) if len(offsets) > 1 else 0.0
+    return sd if sd >= NOISE_FLOOR else 0.0
+
+
+def _metres(a: Answer) -> tuple[float, float]:
+    """An answer on the table in metres: as the page recorded it, or (an answer table written without them, such as
+    a script's) from its normalised action."""
+    if a.x_m is None or a.y_m is None or math.isnan(a.x_m) or math.isnan(a.y_m):
+        return to_world(np.array([a.ax, a.ay]))
+    return a.x_m, a.y_m
+
+
+def teacher_measures(answers: dict[int, Answer], cube_pose: np.ndarray, success_at: np.ndarray) -> TeacherMeasures:
+    """The measures over ``answers`` (by step), the log's pre-attempt cube poses and the teacher branch's success
+    at every step under those answers (``relabel`` has them before it writes the log)."""
     live = sorted(answers.values(), key=lambda a: a.seq)  # the session's order
     given = [a for a in live if not a.abstained]
-    cube = log.cube_pose[[a.step for a in given], :2]
-    off = np.array([[a.x_m, a.y_m] for a in given]) - cube if given else np.zeros((0, 2))
+    cube = cube_pose[[a.step for a in given], :2]
+    off = np.array([_metres(a) for a in given]) - cube if given else np.zeros((0, 2))
     dist = np.hypot(off[:, 0], off[:, 1])
-    success = log.oracle.success[[a.step for a in given]]
+    success = np.asarray(success_at, dtype=bool)[[a.step for a in given]]
     mistakes = dist >= MISTAKE_M
     scale = (X_MAX - X_MIN) / 2  # metres per normalised unit (both axes span 0.4 m)
     noise = off[~mistakes] / scale
@@ -94,7 +118,7 @@ def measure_teacher(relabelled: Path) -> TeacherMeasures:
     mistake_share = float(np.mean(mistakes)) if len(mistakes) else math.nan
     abstain_share = (len(live) - len(given)) / len(live)
     oracle = from_dict(OracleConfig, {  # the config the simulated teacher loads
-        "noise_std": float(np.sqrt(noise.var(axis=0, ddof=1).mean())) if len(noise) > 1 else 0.0,
+        "noise_std": _noise(noise),
         "mistake_rate": mistake_share if not math.isnan(mistake_share) else 0.0,
         "abstain_rate": abstain_share}, "teacher")
     return TeacherMeasures(

@@ -14,8 +14,9 @@ with physics standing in for the model a chain cell *is* the online run of its p
 
 Held-out evaluation stays in physics. Cells walk in lockstep, trained together by the batched learner; each draws
 its model samples from its own generator (seeded by the cell), so a cell's result does not depend on its walk's
-other cells. A log relabelled from a person is refused: states the log does not hold would need the teacher model
-``sparq-replay teacher`` fits, which the chain does not take yet.
+other cells. On a log relabelled from a person the person answers where the cell's state is one the person saw,
+the teacher model measured from the person's answers elsewhere, and each cell's row counts both
+(:mod:`~sparq_replay.replay.chain_teacher`).
 """
 
 from __future__ import annotations
@@ -32,7 +33,6 @@ from sparq_replay.attempts.model import AttemptModel
 from sparq_replay.config import cube_seed_of
 from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner
 from sparq_replay.learners.gated_sac import step_rewards
-from sparq_replay.log.reader import LogError
 from sparq_replay.querying.gate import oracle_executes
 from sparq_replay.querying.registry import is_causal
 from sparq_replay.replay.cell import (
@@ -45,10 +45,10 @@ from sparq_replay.replay.cell import (
     Walk,
     store,
 )
+from sparq_replay.replay.chain_teacher import ChainTeachers
 from sparq_replay.replay.stream import ReplayLog, logged_attempts
 from sparq_replay.replay.terms import FrontierError
 from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
-from sparq_replay.sim.oracle import GroundTruth, Oracle, build_oracle
 from sparq_replay.sim.task import spawn_position
 
 CHAIN_STREAM = 0xC4A1
@@ -82,9 +82,6 @@ class Chains:
     attempt model (``chain``), each cell's state, teacher and generator. A context manager that closes its world."""
 
     def __init__(self, specs: Sequence[CellSpec], log: ReplayLog, physics: bool) -> None:
-        if log.run.manifest.source.get("teacher") == "human":
-            raise LogError(f"{log.run.path} is relabelled from a person's answers; the chain replay asks the teacher "
-                           "at states the log does not hold and has no teacher model for them yet: replay it logged")
         other = sorted({s.policy for s in specs if not is_causal(s.policy)})
         if other:
             raise FrontierError(f"`replay` chain: {', '.join(other)} place their queries on the log's steps, which a "
@@ -98,7 +95,7 @@ class Chains:
             raise ValueError(f"cells of one chain walk share their attempt model, got draws {sorted(draws)}")
         self.model = None if physics else AttemptModel(physics_draws(log.config.env, draws.pop()))
         self.states = [self._first(0) for _ in specs]
-        self.teachers: list[Oracle] = [build_oracle(log.config.oracle, s.seed) for s in specs]
+        self.teachers = ChainTeachers(specs, log)
         self.rngs = [np.random.default_rng([s.seed, CHAIN_STREAM]) for s in specs]
 
     def _first(self, episode: int) -> ChainState:
@@ -110,9 +107,9 @@ class Chains:
         return np.stack([self.env.observe_state(s.attempt_state()) for s in self.states]).astype(np.float32)
 
     def answer(self, k: int) -> np.ndarray | None:
-        """Cell ``k``'s teacher's answer at its own state (asked at every step, as online)."""
-        raw = self.teachers[k].answer(GroundTruth(self.states[k].cube[:2]))
-        return None if raw is None else np.asarray(raw, dtype=np.float32)
+        """Cell ``k``'s teacher's answer at its own state (asked at every step, as online; ``chain_teacher``)."""
+        state = self.states[k]
+        return self.teachers.answer(k, state.episode, state.attempt, state.cube)
 
     def attempt(self, k: int, action: np.ndarray) -> ChainStep:
         """Cell ``k``'s attempt at ``action`` (as stored) from its own state: PyBullet's or the model's outcome."""
@@ -163,7 +160,10 @@ def walk_chain(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
                     for k, member in enumerate(walk.members)]
             store(walk.model, walk.everyone, obs, done)
             walk.after_step(step)
-        return walk.results()
+        results, model = walk.results()
+        for k, result in enumerate(results):
+            result.row.update(chains.teachers.row_fields(k))
+        return results, model
 
 
 def _decide_and_attempt(chains: Chains, k: int, member: Member, model: Learner, step: int, obs: np.ndarray,
@@ -180,6 +180,7 @@ def _decide_and_attempt(chains: Chains, k: int, member: Member, model: Learner, 
     attempted = chains.attempt(k, executed)
     outcome = attempted.outcome
     if decision.query:
+        chains.teachers.queried(k)
         member.queries.append(step)
         member.reasons.append(decision.reason)
     rewards = step_rewards(outcome.reward, decision.query, teacher_executes, proposal, answer, chains.config.learner)
