@@ -6,6 +6,7 @@ strict: true
 hooks:
   - docs/hooks/changelog.py
   - docs/hooks/api_roles.py
+  - docs/hooks/figures.py
 theme:
   name: material
   features:

@@ -51,3 +51,25 @@ def test_the_citation_and_the_licence_say_what_the_package_says():
     assert cff["license"] == project["license"]["text"] == "MIT"
     assert "Selective Progress-Aware Querying" in cff["preferred-citation"]["title"]
     assert (root / "LICENSE").read_text().startswith("MIT License")
+
+
+def test_every_repeated_figure_has_one_source():
+    """docs/figures/figures.toml is the one source of each figure the docs repeat: pages name it
+    (``{{ figure.<name> }}``, filled by the site's hook), the README carries its text verbatim, and no page carries a
+    distinctive figure's text (8 characters or more) literally, where it could go stale."""
+    sys.path.insert(0, str(ROOT / "docs" / "hooks"))
+    try:
+        import figures as hook
+    finally:
+        sys.path.pop(0)
+    known = hook.figures()
+    readme = (ROOT / "README.md").read_text()
+    assert [n for n, f in known.items() if f.get("readme") and f["text"] not in readme] == []
+    used: set[str] = set()
+    for page in (ROOT / "docs").rglob("*.md"):
+        text = page.read_text()
+        used |= set(hook.PLACEHOLDER.findall(text))
+        hook.fill(text, page.name)  # an unknown name raises
+        literal = [n for n, f in known.items() if len(f["text"]) >= 8 and f["text"] in text]
+        assert literal == [], f"{page.relative_to(ROOT)} writes {literal} literally: use {{{{ figure.<name> }}}}"
+    assert used | {n for n, f in known.items() if f.get("readme")} == set(known), "a figure nothing uses"
