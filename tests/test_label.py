@@ -121,12 +121,17 @@ def _oracle_columns(log_dir: Path) -> dict[str, list]:
     return {c: steps.column(c).to_pylist() for c in steps.column_names if c.startswith("oracle_")}
 
 
-def test_relabel_with_the_scripted_oracles_answers_reproduces_its_branch_bit_for_bit(log_copy, tmp_path):
-    log = load_replay_log(log_copy)
-    table = AnswerTable(log_copy)
-    for i in range(log.steps):
+def _oracle_answers(run_dir: Path, log, steps) -> None:
+    """The scripted oracle's logged answers at ``steps``, written as a person's into ``run_dir``'s answer table."""
+    table = AnswerTable(run_dir)
+    for i in steps:
         table.append({"step": i, "kind": "answer", "abstained": False, "ax": float(log.oracle.action[i, 0]),
                       "ay": float(log.oracle.action[i, 1]), "who": "oracle", "seconds": 0.0})
+
+
+def test_relabel_with_the_scripted_oracles_answers_reproduces_its_branch_bit_for_bit(log_copy, tmp_path):
+    log = load_replay_log(log_copy)
+    _oracle_answers(log_copy, log, range(log.steps))
     out = tmp_path / "runs" / "tiny-human"
     m = relabel(log_copy, out)
     assert m.source["log"] == log.run.manifest.run_id and m.source["answered"] == log.steps
@@ -161,10 +166,7 @@ def test_a_chain_on_a_relabelled_log_asks_the_person_where_they_saw_its_state_an
     abstention: the scripted oracle itself), so the cell is the chain cell of the original log, bit for bit, and
     its row counts the labels from each. (300 attempt draws, as tests/test_chain.py: a model good enough to walk on.)"""
     log = load_replay_log(log_copy)
-    table = AnswerTable(log_copy)
-    for i in range(log.steps):
-        table.append({"step": i, "kind": "answer", "abstained": False, "ax": float(log.oracle.action[i, 0]),
-                      "ay": float(log.oracle.action[i, 1]), "who": "oracle", "seconds": 0.0})
+    _oracle_answers(log_copy, log, range(log.steps))
     out = tmp_path / "runs" / "tiny-human"
     m = relabel(log_copy, out)
     assert m.source["asked"] == [[0, log.steps - 1]]
@@ -180,10 +182,7 @@ def test_a_chain_on_a_relabelled_log_asks_the_person_where_they_saw_its_state_an
     other = log_copy.parent.parent / "partial" / log_copy.name
     shutil.copytree(log_copy, other)
     shutil.rmtree(other / "human")
-    table = AnswerTable(other)
-    for i in range(20):
-        table.append({"step": i, "kind": "answer", "abstained": False, "ax": float(log.oracle.action[i, 0]),
-                      "ay": float(log.oracle.action[i, 1]), "who": "p", "seconds": 1.0})
+    _oracle_answers(other, log, range(20))
     partial = tmp_path / "runs" / "tiny-partial"
     assert relabel(other, partial).source["asked"] == [[0, 19]]
     row = _chain_row(partial)
