@@ -187,6 +187,13 @@ def test_a_chain_on_a_relabelled_log_asks_the_person_where_they_saw_its_state_an
     assert relabel(other, partial).source["asked"] == [[0, 19]]
     row = _chain_row(partial)
     assert row["labels_from_teacher_model"] > row["labels_from_person"] >= 0
+    import pyarrow as pa
+
+    from sparq_replay.report.tables import labels_note
+
+    said = labels_note(pa.Table.from_pylist([row, row]))  # what `frontier` prints under its tables
+    assert said is not None and f"{2 * row['labels_from_teacher_model']:,} the teacher model's" in said
+    assert labels_note(pa.Table.from_pylist([original])) is None
 
     # A log relabelled before the teacher model was recorded is refused in one line, not guessed at.
     from sparq_replay.replay.chain_teacher import ChainTeachers

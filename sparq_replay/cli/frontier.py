@@ -135,7 +135,7 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     from sparq_replay.replay.frontier import plan_frontier, run_frontier
     from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.report.charts import frontier_chart, save_chart
-    from sparq_replay.report.tables import frontier_tables
+    from sparq_replay.report.tables import frontier_tables, labels_note
     from sparq_replay.validate.bias import attach_to_frontier, validation_of
 
     store = guarded(lambda: plan_frontier(log, runs_root, results, parse_list(budgets, float, "--budgets"),
@@ -146,11 +146,13 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     with (interruptible(f"finished cells are kept in {store.folder}; run the same command to resume"),
           task_pool(*where) as pool, progress_bar(err_console(), "frontier cells") as bar):
         progress = cell_progress(bar, len(store.plan.cells()))
-        _, summary = guarded(lambda: run_frontier(store, PoolRunner(pool, learner), progress))
+        cell_rows, summary = guarded(lambda: run_frontier(store, PoolRunner(pool, learner), progress))
     if found is not None:
         summary = guarded(lambda: attach_to_frontier(store, summary, found))
     paths = save_chart(frontier_chart(summary), store.folder / "frontier")
     print_tables(frontier_tables(summary), fmt)
+    if (sources := labels_note(cell_rows)) is not None:
+        say(sources, str(fmt))
     say(f"results: {store.folder}/ (frontier, summary, queries, curves .parquet); chart: "
         + ", ".join(str(p) for p in paths), str(fmt))
 

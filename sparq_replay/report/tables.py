@@ -136,6 +136,19 @@ def _frontier_row(r: dict[str, Any], source: Source, validated: bool) -> list[st
             *([_bias(r)] if validated else [])]
 
 
+def labels_note(cells: pa.Table) -> str | None:
+    """Where a chain frontier's labels came from on a log relabelled from a person (None on any other log): the
+    person's answers where a cell's state was one they saw, the teacher model measured from them elsewhere."""
+    if "labels_from_teacher_model" not in cells.column_names:
+        return None
+    person = sum(v or 0 for v in cells.column("labels_from_person").to_pylist())
+    model = sum(v or 0 for v in cells.column("labels_from_teacher_model").to_pylist())
+    share = model / (person + model) if person + model else 0.0
+    return (f"labels on this relabelled log, over the cells: {person:,} the person's (states they saw), {model:,} "
+            f"the teacher model's ({100 * share:.0f} %: states they never saw, answered by the model measured from "
+            "their answers)")
+
+
 def _frontier_note(rows: list[dict[str, Any]], source: Source, validated: bool) -> str:
     """What Table 1's numbers rest on: seeds per cell, the intervals, and (for a replay) what a replay is."""
     seeds = min((r["seeds"] for r in rows), default=0)
