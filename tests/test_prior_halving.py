@@ -25,12 +25,12 @@ def test_a_right_prior_finds_the_winner_early_and_a_flat_one_plays_every_first_r
     flat = simulate_prior_halving(curves, dict.fromkeys(curves, 0.0), 2, STOPS, 2)
     sync_pick, sync_steps = simulate_halving(curves, 2, STOPS, 2)
     assert right.pick == flat.pick == sync_pick == 2
-    # The right prior plays 2 first, 4, 7 next; at the third first rung the line exists, and 2 goes straight on
-    # to the end: the answer is known after 3 first rungs and 2's two later rungs.
-    assert right.steps_to_pick == 2 * (3 * 100 + 100 + 100)
-    # A flat prior has no line: every first rung before any promotion, as the synchronous halving.
-    assert flat.steps_to_pick > 8 * 2 * 100
-    # With flat curves the quotas are the synchronous halving's: the same candidates go on, the same steps.
+    # The right prior plays 2, 4 and 7 first; at the third the line exists and stands in, exactly, for the five
+    # unplayed, so 2 goes on; the halving takes two of the four past the second rung, and 4, played but not there,
+    # stands above everyone until it is measured there: 4 to the second rung, then 2 to the end.
+    assert right.steps_to_pick == 2 * (3 * 100 + 100 + 100 + 100)
+    # A flat prior has no line: nothing is promoted before it is sure to be, the synchronous halving's steps.
+    assert flat.steps_to_pick > right.steps_to_pick
     assert flat.steps == sync_steps and set(flat.finished) == {2, 4}
     assert right.steps == sync_steps  # and a right prior promotes no one the values would not
 
@@ -46,7 +46,7 @@ def test_the_calibration_reads_a_backward_replay_backwards():
     # negative slope turns the order round and the online best is played next.
     assert played[:MIN_FIT] == [0, 5, 3]
     line = state.line()
-    assert line is not None and line[1] < 0
+    assert line is not None and line.b < 0
     assert played[MIN_FIT] == 2
 
 
@@ -101,3 +101,34 @@ def test_a_shuffled_prior_on_drifting_curves_plays_every_first_rung_and_keeps_th
         first = max(range(12), key=lambda c: min(curves[c]))  # first at every rung if it leads on its worst value
         if all(min(curves[first]) > max(curves[c]) for c in range(12) if c != first):
             assert state.reached(first) == 3
+
+
+def _drifting(rng: np.random.Generator, n: int) -> dict[int, list[float]]:
+    base = rng.uniform(0, 1, n)
+    return {c: list(np.clip(base[c] + np.cumsum(rng.normal(0, 0.08, 3)), 0, 1)) for c in range(n)}
+
+
+def test_with_no_prior_it_is_the_synchronous_halving_and_with_any_prior_it_keeps_the_halvings_candidates():
+    """On 400 fields of drifting curves (a candidate's value moves between rungs by more than the gaps between
+    candidates, so order could matter): a flat prior spends exactly the synchronous halving's steps and picks its
+    pick; a prior of no information (shuffled) takes every candidate the halving takes to the end there too, so its
+    pick is at least as good at the end, and spends at least the halving's steps."""
+    rng = np.random.default_rng(11)
+    for trial in range(400):
+        n = int(rng.integers(3, 17))
+        curves = _drifting(rng, n)
+        pick, steps = simulate_halving(curves, 2, STOPS, 3)
+        flat = simulate_prior_halving(curves, dict.fromkeys(curves, 0.5), 2, STOPS, 3)
+        assert (flat.pick, flat.steps) == (pick, steps), trial
+        survivors = set(curves)
+        for j in range(len(STOPS) - 1):
+            survivors = {c for c in survivors if c in _halve({c: curves[c][j] for c in survivors})}
+        shuffled = simulate_prior_halving(curves, dict(enumerate(rng.uniform(0, 1, n))), 2, STOPS, 3)
+        assert survivors <= set(shuffled.finished) and shuffled.steps >= steps, trial
+        assert curves[shuffled.pick][-1] >= curves[pick][-1], trial
+
+
+def _halve(values: dict[int, float]) -> set[int]:
+    from sparq_replay.tune.confirm import halve
+
+    return halve(values, 2)

@@ -34,7 +34,7 @@ from sparq_replay.stats.correlation import rank_correlation
 from sparq_replay.stats.intervals import Interval, judge, t_interval
 from sparq_replay.tune.confirm import Arm, arm_value, outcome_of, references, run_state, runs_of, simulate_halving
 from sparq_replay.tune.plan import TunePlan
-from sparq_replay.tune.prior_halving import simulate_prior_halving
+from sparq_replay.tune.prior_halving import STAND_IN_LEVEL, simulate_prior_halving
 from sparq_replay.tune.screen import CellCache, cells_of, reference_cells, replay_score
 from sparq_replay.tune.space import Param
 from sparq_replay.tune.study import Candidate, run_tune
@@ -216,27 +216,32 @@ SHUFFLED_PRIORS = 200
 def prior_halving(cands: list[dict[str, Any]], curves: dict[int, list[float]], plan: TunePlan,
                   stops: list[int]) -> dict[str, Any]:
     """The fallback replayed on complete curves (``tune.prior_halving``): the replay as the order of play, against
-    the same schedule with no prior (every first rung before any promotion, the synchronous halving's order) and
-    with the replay's scores shuffled over the candidates (a prior of no information). Each: the pick, its regret,
-    the online steps in all and the steps spent when the pick reached the end."""
+    the same schedule with no prior (the synchronous halving's steps, in its order) and with the replay's scores
+    shuffled over the candidates (a prior of no information); each with the stand-ins ``--pruner prior`` uses (the
+    upper end of the calibration's 95 % prediction interval) and with the line itself (``*_point``). Each: the pick,
+    its regret, the online steps in all and the steps spent when the pick reached the end."""
     best = max(c[-1] for c in curves.values())
     replay = {r["candidate"]: float(r["replay"]) for r in cands}
 
-    def run(prior: dict[int, float]) -> dict[str, Any]:
-        got = simulate_prior_halving(curves, prior, plan.reduction, stops, plan.online_seeds)
+    def run(prior: dict[int, float], level: float) -> dict[str, Any]:
+        got = simulate_prior_halving(curves, prior, plan.reduction, stops, plan.online_seeds, level)
         return {"pick": got.pick, "regret": best - curves[got.pick][-1], "steps": got.steps,
                 "steps_to_pick": got.steps_to_pick, "finished": len(got.finished)}
 
-    rng = np.random.default_rng(0)
-    names, scores = list(replay), list(replay.values())
-    shuffled = [run(dict(zip(names, rng.permutation(scores), strict=True))) for _ in range(SHUFFLED_PRIORS)]
-    return {"replay": run(replay), "no_prior": run(dict.fromkeys(replay, 0.0)),
-            "shuffled": {"draws": SHUFFLED_PRIORS,
-                         "steps_mean": float(np.mean([s["steps"] for s in shuffled])),
-                         "steps_to_pick_mean": float(np.mean([s["steps_to_pick"] for s in shuffled])),
-                         "steps_to_pick_p95": float(np.percentile([s["steps_to_pick"] for s in shuffled], 95)),
-                         "regret_zero_share": float(np.mean([s["regret"] == 0 for s in shuffled])),
-                         "regret_max": float(max(s["regret"] for s in shuffled))}}
+    def shuffled(level: float) -> dict[str, Any]:
+        rng = np.random.default_rng(0)
+        names, scores = list(replay), list(replay.values())
+        got = [run(dict(zip(names, rng.permutation(scores), strict=True)), level) for _ in range(SHUFFLED_PRIORS)]
+        return {"draws": SHUFFLED_PRIORS, "steps_mean": float(np.mean([g["steps"] for g in got])),
+                "steps_max": int(max(g["steps"] for g in got)),
+                "steps_to_pick_mean": float(np.mean([g["steps_to_pick"] for g in got])),
+                "steps_to_pick_p95": float(np.percentile([g["steps_to_pick"] for g in got], 95)),
+                "regret_zero_share": float(np.mean([g["regret"] == 0 for g in got])),
+                "regret_max": float(max(g["regret"] for g in got))}
+
+    return {"level": STAND_IN_LEVEL, "replay": run(replay, STAND_IN_LEVEL), "replay_point": run(replay, 0.0),
+            "no_prior": run(dict.fromkeys(replay, 0.0), STAND_IN_LEVEL),
+            "shuffled": shuffled(STAND_IN_LEVEL), "shuffled_point": shuffled(0.0)}
 
 
 def _settings(row: dict[str, Any]) -> tuple[tuple[str, Any], ...]:
