@@ -40,7 +40,7 @@ class Learner(Protocol):
         ...
 
     def diagnostics(self, obs: np.ndarray, action: np.ndarray) -> list[LearnerDiagnostics]:
-        """Every member's critics and actor at ``obs`` and ``action`` (one action for all, or one row per
+        """Every member's critics and actor at ``obs`` and ``action`` (each one for all, or one row per
         member): min Q, |Q1 - Q2|, log-prob, alpha."""
         ...
 

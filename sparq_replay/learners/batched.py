@@ -212,7 +212,7 @@ class BatchedSAC:
         self.action_low = action_space.low.astype(np.float32)
         self.action_high = action_space.high.astype(np.float32)
         self.act_dim = int(np.prod(action_space.shape))
-        obs_dim = int(np.prod(observation_space.shape))
+        obs_dim = self.obs_dim = int(np.prod(observation_space.shape))
         init, alpha0 = _parse_ent_coef(config.ent_coef)
         policies, self.noise = [], []
         self.index_rngs = [np.random.RandomState(s) for s in seeds]  # SB3 samples np.random after seeding
@@ -359,8 +359,9 @@ class BatchedSAC:
 
     # -- using the members ----------------------------------------------------------------------------------
     def diagnostics_arrays(self, obs: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Every member at the same (obs, action): min Q, |Q1 - Q2|, the actor's log-prob, alpha; each [K]."""
-        o = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(1, -1)).expand(self.k, -1).contiguous()
+        """Every member at (obs, action) -- one for all, or a row each: min Q, |Q1 - Q2|, the actor's log-prob,
+        alpha; each [K]."""
+        o = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim)).expand(self.k, -1).contiguous()
         a = torch.as_tensor(np.asarray(action, dtype=np.float32).reshape(-1, self.act_dim)).expand(self.k, -1).contiguous()
         with torch.no_grad():
             q = self._q(self.critic, o[:, None, :], a[:, None, :])

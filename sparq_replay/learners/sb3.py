@@ -62,7 +62,9 @@ class SB3Learner:
 
     def diagnostics(self, obs: np.ndarray, action: np.ndarray) -> list[LearnerDiagnostics]:
         actions = np.array(np.broadcast_to(np.asarray(action, dtype=np.float32), (self.k, np.asarray(action).shape[-1])))
-        return [m.diagnostics(obs, actions[k]) for k, m in enumerate(self.models)]
+        rows = np.asarray(obs, dtype=np.float32).reshape(-1, np.asarray(obs).shape[-1])  # one for all, or a row each
+        at = np.broadcast_to(rows, (self.k, rows.shape[-1]))
+        return [m.diagnostics(at[k], actions[k]) for k, m in enumerate(self.models)]
 
     def propose(self, obs: np.ndarray, step: int) -> np.ndarray:
         outer = (np.random.get_state(), torch.get_rng_state())

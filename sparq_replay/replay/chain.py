@@ -156,7 +156,10 @@ def walk_chain(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
         for step in range(walk.log.steps):
             obs = chains.observations()
             proposals = walk.model.propose(obs, step)
-            done = [_decide_and_attempt(chains, k, member, walk.model, step, obs[k], proposals[k])
+            read = any(m.reads_diagnostics for m in walk.members)  # one learner call for every cell at its own state
+            diagnostics = walk.model.diagnostics(obs, proposals) if read else [UNREAD] * len(walk.members)
+            done = [_decide_and_attempt(chains, k, member, step, obs[k], proposals[k],
+                                        diagnostics[k] if member.reads_diagnostics else UNREAD)
                     for k, member in enumerate(walk.members)]
             store(walk.model, walk.everyone, obs, done)
             walk.after_step(step)
@@ -166,12 +169,11 @@ def walk_chain(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
         return results, model
 
 
-def _decide_and_attempt(chains: Chains, k: int, member: Member, model: Learner, step: int, obs: np.ndarray,
-                        proposal: np.ndarray) -> MemberStep:
+def _decide_and_attempt(chains: Chains, k: int, member: Member, step: int, obs: np.ndarray, proposal: np.ndarray,
+                        diagnostics: object) -> MemberStep:
     """Cell ``k``'s step on its own chain: its gate decides on its own context, the teacher's answer (at its own
     state) or its own proposal is attempted, its statistics and its state move on."""
     state = chains.states[k]
-    diagnostics = model.diagnostics(obs, proposal[None, :])[k] if member.reads_diagnostics else UNREAD
     answer = chains.answer(k)
     decision = member.gate.decide(member.gate.context(step, state.episode, state.attempt, obs, proposal,
                                                       diagnostics))
