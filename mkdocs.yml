@@ -76,6 +76,7 @@ nav:
       - "A replay frontier's bounds": results/replay.md
       - "The labelling page": results/label.md
       - "Scaling": results/scale.md
+      - "Collecting": results/collect.md
       - "The designs against the cases": results/statistics.md
       - Paper scale: paper-results.md
       - "The quick log's validation tables": fidelity/quick-tables.md
