@@ -77,6 +77,8 @@ nav:
       - "The labelling page": results/label.md
       - "Scaling": results/scale.md
       - "Collecting": results/collect.md
+      - "Reproducibility": results/reproducibility.md
+      - "The discount": results/task.md
       - "The designs against the cases": results/statistics.md
       - Paper scale: paper-results.md
       - "The quick log's validation tables": fidelity/quick-tables.md
