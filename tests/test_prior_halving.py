@@ -60,13 +60,14 @@ def test_a_rung_is_recorded_once_and_in_order():
 
 
 def _fixed_point(state: PriorHalving) -> bool:
-    """No candidate the online values place within a quota is left waiting (the state ``next_job`` ends in)."""
+    """Every candidate the synchronous halving on the online values takes to a rung has played it (the state
+    ``next_job`` must end in), checked with the pruner's own ``halve`` on the recorded values alone."""
+    field = set(state.prior)
     for rung in range(state.rungs - 1):
-        stand = {c: state.standing(c, rung, state.line()) for c in state.prior}
-        top = sorted(state.prior, key=lambda c: (-stand[c], c))[: state.quota(rung)]
-        if any(state.reached(c) == rung + 1 for c in top):
+        if any(state.reached(c) <= rung for c in field):
             return False
-    return True
+        field = _halve({c: state.values[c][rung] for c in field})
+    return all(state.reached(c) == state.rungs for c in field)
 
 
 def test_every_order_of_a_small_field_plays_every_first_rung_and_never_drops_the_flat_winner():

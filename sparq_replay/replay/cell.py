@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from sparq_replay.config import DEFAULT_EVAL_EPISODES, QueryConfig, safe_name
-from sparq_replay.learners.base import Learner, make_learner
+from sparq_replay.learners.base import UNREAD, Learner, make_learner
 from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import budget_queries, build_gate
 from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
@@ -221,6 +221,15 @@ class MemberStep:
 
 
 
+
+
+def member_diagnostics(model: Learner, members: Sequence[Member], obs: np.ndarray, proposals: np.ndarray) -> list[Any]:
+    """Each member's learner diagnostics at ``obs`` (one for all, or a row each) and its proposal, from one learner
+    call a step, or UNREAD for a member whose policy never reads them (and no call when none does)."""
+    if not any(m.reads_diagnostics for m in members):
+        return [UNREAD] * len(members)
+    got = model.diagnostics(obs, proposals)
+    return [d if m.reads_diagnostics else UNREAD for m, d in zip(members, got, strict=True)]
 
 
 def store(model: Learner, everyone: np.ndarray, obs: np.ndarray, done: Sequence[MemberStep]) -> None:

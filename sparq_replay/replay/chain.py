@@ -31,7 +31,7 @@ from sparq_replay.attempts.draws import physics_draws
 from sparq_replay.attempts.measure import ModelAccuracy, measure
 from sparq_replay.attempts.model import AttemptModel
 from sparq_replay.config import cube_seed_of
-from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner
+from sparq_replay.learners.base import DEFAULT_LEARNER, Learner
 from sparq_replay.learners.gated_sac import step_rewards
 from sparq_replay.querying.gate import oracle_executes
 from sparq_replay.querying.registry import is_causal
@@ -43,6 +43,7 @@ from sparq_replay.replay.cell import (
     MemberStep,
     StepOutcome,
     Walk,
+    member_diagnostics,
     store,
 )
 from sparq_replay.replay.chain_teacher import ChainTeachers
@@ -156,10 +157,8 @@ def walk_chain(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
         for step in range(walk.log.steps):
             obs = chains.observations()
             proposals = walk.model.propose(obs, step)
-            read = any(m.reads_diagnostics for m in walk.members)  # one learner call for every cell at its own state
-            diagnostics = walk.model.diagnostics(obs, proposals) if read else [UNREAD] * len(walk.members)
-            done = [_decide_and_attempt(chains, k, member, step, obs[k], proposals[k],
-                                        diagnostics[k] if member.reads_diagnostics else UNREAD)
+            diagnostics = member_diagnostics(walk.model, walk.members, obs, proposals)  # each cell at its own state
+            done = [_decide_and_attempt(chains, k, member, step, obs[k], proposals[k], diagnostics[k])
                     for k, member in enumerate(walk.members)]
             store(walk.model, walk.everyone, obs, done)
             walk.after_step(step)

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from sparq_replay.learners.base import DEFAULT_LEARNER, UNREAD, Learner
+from sparq_replay.learners.base import DEFAULT_LEARNER, Learner
 from sparq_replay.learners.gated_sac import step_rewards
 from sparq_replay.querying.gate import oracle_executes
 from sparq_replay.replay.cell import (
@@ -22,6 +22,7 @@ from sparq_replay.replay.cell import (
     MemberStep,
     StepOutcome,
     Walk,
+    member_diagnostics,
     store,
 )
 from sparq_replay.replay.stream import ReplayLog
@@ -84,10 +85,7 @@ def _propose(model: Learner, members: Sequence[Member], log: ReplayLog, step: in
     obs = log.obs[step]
     drawn = model.propose(np.tile(obs, (len(members), 1)), step)
     proposals = drawn if mode.own_proposals else np.tile(log.learner.action[step], (len(members), 1))
-    read = any(m.reads_diagnostics for m in members)
-    diagnostics = model.diagnostics(obs, proposals) if read else [UNREAD] * len(members)
-    return drawn, proposals, [d if m.reads_diagnostics else UNREAD for m, d in zip(members, diagnostics,
-                                                                                   strict=True)]
+    return drawn, proposals, member_diagnostics(model, members, obs, proposals)
 
 
 def _decide_and_execute(member: Member, log: ReplayLog, step: int, proposal: np.ndarray, diagnostics: Any,

@@ -4,15 +4,15 @@ is a prior a user cannot trust as a screen.
 Every candidate plays its first rung online; the replay only decides **when**. One job at a time (a candidate's
 runs, every online seed, to its next rung), chosen by :meth:`PriorHalving.next_job`:
 
-1. **a promotion**, the deepest rung first: the synchronous halving (the quotas ``ceil(n / reduction ** (r + 1))``:
-   16 → 8 → 4) run on what is known, with a stand-in where nothing is — a candidate not yet played stands on its
-   **calibrated prior**, the upper end of the 95 % prediction interval of ``a + b · replay``, the line fitted by
-   least squares on the first-rung values of the candidates already played (the calibration is online: a replay
-   that ranks backwards gets a negative ``b`` and is read backwards; a replay that says nothing gets wide
-   intervals, and its stand-ins promote nobody early); a candidate played but not yet at a rung stands above
-   everyone there (its value could be anything); before ``MIN_FIT`` candidates have played there is no line and
-   every unplayed candidate stands above everyone too. A candidate that halving would take past a rung it has
-   played goes on now (the best first);
+1. **a promotion**, the deepest rung first: the synchronous halving (``confirm.halve``, the quotas ``ceil(n /
+   reduction ** (r + 1))``: 16 → 8 → 4) run on what is known, with a stand-in where nothing is — a candidate not yet
+   played stands on its **calibrated prior**, the upper end of the 95 % prediction interval of ``a + b · replay``,
+   the line fitted by least squares on the first-rung values of the candidates already played (the calibration is
+   online: a replay that ranks backwards gets a negative ``b`` and is read backwards; a replay that says nothing gets
+   wide intervals, and its stand-ins promote nobody early); a candidate played but not yet at a rung stands above
+   everyone there (its value could be anything); before ``MIN_FIT`` candidates have played there is no line and every
+   unplayed candidate stands above everyone too. A candidate that halving would take past a rung it has played goes
+   on now (the best first);
 2. else **the next first rung**, the unplayed candidate highest on the line (before the line: of the highest
    replay score);
 3. else the study is over; its pick is the best final value among the candidates that reached the end.
@@ -35,6 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.stats import t as student_t
+
+from sparq_replay.tune.confirm import halve
 
 #: Candidates that must have played their first rung before the calibration line is fitted (two points always
 #: fit a line exactly; three are the fewest with a residual).
@@ -141,21 +143,14 @@ class PriorHalving:
             return math.inf
         return line.stand_in(self.prior[candidate])
 
-    def quota(self, rung: int) -> int:
-        """How many candidates go on past ``rung``: the synchronous halving's ceil(n / reduction^(rung + 1))."""
-        n = len(self.prior)
-        for _ in range(rung + 1):
-            n = max(1, math.ceil(n / self.reduction))
-        return n
-
     def fields(self, line: Calibration | None) -> list[list[int]]:
-        """The synchronous halving on what is known, stand-ins where it is not: the candidates at each rung
-        (``fields[0]`` all of them, ``fields[r + 1]`` the best ``quota(r)`` of ``fields[r]`` at rung r, by
-        standing, ties the smaller number). With every value in, these are the halving's own."""
+        """The synchronous halving (``confirm.halve``, the pruner's own) on what is known, stand-ins where it is
+        not: the candidates at each rung (``fields[0]`` all of them, ``fields[r + 1]`` those the halving keeps of
+        ``fields[r]`` at rung r), each best standing first. With every value in, these are the halving's own."""
         out = [sorted(self.prior)]
         for rung in range(self.rungs - 1):
             stand = {c: self.standing(c, rung, line) for c in out[-1]}
-            out.append(sorted(out[-1], key=lambda c: (-stand[c], c))[: self.quota(rung)])
+            out.append(sorted(halve(stand, self.reduction), key=lambda c: (-stand[c], c)))
         return out
 
     def next_job(self) -> Job | None:

@@ -46,9 +46,9 @@ def _from_disk(plan: TunePlan, log: ReplayLog, folder: Path, arms: dict[int, Arm
 
 
 def confirm_prior(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, trials: dict[int, Any],
-                  arms: dict[int, Arm], prior: dict[int, float], pool: TaskPool, on_progress: Any) -> dict[str, Any]:
+                  arms: dict[int, Arm], prior: dict[int, float], pool: TaskPool, on_progress: Any) -> dict[int, int]:
     """Play the schedule, then the references to the end; each candidate left short of the end is pruned at the
-    last rung it reached. Returns what ``study.confirm_online`` does."""
+    last rung it reached. Returns the rung each pruned candidate stopped at, as ``study._side_by_side`` does."""
     stops = rung_steps(plan, log.steps)
     state = PriorHalving(prior, len(stops), plan.reduction)
     _from_disk(plan, log, folder, arms, state, stops, study, trials)
@@ -63,7 +63,7 @@ def confirm_prior(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, tr
         _tell(study, trials[job.candidate], job, stop, value)
     ref_runs = [r for a in references(plan) for r in runs_of(plan, log, folder, a)]
     run_online(ref_runs, pool, (lambda d, n, _r: on_progress("references", d, n)) if on_progress else None)
-    pruned_at = {}
+    pruned_at: dict[int, int] = {}
     for n in sorted(arms):
         if state.reached(n) == len(stops):
             continue
@@ -72,4 +72,4 @@ def confirm_prior(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, tr
             study.set_attr(trials[n].number, "steps_at_prune", sum(open_run(r.run_dir).manifest.steps_done
                                                                    for r in runs_of(plan, log, folder, arms[n])))
             study.prune(trials[n].number)
-    return {"pruned_at": pruned_at, "rungs": stops}
+    return pruned_at

@@ -126,7 +126,7 @@ def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, c
     arms = {c.number: Arm(c.number, plan.policy, c.settings) for c in chosen}
     if plan.pruner is Pruner.PRIOR:
         prior = {c.number: float(c.replay["replay"]) for c in chosen}
-        pruned_at = confirm_prior(plan, log, folder, study, trials, arms, prior, pool, on_progress)["pruned_at"]
+        pruned_at = confirm_prior(plan, log, folder, study, trials, arms, prior, pool, on_progress)
     else:
         pruned_at = _side_by_side(plan, log, folder, study, trials, arms, pool, on_progress)
     checked = check_pruned(plan, log, folder, arms, pruned_at, pool, on_progress)
