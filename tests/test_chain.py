@@ -188,3 +188,17 @@ def test_a_chain_frontier_makes_its_draws_once_on_the_pool_then_walks(chain_worl
     assert cached.exists() and frontier.num_rows == 4 and summary.num_rows == 2
     assert plan.settings()["attempt_draws"] == DRAWS + 1
     assert "attempt_draws" not in dataclasses.replace(plan, replay="logged").settings()
+
+
+def test_a_chain_frontier_says_which_attempt_model_its_numbers_rest_on_and_how_good_it_is(chain_world):
+    """What `frontier --replay chain` and `validate --replay chain` print under their tables: the attempt model of
+    the log's physics, the draws it was fitted on, and its accuracy on held-out physics draws."""
+    from sparq_replay.replay.chain import attempt_model_accuracy
+    from sparq_replay.report.attempts import chain_model_note
+
+    log_dir, _ = chain_world
+    measured = attempt_model_accuracy(load_replay_log(log_dir), DRAWS, held_out=200)
+    assert measured.accuracy.fitted == DRAWS and measured.accuracy.held_out == 200
+    said = chain_model_note(measured)
+    assert measured.key in said and f"fitted on {DRAWS:,} physics draws" in said and "On 200 held-out" in said
+    assert f"{100 * measured.accuracy.sampled_accuracy:.1f} %" in said and "not online runs" in said

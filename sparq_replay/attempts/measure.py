@@ -24,6 +24,8 @@ from sparq_replay.errors import InputError
 
 MOVED_M = 1e-3
 BOUNDARY_BAND_M = 0.01
+#: Held-out physics draws (of seed 1) the model is measured on by default.
+HELD_OUT_DRAWS = 3_000
 
 
 @dataclass(frozen=True)

@@ -132,8 +132,11 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
                      chosen: tuple[int, ...] | int, out: Path | None, where: tuple[int, str | None, int], force: bool,
                      fmt: OutputFormat, validation: Path | None, learner: str, cells: CellOptions) -> None:
     """``frontier``: replayed cells, the chart, Table 1's blocks."""
+    from sparq_replay.replay.cell import cached_log
+    from sparq_replay.replay.chain import attempt_model_accuracy
     from sparq_replay.replay.frontier import plan_frontier, run_frontier
     from sparq_replay.replay.runner import PoolRunner
+    from sparq_replay.report.attempts import chain_model_note
     from sparq_replay.report.charts import frontier_chart, save_chart
     from sparq_replay.report.tables import frontier_tables, labels_note
     from sparq_replay.validate.bias import attach_to_frontier, validation_of
@@ -147,10 +150,14 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
           task_pool(*where) as pool, progress_bar(err_console(), "frontier cells") as bar):
         progress = cell_progress(bar, len(store.plan.cells()))
         cell_rows, summary = guarded(lambda: run_frontier(store, PoolRunner(pool, learner), progress))
+        model = (guarded(lambda: attempt_model_accuracy(cached_log(store.plan.log), store.plan.attempt_draws,
+                                                        pool=pool)) if cells.replay is ReplayMode.CHAIN else None)
     if found is not None:
         summary = guarded(lambda: attach_to_frontier(store, summary, found))
     paths = save_chart(frontier_chart(summary), store.folder / "frontier")
     print_tables(frontier_tables(summary), fmt)
+    if model is not None:
+        say(chain_model_note(model), str(fmt))
     if (sources := labels_note(cell_rows)) is not None:
         say(sources, str(fmt))
     say(f"results: {store.folder}/ (frontier, summary, queries, curves .parquet); chart: "
@@ -243,7 +250,9 @@ def validate(log: LogOption = None, runs_root: RunsOption = RUNS, results: Resul
              out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1,
              force: ForceOption = False) -> None:
     """Measure the replay against online runs of the same policies, budgets and seeds; decompose its error."""
+    from sparq_replay.replay.chain import attempt_model_accuracy
     from sparq_replay.replay.runner import PoolRunner
+    from sparq_replay.report.attempts import chain_model_note
     from sparq_replay.report.tables import validation_tables
     from sparq_replay.validate.run import plan_validation
     from sparq_replay.validate.run import validate as run_validate
@@ -259,5 +268,9 @@ def validate(log: LogOption = None, runs_root: RunsOption = RUNS, results: Resul
     with (interruptible(f"finished cells and runs are kept in {folder}; run the same command to resume"),
           task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
         result = guarded(lambda: run_validate(plan, replay_log, folder, PoolRunner(pool), pool, labelled(bar), force))
+        model = (guarded(lambda: attempt_model_accuracy(replay_log, pool=pool)) if ReplayMode.CHAIN in plan.replays
+                 else None)
     print_tables(validation_tables(result.comparison, result.ranks), "table")
+    if model is not None:
+        out_console().print(chain_model_note(model), highlight=False)
     out_console().print("report: " + ", ".join(str(p) for p in result.paths.values()), highlight=False)

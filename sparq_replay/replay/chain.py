@@ -28,8 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sparq_replay.attempts.draws import physics_draws
-from sparq_replay.attempts.measure import ModelAccuracy, measure
+from sparq_replay.attempts.measure import HELD_OUT_DRAWS, ModelAccuracy, PhysicsMeasured, measure, measure_campaigns
 from sparq_replay.attempts.model import AttemptModel
+from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import cube_seed_of
 from sparq_replay.learners.base import DEFAULT_LEARNER, Learner
 from sparq_replay.learners.gated_sac import step_rewards
@@ -200,3 +201,12 @@ def model_on_log(log: ReplayLog, draws: int = DEFAULT_ATTEMPT_DRAWS) -> list[tup
     teacher's where it answered): the states and actions a chain meets, not the draws' design."""
     model = AttemptModel(physics_draws(log.config.env, draws))
     return [(branch, measure(model, logged_attempts(log, branch))) for branch in ("learner", "teacher")]
+
+
+def attempt_model_accuracy(log: ReplayLog, draws: int = DEFAULT_ATTEMPT_DRAWS, held_out: int = HELD_OUT_DRAWS,
+                           pool: TaskPool | None = None) -> PhysicsMeasured:
+    """The attempt model a chain replay of ``log`` walks on (its physics, ``draws`` draws) and its accuracy on
+    ``held_out`` physics draws it never saw (cached as ``sparq-replay model`` caches them): what a chain cell's
+    numbers rest on."""
+    return measure_campaigns({log.run.manifest.run_id: log.config.env}, draws, held_out, pool)[0]
+

@@ -49,3 +49,15 @@ def model_tables(measured: Sequence[PhysicsMeasured],
         note += (" On a log's own attempts: each logged attempt's state, action and physics outcome (the closing "
                  "point and resting pose where the next step continues the episode).")
     return Tables(blocks, note)
+
+
+def chain_model_note(m: PhysicsMeasured) -> str:
+    """What a chain replay's numbers rest on: which attempt model, and its accuracy against held-out physics."""
+    a = m.accuracy
+    return (f"Chain replay: every attempt of these cells has its outcome from the attempt model of physics {m.key} "
+            f"(fitted on {a.fitted:,} physics draws). On {a.held_out:,} held-out physics draws it gets success right "
+            f"in {100 * a.sampled_accuracy:.1f} % (sampled, as the chain draws it), "
+            f"{100 * a.boundary_sampled_accuracy:.1f} % within 1 cm of the grasp boundary; Brier {a.brier:.3f}. "
+            "Its success rates are estimates of a replay under that model, not online runs "
+            "(`sparq-replay model` prints the whole table).")
+
