@@ -61,9 +61,11 @@ FRONTIER_SMALL = (("--n-seeds", 1), ("--curve-points", 1), ("--eval-episodes", 2
 def shell_command(line: str) -> str:
     """One README line as this test runs it: the installed console script and interpreter, tiny sizes."""
     cmd = line.split(" # ")[0].strip()
-    if cmd == "python3 -m venv .venv && .venv/bin/pip install -e .":
-        return "true"  # installed already
-    cmd = cmd.replace("python3 -m venv .venv && .venv/bin/pip install -e . && ", "")  # installed already
+    install = re.match(r"python3 -m venv \.venv && \.venv/bin/pip install (--no-compile )?-e \.( && |$)", cmd)
+    if install:  # installed already
+        cmd = cmd[install.end():]
+        if not cmd:
+            return "true"
     script = console_script()[0]
     cmd = re.sub(r"(\.venv/bin/)?sparq-replay ", f"{script} ", cmd)
     cmd = re.sub(r"^python ", f"{sys.executable} ", cmd)
