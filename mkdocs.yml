@@ -76,6 +76,7 @@ nav:
       - "A replay frontier's bounds": results/replay.md
       - "The labelling page": results/label.md
       - "Scaling": results/scale.md
+      - "The main job's time": results/main-job.md
       - "Collecting": results/collect.md
       - "Reproducibility": results/reproducibility.md
       - "The discount": results/task.md

@@ -59,6 +59,7 @@ def probe(python: str) -> float:
 
 def one_round(repo: Path, work: Path, probe_python: str) -> dict[str, object]:
     clone = work / "clone"
+    started = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
     subprocess.run(["git", "clone", "-q", str(repo), str(clone)], check=True)
     commands = main_job(clone / "README.md")
     steps, speeds = [], [probe(probe_python)]
@@ -68,7 +69,10 @@ def one_round(repo: Path, work: Path, probe_python: str) -> dict[str, object]:
                        env={k: v for k, v in os.environ.items() if k != "VIRTUAL_ENV"})
         steps.append({"command": command, "seconds": round(time.perf_counter() - t0, 1)})
         speeds.append(probe(str(clone / ".venv/bin/python")))
-    return {"steps": steps, "total": round(sum(s["seconds"] for s in steps), 1), "gflops": speeds}
+    commit = subprocess.run(["git", "-C", str(clone), "rev-parse", "HEAD"], capture_output=True, text=True,
+                            check=True).stdout.strip()
+    return {"commit": commit, "started": started, "steps": steps,
+            "total": round(sum(s["seconds"] for s in steps), 1), "gflops": speeds}
 
 
 def main() -> None:
