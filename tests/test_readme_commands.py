@@ -10,6 +10,7 @@ are the pages'.
 
 from __future__ import annotations
 
+import importlib.util
 import re
 import shutil
 import subprocess
@@ -108,6 +109,15 @@ def _run(line: str, cwd: Path) -> None:
 
 def test_there_are_runnable_blocks():
     assert len(runnable_blocks()) >= 4
+
+
+def test_the_main_job_benchmark_times_the_readmes_commands():
+    """benchmarks/bench_main_job.py reads the main job from the README itself: the same commands this test runs."""
+    spec = importlib.util.spec_from_file_location("bench_main_job", ROOT / "benchmarks" / "bench_main_job.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.main_job(ROOT / "README.md") == page_blocks("README.md")[0][1]
+    assert len(bench.main_job(ROOT / "README.md")) == 3
 
 
 @pytest.mark.parametrize("index", [pytest.param(i, marks=[pytest.mark.slow] if block[2] else [])
