@@ -78,6 +78,7 @@ nav:
       - "Scaling": results/scale.md
       - "The main job's time": results/main-job.md
       - "Collecting": results/collect.md
+      - "DuckDB over the logs": results/analysis.md
       - "Reproducibility": results/reproducibility.md
       - "The discount": results/task.md
       - "The designs against the cases": results/statistics.md
