@@ -63,10 +63,14 @@ def one_round(repo: Path, work: Path, probe_python: str) -> dict[str, object]:
     subprocess.run(["git", "clone", "-q", str(repo), str(clone)], check=True)
     commands = main_job(clone / "README.md")
     steps, speeds = [], [probe(probe_python)]
-    for command in commands:
+    for i, command in enumerate(commands):
         t0 = time.perf_counter()
-        subprocess.run(command, shell=True, cwd=clone, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                       env={k: v for k, v in os.environ.items() if k != "VIRTUAL_ENV"})
+        with open(work / f"command-{i}.log", "w") as out:
+            done = subprocess.run(command, shell=True, cwd=clone, stdout=out, stderr=subprocess.STDOUT,
+                                  env={k: v for k, v in os.environ.items() if k != "VIRTUAL_ENV"})
+        if done.returncode != 0:
+            tail = (work / f"command-{i}.log").read_text().splitlines()[-20:]
+            raise SystemExit(f"`{command}` exited {done.returncode}; its last lines:\n" + "\n".join(tail))
         steps.append({"command": command, "seconds": round(time.perf_counter() - t0, 1)})
         speeds.append(probe(str(clone / ".venv/bin/python")))
     commit = subprocess.run(["git", "-C", str(clone), "rev-parse", "HEAD"], capture_output=True, text=True,
