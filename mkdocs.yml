@@ -79,6 +79,7 @@ nav:
       - "The main job's time": results/main-job.md
       - "Collecting": results/collect.md
       - "DuckDB over the logs": results/analysis.md
+      - "Robustness": results/robustness.md
       - "Reproducibility": results/reproducibility.md
       - "The discount": results/task.md
       - "The designs against the cases": results/statistics.md
