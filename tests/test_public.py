@@ -74,7 +74,7 @@ def test_a_user_policy_runs_in_collect_and_in_a_frontier(user_policy, tmp_path, 
     out = tmp_path / "frontier"
     result = runner.invoke(app, ["frontier", "--log", str(tiny_no_oracle_run), "--budgets", "5", "--policy", user_policy,
                                  "--seeds", "1", "--out", str(out), "--jobs", "1", "--curve-points", "1",
-                                 "--eval-episodes", "2"], env={"COLUMNS": "200"})
+                                 "--eval-episodes", "2", "--replay", "logged"], env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     (row,) = pq.read_table(out / "frontier.parquet").to_pylist()
     assert row["policy"] == user_policy and 0 < row["queries_used"]

@@ -140,7 +140,7 @@ def test_frontier_cli_on_ray_local_killed_and_rerun_gives_the_same_cells(tiny_no
     then the same command again; the cells equal the local runner's and the folder passes ``check``."""
     cmd = [*console_script(), "frontier", "--log", str(tiny_no_oracle_run), "--budgets", "10", "--policy",
            "random,sparq", "--n-seeds", "2", "--curve-points", "1", "--eval-episodes", "3", "--out", str(tmp_path),
-           "--ray", "local"]
+           "--ray", "local", "--replay", "logged"]
     killed = subprocess.run(cmd, capture_output=True, text=True, env={**script_env(), ENV: "cell:3"}, timeout=600)
     assert killed.returncode == -9, killed.stderr[-2000:]
     assert len(list((tmp_path / "cells").iterdir())) >= 2  # what finished before the kill is on disk

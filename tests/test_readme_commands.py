@@ -57,6 +57,14 @@ SMALL = [  # (pattern, replacement): sizes only
     (r"--n-seeds \d+", "--n-seeds 1"),
 ]
 FRONTIER_SMALL = (("--n-seeds", 1), ("--curve-points", 1), ("--eval-episodes", 2))
+CHAIN_SMALL = (("--attempt-draws", 300),)
+"""A chain frontier's attempt model on 300 physics draws instead of 20,000 (a size: tests/test_chain.py's)."""
+
+
+def _frontier_small(command: str) -> tuple[tuple[str, int], ...]:
+    """The sizes a frontier command is shrunk by: a chain's (the default replay) its attempt model's too."""
+    chain = "--replay" not in command or re.search(r"--replay chain(\s|$)", command) is not None
+    return FRONTIER_SMALL + (CHAIN_SMALL if chain else ())
 
 
 def shell_command(line: str) -> str:
@@ -73,7 +81,7 @@ def shell_command(line: str) -> str:
     for pattern, repl in SMALL:
         cmd = re.sub(pattern, repl, cmd)
     parts = cmd.split(" && ")
-    parts = [p + "".join(f" {flag} {value}" for flag, value in FRONTIER_SMALL if flag not in p)
+    parts = [p + "".join(f" {flag} {value}" for flag, value in _frontier_small(p) if flag not in p)
              if f"{script} frontier" in p and "--online" not in p else p for p in parts]
     return " && ".join(parts)
 

@@ -163,7 +163,7 @@ def test_frontier_cli_with_a_user_policy(tiny_no_oracle_run, tmp_path, monkeypat
     out = tmp_path / "res"
     result = runner.invoke(app, ["frontier", "--log", str(tiny_no_oracle_run), "--budgets", "5",
                                  "--policy", "frontier_user_policy:EveryTenth", "--seeds", "1", "--out", str(out),
-                                 "--jobs", "1", "--curve-points", "1", "--eval-episodes", "2"],
+                                 "--jobs", "1", "--curve-points", "1", "--eval-episodes", "2", "--replay", "logged"],
                            env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     row = pq.read_table(out / "frontier.parquet").to_pylist()[0]
@@ -272,23 +272,33 @@ def test_a_results_folder_has_one_writer(tiny_no_oracle_run, tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1 and not list((folder / "cells").iterdir())
 
 
-def test_frontier_with_another_setting_is_refused_by_name_and_force_replaces(tiny_no_oracle_run, tmp_path):
-    """A folder of rate-tuned SPARQ cells asked again with ``--sparq-tuning fixed``: refused, naming the setting;
-    ``--force`` replaces the folder (before, it kept the old SPARQ cells and recorded 'fixed')."""
+def test_frontier_settings_sit_side_by_side_and_another_replay_mode_is_refused_with_its_command(
+        tiny_no_oracle_run, tmp_path):
+    """A folder of rate-tuned SPARQ cells asked again with ``--sparq-tuning fixed``: the cells of both settings sit
+    side by side (a cell's id carries the setting) and the tables hold the last command's cells only. Another
+    replay mode is refused before any cell, naming the mode the folder holds and the option that continues it;
+    ``--force`` replaces the folder."""
     import json
 
     out = tmp_path / "res"
     base = ["frontier", "--log", str(tiny_no_oracle_run), "--budgets", "5", "--policy", "sparq", "--n-seeds", "1",
-            "--out", str(out), "--jobs", "1", "--curve-points", "1", "--eval-episodes", "2"]
+            "--out", str(out), "--jobs", "1", "--curve-points", "1", "--eval-episodes", "2", "--replay", "logged"]
     assert runner.invoke(app, base).exit_code == 0
     first = sorted(p.name for p in (out / "cells").iterdir())
-    refused = runner.invoke(app, [*base, "--sparq-tuning", "fixed"])
-    assert refused.exit_code == 2 and "sparq_tuning: 'rate' -> 'fixed'" in refused.output
-    assert sorted(p.name for p in (out / "cells").iterdir()) == first
+    fixed = runner.invoke(app, [*base, "--sparq-tuning", "fixed"])
+    assert fixed.exit_code == 0, fixed.output
+    cells = sorted(p.name for p in (out / "cells").iterdir())
+    assert set(first) < set(cells) and all("-tfixed" in c for c in set(cells) - set(first))
+    assert json.loads((out / "frontier.json").read_text())["sparq_tuning"] == "fixed"
+    assert pq.read_table(out / "frontier.parquet").num_rows == 1  # the fixed cell only
+    chain = [*base[:-1], "chain", "--attempt-draws", "300"]
+    refused = runner.invoke(app, chain)
+    assert refused.exit_code == 2 and "holds a 'logged' replay" in refused.output
+    assert "continue it with --replay logged" in refused.output
+    assert sorted(p.name for p in (out / "cells").iterdir()) == cells
     replaced = runner.invoke(app, [*base, "--sparq-tuning", "fixed", "--force"])
     assert replaced.exit_code == 0, replaced.output
-    cells = sorted(p.name for p in (out / "cells").iterdir())
-    assert cells and not set(cells) & set(first) and all("-tfixed" in c for c in cells)
-    assert json.loads((out / "frontier.json").read_text())["sparq_tuning"] == "fixed"
+    names = sorted(p.name for p in (out / "cells").iterdir())
+    assert names and all("-tfixed" in c for c in names)
     row = pq.read_table(out / "frontier.parquet").to_pylist()[0]
     assert row["sparq_cooldown"] == load_replay_log(tiny_no_oracle_run).config.query.cooldown  # the log's C

@@ -47,7 +47,7 @@ def test_the_wheel_works_outside_the_repository(tmp_path):
     assert "quick" in run("campaigns")
     run("collect", "--config", "quick", "--steps", "60", "--resume")
     run("frontier", "--budgets", "10", "--policy", "random", "--n-seeds", "1", "--curve-points", "1",
-        "--eval-episodes", "2")
+        "--eval-episodes", "2", "--attempt-draws", "300")
     assert (elsewhere / "runs" / "quick-n60-no_oracle-s0" / "manifest.json").exists()
     assert (elsewhere / "results" / "frontier-quick-n60-no_oracle-s0" / "frontier.parquet").exists()
     assert run("sql", "SELECT count(*) AS n FROM steps").strip()

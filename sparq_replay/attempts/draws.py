@@ -4,7 +4,15 @@ An attempt starts from the env's pristine snapshot with the cube placed at its c
 (``PickCubeEnv._begin_attempt``), so its physical outcome — success, where the tool closed, the cube's resting pose —
 is a function of the cube's pose (x, y, yaw) and the action only: not of the episode, the attempt index or the aim
 point (those enter the reward and the observation, which the chain computes exactly). Of the env config, only
-:data:`PHYSICS_FIELDS` change it; the cache key is those fields, the PyBullet version and :data:`DRAWS_VERSION`.
+:data:`PHYSICS_FIELDS` change it; the cache key is those fields, what else the draws depend on (PyBullet's version
+for the physics, numpy's for the inputs' generator, the machine's architecture; not torch or MKL, which no draw
+touches) and :data:`DRAWS_VERSION`.
+
+The cache is trusted as a log is: each file is written atomically with a checksum record beside it
+(``<file>.json``: its size and BLAKE2b digest), under a lock, so that two commands drawing the same set at once
+draw it once (the second waits, then reads). A file that does not match its record, has none, or does not load
+is moved aside (``<file>.corrupt-<time>``) with a one-line :class:`AttemptCacheWarning` and drawn again;
+:func:`check_cache` is what ``sparq-replay check`` runs over it.
 
 Where the draws fall (a choice, with its reason): the cube uniform over the spawn box widened by 2 cm (a knocked
 cube rests outside it), its yaw 0 in 40 % of draws (every first attempt) and uniform in [−45°, 45°) otherwise
@@ -18,9 +26,14 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
 import math
 import os
+import platform
+import time
+import warnings
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,9 +41,13 @@ import numpy as np
 
 from sparq_replay.cluster.pool import LocalPool, TaskPool
 from sparq_replay.config import EnvConfig
+from sparq_replay.log import lock
+from sparq_replay.log.atomic import atomic_path, write_json
+from sparq_replay.log.integrity import digest
 from sparq_replay.sim.task import SPAWN_X, SPAWN_Y, to_normalised
 
-DRAWS_VERSION = 1
+DRAWS_VERSION = 2
+"""2: files carry a checksum record, and the key numpy's version and the machine's architecture."""
 PHYSICS_FIELDS = ("phase_steps",)
 """The env config's fields an attempt's physics depends on (the others change rewards, observations or cubes)."""
 MARGIN_M = 0.02
@@ -49,8 +66,13 @@ def physics_key(env: EnvConfig) -> str:
     from importlib.metadata import version
 
     fields = {name: getattr(env, name) for name in PHYSICS_FIELDS}
-    text = json.dumps({"fields": fields, "pybullet": version("pybullet"), "draws": DRAWS_VERSION}, sort_keys=True)
+    text = json.dumps({"fields": fields, "pybullet": version("pybullet"), "numpy": np.__version__,
+                       "machine": platform.machine(), "draws": DRAWS_VERSION}, sort_keys=True)
     return hashlib.blake2b(text.encode(), digest_size=8).hexdigest()
+
+
+class AttemptCacheWarning(UserWarning):
+    """A cached draws file was unusable (corrupt, cut short, unrecorded) and is drawn again."""
 
 
 @dataclass(frozen=True)
@@ -78,15 +100,95 @@ class Draws:
     def concat(cls, parts: list[Draws]) -> Draws:
         return cls(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in dataclasses.fields(cls)))
 
+    def to_bytes(self) -> bytes:
+        sink = io.BytesIO()
+        np.savez(sink, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+        return sink.getvalue()
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> Draws:
+        with np.load(io.BytesIO(data)) as arrays:
+            return cls(*(arrays[f.name] for f in dataclasses.fields(cls)))
+
     def save(self, path: Path) -> None:
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
-        tmp.replace(path)
+        """Write the draws atomically, then their checksum record (its presence marks the file whole)."""
+        data = self.to_bytes()
+        with atomic_path(path) as tmp:
+            tmp.write_bytes(data)
+        write_json(record_path(path), {"bytes": len(data), "blake2b": digest(data), "draws": len(self)})
 
     @classmethod
     def load(cls, path: Path) -> Draws:
-        with np.load(path) as data:
-            return cls(*(data[f.name] for f in dataclasses.fields(cls)))
+        """The draws of a cache file verified against its record; :class:`CacheFileError` if they are not whole."""
+        data = path.read_bytes()
+        try:
+            record = json.loads(record_path(path).read_text())
+        except FileNotFoundError:
+            raise CacheFileError("no checksum record beside it (cut short, or written before records)",
+                                 unrecorded=True) from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise CacheFileError(f"its checksum record is unreadable ({err})") from None
+        if not isinstance(record, dict) or record.get("bytes") != len(data) or record.get("blake2b") != digest(data):
+            raise CacheFileError("its bytes do not match its checksum record")
+        try:
+            return cls.from_bytes(data)
+        except (zipfile.BadZipFile, ValueError, KeyError, OSError, EOFError) as err:
+            raise CacheFileError(f"it does not load ({err})") from None
+
+
+class CacheFileError(Exception):
+    """A cached draws file is not whole, or not known to be (the reason in one line); the cache moves it aside and
+    draws again."""
+
+    def __init__(self, message: str, unrecorded: bool = False) -> None:
+        super().__init__(message)
+        self.unrecorded = unrecorded
+        """No record at all (an older release's file, or one cut short): unverified rather than corrupt."""
+
+
+def record_path(path: Path) -> Path:
+    """The checksum record of a cached draws file."""
+    return path.with_name(path.name + ".json")
+
+
+def _cached(path: Path) -> Draws | None:
+    """The draws cached at ``path``; None if there are none, or if they are not whole (then moved aside, with a
+    one-line warning)."""
+    if not path.exists():
+        return None
+    try:
+        return Draws.load(path)
+    except CacheFileError as err:
+        aside = path.with_name(f"{path.name}.corrupt-{time.strftime('%Y%m%dT%H%M%S')}")
+        path.replace(aside)
+        record_path(path).unlink(missing_ok=True)
+        warnings.warn(f"attempt draws {path} are unusable ({err}): moved aside to {aside.name}; drawing them again",
+                      AttemptCacheWarning, stacklevel=3)
+        return None
+
+
+@dataclass(frozen=True)
+class CacheReport:
+    """What :func:`check_cache` found: files verified, one line per corrupt one, and the unrecorded ones (an older
+    release's, or cut short before their record: never read, drawn again when needed)."""
+
+    files: int
+    problems: list[str]
+    unrecorded: list[str]
+
+
+def check_cache(folder: Path | None = None) -> CacheReport:
+    """Every cached draws file under ``folder`` (default :func:`cache_root`) verified against its record."""
+    folder = Path(folder) if folder is not None else cache_root()
+    problems, unrecorded, files = [], [], 0
+    for path in sorted(folder.glob("*.npz")) if folder.is_dir() else []:
+        files += 1
+        try:
+            Draws.load(path)
+        except CacheFileError as err:
+            (unrecorded if err.unrecorded else problems).append(
+                f"{path}: {err}; the next command that needs it moves it aside and draws it again")
+    return CacheReport(files, problems, unrecorded)
 
 
 def draw_inputs(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -132,14 +234,15 @@ def physics_draws(env_config: EnvConfig, n: int, seed: int = 0, pool: TaskPool |
     numerics, however many slots made them."""
     folder = Path(folder) if folder is not None else cache_root()
     path = folder / f"{physics_key(env_config)}-n{n}-s{seed}.npz"
-    if path.exists():
-        return Draws.load(path)
-    cube, action = draw_inputs(n, seed)
-    pool = pool or LocalPool(1)
-    parts = np.array_split(np.arange(n), max(1, min(pool.slots * 4, n // 50)))
-    done: dict[int, Draws] = {}
-    pool.map(_simulate_part, [(env_config, cube[p], action[p]) for p in parts], done.__setitem__)
-    draws = Draws.concat([done[i] for i in range(len(parts))])
     folder.mkdir(parents=True, exist_ok=True)
-    draws.save(path)
-    return draws
+    with lock.waiting(folder / f".{path.name}.lock"):  # a second command drawing the same set waits, then reads
+        if (got := _cached(path)) is not None:
+            return got
+        cube, action = draw_inputs(n, seed)
+        pool = pool or LocalPool(1)
+        parts = np.array_split(np.arange(n), max(1, min(pool.slots * 4, n // 50)))
+        done: dict[int, Draws] = {}
+        pool.map(_simulate_part, [(env_config, cube[p], action[p]) for p in parts], done.__setitem__)
+        draws = Draws.concat([done[i] for i in range(len(parts))])
+        draws.save(path)
+        return draws

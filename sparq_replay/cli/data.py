@@ -109,6 +109,7 @@ def plots(runs_root: RunsOption = RUNS, results: ResultsOption = RESULTS, out: F
 @app.command()
 def check(paths: PathsArgument = None, runs_root: RunsOption = RUNS, results: ResultsOption = RESULTS) -> None:
     """Verify every run and results folder: checksums, sizes, row counts, step continuity, schema version."""
+    from sparq_replay.attempts.draws import cache_root, check_cache
     from sparq_replay.log.check import check_paths
 
     targets = paths or [p for p in (runs_root, results) if p.exists()]
@@ -118,12 +119,17 @@ def check(paths: PathsArgument = None, runs_root: RunsOption = RUNS, results: Re
     if missing:
         fail(f"{missing[0]} does not exist")
     report = check_paths(targets)
-    for problem in report.problems:
+    cache = check_cache()
+    for problem in [*report.problems, *cache.problems]:
         sys.stdout.write(f"problem: {problem}\n")
     for other in report.other_numerics:
         sys.stdout.write(f"numerics: {other}\n")
     sys.stdout.write(report.summary() + "\n")
-    if not report.sound:
+    if cache.files:
+        sys.stdout.write(f"attempt cache {cache_root()}: {cache.files} file(s), {len(cache.problems)} corrupt"
+                         + (f", {len(cache.unrecorded)} without a checksum record (never read; drawn again when "
+                            "needed)" if cache.unrecorded else "") + "\n")
+    if not report.sound or cache.problems:
         raise typer.Exit(2)
     if report.runs + report.results == 0:
         fail(f"no runs or results folders in {', '.join(map(str, targets))}: nothing was checked")

@@ -24,7 +24,6 @@ from sparq_replay.cli.words import (
     NSeedsOption,
     OutOption,
     OutputFormat,
-    PolicyOption,
     RayCpusOption,
     RayOption,
     ResultsOption,
@@ -36,6 +35,7 @@ from sparq_replay.cli.words import (
     deprecated,
     err_console,
     fail,
+    given,
     guarded,
     interruptible,
     labelled,
@@ -48,18 +48,18 @@ from sparq_replay.cli.words import (
     task_pool,
 )
 from sparq_replay.config import DEFAULT_EVAL_EPISODES
-from sparq_replay.replay.terms import DEFAULT_POLICIES, ReplayMode
+from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, DEFAULT_POLICIES, ReplayMode
 
-ALL_POLICIES = ",".join(DEFAULT_POLICIES)
 CurvePointsOption = Annotated[int, typer.Option("--curve-points", help="Evaluations per cell (the last is final).")]
 LearnerOption = Annotated[LearnerKind, typer.Option("--learner", help="'batched': every cell's SAC trained at once in "
                                                     "stacked tensors, bit-equal to SB3's; 'sb3': one "
                                                     "stable-baselines3 SAC per cell (the reference).")]
-ReplayOption = Annotated[FrontierReplay, typer.Option("--replay", help="What an unqueried step executes: 'logged' (the "
-                                                  "log's learner branch, fast), 'own' (each cell's own proposal, "
-                                                  "simulated again from the logged state, about 10 ms of physics per "
-                                                  "cell-step; docs/fidelity.md) or 'chain' (each cell lives its own "
-                                                  "episodes, outcomes from the attempt model; docs/chain.md).")]
+ReplayOption = Annotated[FrontierReplay, typer.Option("--replay", help="What an unqueried step executes: 'chain' "
+                                                  "(each cell lives its own episodes, attempts' outcomes from the "
+                                                  "attempt model: the faithful replay, docs/chain.md), 'logged' (the "
+                                                  "log's learner branch: fast, biased; it replays the non-causal "
+                                                  "policies too) or 'own' (each cell's own proposal, simulated again "
+                                                  "from the logged state; docs/fidelity.md).")]
 ValidationOption = Annotated[Path | None, typer.Option("--validation", help="A validate folder of this log whose "
                                                        "measured replay bias the outputs carry (default: its default "
                                                        "folder under --results, if it exists).")]
@@ -91,21 +91,38 @@ DesignOption = Annotated[str, typer.Option("--design", help="With --online: 'gro
                                            "intervals) or 'anytime' (seeds in rounds, anytime-valid intervals).")]
 
 
+FrontierPolicyOption = Annotated[str | None, typer.Option("--policy", "-p", help="Policies, comma-separated (registry "
+                                                    "names or module:Class). Default: every registered policy the "
+                                                    "replay can run (under `chain` the causal ones; the front says "
+                                                    "which it left out).")]
+AttemptDrawsOption = Annotated[int, typer.Option("--attempt-draws", help="With --replay chain: the physics draws "
+                                                 "its attempt model is fitted on (drawn once per physics and "
+                                                 "cached; docs/results/chain.md measures its accuracy by size).")]
+#: Options only a replayed frontier reads, and options only ``--online`` reads: given with the other, refused.
+REPLAY_ONLY = ("seeds", "n_seeds", "curve_points", "eval_episodes", "learner", "replay", "validation", "attempt_draws")
+ONLINE_ONLY = ("first_seeds", "round_seeds", "max_seeds", "cubes", "screen", "design", "looks", "spending", "outcome",
+               "plan", "expect_sd")
+
+
 @app.command()
-def frontier(budgets: BudgetsOption = "5,10,20", log: LogOption = None, runs_root: RunsOption = RUNS,
-             results: ResultsOption = RESULTS, policy: PolicyOption = ALL_POLICIES, seeds: SeedsOption = None,
+def frontier(ctx: typer.Context, budgets: BudgetsOption = "5,10,20", log: LogOption = None, runs_root: RunsOption = RUNS,
+             results: ResultsOption = RESULTS, policy: FrontierPolicyOption = None, seeds: SeedsOption = None,
              n_seeds: NSeedsOption = None, out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None,
              ray_cpus: RayCpusOption = 1, curve_points: CurvePointsOption = 4,
              eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES,
              sparq_tuning: TuningOption = SparqTuning.rate, force: ForceOption = False,
-             learner: LearnerOption = LearnerKind.batched, replay: ReplayOption = FrontierReplay.logged,
+             learner: LearnerOption = LearnerKind.batched, replay: ReplayOption = FrontierReplay.chain,
              fmt: FormatOption = OutputFormat.table, validation: ValidationOption = None, online: OnlineOption = False,
              first_seeds: FirstSeedsOption = 3, round_seeds: RoundSeedsOption = 2, max_seeds: MaxSeedsOption = None,
              cubes: CubesOption = "log", screen: ScreenOption = None, design: DesignOption = "group",
              looks: LooksOption = None, spending: SpendingOption = "obf", outcome: OutcomeOption = "last4",
-             plan: PlanOption = False, expect_sd: ExpectSdOption = 0.17) -> None:
+             plan: PlanOption = False, expect_sd: ExpectSdOption = 0.17,
+             attempt_draws: AttemptDrawsOption = DEFAULT_ATTEMPT_DRAWS) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
     where = (jobs, ray, ray_cpus)
+    if ignored := given(ctx, REPLAY_ONLY if online else ONLINE_ONLY):
+        fail(f"{', '.join(ignored)} {'is' if len(ignored) == 1 else 'are'} "
+             + ("for a replayed frontier: --online runs every cell online" if online else "for --online only"))
     if online:
         chosen_max, planned = _looks(looks, max_seeds, design)
         return _online_frontier(log, runs_root, results, budgets, policy, out, where, force, fmt, (plan, expect_sd),
@@ -113,7 +130,7 @@ def frontier(budgets: BudgetsOption = "5,10,20", log: LogOption = None, runs_roo
                                 sparq_tuning=str(sparq_tuning), screen=str(screen.resolve()) if screen else "",
                                 design=_design(design), looks=planned, spending=spending, outcome=outcome)
     chosen = seeds_or_count(seeds, n_seeds, 10)
-    cells = CellOptions(curve_points, eval_episodes, str(sparq_tuning), ReplayMode(replay.value))
+    cells = CellOptions(curve_points, eval_episodes, str(sparq_tuning), ReplayMode(replay.value), attempt_draws)
     return _replay_frontier(log, runs_root, results, budgets, policy, chosen, out, where, force, fmt, validation,
                             str(learner), cells)
 
@@ -126,9 +143,10 @@ class CellOptions:
     eval_episodes: int
     sparq_tuning: str
     replay: ReplayMode
+    attempt_draws: int
 
 
-def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str,
+def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str | None,
                      chosen: tuple[int, ...] | int, out: Path | None, where: tuple[int, str | None, int], force: bool,
                      fmt: OutputFormat, validation: Path | None, learner: str, cells: CellOptions) -> None:
     """``frontier``: replayed cells, the chart, Table 1's blocks."""
@@ -138,13 +156,14 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.report.attempts import chain_model_note
     from sparq_replay.report.charts import frontier_chart, save_chart
-    from sparq_replay.report.tables import frontier_tables, labels_note
+    from sparq_replay.report.tables import frontier_tables, labels_note, left_out_note
     from sparq_replay.validate.bias import attach_to_frontier, validation_of
 
     store = guarded(lambda: plan_frontier(log, runs_root, results, parse_list(budgets, float, "--budgets"),
-                                          parse_list(policy, str, "--policy"), chosen, out, force,
+                                          parse_list(policy, str, "--policy") if policy else None, chosen, out, force,
                                           curve_points=cells.curve_points, eval_episodes=cells.eval_episodes,
-                                          sparq_tuning=cells.sparq_tuning, replay=cells.replay))
+                                          sparq_tuning=cells.sparq_tuning, replay=cells.replay,
+                                          attempt_draws=cells.attempt_draws))
     found = guarded(lambda: validation_of(store.log_run_id, validation, results))
     with (interruptible(f"finished cells are kept in {store.folder}; run the same command to resume"),
           task_pool(*where) as pool, progress_bar(err_console(), "frontier cells") as bar):
@@ -156,6 +175,8 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
         summary = guarded(lambda: attach_to_frontier(store, summary, found))
     paths = save_chart(frontier_chart(summary), store.folder / "frontier")
     print_tables(frontier_tables(summary), fmt)
+    if policy is None and (left := left_out_note(cells.replay)) is not None:
+        say(left, str(fmt))
     if model is not None:
         say(chain_model_note(model), str(fmt))
     if (sources := labels_note(cell_rows)) is not None:
@@ -192,7 +213,8 @@ def _design(design: str) -> str:
     return design
 
 
-def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str, out: Path | None,
+def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str | None,
+                     out: Path | None,
                      where: tuple[int, str | None, int], force: bool, fmt: OutputFormat, planning: tuple[bool, float],
                      **settings: object) -> None:
     """``frontier --online``: the forecast, then online cells look by look until decided."""
@@ -203,9 +225,8 @@ def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     from sparq_replay.report.sources import Source
     from sparq_replay.report.tables import follow_up_note, online_frontier_tables, planner_tables
 
-    names = parse_list(policy, str, "--policy")
-    if policy == ALL_POLICIES:  # the replay's default set less what cannot run online
-        names = tuple(p for p in names if is_causal(p))
+    names = (parse_list(policy, str, "--policy") if policy else
+             tuple(p for p in DEFAULT_POLICIES if is_causal(p)))  # the replay's default set less what cannot run online
     plan, replay_log = guarded(lambda: plan_online_frontier(log, runs_root, parse_list(budgets, float, "--budgets"),
                                                             names, **settings))
     folder = out or default_folder(plan.log_run_id, results)
@@ -229,11 +250,12 @@ ValidateSeedsOption = Annotated[int | None, typer.Option("--n-seeds", help="N se
                                                          "seed + 1 (so that no fresh cube sequence is the log's).")]
 ValidateCubesOption = Annotated[str, typer.Option("--cubes", help="Online runs on the log's cubes ('log': like with "
                                                   "like) and/or on fresh cubes ('fresh': what a user predicts).")]
-ValidateReplayOption = Annotated[str, typer.Option("--replay", help="Replay modes: 'logged' (the default replay), "
+ValidateReplayOption = Annotated[str, typer.Option("--replay", help="Replay modes: 'chain' (each cell its own "
+                                                   "episodes on the attempt model: the frontier's default), 'logged' "
+                                                   "(the log's trajectory, beside it as the control), "
                                                    "'own' (own proposals simulated again from the logged states), "
                                                    "'own-actions' (own proposals, logged progress statistics), "
-                                                   "'chain' (each cell its own episodes on the attempt model), "
-                                                   "'chain-physics' (the same in PyBullet: the chain's reference).")]
+                                                   "'chain-physics' (the chain in PyBullet: its reference).")]
 LastKOption = Annotated[int, typer.Option("--last-k", help="The steadier outcome: mean over the last k evaluations.")]
 FreshSeedsOption = Annotated[int, typer.Option("--fresh-seeds", help="Online runs on fresh cubes for the first N "
                                                "seeds only (0: all).")]
@@ -245,7 +267,7 @@ FreshBudgetsOption = Annotated[str | None, typer.Option("--fresh-budgets", help=
 def validate(log: LogOption = None, runs_root: RunsOption = RUNS, results: ResultsOption = RESULTS,
              budgets: BudgetsOption = "5,10", policy: ValidatePolicyOption = "random,always,sparq",
              seeds: SeedsOption = None, n_seeds: ValidateSeedsOption = None, cubes: ValidateCubesOption = "log,fresh",
-             replay: ValidateReplayOption = "logged,own", sparq_tuning: TuningOption = SparqTuning.rate,
+             replay: ValidateReplayOption = "chain,logged", sparq_tuning: TuningOption = SparqTuning.rate,
              last_k: LastKOption = 3, fresh_seeds: FreshSeedsOption = 0, fresh_budgets: FreshBudgetsOption = None,
              out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1,
              force: ForceOption = False) -> None:

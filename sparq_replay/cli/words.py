@@ -83,8 +83,6 @@ ForceOption = Annotated[bool, typer.Option("--force", help="Replace what the out
                                            "settings too).")]
 # -- the words several command groups share ----------------------------------------------------------------
 RUNS, RESULTS = Path("runs"), Path("results")
-PolicyOption = Annotated[str, typer.Option("--policy", "-p", help="Policies, comma-separated (registry names or "
-                                           "module:Class).")]
 BudgetsOption = Annotated[str, typer.Option("--budgets", help="Budgets in % of the log's steps, comma-separated, "
                                             "each in (0, 100].")]
 NSeedsOption = Annotated[int | None, typer.Option("--n-seeds", help="N seeds counted from the log's own seed.")]
@@ -159,6 +157,15 @@ def tool_errors() -> Iterator[None]:
             raise
         fail(f"no space left writing {err.filename or 'a file'} ({err.strerror}); what was written before is "
              "kept and verified: free space and run the same command with --resume (collect) or again")
+
+
+def given(ctx: typer.Context, names: tuple[str, ...]) -> list[str]:
+    """The options among parameters ``names`` that the user gave (on the command line or by their environment
+    variable), by their flag: what a command refuses where it would have no effect."""
+    flags = {p.name: p.opts[0] for p in ctx.command.params}
+    sources = {n: ctx.get_parameter_source(n) for n in names}  # typer's own click's enum: compared by name
+    return [flags[n] for n, source in sources.items() if source is not None and source.name in ("COMMANDLINE",
+                                                                                               "ENVIRONMENT", "PROMPT")]
 
 
 def guarded(fn: Callable[[], Any]) -> Any:

@@ -49,6 +49,7 @@ from sparq_replay.replay.frontier import (
 )
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, resolve_log
+from sparq_replay.replay.terms import ReplayMode
 from sparq_replay.report.writer import Finding, write_report
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI
 
@@ -96,9 +97,13 @@ def resolve_options(log_dir: Path, log: ReplayLog, frontier: Path | None, out: P
     ``results`` if it exists), the report folder, the budgets (the frontier's, else 5, 10, 20) and the seeds (the
     ones given, or that many from the log's)."""
     run_id = log.run.manifest.run_id
-    if frontier is None and (default_folder(run_id, results) / RECORD).exists():
-        frontier = default_folder(run_id, results)
+    logged = default_folder(run_id, results, ReplayMode.LOGGED)  # the explainer's cells are logged replays
+    if frontier is None and (logged / RECORD).exists():
+        frontier = logged
     record = read_record(frontier) if frontier is not None else None
+    if record is not None and record.get("replay", "logged") != ReplayMode.LOGGED:
+        raise InputError(f"{frontier} holds a {record['replay']!r} replay; the explainer adds 'logged' cells: give "
+                         f"it a logged frontier folder (`sparq-replay frontier --replay logged` makes {logged})")
     if budgets is None:
         budgets = tuple(float(b) for b in record["budgets"]) if record else (5.0, 10.0, 20.0)
     return ExplainOptions(log=Path(log_dir), out=out or default_out(run_id, results), frontier=frontier,

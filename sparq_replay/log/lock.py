@@ -69,6 +69,20 @@ def locked(lock_file: Path, what: str) -> Iterator[None]:
         release(lock_file)
 
 
+@contextlib.contextmanager
+def waiting(lock_file: Path) -> Iterator[None]:
+    """Hold an exclusive lock for the block, waiting for another process that holds it (a shared cache's writer:
+    what it makes, the waiter then reads)."""
+    Path(lock_file).parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(lock_file, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+
+
 def run_lock(out: Path, run_id: str) -> Path:
     """The lock file of run ``run_id`` under ``out`` (beside the run folder, so --force can replace the folder)."""
     return Path(out) / f".{run_id}.lock"

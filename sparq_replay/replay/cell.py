@@ -37,7 +37,7 @@ from sparq_replay.querying.gate import budget_queries, build_gate
 from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
 from sparq_replay.querying.tuning import query_config_for, query_digest, with_settings
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
-from sparq_replay.replay.terms import ReplayMode
+from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, ReplayMode
 from sparq_replay.sim.env import AttemptOutcome
 from sparq_replay.sim.evaluate import EvalResult, Evaluator
 from sparq_replay.stats.metrics import budget_metrics
@@ -50,8 +50,6 @@ every mode, as the online learner draws it, so that the cell of a log's own poli
 run (``tests/test_self_replay.py``); 1 (before): no draws in ``logged`` mode, and the learners' noise drifted
 from the online run's."""
 
-DEFAULT_ATTEMPT_DRAWS = 20_000
-"""Physics draws of the ``chain`` mode's attempt model (docs/chain.md: its accuracy at this size)."""
 
 REPLAY_MODES = tuple(ReplayMode)
 """Every :class:`~sparq_replay.replay.terms.ReplayMode`, in the order the decomposition reads them."""

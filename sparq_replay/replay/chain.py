@@ -28,7 +28,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from sparq_replay.attempts.draws import physics_draws
-from sparq_replay.attempts.measure import HELD_OUT_DRAWS, ModelAccuracy, PhysicsMeasured, measure, measure_campaigns
+from sparq_replay.attempts.measure import (
+    BOUNDARY_BAND_M,
+    HELD_OUT_DRAWS,
+    ModelAccuracy,
+    PhysicsMeasured,
+    boundary_offset,
+    measure,
+    measure_campaigns,
+)
 from sparq_replay.attempts.model import AttemptModel
 from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import cube_seed_of
@@ -70,6 +78,27 @@ class ChainState:
         return AttemptState(self.episode, self.attempt, self.cube, self.aim)
 
 
+@dataclass
+class Trust:
+    """How much of one chain cell's outcome rests where the attempt model is weak: of its attempts on the model,
+    those whose closing offset lies within 1 cm of the model's grasp boundary (where its held-out accuracy is
+    lowest: docs/results/chain.md) and those whose neighbouring draws disagree on success (0 < p < 1)."""
+
+    attempts: int = 0
+    near_boundary: int = 0
+    unsure: int = 0
+
+    def count(self, offset: float, probability: float, edge: float) -> None:
+        self.attempts += 1
+        self.near_boundary += int(abs(offset - edge) < BOUNDARY_BAND_M)
+        self.unsure += int(0.0 < probability < 1.0)
+
+    def row_fields(self) -> dict[str, float | int]:
+        n = self.attempts
+        return {"model_attempts": n, "boundary_share": self.near_boundary / n if n else math.nan,
+                "unsure_share": self.unsure / n if n else math.nan}
+
+
 @dataclass(frozen=True)
 class ChainStep:
     """One executed attempt of a chain: the stored outcome, and where it leaves the cube and the aim."""
@@ -96,6 +125,9 @@ class Chains:
         if len(draws) != 1:
             raise ValueError(f"cells of one chain walk share their attempt model, got draws {sorted(draws)}")
         self.model = None if physics else AttemptModel(physics_draws(log.config.env, draws.pop()))
+        self.edge = math.nan if self.model is None else boundary_offset(
+            np.hypot(*(self.model.draws.tcp - self.model.draws.cube[:, :2]).T), self.model.draws.success)
+        self.trust = [Trust() for _ in specs]
         self.states = [self._first(0) for _ in specs]
         self.teachers = ChainTeachers(specs, log)
         self.rngs = [np.random.default_rng([s.seed, CHAIN_STREAM]) for s in specs]
@@ -124,6 +156,7 @@ class Chains:
         success, aim = bool(got.success[0]), (float(got.tcp[0, 0]), float(got.tcp[0, 1]))
         rest = (float(got.rest[0, 0]), float(got.rest[0, 1]), float(got.rest[0, 2]))
         kappa, before = self.config.env.shaping_scale, state.cube[:2]
+        self.trust[k].count(math.dist(aim, before), float(got.probability[0]), self.edge)
         phi_now = -kappa * math.dist(state.aim, before)
         phi_next = 0.0 if success else -kappa * math.dist(aim, rest[:2])
         reward = float(success) + self.env.gamma * phi_next - phi_now
@@ -166,6 +199,8 @@ def walk_chain(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
         results, model = walk.results()
         for k, result in enumerate(results):
             result.row.update(chains.teachers.row_fields(k))
+            if not chains.physics:
+                result.row.update(chains.trust[k].row_fields())
         return results, model
 
 

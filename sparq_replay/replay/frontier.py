@@ -25,6 +25,7 @@ from typing import Any
 import pyarrow as pa
 
 from sparq_replay import faults, numerics
+from sparq_replay.attempts.model import NEIGHBOURS as MIN_ATTEMPT_DRAWS
 from sparq_replay.config import DEFAULT_EVAL_EPISODES, budget_problem, settings_diff, to_dict
 from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
@@ -34,14 +35,18 @@ from sparq_replay.replay.cell import DEFAULT_ATTEMPT_DRAWS, REPLAY_VERSION, Cell
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
 from sparq_replay.replay.stream import ReplayLog, resolve_log
-from sparq_replay.replay.terms import BUDGET_FREE, DEFAULT_POLICIES, FrontierError, ReplayMode  # noqa: F401 (re-exported)
+from sparq_replay.replay.terms import BUDGET_FREE, DEFAULT_POLICIES, FrontierError, ReplayMode
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, WILSON, grouped, pareto_mask, summary_interval
 
 RECORD = "frontier.json"
 """A results folder's record of what was asked (read only by :func:`read_record`)."""
 RESULTS_ROOT = Path("results")
-#: The record's settings that a reused folder must share (the cells' ids carry the rest).
-COMPARED = ("log_run_id", "curve_points", "eval_episodes", "sparq_tuning", "replay", "replay_version", "numerics")
+#: The record's settings that a reused folder must share. The cells' ids carry the rest (evaluations, held-out
+#: cubes, SPARQ's tuning, policies, budgets, seeds), so cells of other such settings sit side by side in one folder
+#: and a command's tables hold its own plan's cells only.
+COMPARED = ("log_run_id", "replay", "replay_version", "numerics")
+DEFAULT_REPLAY = ReplayMode.CHAIN
+"""What ``frontier`` replays unless told: the chain (its error map: docs/results/chain.md)."""
 #: What a record without a setting holds: the defaults of the releases that did not write it.
 OLD_DEFAULTS = {"replay": "logged", "replay_version": 1, "numerics": numerics.UNRECORDED}
 
@@ -85,11 +90,12 @@ class FrontierPlan:
     @classmethod
     def for_log(cls, log_dir: Path, log: ReplayLog, budgets: tuple[float, ...], policies: tuple[str, ...],
                 seeds: int | tuple[int, ...], curve_points: int = 4, eval_episodes: int = DEFAULT_EVAL_EPISODES,
-                sparq_tuning: str = "rate", replay: ReplayMode = ReplayMode.LOGGED) -> FrontierPlan:
+                sparq_tuning: str = "rate", replay: ReplayMode = ReplayMode.LOGGED,
+                attempt_draws: int = DEFAULT_ATTEMPT_DRAWS) -> FrontierPlan:
         """The plan over a log with the seeds given, or that many seeds per cell: s0, s0 + 1, ... from the log's
         own seed s0."""
         return cls(str(Path(log_dir).resolve()), budgets, policies, resolve_seeds(log.run.manifest.seed, seeds),
-                   curve_points, eval_episodes, sparq_tuning, ReplayMode(replay))
+                   curve_points, eval_episodes, sparq_tuning, ReplayMode(replay), attempt_draws)
 
 
 def seeds_from(first: int, count: int) -> tuple[int, ...]:
@@ -108,9 +114,33 @@ def resolve_seeds(first: int, seeds: int | tuple[int, ...]) -> tuple[int, ...]:
     return tuple(seeds)
 
 
-def default_folder(run_id: str, root: Path = RESULTS_ROOT) -> Path:
-    """Where a frontier over run ``run_id`` goes unless told otherwise."""
-    return Path(root) / f"frontier-{run_id}"
+def default_folder(run_id: str, root: Path = RESULTS_ROOT, replay: ReplayMode = DEFAULT_REPLAY) -> Path:
+    """Where a frontier over run ``run_id`` in replay mode ``replay`` goes unless told otherwise: one folder per
+    mode (``frontier-<run>`` for the default mode, ``frontier-<run>-<mode>`` for another), so that a mode's cells
+    are never mixed with another's."""
+    suffix = "" if ReplayMode(replay) is DEFAULT_REPLAY else f"-{ReplayMode(replay).value}"
+    return Path(root) / f"frontier-{run_id}{suffix}"
+
+
+def policies_for(replay: ReplayMode, asked: tuple[str, ...] | None) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The policies a frontier in mode ``replay`` replays and the registered ones it leaves out: ``asked``, or the
+    registered default set (less, in a chain, the non-causal ones: they place their queries on the log's steps,
+    which a chain does not walk). A non-causal policy asked for explicitly in a chain is refused here, before
+    anything is computed (:class:`FrontierError`)."""
+    from sparq_replay.querying.registry import is_causal, resolve
+
+    chain = ReplayMode(replay).walks_chain
+    if asked is None:
+        kept = tuple(p for p in DEFAULT_POLICIES if is_causal(p) or not chain)
+        return kept, tuple(p for p in DEFAULT_POLICIES if p not in kept)
+    for p in asked:
+        resolve(p)
+    refused = [p for p in asked if chain and not is_causal(p)]
+    if refused:
+        raise FrontierError(f"`replay` {ReplayMode(replay).value} cannot replay {', '.join(refused)}: not causal (it "
+                            "places its queries on the log's steps, which a chain does not walk); replay it with "
+                            "`replay` logged")
+    return asked, ()
 
 
 def read_record(folder: Path) -> dict[str, Any]:
@@ -140,24 +170,38 @@ def validate_budgets(budgets: tuple[float, ...]) -> tuple[float, ...]:
 
 
 def plan_frontier(log: Path | None, runs_root: Path, results: Path, budgets: tuple[float, ...],
-                  policies: tuple[str, ...], seeds: int | tuple[int, ...], out: Path | None = None,
+                  policies: tuple[str, ...] | None, seeds: int | tuple[int, ...], out: Path | None = None,
                   force: bool = False, *, curve_points: int = 4,
                   eval_episodes: int = DEFAULT_EVAL_EPISODES, sparq_tuning: str = "rate",
-                  replay: ReplayMode = ReplayMode.LOGGED) -> FrontierStore:
+                  replay: ReplayMode = DEFAULT_REPLAY, attempt_draws: int = DEFAULT_ATTEMPT_DRAWS) -> FrontierStore:
     """What ``sparq-replay frontier`` asks, checked and opened: the log (``log``, or the newest no_oracle run under
-    ``runs_root``), the plan, and its results folder (``out``, or ``frontier-<log run>`` under ``results``)."""
-    from sparq_replay.querying.registry import resolve
-
+    ``runs_root``), the plan (``policies``, or the mode's default set: :func:`policies_for`), and its results folder
+    (``out``, or :func:`default_folder` under ``results``). Everything a cell would refuse is refused here."""
     validate_budgets(budgets)
-    for p in policies:
-        resolve(p)
+    policies, _ = policies_for(replay, policies)
     log_dir, replay_log = resolve_log(log, runs_root)
     if curve_points < 1 or eval_episodes < 1:
         raise FrontierError("`curve_points` and `eval_episodes` must be >= 1")
     ReplayMode(replay).check(replay_log)
+    if attempt_draws != DEFAULT_ATTEMPT_DRAWS and ReplayMode(replay) is not ReplayMode.CHAIN:
+        raise FrontierError(f"`attempt_draws` is the chain's attempt model's; `replay` {ReplayMode(replay).value} "
+                            "has none")
+    if attempt_draws < MIN_ATTEMPT_DRAWS:
+        raise FrontierError(f"`attempt_draws` must be at least {MIN_ATTEMPT_DRAWS}, got {attempt_draws}")
     plan = FrontierPlan.for_log(log_dir, replay_log, budgets, policies, seeds, curve_points, eval_episodes,
-                                sparq_tuning, replay)
-    return FrontierStore(out or default_folder(replay_log.run.manifest.run_id, results), plan, replay_log, force=force)
+                                sparq_tuning, replay, attempt_draws)
+    folder = out or default_folder(replay_log.run.manifest.run_id, results, ReplayMode(replay))
+    return FrontierStore(folder, plan, replay_log, force=force)
+
+
+def mismatch_message(folder: Path, old: dict[str, Any], differ: list[str]) -> str:
+    """Why a results folder is refused, and what continues it: the replay mode it holds, or another folder."""
+    held = old.get("replay", OLD_DEFAULTS["replay"])
+    if any(d.startswith("replay:") for d in differ):
+        return (f"{folder} holds a {held!r} replay ({'; '.join(differ)}): continue it with `replay` {held}, or "
+                "give another `out` (`force` replaces it)")
+    return (f"{folder} holds a frontier of other settings ({'; '.join(differ)}); give another `out` (`force` "
+            "replaces it)")
 
 
 class FrontierStore:
@@ -178,8 +222,7 @@ class FrontierStore:
             differ = settings_diff({k: old.get(k, OLD_DEFAULTS.get(k)) for k in COMPARED},
                                    {k: record_data[k] for k in COMPARED})
             if differ and not force:
-                raise FrontierError(f"{self.folder} holds a frontier of other settings ({'; '.join(differ)}); use "
-                                    "another `out`, or `force` to replace it")
+                raise FrontierError(mismatch_message(self.folder, old, differ))
             if differ:
                 self._clear()
         (self.folder / "cells").mkdir(parents=True, exist_ok=True)
@@ -224,7 +267,7 @@ class FrontierStore:
         for name in ("queries", "curves"):
             self.records.write(self.folder / f"{name}.parquet", self.load(name))
         self.records.write(self.folder / "frontier.parquet", frontier)
-        summary = summarise(frontier)
+        summary = summarise(frontier, self.plan.replay)
         self.records.write(self.folder / "summary.parquet", summary)
         return frontier, summary
 
@@ -233,16 +276,25 @@ SUMMARY_METRICS = ("success_rate", "budget_pct_steps", "budget_pct_episode", "co
                    "queries_per_success", "final_dist_median", "final_dist_mad", "action_gap")
 
 
-def summarise(frontier: pa.Table) -> pa.Table:
+#: A chain cell's trust figure (:class:`~sparq_replay.replay.chain.Trust`): its mean over a point's seeds.
+TRUST_METRICS = ("boundary_share", "unsure_share")
+
+
+def summarise(frontier: pa.Table, replay: ReplayMode | None = None) -> pa.Table:
     """Per (policy, budget): mean and 95 % interval over seeds of each metric (the t interval,
-    :func:`~sparq_replay.stats.intervals.summary_interval`; its method in ``ci_method``), and the Pareto front."""
+    :func:`~sparq_replay.stats.intervals.summary_interval`; its method in ``ci_method``), the chain's trust figure
+    (mean over seeds), the replay mode that made the cells (None: online runs), and the Pareto front."""
     out = []
     for (budget, policy), cells in grouped(frontier.to_pylist(), ("budget_pct", "policy")):
         s: dict[str, Any] = {"policy": policy, "budget_pct": budget, "causal": cells[0]["causal"],
-                             "seeds": len(cells), "ci_reliable": len(cells) >= MIN_SEEDS_FOR_CI}
+                             "seeds": len(cells), "ci_reliable": len(cells) >= MIN_SEEDS_FOR_CI,
+                             "replay": None if replay is None else ReplayMode(replay).value}
         for m in SUMMARY_METRICS:
             mean, lo, hi = summary_interval(m, [c.get(m, math.nan) for c in cells])  # online cells: no action gap
             s[m], s[f"{m}_ci_low"], s[f"{m}_ci_high"] = mean, lo, hi
+        for m in TRUST_METRICS:
+            values = [c[m] for c in cells if c.get(m) is not None and not math.isnan(c[m])]
+            s[m] = sum(values) / len(values) if values else math.nan
         s["ci_method"] = WILSON  # of success (the other columns: t)
         out.append(s)
     causal = [s for s in out if s["causal"]]

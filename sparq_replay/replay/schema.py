@@ -15,6 +15,10 @@ FRONTIER = pa.schema([
     pa.field("budget_pct_steps", _f), pa.field("budget_pct_episode", _f), pa.field("cost_adj_return", _f),
     pa.field("queries_per_success", _f), pa.field("stream_successes", _i), pa.field("query_cost", _f),
     pa.field("sparq_cooldown", _i), pa.field("action_gap", _f), pa.field("wall_time", _f),
+    # a chain cell's (null elsewhere): its trust figure (replay.chain.Trust), and on a relabelled log where its
+    # labels came from (replay.chain_teacher)
+    pa.field("model_attempts", _i), pa.field("boundary_share", _f), pa.field("unsure_share", _f),
+    pa.field("labels_from_person", _i), pa.field("labels_from_teacher_model", _i),
 ])
 
 QUERIES = pa.schema([*_key, pa.field("step", _i), pa.field("reason", _s)])

@@ -10,6 +10,8 @@ from sparq_replay.errors import SparqError
 
 DEFAULT_POLICIES = ("no_oracle", "random", "always", "sparq", "uncertainty", "hindsight")
 BUDGET_FREE = ("no_oracle",)
+DEFAULT_ATTEMPT_DRAWS = 20_000
+"""Physics draws of the ``chain`` mode's attempt model (docs/results/chain.md: its accuracy at this size)."""
 
 
 class FrontierError(SparqError):

@@ -43,7 +43,8 @@ def frontier_chart(summary: pa.Table, source: Source = Source.REPLAY) -> alt.Lay
         y=alt.Y("success_rate:Q", title="held-out success (mean over seeds)", scale=alt.Scale(domain=[0, 1])),
         strokeDash=alt.condition("datum.causal", alt.value([1, 0]), alt.value([5, 4])),
         tooltip=["policy", "budget_pct", "success_rate", "success_rate_ci_low", "success_rate_ci_high",
-                 "budget_pct_steps", "seeds", *(["action_gap"] if "action_gap" in df.columns else [])],
+                 "budget_pct_steps", "seeds",
+                 *[c for c in ("replay", "action_gap", "boundary_share", "unsure_share") if c in df.columns]],
     )
     front = alt.Chart(df.filter(pl.col("pareto"))).mark_point(shape="diamond", size=220, filled=False,
                                                                color="black", strokeWidth=2).encode(
@@ -60,11 +61,19 @@ def frontier_chart(summary: pa.Table, source: Source = Source.REPLAY) -> alt.Lay
         width=560, height=340,
         title=alt.TitleParams(f"Success vs. budget {'online' if online else 'in the replay'} "
                               f"({source.success_interval}; diamonds: Pareto front)",
-                              subtitle=[ONLINE_NOTE if online else REPLAY_NOTE,
+                              subtitle=[ONLINE_NOTE if online else _replay_subtitle(df),
                                         *([] if online else [NOT_ONLINE + " (dashed)"])] + (
                                   ["triangles: minus the replay bias validate measured against online runs"]
                                   if len(layers) > 3 else [])),
     )
+
+
+def _replay_subtitle(df: pl.DataFrame) -> str:
+    """Which replay made a replayed front, and where its measured error is."""
+    from sparq_replay.report.tables import replay_sentence
+
+    modes = df["replay"].drop_nulls().unique().to_list() if "replay" in df.columns else []
+    return replay_sentence(modes[0]) if len(modes) == 1 else REPLAY_NOTE
 
 
 def _success_band(rows: pl.DataFrame, *keys: str) -> pl.DataFrame:

@@ -114,7 +114,7 @@ def frontier_tables(summary: pa.Table, source: Source = Source.REPLAY) -> Tables
     free = [r for r in rows if r["budget_pct"] == 0]
     budgets = sorted({r["budget_pct"] for r in rows if r["budget_pct"] > 0})
     validated = "validated_bias" in summary.column_names
-    columns = (*FRONTIER_COLUMNS, *(("Action gap",) if source is Source.REPLAY else ()),
+    columns = (*FRONTIER_COLUMNS, *((_diagnostic_column(rows)[0],) if source is Source.REPLAY else ()),
                *(("Replay bias (validated)",) if validated else ()))
     blocks = []
     for b in budgets:
@@ -132,14 +132,48 @@ def _frontier_row(r: dict[str, Any], source: Source, validated: bool) -> list[st
             format_number(r["queries_per_success"], 2),
             f"{format_number(r['final_dist_median'], 3)} ± {format_number(r['final_dist_mad'], 3)}",
             "*" if r["pareto"] else "",
-            *([format_number(r.get("action_gap"), 2)] if source is Source.REPLAY else []),
+            *([format_number(r.get(_diagnostic_column([r])[1]), 2)] if source is Source.REPLAY else []),
             *([_bias(r)] if validated else [])]
+
+
+def _diagnostic_column(rows: list[dict[str, Any]]) -> tuple[str, str]:
+    """A replay table's trust column (its title, its summary field): a chain's share of attempts near the attempt
+    model's grasp boundary, the logged replay's action gap."""
+    chain = any(str(r.get("replay") or "").startswith("chain") for r in rows)
+    return ("Near boundary", "boundary_share") if chain else ("Action gap", "action_gap")
+
+
+CHAIN_ERROR_PAGE = "docs/results/chain.md"
+LOGGED_ERROR_PAGE = "docs/results/fidelity.md"
+
+
+def replay_sentence(replay: str | None) -> str:
+    """The one sentence every replay number carries: which replay made it and where its measured error is."""
+    if replay is None:
+        return "Online runs."
+    if str(replay).startswith("chain"):
+        return (f"Replay `{replay}` (each cell its own episodes, attempts from the attempt model): estimates of a "
+                f"replay, not online runs; its measured error against online runs: {CHAIN_ERROR_PAGE}.")
+    return (f"Replay `{replay}` (the cells train on the log's trajectory): estimates of a replay, not online runs; "
+            f"its measured error against online runs, larger than the chain's: {LOGGED_ERROR_PAGE}.")
+
+
+def left_out_note(replay: str) -> str | None:
+    """Under a chain, which registered policies the default list left out and how to see them."""
+    from sparq_replay.replay.frontier import policies_for
+
+    left = policies_for(replay, None)[1]  # type: ignore[arg-type]
+    if not left:
+        return None
+    return (f"left out: {', '.join(left)} (not causal: a chain replay cannot place queries on the log's steps); "
+            "--replay logged replays them")
 
 
 def labels_note(cells: pa.Table) -> str | None:
     """Where a chain frontier's labels came from on a log relabelled from a person (None on any other log): the
     person's answers where a cell's state was one they saw, the teacher model measured from them elsewhere."""
-    if "labels_from_teacher_model" not in cells.column_names:
+    if "labels_from_teacher_model" not in cells.column_names or cells.column("labels_from_teacher_model").null_count \
+            == len(cells):
         return None
     person = sum(v or 0 for v in cells.column("labels_from_person").to_pylist())
     model = sum(v or 0 for v in cells.column("labels_from_teacher_model").to_pylist())
@@ -163,6 +197,13 @@ def _frontier_note(rows: list[dict[str, Any]], source: Source, validated: bool) 
     note = (f"{seeds} seeds per cell: intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are wide."
             if seeds < MIN_SEEDS_FOR_CI else f"{seeds} seeds per cell.")
     note += f" {SUCCESS_INTERVAL_NOTE}"
+    if _diagnostic_column(rows)[1] == "boundary_share":
+        measured = validated and any(r.get("validated_bias") is not None for r in rows)
+        return note + (" Near boundary: the share of a point's attempts whose outcome the attempt model drew within "
+                       "1 cm of its grasp boundary, where it is least accurate (the trust figure; how well it ranks "
+                       f"the chain's error: {CHAIN_ERROR_PAGE}). " + replay_sentence(rows[0].get("replay"))
+                       + (" The last column is the replay's error that validate measured on this log (replay - "
+                          "online, paired by seed)." if measured else ""))
     note += (" Action gap: the mean distance between each cell's own proposals and the logged actions it trains "
              "on (0: its data is what it would have done; large: another policy's data). Compare it between the "
              "cells of one frontier only: in the error map (docs/fidelity.md) it ranked the replay's errors within "

@@ -54,7 +54,7 @@ class ValidationPlan:
     budgets: tuple[float, ...]
     seeds: tuple[int, ...]
     cubes: tuple[str, ...] = CUBES
-    replays: tuple[ReplayMode, ...] = (ReplayMode.LOGGED, ReplayMode.OWN)
+    replays: tuple[ReplayMode, ...] = (ReplayMode.CHAIN, ReplayMode.LOGGED)
     sparq_tuning: str = "rate"
     last_k: int = 3
     """The steadier outcome: mean held-out success over the last k evaluations (the final one included)."""
