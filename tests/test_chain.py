@@ -78,11 +78,16 @@ def test_a_physics_chain_is_the_online_run(chain_world, policy):
 
 
 def test_the_logged_replay_is_not_the_online_run(chain_world):
-    """The control: the same cell replayed along the log (the default) misses its online run."""
+    """The control: the same cell replayed along the log misses its online run, because it walks the log's
+    trajectory: its episodes end where the log's do (or earlier, where a queried success ends one), not where its
+    own online run's did."""
     log_dir, online = chain_world
     result, _ = run_cell(_spec(log_dir, "sparq", "logged"))
-    evals = sorted(open_run(online["sparq"]).read("evals").to_pylist(), key=lambda e: e["step"])
+    run = open_run(online["sparq"])
+    evals = sorted(run.read("evals").to_pylist(), key=lambda e: e["step"])
     assert [c["mean_return"] for c in result.curve] != [e["mean_return"] for e in evals]
+    logged_episodes = open_run(log_dir).read("episodes").num_rows
+    assert logged_episodes <= result.row["episodes"] != run.read("episodes").num_rows
 
 
 def test_a_model_chain_is_reproducible_and_independent_of_its_walk(chain_world):
@@ -111,8 +116,8 @@ def test_the_attempt_model_is_cached_by_its_physics_and_sampled_from_a_seed(tmp_
     assert physics_key(env) == physics_key(dataclasses.replace(env, shaping_scale=0.0, observe_aim=True))
     assert physics_key(env) != physics_key(EnvConfig(phase_steps=30))
     draws = physics_draws(env, DRAWS, seed=0, folder=tmp_path)
-    (cached,) = tmp_path.iterdir()
-    assert cached.name.startswith(physics_key(env))
+    (cached,) = tmp_path.glob("*.npz")  # beside it, its record (bytes, checksum)
+    assert cached.name.startswith(physics_key(env)) and cached.with_name(cached.name + ".json").exists()
     again = physics_draws(env, DRAWS, seed=0, folder=tmp_path)  # read back, not simulated
     assert all(np.array_equal(getattr(draws, f.name), getattr(again, f.name)) for f in dataclasses.fields(draws))
     model = AttemptModel(draws)

@@ -53,23 +53,43 @@ def test_the_citation_and_the_licence_say_what_the_package_says():
     assert (root / "LICENSE").read_text().startswith("MIT License")
 
 
-def test_every_repeated_figure_has_one_source():
-    """docs/figures/figures.toml is the one source of each figure the docs repeat: pages name it
-    (``{{ figure.<name> }}``, filled by the site's hook), the README carries its text verbatim, and no page carries a
-    distinctive figure's text (8 characters or more) literally, where it could go stale."""
+def _figures_hook():
     sys.path.insert(0, str(ROOT / "docs" / "hooks"))
     try:
         import figures as hook
     finally:
         sys.path.pop(0)
+    return hook
+
+
+def test_every_repeated_figure_has_one_source():
+    """docs/figures/figures.toml is the one source of each figure the docs repeat: a page marks it
+    (``<!--figure:<name>-->text<!--/figure-->``, written from the registry, so GitHub shows the number), every
+    marked span says what the registry says, no page carries an unrendered placeholder, and no page (the README
+    neither: it links the Results pages) carries a distinctive figure's text (8 characters or more) unmarked."""
+    hook = _figures_hook()
     known = hook.figures()
     readme = (ROOT / "README.md").read_text()
-    assert [n for n, f in known.items() if f.get("readme") and f["text"] not in readme] == []
+    assert [n for n, f in known.items() if len(f["text"]) >= 8 and f["text"] in readme] == []
     used: set[str] = set()
     for page in (ROOT / "docs").rglob("*.md"):
         text = page.read_text()
-        used |= set(hook.PLACEHOLDER.findall(text))
-        hook.fill(text, page.name)  # an unknown name raises
-        literal = [n for n, f in known.items() if len(f["text"]) >= 8 and f["text"] in text]
-        assert literal == [], f"{page.relative_to(ROOT)} writes {literal} literally: use {{{{ figure.<name> }}}}"
-    assert used | {n for n, f in known.items() if f.get("readme")} == set(known), "a figure nothing uses"
+        assert hook.problems(text, page.name) == []
+        used |= {name for name, _ in hook.SPAN.findall(text)}
+        unmarked = hook.SPAN.sub("", text)
+        literal = [n for n, f in known.items() if len(f["text"]) >= 8 and f["text"] in unmarked]
+        assert literal == [], f"{page.relative_to(ROOT)} writes {literal} unmarked: mark it <!--figure:<name>-->"
+    assert used == set(known), "a figure nothing uses"
+
+
+def test_the_figure_check_fails_on_a_planted_contradiction_and_a_raw_placeholder():
+    """A page that states a registered figure otherwise than the registry, or carries the raw placeholder that
+    GitHub would show, is found (the check above cannot pass vacuously)."""
+    hook = _figures_hook()
+    name, figure = next(iter(hook.figures().items()))
+    good = f"took <!--figure:{name}-->{figure['text']}<!--/figure--> here"
+    assert hook.problems(good, "page.md") == []
+    planted = good.replace(str(figure["text"]), str(figure["text"]) + "0")
+    assert any("the registry" in p for p in hook.problems(planted, "page.md"))
+    assert any("placeholder" in p for p in hook.problems(f"took {{{{ figure.{name} }}}} here", "page.md"))
+    assert hook.render(planted) == good

@@ -118,12 +118,14 @@ def _toml(value: object) -> str:
 @FUZZ
 @given(data=st.data())
 def test_any_campaign_toml_is_a_config_or_one_clear_error(data, tmp_path_factory):
-    lines = []
+    lines, written = [], []
     for table in data.draw(st.lists(st.sampled_from(sorted(KEYS)), min_size=1, max_size=3, unique=True)):
         if table:
             lines.append(f"[{table}]")
         for key in data.draw(st.lists(st.sampled_from(KEYS[table]), max_size=3, unique=True)):
-            lines.append(f"{key} = {_toml(data.draw(toml_scalar))}")
+            value = data.draw(toml_scalar)
+            lines.append(f"{key} = {_toml(value)}")
+            written.append((table, key, value))
     path = tmp_path_factory.mktemp("toml-ü 中") / "campaign 😀.toml"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     try:
@@ -132,6 +134,9 @@ def test_any_campaign_toml_is_a_config_or_one_clear_error(data, tmp_path_factory
         assert str(err) and "\n" not in str(err).strip()
         return
     assert isinstance(cfg, CampaignConfig)
+    for table, key, value in written:  # a config that loads holds exactly what the file said
+        got = getattr(getattr(cfg, table) if table else cfg, key)
+        assert list(got) == list(value) if isinstance(value, list) else got == value, (table, key, value, got)
 
 
 def test_a_misspelt_key_is_an_error_naming_it(tmp_path):

@@ -59,7 +59,7 @@ from sparq_replay.replay.chain_teacher import ChainTeachers
 from sparq_replay.replay.stream import ReplayLog, logged_attempts
 from sparq_replay.replay.terms import FrontierError
 from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
-from sparq_replay.sim.task import spawn_position
+from sparq_replay.sim.task import attempt_reward, spawn_position
 
 CHAIN_STREAM = 0xC4A1
 """Mixed into a cell's seed for its attempt-model generator (apart from every generator its online run has)."""
@@ -155,12 +155,10 @@ class Chains:
         got = self.model.sample(np.array([state.cube]), as_executed(action)[None, :], self.rngs[k])
         success, aim = bool(got.success[0]), (float(got.tcp[0, 0]), float(got.tcp[0, 1]))
         rest = (float(got.rest[0, 0]), float(got.rest[0, 1]), float(got.rest[0, 2]))
-        kappa, before = self.config.env.shaping_scale, state.cube[:2]
+        env, before = self.config.env, state.cube[:2]
         self.trust[k].count(math.dist(aim, before), float(got.probability[0]), self.edge)
-        phi_now = -kappa * math.dist(state.aim, before)
-        phi_next = 0.0 if success else -kappa * math.dist(aim, rest[:2])
-        reward = float(success) + self.env.gamma * phi_next - phi_now
-        truncated = (not success) and state.attempt + 1 >= self.config.env.max_attempts
+        reward, truncated = attempt_reward(success, (state.aim, before), (aim, rest[:2]), state.attempt,
+                                           env.shaping_scale, self.env.gamma, env.max_attempts)
         obs = self.env.observe_state(AttemptState(state.episode, state.attempt + 1, rest, aim))
         outcome = StepOutcome(obs.astype(np.float32), float(np.float32(reward)), success, math.dist(aim, before),
                               success, truncated)

@@ -24,7 +24,16 @@ import numpy as np
 from sparq_replay.config import EnvConfig
 from sparq_replay.sim.bullet import ASSETS, Simulator
 from sparq_replay.sim.robot import UR5Gripper
-from sparq_replay.sim.task import Z_ABOVE, Z_GRASP, CubeTask, in_hard_strip, spawn_position, to_normalised, to_world
+from sparq_replay.sim.task import (
+    Z_ABOVE,
+    Z_GRASP,
+    CubeTask,
+    attempt_reward,
+    in_hard_strip,
+    spawn_position,
+    to_normalised,
+    to_world,
+)
 
 
 @dataclass(frozen=True)
@@ -195,11 +204,8 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         success = self.task.lifted_and_held(self.robot.body, self.robot.finger_links)
         pose = self.task.resting_pose()
         after = (pose[0], pose[1])
-        kappa = self.config.shaping_scale
-        phi_now = self.task.potential(self._aim, before, kappa)
-        phi_next = 0.0 if success else self.task.potential(aim, after, kappa)
-        reward = float(success) + self.gamma * phi_next - phi_now
-        truncated = (not success) and self.attempt + 1 >= self.config.max_attempts
+        reward, truncated = attempt_reward(success, (self._aim, before), (aim, after), self.attempt,
+                                           self.config.shaping_scale, self.gamma, self.config.max_attempts)
         return AttemptOutcome(
             obs=self._observe_at(*after, aim, self.attempt + 1), reward=reward, success=success,
             dist=math.dist(aim, before),

@@ -113,7 +113,21 @@ class CubeTask:
         c = self.sim.client
         return all(len(c.getContactPoints(robot_body, self.body, link, -1)) > 0 for link in finger_links)
 
-    @staticmethod
-    def potential(aim: tuple[float, float], cube: tuple[float, float], scale: float) -> float:
-        """Phi(s) = -scale * horizontal distance between the last aim point and the cube."""
-        return -scale * math.dist(aim, cube)
+
+def potential(aim: tuple[float, float], cube: tuple[float, float], scale: float) -> float:
+    """Phi(s) = -scale * horizontal distance between the last aim point and the cube."""
+    return -scale * math.dist(aim, cube)
+
+
+def attempt_reward(success: bool, before: tuple[tuple[float, float], tuple[float, float]],
+                   after: tuple[tuple[float, float], tuple[float, float]], attempt: int, shaping_scale: float,
+                   gamma: float, max_attempts: int) -> tuple[float, bool]:
+    """One attempt's reward and truncation: the one place they are computed, by the env and by every replay world
+    that stands in for it (so that a chain in physics is the online run by construction).
+
+    ``before`` and ``after`` are (aim point, cube position) before the attempt and after it; the reward is success
+    plus the potential-based shaping ``gamma * Phi(after) - Phi(before)`` (Phi(after) = 0 on success: the episode
+    ends), and the episode is truncated when a failed attempt was its last."""
+    phi_now = potential(*before, shaping_scale)
+    phi_next = 0.0 if success else potential(*after, shaping_scale)
+    return float(success) + gamma * phi_next - phi_now, (not success) and attempt + 1 >= max_attempts
