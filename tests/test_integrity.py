@@ -63,8 +63,9 @@ def test_every_named_fault_is_one_problem_line(tiny_no_oracle_run, tmp_path):
         report = check_paths([tmp_path / name])
         assert len(report.problems) == 1 and fragment in report.problems[0], (name, report.problems)
     proc = subprocess.run([*console_script(), "check", str(tmp_path)], capture_output=True, text=True,
-                          env=script_env(), timeout=120)
+                          env={**script_env(), "SPARQ_CACHE": str(tmp_path / "cache")}, timeout=120)
     lines = proc.stdout.strip().splitlines()
+    # (an empty attempt cache: no line of its own)
     assert proc.returncode == 2 and len(lines) == 5 and lines[-1].startswith("checked 4 run(s)") and "4 problem" in lines[-1]
     assert all(line.startswith("problem: ") for line in lines[:-1])
 

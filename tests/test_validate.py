@@ -15,6 +15,7 @@ from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
 from sparq_replay.replay.runner import LocalRunner, PoolRunner
 from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.replay.terms import ReplayMode
 from sparq_replay.stats.intervals import replay_verdict as verdict
 from sparq_replay.validate.analysis import decompose, outcomes, paired, ranks
 from sparq_replay.validate.plan import ValidationError, ValidationPlan
@@ -27,7 +28,9 @@ from .test_state import V1_LOG
 def validation(short_no_oracle_run, tmp_path_factory):
     """Random at 20 % validated on the short log (80 steps): 2 seeds, 4 online runs, the replay's cells."""
     log = load_replay_log(short_no_oracle_run)
-    plan = ValidationPlan.for_log(short_no_oracle_run, log, ("random",), (20.0,), 2)
+    # The decomposition's modes (logged, own): the chain's validation is tests/test_chain_product.py's.
+    plan = ValidationPlan.for_log(short_no_oracle_run, log, ("random",), (20.0,), 2,
+                                  replays=(ReplayMode.LOGGED, ReplayMode.OWN))
     folder = tmp_path_factory.mktemp("validate")
     pool = LocalPool(2)  # one pool of workers for the replay cells and the online runs
     result = validate(plan, log, folder, PoolRunner(pool), pool)
@@ -107,7 +110,7 @@ def test_bad_requests_are_one_line_errors(tiny_no_oracle_run, tmp_path):
     with pytest.raises(ValidationError, match="cube seed"):
         ValidationPlan(str(tiny_no_oracle_run), "x", 0, ("random",), (5.0,), (0, 1)).check(log)
     # The command in this process (its errors are the same; a process of its own costs ~7 s of imports a call).
-    r = CliRunner().invoke(app, ["validate", "--log", str(V1_LOG), "--out", str(tmp_path / "v")])
+    r = CliRunner().invoke(app, ["validate", "--log", str(V1_LOG), "--replay", "logged,own", "--out", str(tmp_path / "v")])
     assert r.exit_code == 2 and "pre-attempt state" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.output
     r = CliRunner().invoke(app, ["validate", "--log", str(tiny_no_oracle_run), "--policy", "hindsight",
                                  "--out", str(tmp_path / "w")])

@@ -18,6 +18,19 @@ chain's studies. This script only reads:
 
 (the map: `docs/fidelity/error_map.py --replay chain` writes one; a study: `tune --screen replay --replay chain`;
 the cost: `benchmarks/bench_chain.py --json`).
+
+Decided again on 2026-12-25 (issue 49), on the same measurements, and kept here as the record. The rule above
+bound two questions into one: is the chain's *front* faithful (targets 1 and 3: the error map and the cost), and
+does it *rank tune's candidates* (target 2: rho over 16 SPARQ settings). They are separate decisions: the front of
+``frontier``, ``validate`` and the explainer's causal replays rests on targets 1 and 3 alone; ``tune --screen
+replay`` keeps target 2 as its own rule before it becomes a default. :func:`decide_split` applies both; on the
+2026-12-24 measurements (42 of 54 points, cost 0.23, rho +0.83 and +0.66) it gives the chain as the front's
+default and keeps tune's screen off. Evidence beyond the map (issue 49): on a fresh log of another seed with
+SPARQ's tuned settings, against 20 online runs on the log's cubes, the chain's mean absolute error over four
+points was 0.02 and the logged replay's 0.06; the logged replay put c10 - random at a 20 % budget at +0.01 where
+online runs gave +0.11 and the chain +0.12. The second log's rho (+0.66) was short for the screen's seed noise
+(split-half reliability 0.55), not for the model's bias (0.97 corrected for attenuation): a reason to measure the
+screen again at more seeds, not to lower its bar.
 """
 
 from __future__ import annotations
@@ -50,6 +63,15 @@ def decide(map_errors: list[float] | None, studies: list[dict], cost_share: floa
             "rho": [(s.get("rho"), s.get("regret_top1")) for s in studies], "cost_share": cost_share}
 
 
+def decide_split(map_errors: list[float] | None, studies: list[dict], cost_share: float | None) -> dict:
+    """The 2026-12-25 decision: the front's default replay by the map and the cost; tune's screen by rho."""
+    got = decide(map_errors, studies, cost_share)
+    front = got["targets"]["map"] is True and got["targets"]["cost"] is True
+    got["replay_default"] = "chain" if front else "logged"
+    got["tune_screen_default"] = "replay" if front and got["targets"]["rho"] is True else "none"
+    return got
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", type=Path)
@@ -63,9 +85,12 @@ def main() -> None:
         errors = [r["error"] for r in pq.read_table(args.map).to_pylist()]
     studies = [json.loads(p.read_text()) for p in args.study]
     cost = json.loads(args.cost.read_text())["chain_over_online"] if args.cost else None
-    got = decide(errors, studies, cost)
-    print(json.dumps(got, indent=1))
-    print(f"the rule gives: the default replay stays/becomes {got['replay_default']!r}")
+    first = decide(errors, studies, cost)
+    print(json.dumps(first, indent=1))
+    print(f"the 2026-12-24 rule gives: the default replay {first['replay_default']!r}")
+    split = decide_split(errors, studies, cost)
+    print(f"the 2026-12-25 decision gives: the front's default replay {split['replay_default']!r}, tune's screen "
+          f"{split['tune_screen_default']!r}")
 
 
 if __name__ == "__main__":

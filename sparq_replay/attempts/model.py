@@ -18,7 +18,6 @@ Batched: every call takes arrays of cubes and actions (one row per chain cell).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,8 +103,3 @@ class AttemptModel:
         rest = cube + self.displacement[pick]
         rest[:, 2] = np.arctan2(np.sin(rest[:, 2]), np.cos(rest[:, 2]))
         return Predicted(self.draws.success[pick].copy(), tcp, rest, self.draws.success[index].mean(axis=1))
-
-
-def yaw_folded(yaw: np.ndarray) -> np.ndarray:
-    """A yaw in [-pi/4, pi/4): the cube looks the same a quarter turn on."""
-    return (np.asarray(yaw) + math.pi / 4) % (math.pi / 2) - math.pi / 4

@@ -83,6 +83,16 @@ def step_rewards(reward: float, queried: bool, oracle_executed: bool, proposal: 
     return StepRewards(effective_reward(reward, queried, config), f, shadow)
 
 
+class Chosen(Protocol):
+    """What a step decided before its env step, handed by :class:`GatedSAC` from the hook's ``choose`` to its
+    ``store`` (SB3 samples the action and stores the transition in two calls)."""
+
+    @property
+    def executed(self) -> np.ndarray:
+        """The action to execute (and store)."""
+        ...
+
+
 class StepHook(Protocol):
     """What drives the gate around SB3's loop (the collect session implements it)."""
 
@@ -90,11 +100,11 @@ class StepHook(Protocol):
         """Called at the top of every step, before SB3 samples: the previous step is fully trained on."""
         ...
 
-    def choose(self, obs: np.ndarray, proposal: np.ndarray, from_policy: bool) -> np.ndarray:
-        """Given the learner's proposal, return the action to execute (and store)."""
+    def choose(self, obs: np.ndarray, proposal: np.ndarray, from_policy: bool) -> Chosen:
+        """Given the learner's proposal, what the step executes (and why)."""
         ...
 
-    def store(self, reward: float, done: bool, infos: dict[str, Any],
+    def store(self, choice: Chosen, reward: float, done: bool, infos: dict[str, Any],
               next_obs: np.ndarray) -> tuple[float, list[tuple[np.ndarray, float]]]:
         """After the env step: the reward to store, and shadow transitions (action, reward) to add; a shadow
         shares the executed transition's next observation and done flag."""
@@ -120,10 +130,11 @@ class GatedSAC(SAC):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        self._chosen: Chosen | None = None
         self.set_logger(Logger(None, []))  # also on load: SB3's load builds the model through __init__
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "hook"]
+        return [*super()._excluded_save_params(), "hook", "_chosen"]
 
     def _sample_action(self, learning_starts: int, action_noise: Any = None,
                        n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -133,7 +144,8 @@ class GatedSAC(SAC):
         if self.hook is None:
             return action, buffer_action
         from_policy = self.num_timesteps >= learning_starts
-        chosen = np.asarray(self.hook.choose(self._last_obs[0], buffer_action[0], from_policy), dtype=np.float32)
+        self._chosen = self.hook.choose(self._last_obs[0], buffer_action[0], from_policy)
+        chosen = np.asarray(self._chosen.executed, dtype=np.float32)
         buffer_action = chosen[None, :]
         return self.policy.unscale_action(buffer_action), buffer_action
 
@@ -141,7 +153,10 @@ class GatedSAC(SAC):
                           reward: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]]) -> None:
         if self.hook is not None:
             next_obs = infos[0].get("terminal_observation", new_obs[0]) if dones[0] else new_obs[0]
-            stored, shadows = self.hook.store(float(reward[0]), bool(dones[0]), infos[0], np.asarray(next_obs))
+            choice, self._chosen = self._chosen, None
+            if choice is None:
+                raise RuntimeError("SB3 stored a transition the gate did not choose")
+            stored, shadows = self.hook.store(choice, float(reward[0]), bool(dones[0]), infos[0], np.asarray(next_obs))
             reward = np.array([stored], dtype=np.float32)
             obs = self._last_obs  # the step's observation (SB3 sets _last_original_obs only below)
             terminal = bool(dones[0]) and not infos[0].get("TimeLimit.truncated", False)

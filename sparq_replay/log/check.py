@@ -22,7 +22,7 @@ from sparq_replay.log.integrity import CHECKSUMS, check_file
 from sparq_replay.log.manifest import MANIFEST, Manifest, ManifestError
 from sparq_replay.log.schema import TABLES, version_1
 
-RESULT_RECORDS = ("frontier.json", "validation.json")
+RESULT_RECORDS = ("frontier.json", "validation.json", "tune.json")
 HUMAN, ANSWERS = "human", "answers"
 """A run's person-given answers (``label/answers.py``): ``<run>/human/answers/*.parquet``, recorded in
 ``<run>/human/checksums.json``."""
@@ -189,7 +189,8 @@ def check_results(folder: Path, report: CheckReport) -> None:
             report.problems.append(f"{folder / CHECKSUMS}: unreadable ({err})")
     if not records:
         report.unverified.append(str(folder))
-    own = sorted(folder.glob("*.parquet")) + sorted((folder / "cells").glob("*.parquet"))
+    own = [*sorted(folder.glob("*.parquet")), *sorted((folder / "cells").glob("*.parquet")),
+           *sorted((folder / "replay").glob("*.parquet"))]  # a frontier's cells; a tuning study's
     for f in own:
         _check_file(f, records, str(f.relative_to(folder)), CHECKSUMS, report)
     for rel in records:

@@ -104,7 +104,6 @@ class OnlineSession:
         self.wall_offset = 0.0
         self.episode_acc = EpisodeAccumulator()
         self.successes = 0
-        self._pending: StepChoice | None = None
         self._checkpoint_due = False
 
     # -- lifecycle -----------------------------------------------------------------------------------------
@@ -187,7 +186,7 @@ class OnlineSession:
             if self.stop_at is not None and steps_done >= self.stop_at:
                 raise RunPaused(f"paused at step {steps_done}")
 
-    def choose(self, obs: np.ndarray, proposal: np.ndarray, from_policy: bool) -> np.ndarray:
+    def choose(self, obs: np.ndarray, proposal: np.ndarray, from_policy: bool) -> StepChoice:
         step = self.model.num_timesteps
         proposal = np.asarray(proposal, dtype=np.float32)
         diag = self.model.diagnostics(obs, proposal)
@@ -204,15 +203,12 @@ class OnlineSession:
         simulated = other is not None and self.config.log.dense
         if simulated:
             self.branches.submit(state, as_executed(other))
-        self._pending = StepChoice(ctx, decision, truth, state, proposal, answer, oracle_exec, simulated,
-                                   "policy" if from_policy else "uniform")
-        return self._pending.executed
+        return StepChoice(ctx, decision, truth, state, proposal, answer, oracle_exec, simulated,
+                          "policy" if from_policy else "uniform")
 
-    def store(self, reward: float, done: bool, infos: dict[str, Any],
+    def store(self, choice: StepChoice, reward: float, done: bool, infos: dict[str, Any],
               next_obs: np.ndarray) -> tuple[float, list[tuple[np.ndarray, float]]]:
-        choice, lc = self._pending, self.config.learner
-        if choice is None:
-            raise RuntimeError("store() before choose(): SB3 stored a transition the gate did not choose")
+        lc = self.config.learner
         terminated = bool(infos["success"])
         truncated = done and not terminated
         executed_out = AttemptOutcome(obs=next_obs, reward=reward, success=terminated, dist=float(infos["dist"]),

@@ -51,10 +51,6 @@ run (``tests/test_self_replay.py``); 1 (before): no draws in ``logged`` mode, an
 from the online run's."""
 
 
-REPLAY_MODES = tuple(ReplayMode)
-"""Every :class:`~sparq_replay.replay.terms.ReplayMode`, in the order the decomposition reads them."""
-
-
 @dataclass(frozen=True)
 class StepOutcome:
     """One executed transition's outcome as a cell stores it."""
@@ -77,8 +73,6 @@ class StepOutcome:
     def of(cls, branch: Branch, i: int) -> StepOutcome:
         return cls(branch.next_obs[i], float(branch.reward[i]), bool(branch.success[i]), float(branch.dist[i]),
                    bool(branch.terminated[i]), bool(branch.truncated[i]))
-
-
 
 
 class Evaluators:
@@ -211,16 +205,6 @@ class MemberStep:
     shadow: tuple[np.ndarray, float] | None
 
 
-
-
-
-
-
-
-
-
-
-
 def member_diagnostics(model: Learner, members: Sequence[Member], obs: np.ndarray, proposals: np.ndarray) -> list[Any]:
     """Each member's learner diagnostics at ``obs`` (one for all, or a row each) and its proposal, from one learner
     call a step, or UNREAD for a member whose policy never reads them (and no call when none does)."""
@@ -247,8 +231,6 @@ def evaluate_due(model: Learner, members: Sequence[Member], evaluators: Evaluato
         if steps_done in member.curve_at:
             result = evaluators(member.spec.eval_episodes).evaluate(model.actor(k))
             member.curve.append(curve_row(member.spec, steps_done, result))
-
-
 
 
 def add_transitions(model: Learner, members: np.ndarray, obs: np.ndarray,

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -40,24 +41,12 @@ from sparq_replay.attempts.measure import (
 from sparq_replay.attempts.model import AttemptModel
 from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import cube_seed_of
-from sparq_replay.learners.base import DEFAULT_LEARNER, Learner
-from sparq_replay.learners.gated_sac import step_rewards
-from sparq_replay.querying.gate import oracle_executes
 from sparq_replay.querying.registry import is_causal
-from sparq_replay.replay.cell import (
-    DEFAULT_ATTEMPT_DRAWS,
-    CellResult,
-    CellSpec,
-    Member,
-    MemberStep,
-    StepOutcome,
-    Walk,
-    member_diagnostics,
-    store,
-)
+from sparq_replay.replay.cell import DEFAULT_ATTEMPT_DRAWS, CellSpec, StepOutcome
 from sparq_replay.replay.chain_teacher import ChainTeachers
 from sparq_replay.replay.stream import ReplayLog, logged_attempts
-from sparq_replay.replay.terms import FrontierError
+from sparq_replay.replay.terms import FrontierError, ReplayMode
+from sparq_replay.replay.world import Attempted
 from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
 from sparq_replay.sim.task import attempt_reward, spawn_position
 
@@ -99,32 +88,24 @@ class Trust:
                 "unsure_share": self.unsure / n if n else math.nan}
 
 
-@dataclass(frozen=True)
-class ChainStep:
-    """One executed attempt of a chain: the stored outcome, and where it leaves the cube and the aim."""
+class ChainWorld:
+    """Every cell's own chain of one walk (:class:`~sparq_replay.replay.world.World`): the world (for observations
+    and, in ``chain-physics``, the attempts), the attempt model (``chain``), each cell's state, teacher, generator
+    and trust figure."""
 
-    outcome: StepOutcome
-    cube: tuple[float, float, float]
-    aim: tuple[float, float]
-
-
-class Chains:
-    """Every cell's chain of one walk: the world (for observations and, in ``chain-physics``, the attempts), the
-    attempt model (``chain``), each cell's state, teacher and generator. A context manager that closes its world."""
-
-    def __init__(self, specs: Sequence[CellSpec], log: ReplayLog, physics: bool) -> None:
+    def __init__(self, specs: Sequence[CellSpec], log: ReplayLog, mode: ReplayMode) -> None:
         other = sorted({s.policy for s in specs if not is_causal(s.policy)})
         if other:
             raise FrontierError(f"`replay` chain: {', '.join(other)} place their queries on the log's steps, which a "
                                 "chain does not walk; replay them logged")
-        self.log, self.physics = log, physics
+        self.log, self.physics = log, mode is ReplayMode.CHAIN_PHYSICS
         self.config = log.config
         self.env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
         self.cube_seed = cube_seed_of(log.config, log.run.manifest.seed)
         draws = {s.attempt_draws for s in specs}
         if len(draws) != 1:
             raise ValueError(f"cells of one chain walk share their attempt model, got draws {sorted(draws)}")
-        self.model = None if physics else AttemptModel(physics_draws(log.config.env, draws.pop()))
+        self.model = None if self.physics else AttemptModel(physics_draws(log.config.env, draws.pop()))
         self.edge = math.nan if self.model is None else boundary_offset(
             np.hypot(*(self.model.draws.tcp - self.model.draws.cube[:, :2]).T), self.model.draws.success)
         self.trust = [Trust() for _ in specs]
@@ -136,21 +117,37 @@ class Chains:
         x, y = spawn_position(self.cube_seed, episode, 0, self.config.env.hard_fraction)
         return ChainState(episode, 0, (float(x), float(y), 0.0), self.env.home)
 
-    def observations(self) -> np.ndarray:
+    def observe(self, step: int) -> np.ndarray:
         """Every cell's observation of its own state, [K, obs]."""
         return np.stack([self.env.observe_state(s.attempt_state()) for s in self.states]).astype(np.float32)
 
-    def answer(self, k: int) -> np.ndarray | None:
+    def shown(self, step: int, drawn: np.ndarray) -> np.ndarray:
+        return drawn
+
+    def where(self, k: int, step: int) -> tuple[int, int]:
+        return self.states[k].episode, self.states[k].attempt
+
+    def answer(self, k: int, step: int) -> np.ndarray | None:
         """Cell ``k``'s teacher's answer at its own state (asked at every step, as online; ``chain_teacher``)."""
         state = self.states[k]
         return self.teachers.answer(k, state.episode, state.attempt, state.cube)
 
-    def attempt(self, k: int, action: np.ndarray) -> ChainStep:
-        """Cell ``k``'s attempt at ``action`` (as stored) from its own state: PyBullet's or the model's outcome."""
+    def attempt(self, k: int, step: int, action: np.ndarray, teacher: bool) -> Attempted:
+        """Cell ``k``'s attempt at ``action`` (as stored) from its own state, PyBullet's or the model's outcome;
+        its state moves on: the next attempt of the episode, or the next episode's cube."""
         state = self.states[k]
         if self.physics:
             out = self.env.attempt_from(state.attempt_state(), as_executed(action))
-            return ChainStep(StepOutcome.simulated(out), out.cube_pose, out.aim)
+            outcome, cube, aim = StepOutcome.simulated(out), out.cube_pose, out.aim
+        else:
+            outcome, cube, aim = self._modelled(k, state, action)
+        ended = outcome.terminated or outcome.truncated
+        self.states[k] = self._first(state.episode + 1) if ended else ChainState(state.episode, state.attempt + 1,
+                                                                                 cube, aim)
+        return Attempted(outcome, outcome, ended)
+
+    def _modelled(self, k: int, state: ChainState,
+                  action: np.ndarray) -> tuple[StepOutcome, tuple[float, float, float], tuple[float, float]]:
         assert self.model is not None
         got = self.model.sample(np.array([state.cube]), as_executed(action)[None, :], self.rngs[k])
         success, aim = bool(got.success[0]), (float(got.tcp[0, 0]), float(got.tcp[0, 1]))
@@ -160,73 +157,23 @@ class Chains:
         reward, truncated = attempt_reward(success, (state.aim, before), (aim, rest[:2]), state.attempt,
                                            env.shaping_scale, self.env.gamma, env.max_attempts)
         obs = self.env.observe_state(AttemptState(state.episode, state.attempt + 1, rest, aim))
-        outcome = StepOutcome(obs.astype(np.float32), float(np.float32(reward)), success, math.dist(aim, before),
-                              success, truncated)
-        return ChainStep(outcome, rest, aim)
+        return (StepOutcome(obs.astype(np.float32), float(np.float32(reward)), success, math.dist(aim, before),
+                            success, truncated), rest, aim)
 
-    def advance(self, k: int, step: ChainStep) -> None:
-        """Cell ``k``'s state after its attempt: the next attempt of the episode, or the next episode's cube."""
-        state = self.states[k]
-        if step.outcome.terminated or step.outcome.truncated:
-            self.states[k] = self._first(state.episode + 1)
-        else:
-            self.states[k] = ChainState(state.episode, state.attempt + 1, step.cube, step.aim)
+    def queried(self, k: int) -> None:
+        self.teachers.queried(k)
 
-    def __enter__(self) -> Chains:
+    def drawn_against(self, step: int) -> np.ndarray | None:
+        return None  # no logged action at a chain's own state: its cells have no action gap
+
+    def row_fields(self, k: int) -> dict[str, Any]:
+        return {**self.teachers.row_fields(k), **({} if self.physics else self.trust[k].row_fields())}
+
+    def __enter__(self) -> ChainWorld:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.env.close()
-
-
-def walk_chain(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner: str = DEFAULT_LEARNER,
-               threads: int = 1) -> tuple[list[CellResult], Learner]:
-    """Cells of one log walking their own chains in lockstep for the log's number of steps (each step: every
-    cell's proposal, its gate, the executed attempt, the stored transitions, training on the online schedule,
-    the evaluations due)."""
-    with Walk(specs, log, learner, threads) as walk:
-        chains = walk.enter(Chains(specs, walk.log, walk.mode.physics_outcomes))
-        for step in range(walk.log.steps):
-            obs = chains.observations()
-            proposals = walk.model.propose(obs, step)
-            diagnostics = member_diagnostics(walk.model, walk.members, obs, proposals)  # each cell at its own state
-            done = [_decide_and_attempt(chains, k, member, step, obs[k], proposals[k], diagnostics[k])
-                    for k, member in enumerate(walk.members)]
-            store(walk.model, walk.everyone, obs, done)
-            walk.after_step(step)
-        results, model = walk.results()
-        for k, result in enumerate(results):
-            result.row.update(chains.teachers.row_fields(k))
-            if not chains.physics:
-                result.row.update(chains.trust[k].row_fields())
-        return results, model
-
-
-def _decide_and_attempt(chains: Chains, k: int, member: Member, step: int, obs: np.ndarray, proposal: np.ndarray,
-                        diagnostics: object) -> MemberStep:
-    """Cell ``k``'s step on its own chain: its gate decides on its own context, the teacher's answer (at its own
-    state) or its own proposal is attempted, its statistics and its state move on."""
-    state = chains.states[k]
-    answer = chains.answer(k)
-    decision = member.gate.decide(member.gate.context(step, state.episode, state.attempt, obs, proposal,
-                                                      diagnostics))
-    teacher_executes = oracle_executes(decision, answer is not None)
-    executed = answer if teacher_executes and answer is not None else proposal
-    attempted = chains.attempt(k, executed)
-    outcome = attempted.outcome
-    if decision.query:
-        chains.teachers.queried(k)
-        member.queries.append(step)
-        member.reasons.append(decision.reason)
-    rewards = step_rewards(outcome.reward, decision.query, teacher_executes, proposal, answer, chains.config.learner)
-    shadow = None if math.isnan(rewards.reward_shadow) else (proposal, rewards.reward_shadow)
-    ended = outcome.terminated or outcome.truncated
-    member.gate.observe(outcome.reward, outcome.dist, ended)
-    member.episodes += int(ended)
-    member.stream_return += outcome.reward
-    member.stream_successes += int(outcome.success)
-    chains.advance(k, attempted)
-    return MemberStep(executed, rewards.reward_eff, outcome, shadow)
 
 
 def model_on_log(log: ReplayLog, draws: int = DEFAULT_ATTEMPT_DRAWS) -> list[tuple[str, ModelAccuracy]]:

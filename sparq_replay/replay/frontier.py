@@ -223,7 +223,7 @@ class FrontierStore:
                                    {k: record_data[k] for k in COMPARED})
             if differ and not force:
                 raise FrontierError(mismatch_message(self.folder, old, differ))
-            if differ:
+            if force:  # the folder replaced, whatever it held
                 self._clear()
         (self.folder / "cells").mkdir(parents=True, exist_ok=True)
         self.records = FolderRecords(self.folder)

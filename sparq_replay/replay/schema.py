@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-RESULTS_VERSION = 2
 _f, _i, _s, _b = pa.float64(), pa.int64(), pa.string(), pa.bool_()
 _key = [pa.field("policy", _s), pa.field("budget_pct", _f), pa.field("seed", _i)]
 

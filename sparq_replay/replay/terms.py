@@ -19,8 +19,9 @@ class FrontierError(SparqError):
 
 
 class ReplayMode(StrEnum):
-    """What an unqueried step of a cell executes and what its policy's progress statistics see. In the first three
-    a queried step executes the oracle's logged branch, and the states, cubes and episode boundaries are the log's:
+    """The name of the world a cell acts in (:mod:`~sparq_replay.replay.world`): what an unqueried step of a cell
+    executes and what its policy's progress statistics see. In the log's world (the first three) a queried step
+    executes the oracle's logged branch, and the states, cubes and episode boundaries are the log's:
 
     * ``logged``: the log's learner branch (the logged learner's proposal and its outcome), the default;
     * ``own``: the cell's own learner's proposal, simulated again from the logged pre-attempt state (schema 2),
@@ -49,23 +50,6 @@ class ReplayMode(StrEnum):
         return self in (ReplayMode.CHAIN, ReplayMode.CHAIN_PHYSICS)
 
     @property
-    def physics_outcomes(self) -> bool:
-        """A chain's attempts simulated in PyBullet (the reference: as costly as an online run) instead of the
-        attempt model's."""
-        return self is ReplayMode.CHAIN_PHYSICS
-
-    @property
-    def own_proposals(self) -> bool:
-        """An unqueried step executes the cell's own learner's proposal (simulated again from the logged state, or
-        from the cell's own state in a chain)."""
-        return self is not ReplayMode.LOGGED
-
-    @property
-    def own_progress(self) -> bool:
-        """The policy's progress statistics see the cell's own executed outcomes (not the log's)."""
-        return self in (ReplayMode.OWN, ReplayMode.CHAIN, ReplayMode.CHAIN_PHYSICS)
-
-    @property
     def diagnostic(self) -> bool:
         """A mode for measuring the replay (``validate``'s decomposition, the chain's physics reference), not for
         mapping a frontier."""
@@ -74,7 +58,7 @@ class ReplayMode(StrEnum):
     @property
     def needs_state(self) -> bool:
         """The log must hold the pre-attempt state (schema 2) to simulate an attempt again from a logged step."""
-        return self.own_proposals and not self.walks_chain
+        return self in (ReplayMode.OWN, ReplayMode.OWN_ACTIONS)
 
     def check(self, log: Any) -> None:
         """Raise :class:`~sparq_replay.log.reader.LogError` if ``log`` (a replay log) lacks what this mode needs:

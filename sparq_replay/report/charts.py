@@ -44,7 +44,8 @@ def frontier_chart(summary: pa.Table, source: Source = Source.REPLAY) -> alt.Lay
         strokeDash=alt.condition("datum.causal", alt.value([1, 0]), alt.value([5, 4])),
         tooltip=["policy", "budget_pct", "success_rate", "success_rate_ci_low", "success_rate_ci_high",
                  "budget_pct_steps", "seeds",
-                 *[c for c in ("replay", "action_gap", "boundary_share", "unsure_share") if c in df.columns]],
+                 *[c for c in ("replay", "action_gap", "boundary_share", "unsure_share")  # those with a value
+                   if c in df.columns and df[c].dtype != pl.Null and df[c].is_not_null().any()]],
     )
     front = alt.Chart(df.filter(pl.col("pareto"))).mark_point(shape="diamond", size=220, filled=False,
                                                                color="black", strokeWidth=2).encode(

@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from sparq_replay.cluster.pool import TaskPool
+from sparq_replay.log.atomic import write_text
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.reader import open_run
 from sparq_replay.replay.stream import ReplayLog
@@ -299,14 +299,8 @@ def write_tables(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str
     records.write(folder / "candidates.parquet", pa.Table.from_pylist(rows))
     records.write(folder / "online-runs.parquet", pa.Table.from_pylist(run_rows(plan, log, folder, reached)))
     summary = summarise_study(plan, log, folder, reached, rows)
-    tmp = folder / (SUMMARY + ".tmp")
-    tmp.write_text(json.dumps(summary, indent=1, default=str))
-    tmp.replace(folder / SUMMARY)
+    write_text(folder / SUMMARY, json.dumps(summary, indent=1, default=str))
     return StudyOutcome(summary, tuple(rows))
-
-
-def read_candidates(folder: Path) -> list[dict[str, Any]]:
-    return pq.read_table(Path(folder) / "candidates.parquet").to_pylist()
 
 
 def tune_study(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: Path, pool: TaskPool,

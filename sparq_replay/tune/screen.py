@@ -3,8 +3,10 @@ and the policy's own settings (the paper's) at the same budget and seeds.
 
 A cell is the replay frontier's (``replay.cell``) with the candidate's settings in ``CellSpec.query``; the
 reference cells (random, the policy's own settings) have none, so their ids are the replay frontier's. Each
-finished cell is one small Parquet file under ``replay/`` (written whole, then renamed into place), so a killed
-study loses at most the walks in flight. **A replay score is an estimate of a replay**, not an online result.
+finished cell is one small Parquet file under ``replay/``, written through the study folder's checksummed records
+(``log/integrity.py``, atomically, as a frontier's cells are) and verified when read, so a killed study loses at
+most the walks in flight and a corrupted cell is named (``sparq-replay check`` finds it too). **A replay score is
+an estimate of a replay**, not an online result.
 """
 
 from __future__ import annotations
@@ -16,14 +18,14 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from sparq_replay import numerics
+from sparq_replay.log.integrity import FolderRecords, IntegrityError
 from sparq_replay.numerics import numerics_label
 from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.stats.intervals import BASELINE, t_interval
-from sparq_replay.tune.plan import RECORD, TunePlan
+from sparq_replay.tune.plan import RECORD, TuneError, TunePlan
 
 #: The settings of the reference that stands for the policy as the log's config (the paper's) sets it.
 PAPER: tuple[tuple[str, Any], ...] = ()
@@ -41,10 +43,12 @@ def reference_cells(plan: TunePlan) -> list[CellSpec]:
 
 
 class CellCache:
-    """Finished replay cells of a study, one Parquet file a cell under ``folder/replay``."""
+    """Finished replay cells of a study, one Parquet file a cell under ``folder/replay``, each recorded (bytes,
+    checksum) in the study folder's ``checksums.json``."""
 
     def __init__(self, folder: Path) -> None:
-        self.folder = Path(folder) / "replay"
+        self.root = Path(folder)
+        self.folder = self.root / "replay"
         self.folder.mkdir(parents=True, exist_ok=True)
 
     def _path(self, spec: CellSpec) -> Path:
@@ -54,13 +58,14 @@ class CellCache:
         return self._path(spec).exists()
 
     def save(self, spec: CellSpec, result: CellResult) -> None:
-        path = self._path(spec)
-        tmp = path.with_suffix(".tmp")
-        pq.write_table(pa.Table.from_pylist([{**result.row, "cell_id": spec.cell_id}]), tmp)
-        os.replace(tmp, path)
+        FolderRecords(self.root).write(self._path(spec), pa.Table.from_pylist([{**result.row, "cell_id": spec.cell_id}]))
 
     def row(self, spec: CellSpec) -> dict[str, Any]:
-        return pq.read_table(self._path(spec)).to_pylist()[0]
+        path = self._path(spec)
+        try:
+            return FolderRecords(self.root).read(path).to_pylist()[0]
+        except IntegrityError as err:
+            raise TuneError(f"{err}; delete {path} to have the cell made again") from err
 
 
 def same_log_cells(source: Path, plan: TunePlan) -> list[Path]:
@@ -86,11 +91,16 @@ def link_finished_cells(source: Path, folder: Path, plan: TunePlan) -> int:
     """Hard-link another study's finished cells of the same log into this study's ``replay/`` (never over a
     cell there; ``tune --reuse``): random's and the paper's settings' cells, and any candidate of the same
     settings, are then read, not made again. Returns the cells linked."""
-    target = CellCache(folder).folder
+    cache = CellCache(folder)
+    theirs, mine = FolderRecords(Path(source)), FolderRecords(cache.root)
     linked = 0
     for cell in same_log_cells(source, plan):
-        if not (target / cell.name).exists():
-            os.link(cell, target / cell.name)
+        if not (cache.folder / cell.name).exists():
+            record = theirs.get(cell)
+            if record is not None:  # its record comes with it (a study made before records has none)
+                mine.records[mine.key(cache.folder / cell.name)] = record
+                mine.save()
+            os.link(cell, cache.folder / cell.name)
             linked += 1
     return linked
 
