@@ -88,6 +88,7 @@ nav:
   - Help:
       - Glossary: glossary.md
       - FAQ: faq.md
+      - Troubleshooting: troubleshooting.md
       - Changelog: changelog.md
   - Code:
       - Architecture: architecture.md

@@ -39,6 +39,29 @@ def test_docs_name_every_column():
         assert not missing, f"docs/schema.md lacks {name} columns {sorted(missing)}"
 
 
+def test_docs_name_every_column_of_the_results_tables():
+    """The frontier, curves and queries schemas, and every column a summary (with a validation's bias) holds."""
+    import pyarrow as pa
+
+    from sparq_replay.replay.frontier import SUMMARY_METRICS, TRUST_METRICS, summarise
+    from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES
+    from sparq_replay.validate.bias import BIAS_COLUMNS
+
+    doc = (ROOT / "docs" / "schema.md").read_text()
+    results = doc[doc.index("# The results tables"):]
+    named = set(re.findall(r"`([a-z_0-9]+)`", results))
+    for name, schema in (("frontier", FRONTIER), ("curves", CURVES), ("queries", QUERIES)):
+        missing = set(schema.names) - named
+        assert not missing, f"docs/schema.md's results tables lack {name} columns {sorted(missing)}"
+    row = {f.name: ("x" if f.type == "string" else True if f.type == "bool" else 1) for f in FRONTIER}
+    made = summarise(pa.Table.from_pylist([row], schema=FRONTIER), "chain").schema.names  # what a summary holds
+    summary = {c for c in made if not c.endswith(("_ci_low", "_ci_high"))} | set(BIAS_COLUMNS) - {
+        "validated_bias_ci_low", "validated_bias_ci_high"}
+    assert {*SUMMARY_METRICS, *TRUST_METRICS} <= set(made)
+    assert not summary - named, f"docs/schema.md lacks summary columns {sorted(summary - named)}"
+    assert "`<metric>_ci_low`" in results and "`<metric>_ci_high`" in results
+
+
 def test_tiny_run_is_complete_and_consistent(tiny_run):
     m = Manifest.load(tiny_run)
     assert m.status == "complete" and m.steps_done == 240 and m.rows["steps"] == 240

@@ -281,8 +281,9 @@ TRUST_METRICS = ("boundary_share", "unsure_share")
 
 
 def summarise(frontier: pa.Table, replay: ReplayMode | None = None) -> pa.Table:
-    """Per (policy, budget): mean and 95 % interval over seeds of each metric (the t interval,
-    :func:`~sparq_replay.stats.intervals.summary_interval`; its method in ``ci_method``), the chain's trust figure
+    """Per (policy, budget): mean and 95 % interval over seeds of each metric
+    (:func:`~sparq_replay.stats.intervals.summary_interval`: Wilson over seeds for success, named in ``ci_method``;
+    Student's t for the others), the chain's trust figure
     (mean over seeds), the replay mode that made the cells (None: online runs), and the Pareto front."""
     out = []
     for (budget, policy), cells in grouped(frontier.to_pylist(), ("budget_pct", "policy")):
