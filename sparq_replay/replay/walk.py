@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -48,8 +49,9 @@ def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
             drawn = model.propose(obs if obs.ndim == 2 else np.tile(obs, (len(members), 1)), step)
             proposals = world.shown(step, drawn)
             diagnostics = member_diagnostics(model, members, obs, proposals)
-            done = [member_step(world, k, member, step, obs if obs.ndim == 1 else obs[k], proposals[k], drawn[k],
-                                diagnostics[k], walk.config)
+            done = [member_step(world, k, member, step,
+                                Proposed(obs if obs.ndim == 1 else obs[k], proposals[k], drawn[k], diagnostics[k]),
+                                walk.config)
                     for k, member in enumerate(members)]
             store(model, walk.everyone, obs, done)
             walk.after_step(step)
@@ -59,11 +61,23 @@ def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
         return results, trained
 
 
-def member_step(world: World, k: int, member: Member, step: int, obs: np.ndarray, proposal: np.ndarray,
-                drawn: np.ndarray, diagnostics: Any, config: LearnerConfig) -> MemberStep:
+@dataclass(frozen=True)
+class Proposed:
+    """What one member's gate decides on at a step: its observation, the proposal its world shows it, its
+    learner's own draw, and the learner's diagnostics there."""
+
+    obs: np.ndarray
+    proposal: np.ndarray
+    drawn: np.ndarray
+    diagnostics: Any
+
+
+def member_step(world: World, k: int, member: Member, step: int, proposed: Proposed,
+                config: LearnerConfig) -> MemberStep:
     """Cell ``k``'s step: its gate decides on its context; the teacher's answer (if asked and given) or its
     proposal is executed in its world; Eq. 1's rewards, its action gap, its policy's progress statistics and its
     stream statistics are updated."""
+    obs, proposal, drawn, diagnostics = proposed.obs, proposed.proposal, proposed.drawn, proposed.diagnostics
     episode, attempt = world.where(k, step)
     answer = world.answer(k, step)
     decision = member.gate.decide(member.gate.context(step, episode, attempt, obs, proposal, diagnostics))
