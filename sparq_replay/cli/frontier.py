@@ -3,9 +3,8 @@ against online runs of the same policies, budgets and seeds)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -49,6 +48,9 @@ from sparq_replay.cli.words import (
 )
 from sparq_replay.config import DEFAULT_EVAL_EPISODES
 from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, DEFAULT_POLICIES, ReplayMode
+
+if TYPE_CHECKING:
+    from sparq_replay.replay.frontier import CellOptions
 
 CurvePointsOption = Annotated[int, typer.Option("--curve-points", help="Evaluations per cell (the last is final).")]
 LearnerOption = Annotated[LearnerKind, typer.Option("--learner", help="'batched': every cell's SAC trained at once in "
@@ -130,20 +132,11 @@ def frontier(ctx: typer.Context, budgets: BudgetsOption = "5,10,20", log: LogOpt
                                 sparq_tuning=str(sparq_tuning), screen=str(screen.resolve()) if screen else "",
                                 design=_design(design), looks=planned, spending=spending, outcome=outcome)
     chosen = seeds_or_count(seeds, n_seeds, 10)
+    from sparq_replay.replay.frontier import CellOptions
+
     cells = CellOptions(curve_points, eval_episodes, str(sparq_tuning), ReplayMode(replay.value), attempt_draws)
     return _replay_frontier(log, runs_root, results, budgets, policy, chosen, out, where, force, fmt, validation,
                             str(learner), cells)
-
-
-@dataclass(frozen=True)
-class CellOptions:
-    """The frontier's options that every cell carries."""
-
-    curve_points: int
-    eval_episodes: int
-    sparq_tuning: str
-    replay: ReplayMode
-    attempt_draws: int
 
 
 def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str | None,
@@ -152,18 +145,16 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     """``frontier``: replayed cells, the chart, Table 1's blocks."""
     from sparq_replay.replay.cell import cached_log
     from sparq_replay.replay.chain import attempt_model_accuracy
-    from sparq_replay.replay.frontier import plan_frontier, run_frontier
+    from sparq_replay.replay.frontier import FrontierRequest, plan_frontier, run_frontier
     from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.report.attempts import chain_model_note
     from sparq_replay.report.charts import frontier_chart, save_chart
     from sparq_replay.report.tables import frontier_tables, labels_note, left_out_note
     from sparq_replay.validate.bias import attach_to_frontier, validation_of
 
-    store = guarded(lambda: plan_frontier(log, runs_root, results, parse_list(budgets, float, "--budgets"),
-                                          parse_list(policy, str, "--policy") if policy else None, chosen, out, force,
-                                          curve_points=cells.curve_points, eval_episodes=cells.eval_episodes,
-                                          sparq_tuning=cells.sparq_tuning, replay=cells.replay,
-                                          attempt_draws=cells.attempt_draws))
+    store = guarded(lambda: plan_frontier(FrontierRequest(
+        parse_list(budgets, float, "--budgets"), parse_list(policy, str, "--policy") if policy else None, chosen, log,
+        runs_root, results, out, force, cells)))
     found = guarded(lambda: validation_of(store.log_run_id, validation, results))
     with (interruptible(f"finished cells are kept in {store.folder}; run the same command to resume"),
           task_pool(*where) as pool, progress_bar(err_console(), "frontier cells") as bar):

@@ -52,6 +52,17 @@ OLD_DEFAULTS = {"replay": "logged", "replay_version": 1, "numerics": numerics.UN
 
 
 @dataclass(frozen=True)
+class CellOptions:
+    """What every cell of a frontier carries beside its policy, budget and seed."""
+
+    curve_points: int = 4
+    eval_episodes: int = DEFAULT_EVAL_EPISODES
+    sparq_tuning: str = "rate"
+    replay: ReplayMode = DEFAULT_REPLAY
+    attempt_draws: int = DEFAULT_ATTEMPT_DRAWS
+
+
+@dataclass(frozen=True)
 class FrontierPlan:
     """What a frontier computes."""
 
@@ -89,13 +100,12 @@ class FrontierPlan:
 
     @classmethod
     def for_log(cls, log_dir: Path, log: ReplayLog, budgets: tuple[float, ...], policies: tuple[str, ...],
-                seeds: int | tuple[int, ...], curve_points: int = 4, eval_episodes: int = DEFAULT_EVAL_EPISODES,
-                sparq_tuning: str = "rate", replay: ReplayMode = ReplayMode.LOGGED,
-                attempt_draws: int = DEFAULT_ATTEMPT_DRAWS) -> FrontierPlan:
+                seeds: int | tuple[int, ...], cells: CellOptions = CellOptions()) -> FrontierPlan:
         """The plan over a log with the seeds given, or that many seeds per cell: s0, s0 + 1, ... from the log's
         own seed s0."""
         return cls(str(Path(log_dir).resolve()), budgets, policies, resolve_seeds(log.run.manifest.seed, seeds),
-                   curve_points, eval_episodes, sparq_tuning, ReplayMode(replay), attempt_draws)
+                   cells.curve_points, cells.eval_episodes, cells.sparq_tuning, ReplayMode(cells.replay),
+                   cells.attempt_draws)
 
 
 def seeds_from(first: int, count: int) -> tuple[int, ...]:
@@ -169,29 +179,42 @@ def validate_budgets(budgets: tuple[float, ...]) -> tuple[float, ...]:
     return budgets
 
 
-def plan_frontier(log: Path | None, runs_root: Path, results: Path, budgets: tuple[float, ...],
-                  policies: tuple[str, ...] | None, seeds: int | tuple[int, ...], out: Path | None = None,
-                  force: bool = False, *, curve_points: int = 4,
-                  eval_episodes: int = DEFAULT_EVAL_EPISODES, sparq_tuning: str = "rate",
-                  replay: ReplayMode = DEFAULT_REPLAY, attempt_draws: int = DEFAULT_ATTEMPT_DRAWS) -> FrontierStore:
-    """What ``sparq-replay frontier`` asks, checked and opened: the log (``log``, or the newest no_oracle run under
-    ``runs_root``), the plan (``policies``, or the mode's default set: :func:`policies_for`), and its results folder
-    (``out``, or :func:`default_folder` under ``results``). Everything a cell would refuse is refused here."""
-    validate_budgets(budgets)
-    policies, _ = policies_for(replay, policies)
-    log_dir, replay_log = resolve_log(log, runs_root)
-    if curve_points < 1 or eval_episodes < 1:
+@dataclass(frozen=True)
+class FrontierRequest:
+    """What ``sparq-replay frontier`` asks of a replayed frontier, before it is checked."""
+
+    budgets: tuple[float, ...]
+    policies: tuple[str, ...] | None = None
+    """None: the replay mode's default set (:func:`policies_for`)."""
+    seeds: int | tuple[int, ...] = 10
+    log: Path | None = None
+    """None: the newest no_oracle run under ``runs_root``."""
+    runs_root: Path = Path("runs")
+    results: Path = RESULTS_ROOT
+    out: Path | None = None
+    """None: :func:`default_folder` under ``results``."""
+    force: bool = False
+    cells: CellOptions = CellOptions()
+
+
+def plan_frontier(request: FrontierRequest) -> FrontierStore:
+    """A frontier request checked and opened: the log, the plan and its results folder. Everything a cell would
+    refuse is refused here."""
+    r, c = request, request.cells
+    validate_budgets(r.budgets)
+    policies, _ = policies_for(c.replay, r.policies)
+    log_dir, replay_log = resolve_log(r.log, r.runs_root)
+    if c.curve_points < 1 or c.eval_episodes < 1:
         raise FrontierError("`curve_points` and `eval_episodes` must be >= 1")
-    ReplayMode(replay).check(replay_log)
-    if attempt_draws != DEFAULT_ATTEMPT_DRAWS and ReplayMode(replay) is not ReplayMode.CHAIN:
-        raise FrontierError(f"`attempt_draws` is the chain's attempt model's; `replay` {ReplayMode(replay).value} "
-                            "has none")
-    if attempt_draws < MIN_ATTEMPT_DRAWS:
-        raise FrontierError(f"`attempt_draws` must be at least {MIN_ATTEMPT_DRAWS}, got {attempt_draws}")
-    plan = FrontierPlan.for_log(log_dir, replay_log, budgets, policies, seeds, curve_points, eval_episodes,
-                                sparq_tuning, replay, attempt_draws)
-    folder = out or default_folder(replay_log.run.manifest.run_id, results, ReplayMode(replay))
-    return FrontierStore(folder, plan, replay_log, force=force)
+    replay = ReplayMode(c.replay)
+    replay.check(replay_log)
+    if c.attempt_draws != DEFAULT_ATTEMPT_DRAWS and replay is not ReplayMode.CHAIN:
+        raise FrontierError(f"`attempt_draws` is the chain's attempt model's; `replay` {replay.value} has none")
+    if c.attempt_draws < MIN_ATTEMPT_DRAWS:
+        raise FrontierError(f"`attempt_draws` must be at least {MIN_ATTEMPT_DRAWS}, got {c.attempt_draws}")
+    plan = FrontierPlan.for_log(log_dir, replay_log, r.budgets, policies, r.seeds, c)
+    folder = r.out or default_folder(replay_log.run.manifest.run_id, r.results, replay)
+    return FrontierStore(folder, plan, replay_log, force=r.force)
 
 
 def mismatch_message(folder: Path, old: dict[str, Any], differ: list[str]) -> str:
