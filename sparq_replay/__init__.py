@@ -7,7 +7,11 @@ The public surface, what a user may import from ``sparq_replay`` (everything els
   :func:`make_policy` (a name or ``module:Class`` to a policy);
 * the log: :func:`open_run` (a run folder, checksums verified), :func:`list_runs`, the Parquet schemas
   :data:`STEPS`, :data:`EPISODES`, :data:`EVALS` and :data:`SCHEMA_VERSION`;
-* :func:`connect`: a DuckDB connection with every view over ``runs/`` and ``results/`` registered;
+* :func:`connect`: a DuckDB connection with every view over ``runs/`` and ``results/`` registered, and
+  :func:`read_sql` (a shipped query of ``analysis/``, by name);
+* the paper's table and charts from online runs, as the notebooks use them: :func:`choose_cohort` (the runs of one
+  campaign, else :class:`CohortError`), :func:`online_runs`, :func:`summarise_online`, :data:`PUBLISHED` (the
+  paper's Table 1), :func:`learning_curves_chart`, :func:`query_usage_chart`;
 * the configuration: :class:`CampaignConfig` and its parts (:class:`EnvConfig`, :class:`OracleConfig`,
   :class:`LearnerConfig`, :class:`QueryConfig`, :class:`EvalConfig`, :class:`LogConfig`), :func:`load_campaign`.
 
@@ -42,7 +46,11 @@ _HOMES: dict[str, str] = {
     "LogError": "sparq_replay.log.reader",
     "STEPS": "sparq_replay.log.schema", "EPISODES": "sparq_replay.log.schema", "EVALS": "sparq_replay.log.schema",
     "SCHEMA_VERSION": "sparq_replay.log.schema",
-    "connect": "sparq_replay.db",
+    "connect": "sparq_replay.db", "read_sql": "sparq_replay.db",
+    "choose_cohort": "sparq_replay.report.cohorts", "CohortError": "sparq_replay.report.cohorts",
+    "online_runs": "sparq_replay.report.paper", "summarise_online": "sparq_replay.report.paper",
+    "PUBLISHED": "sparq_replay.report.paper", "learning_curves_chart": "sparq_replay.report.charts",
+    "query_usage_chart": "sparq_replay.report.charts",
     "CampaignConfig": "sparq_replay.config", "EnvConfig": "sparq_replay.config", "OracleConfig": "sparq_replay.config",
     "LearnerConfig": "sparq_replay.config", "QueryConfig": "sparq_replay.config", "EvalConfig": "sparq_replay.config",
     "LogConfig": "sparq_replay.config", "ConfigError": "sparq_replay.config", "load_campaign": "sparq_replay.config",

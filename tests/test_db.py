@@ -229,6 +229,9 @@ def test_notebooks_run_clean(name, runs_root, tiny_frontier, monkeypatch):
     monkeypatch.setenv("SPARQ_RUNS", str(runs_root))
     monkeypatch.setenv("SPARQ_RESULTS", str(results))
     nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+    code = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+    private = [line for line in code.splitlines() if "from sparq_replay." in line or "import sparq_replay." in line]
+    assert not private, f"{name} imports past the public surface: {private}"
     NotebookClient(nb, timeout=300, kernel_name="python3",
                    resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]

@@ -74,3 +74,7 @@ def choose(runs_root: Path, campaign: str | None = None) -> Cohort:
     a, b = found[0], found[1]
     raise CohortError(f"{runs_root} holds runs of campaign {a.campaign!r} with {len(found)} different settings "
                       f"({'; '.join(settings_diff(a.config, b.config)[:3])}); collect them into separate `runs` folders")
+
+
+choose_cohort = choose
+"""The public name of :func:`choose` (``from sparq_replay import choose_cohort``)."""
