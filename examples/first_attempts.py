@@ -12,8 +12,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from sparq_replay import Decision, StepContext
-from sparq_replay.config import QueryConfig
+from sparq_replay import Decision, QueryConfig, StepContext
 
 
 class FirstAttempts:
