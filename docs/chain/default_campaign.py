@@ -1,8 +1,10 @@
-"""The default campaign's chain error at 20 seeds a point (issue 49.3), from one validation folder.
+"""The default campaign's chain error at 20 seeds a point (issue 49.3), from the committed curves.
 
-    sparq-replay validate --log runs/quick-no_oracle-s0 --budgets 5,10,20 --policy random,always,sparq \
-        --n-seeds 20 --cubes log --replay chain --out results/validate20-quick
-    python docs/chain/default_campaign.py --validation results/validate20-quick [--json docs/chain/default-campaign.json]
+    python docs/chain/default_campaign.py [--json docs/chain/default-campaign.json]
+
+It reads ``docs/chain/default-campaign-curves.parquet`` (``default_campaign_runs.py export`` writes it from the
+online runs and chain cells) and compares as ``validate`` does (``validate.analysis``: outcomes, then each point's
+paired difference with its interval), over the seeds both sides have.
 
 Per point (policy x budget; final held-out success and the mean of the last three evaluations): the chain's
 error (chain - online, paired by seed, with validate's interval) and whether it lies within +-0.05 with an interval
@@ -17,25 +19,37 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 from scipy.stats import pearsonr, spearmanr
 
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
 BAND = 0.05
 PPI_BAR = 0.5
+LAST_K = 3  # validate's steady outcome: the mean of the last three evaluations
+CURVES = Path(__file__).with_name("default-campaign-curves.parquet")
 
 
-def read(folder: Path, mode: str) -> tuple[list[dict], dict, dict]:
-    summary = [r for r in pq.read_table(folder / "summary.parquet").to_pylist()
-               if r["cubes"] == "log" and r["replay"] == mode]
-    outcomes = pq.read_table(folder / "validation.parquet").to_pylist()
-    per_seed: dict[tuple[str, str, float, int], dict] = {}
-    for r in outcomes:
-        per_seed[(r["source"], r["policy"], r["budget_pct"], r["seed"])] = r
-    cells = {(c["policy"], c["budget_pct"], c["seed"]): c
-             for c in pq.read_table(folder / f"replay-{mode}" / "frontier.parquet").to_pylist()}
+def read(curves: Path, mode: str) -> tuple[list[dict], dict, dict]:
+    from sparq_replay.replay.terms import ReplayMode
+    from sparq_replay.validate.analysis import compare, outcomes
+
+    rows = pq.read_table(curves).to_pylist()
+    per = outcomes(rows, LAST_K)
+    both = ({(r["policy"], r["budget_pct"], r["seed"]) for r in per if r["source"] == "online:log"}
+            & {(r["policy"], r["budget_pct"], r["seed"]) for r in per if r["source"] == f"replay:{mode}"})
+    per = [r for r in per if (r["policy"], r["budget_pct"], r["seed"]) in both]  # each side on the paired seeds
+    policies = sorted({r["policy"] for r in rows})
+    budgets = sorted({r["budget_pct"] for r in rows})
+    summary = compare(per, (ReplayMode(mode),), ("log",), policies, budgets)
+    per_seed = {(r["source"], r["policy"], r["budget_pct"], r["seed"]): r for r in per}
+    cells = {(r["policy"], r["budget_pct"], r["seed"]): r for r in rows if r["source"] == f"replay:{mode}"
+             and (r["policy"], r["budget_pct"], r["seed"]) in both}
     return summary, per_seed, cells
 
 
@@ -49,8 +63,8 @@ def within_point(per_seed: dict, mode: str, policy: str, budget: float, outcome:
     return float(pearsonr(a, b)[0]), len(seeds)
 
 
-def analyse(folder: Path, mode: str) -> dict:
-    summary, per_seed, cells = read(folder, mode)
+def analyse(curves: Path, mode: str) -> dict:
+    summary, per_seed, cells = read(curves, mode)
     out: dict = {"mode": mode, "outcomes": {}}
     for outcome in ("final", "steady"):
         points = []
@@ -107,11 +121,11 @@ def markdown(result: dict) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--validation", type=Path, required=True)
+    parser.add_argument("--curves", type=Path, default=CURVES)
     parser.add_argument("--mode", default="chain")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    result = analyse(args.validation, args.mode)
+    result = analyse(args.curves, args.mode)
     if args.json:
         args.json.write_text(json.dumps(result, indent=1) + "\n")
     print(markdown(result))
