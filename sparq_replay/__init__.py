@@ -33,7 +33,7 @@ from sparq_replay import numerics
 # run on any x86-64 machine (docs/reproducibility.md); workers inherit the environment.
 numerics.pin()
 
-__version__ = "0.4.1"
+__version__ = "0.5.0"
 
 #: Each public name and the module that defines it.
 _HOMES: dict[str, str] = {
