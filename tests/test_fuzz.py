@@ -139,6 +139,33 @@ def test_any_campaign_toml_is_a_config_or_one_clear_error(data, tmp_path_factory
         assert list(got) == list(value) if isinstance(value, list) else got == value, (table, key, value, got)
 
 
+VALID = {  # one valid value, not the default, for every key the fuzzer writes
+    "": {"name": "mine", "steps": 1234, "policies": ["random", "sparq"], "seeds": [3, 4], "cube_seed": 7},
+    "learner": {"learning_rate": 0.001, "batch_size": 64, "gamma": 0.9, "tau": 0.01, "net_arch": [32, 32],
+                "ent_coef": "auto", "lambda_f": 0.5, "query_cost": 0.1, "buffer_size": 5000},
+    "query": {"budget_pct": 20.0, "random_p": 0.3, "patience": 7, "cooldown": 2, "worsen_eps": 0.1},
+    "env": {"max_attempts": 4, "shaping_scale": 0.5, "hard_fraction": 0.2},
+    "eval": {"every": 100, "episodes": 10, "seed": 3},
+    "log": {"chunk_steps": 100, "dense": True},
+}
+
+
+def test_a_valid_campaign_toml_loads_exactly_what_it_says(tmp_path):
+    """The fuzzer's written-equals-loaded check, on a file whose every value is valid (random values seldom are)."""
+    lines = []
+    for table, values in VALID.items():
+        if table:
+            lines.append(f"[{table}]")
+        lines += [f"{k} = {_toml(v)}" for k, v in values.items()]
+    path = tmp_path / "mine.toml"
+    path.write_text("\n".join(lines) + "\n")
+    cfg = load_campaign(path)
+    for table, values in VALID.items():
+        for key, value in values.items():
+            got = getattr(getattr(cfg, table) if table else cfg, key)
+            assert (list(got) == value if isinstance(value, list) else got == value), (table, key, value, got)
+
+
 def test_a_misspelt_key_is_an_error_naming_it(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text("[learner]\nlearnin_rate = 0.001\n")
