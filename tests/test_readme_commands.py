@@ -28,19 +28,50 @@ SLOW_MARK = "<!-- runnable, slow (tests/test_readme_commands.py) -->"
 """A block that takes a minute even at tiny sizes (several collects, a frontier): run under ``-m slow``."""
 
 
-PAGES = ("README.md", "docs/getting-started.md", "docs/analysis.md", "docs/collect.md", "docs/tutorial.md")
+NOT_RUN = re.compile(r"<!-- not run \(tests/test_readme_commands\.py\): (?P<why>\S.*\S) -->")
+"""A block a test cannot type as shown (an installation step, a person's answers, a cluster of machines): the mark
+names why, and where the same path is tested instead."""
+COMMAND = re.compile(r"^\s*(sparq-replay|\.venv/bin/|python3? |pip |ray |source )")
+"""A line a user would type at a shell prompt."""
+
+
+def _pages() -> tuple[str, ...]:
+    """The README, getting-started (it opens with the README's main job), then every other page in name order."""
+    rest = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").rglob("*.md"))
+    return ("README.md", "docs/getting-started.md", *[p for p in rest if p != "docs/getting-started.md"])
+
+
+PAGES = _pages()
+
+
+def _joined(lines: list[str]) -> list[str]:
+    """Shell lines with their backslash continuations joined, as the shell reads them."""
+    out: list[str] = []
+    for line in lines:
+        if out and out[-1].endswith("\\"):
+            out[-1] = out[-1][:-1].rstrip() + " " + line.strip()
+        else:
+            out.append(line)
+    return out
+
+
+def fenced_blocks(page: str) -> list[tuple[str, str, list[str]]]:
+    """(the line above, language, lines) of every fenced block of one page, in its order."""
+    lines = (ROOT / page).read_text().splitlines()
+    blocks, i = [], 0
+    while i < len(lines):
+        if lines[i].startswith("```"):
+            end = next(j for j in range(i + 1, len(lines)) if lines[j].startswith("```"))
+            blocks.append((lines[i - 1].strip() if i else "", lines[i].strip().removeprefix("```"), lines[i + 1:end]))
+            i = end
+        i += 1
+    return blocks
 
 
 def page_blocks(page: str) -> list[tuple[str, list[str], bool]]:
     """(language, lines, slow) of every marked fenced block of one page, in its order."""
-    lines = (ROOT / page).read_text().splitlines()
-    blocks = []
-    for i, line in enumerate(lines):
-        if line.strip() in (MARK, SLOW_MARK):
-            lang = lines[i + 1].strip().removeprefix("```")
-            end = next(j for j in range(i + 2, len(lines)) if lines[j].startswith("```"))
-            blocks.append((lang, lines[i + 2:end], line.strip() == SLOW_MARK))
-    return blocks
+    return [(lang, _joined(lines) if lang == "bash" else lines, above == SLOW_MARK)
+            for above, lang, lines in fenced_blocks(page) if above in (MARK, SLOW_MARK)]
 
 
 def runnable_blocks() -> list[tuple[str, list[str], bool]]:
@@ -55,6 +86,8 @@ def runnable_blocks() -> list[tuple[str, list[str], bool]]:
 SMALL = [  # (pattern, replacement): sizes only
     (r"--steps \d+", "--steps 60"),
     (r"--n-seeds \d+", "--n-seeds 1"),
+    (r"--max-seeds \d+", "--max-seeds 3"),
+    (r"sparq-replay model(?=\s|$)", "sparq-replay model --draws 300 --held-out 100"),
 ]
 FRONTIER_SMALL = (("--n-seeds", 1), ("--curve-points", 1), ("--eval-episodes", 2))
 CHAIN_SMALL = (("--attempt-draws", 300),)
@@ -65,6 +98,12 @@ def _frontier_small(command: str) -> tuple[tuple[str, int], ...]:
     """The sizes a frontier command is shrunk by: a chain's (the default replay) its attempt model's too."""
     chain = "--replay" not in command or re.search(r"--replay chain(\s|$)", command) is not None
     return FRONTIER_SMALL + (CHAIN_SMALL if chain else ())
+
+
+def _validates_chain(command: str) -> bool:
+    """Whether a validate command's replays include the chain (its default ``chain,logged`` does)."""
+    asked = re.search(r"--replay (\S+)", command)
+    return asked is None or "chain" in asked.group(1).split(",")
 
 
 def shell_command(line: str) -> str:
@@ -83,6 +122,7 @@ def shell_command(line: str) -> str:
     parts = cmd.split(" && ")
     parts = [p + "".join(f" {flag} {value}" for flag, value in _frontier_small(p) if flag not in p)
              if f"{script} frontier" in p and "--online" not in p else p for p in parts]
+    parts = [p + " --attempt-draws 300" if f"{script} validate" in p and _validates_chain(p) else p for p in parts]
     return " && ".join(parts)
 
 
@@ -117,6 +157,32 @@ def _run(line: str, cwd: Path) -> None:
 
 def test_there_are_runnable_blocks():
     assert len(runnable_blocks()) >= 4
+
+
+def unmarked_command_blocks(pages: tuple[str, ...] = PAGES) -> list[str]:
+    """Every shell block of the pages that shows a command and is marked neither runnable nor not run (with a
+    reason): ``page: first line``."""
+    found = []
+    for page in pages:
+        for above, lang, lines in fenced_blocks(page):
+            shown = lang in ("bash", "sh", "shell", "console") and any(COMMAND.match(line) for line in lines)
+            if shown and above not in (MARK, SLOW_MARK) and not NOT_RUN.fullmatch(above):
+                found.append(f"{page}: {lines[0]}")
+    return found
+
+
+def test_every_command_a_page_shows_is_run_by_this_test_or_says_why_not():
+    assert unmarked_command_blocks() == []
+
+
+def test_the_mark_check_finds_a_planted_unmarked_block(tmp_path, monkeypatch):
+    page = tmp_path / "docs" / "planted.md"
+    page.parent.mkdir()
+    page.write_text("text\n\n```bash\nsparq-replay frontier --budgets 5\n```\n\n"
+                    "<!-- not run (tests/test_readme_commands.py):  -->\n```bash\nsparq-replay check runs\n```\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    assert unmarked_command_blocks(("docs/planted.md",)) == ["docs/planted.md: sparq-replay frontier --budgets 5",
+                                                             "docs/planted.md: sparq-replay check runs"]
 
 
 def test_the_main_job_benchmark_times_the_readmes_commands():

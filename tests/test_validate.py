@@ -109,6 +109,12 @@ def test_bad_requests_are_one_line_errors(tiny_no_oracle_run, tmp_path):
         ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, cubes=("moon",))
     with pytest.raises(ValidationError, match="cube seed"):
         ValidationPlan(str(tiny_no_oracle_run), "x", 0, ("random",), (5.0,), (0, 1)).check(log)
+    with pytest.raises(ValidationError, match="chain's attempt model"):  # an option with no effect is refused
+        ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, replays=("logged",), attempt_draws=300)
+    with pytest.raises(ValidationError, match="at least"):
+        ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, attempt_draws=3)
+    chain = ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, attempt_draws=300)
+    assert [chain.frontier_plan(log, m).attempt_draws for m in chain.replays] == [300, 20_000]
     # The command in this process (its errors are the same; a process of its own costs ~7 s of imports a call).
     r = CliRunner().invoke(app, ["validate", "--log", str(V1_LOG), "--replay", "logged,own", "--out", str(tmp_path / "v")])
     assert r.exit_code == 2 and "pre-attempt state" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.output

@@ -261,7 +261,7 @@ def validate(log: LogOption = None, runs_root: RunsOption = RUNS, results: Resul
              replay: ValidateReplayOption = "chain,logged", sparq_tuning: TuningOption = SparqTuning.rate,
              last_k: LastKOption = 3, fresh_seeds: FreshSeedsOption = 0, fresh_budgets: FreshBudgetsOption = None,
              out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1,
-             force: ForceOption = False) -> None:
+             force: ForceOption = False, attempt_draws: AttemptDrawsOption = DEFAULT_ATTEMPT_DRAWS) -> None:
     """Measure the replay against online runs of the same policies, budgets and seeds; decompose its error."""
     from sparq_replay.replay.chain import attempt_model_accuracy
     from sparq_replay.replay.runner import PoolRunner
@@ -276,12 +276,13 @@ def validate(log: LogOption = None, runs_root: RunsOption = RUNS, results: Resul
     plan, replay_log, folder = guarded(lambda: plan_validation(
         log, runs_root, results, out, parse_list(policy, str, "--policy"), parse_list(budgets, float, "--budgets"),
         chosen, cubes=parse_list(cubes, str, "--cubes"), replays=parse_list(replay, str, "--replay"),
-        sparq_tuning=str(sparq_tuning), last_k=last_k, fresh_seeds=fresh_seeds,
+        sparq_tuning=str(sparq_tuning), last_k=last_k, fresh_seeds=fresh_seeds, attempt_draws=attempt_draws,
         fresh_budgets=parse_list(fresh_budgets, float, "--fresh-budgets") if fresh_budgets else ()))
     with (interruptible(f"finished cells and runs are kept in {folder}; run the same command to resume"),
           task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
         result = guarded(lambda: run_validate(plan, replay_log, folder, PoolRunner(pool), pool, labelled(bar), force))
-        model = (guarded(lambda: attempt_model_accuracy(replay_log, pool=pool)) if ReplayMode.CHAIN in plan.replays
+        model = (guarded(lambda: attempt_model_accuracy(replay_log, plan.attempt_draws, pool=pool))
+                 if ReplayMode.CHAIN in plan.replays
                  else None)
     print_tables(validation_tables(result.comparison, result.ranks), "table")
     if model is not None:

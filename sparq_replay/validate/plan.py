@@ -31,9 +31,9 @@ from sparq_replay.config import CampaignConfig, ConfigError, cube_seed_of, safe_
 from sparq_replay.errors import SparqError
 from sparq_replay.online.runs import OnlineRun, online_config
 from sparq_replay.querying.registry import reads_progress, require_online
-from sparq_replay.replay.frontier import RESULTS_ROOT, FrontierPlan, resolve_seeds
+from sparq_replay.replay.frontier import MIN_ATTEMPT_DRAWS, RESULTS_ROOT, FrontierPlan, resolve_seeds
 from sparq_replay.replay.stream import ReplayLog
-from sparq_replay.replay.terms import ReplayMode
+from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, ReplayMode
 
 CUBES = ("log", "fresh")
 DEFAULT_POLICIES = ("random", "always", "sparq")
@@ -62,6 +62,8 @@ class ValidationPlan:
     """Online runs on fresh cubes for the first this many seeds only (0: every seed)."""
     fresh_budgets: tuple[float, ...] = ()
     """Online runs on fresh cubes at these budgets only (empty: every budget)."""
+    attempt_draws: int = DEFAULT_ATTEMPT_DRAWS
+    """The physics draws the chain's attempt model is fitted on (the chain's cells only)."""
 
     @classmethod
     def for_log(cls, log_dir: Path, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...],
@@ -93,6 +95,11 @@ class ValidationPlan:
         if self.last_k < 1 or self.fresh_seeds < 0:
             raise ValidationError(f"last k must be >= 1 and fresh seeds >= 0, got {self.last_k}, {self.fresh_seeds}")
         object.__setattr__(self, "replays", tuple(ReplayMode(r) for r in self.replays))
+        if self.attempt_draws < MIN_ATTEMPT_DRAWS:
+            raise ValidationError(f"attempt draws must be at least {MIN_ATTEMPT_DRAWS}, got {self.attempt_draws}")
+        if self.attempt_draws != DEFAULT_ATTEMPT_DRAWS and ReplayMode.CHAIN not in self.replays:
+            raise ValidationError("attempt draws are the chain's attempt model's: add 'chain' to the replays or "
+                                  "leave them out")
         for mode in self.replays:
             mode.check(log)
         return self
@@ -130,7 +137,8 @@ class ValidationPlan:
         alone = replay is ReplayMode.OWN_ACTIONS
         policies = tuple(p for p in self.policies if reads_progress(p)) if alone else self.policies
         return FrontierPlan(self.log, self.budgets, policies, self.seeds, curve_points=self.eval_points(log),
-                            eval_episodes=log.config.eval.episodes, sparq_tuning=self.sparq_tuning, replay=replay)
+                            eval_episodes=log.config.eval.episodes, sparq_tuning=self.sparq_tuning, replay=replay,
+                            attempt_draws=self.attempt_draws if replay is ReplayMode.CHAIN else DEFAULT_ATTEMPT_DRAWS)
 
 
 def default_folder(run_id: str, root: Path = RESULTS_ROOT) -> Path:
