@@ -30,7 +30,7 @@ from stable_baselines3 import SAC
 from sparq_replay.config import CampaignConfig, EvalConfig
 from sparq_replay.learners.gated_sac import sac_kwargs
 from sparq_replay.log.reader import open_run
-from sparq_replay.online.collect import collect_run
+from sparq_replay.online.collect import CollectOptions, collect_run
 from sparq_replay.sim.env import PickCubeEnv
 
 
@@ -98,7 +98,7 @@ def dense_rate(config: CampaignConfig, policy: str, profile: bool,
         prof = cProfile.Profile() if profile else None
         if prof:
             prof.enable()
-        manifest = collect_run(Path(tmp), config, policy, 0, branch_worker=branch_worker)
+        manifest = collect_run(Path(tmp), config, policy, 0, CollectOptions(branch_worker=branch_worker))
         if prof:
             prof.disable()
         wall = open_run(Path(tmp) / manifest.run_id).read("steps").column("wall_time").to_pylist()[-1]

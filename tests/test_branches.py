@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from sparq_replay.online.collect import collect_run
+from sparq_replay.online.collect import CollectOptions, collect_run
 from sparq_replay.sim.branches import BranchWorker, InlineBranches
 from sparq_replay.sim.env import PickCubeEnv, as_executed
 
@@ -43,6 +43,6 @@ def test_the_worker_answers_300_attempts_exactly_as_the_env_in_this_process():
 
 
 def test_a_run_collected_with_the_worker_is_the_run_collected_without(tiny_run, tmp_path):
-    manifest = collect_run(tmp_path, tiny_config(), "random", 0, branch_worker=True)
+    manifest = collect_run(tmp_path, tiny_config(), "random", 0, CollectOptions(branch_worker=True))
     assert manifest.status == "complete"
     assert tables_without_wall_time(tmp_path / manifest.run_id) == tables_without_wall_time(tiny_run)

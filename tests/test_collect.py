@@ -19,7 +19,7 @@ from sparq_replay.config import load_campaign
 from sparq_replay.log.lock import FolderLockedError
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
-from sparq_replay.online.collect import collect_run
+from sparq_replay.online.collect import CollectOptions, collect_run
 
 from .conftest import SHORT_TOML, TINY_TOML, console_script, rows_of, script_env, tiny_config
 
@@ -59,7 +59,7 @@ def test_sigkill_leaves_readable_chunks_and_resume_completes_exactly(tmp_path, s
     # One writer per run: while it runs, a second collect of the same run is refused and touches nothing.
     before = sorted(p.name for p in (run_dir / "steps").iterdir())
     with pytest.raises(FolderLockedError, match="another sparq-replay process"):
-        collect_run(tmp_path, load_campaign(SHORT_TOML), "random", 0, resume=True)
+        collect_run(tmp_path, load_campaign(SHORT_TOML), "random", 0, CollectOptions(resume=True))
     assert set(before) <= {p.name for p in (run_dir / "steps").iterdir()}
     proc.send_signal(signal.SIGKILL)
     proc.wait()
@@ -186,11 +186,11 @@ def test_a_run_paused_at_a_checkpoint_resumes_to_the_uninterrupted_log(tmp_path,
     """``stop_at`` (tune's rungs): the run stops at its first checkpoint at or past the step, 'paused', with its
     evaluations so far on disk; resumed, it ends with the log of a run that never stopped."""
     config = load_campaign(TINY_TOML)
-    paused = collect_run(tmp_path, config, "random", 0, stop_at=130)
+    paused = collect_run(tmp_path, config, "random", 0, CollectOptions(stop_at=130))
     assert paused.status == "paused" and 130 <= paused.steps_done < 240
     evals = open_run(tmp_path / paused.run_id, require_complete=False).read("evals").column("step").to_pylist()
     assert 120 in evals and max(evals) <= paused.steps_done
-    again = collect_run(tmp_path, config, "random", 0, resume=True, stop_at=10_000)
+    again = collect_run(tmp_path, config, "random", 0, CollectOptions(resume=True, stop_at=10_000))
     assert again.status == "complete" and again.steps_done == 240
     assert _steps_without_wall_time(tmp_path / paused.run_id) == _steps_without_wall_time(tiny_run)
     assert rows_of(open_run(tmp_path / paused.run_id).read("evals")) == rows_of(open_run(tiny_run).read("evals"))

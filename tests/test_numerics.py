@@ -112,7 +112,7 @@ def _elsewhere(run: Path, to: Path, status: str | None = None, platform: dict | 
 def test_a_run_of_other_numerics_is_not_resumed_nor_taken(short_run, tmp_path, status):
     """``--resume`` of a run made with other numerics (or before they were recorded) is refused, naming what
     differs, and its files are left as they were; an online comparison does not take it as its run."""
-    from sparq_replay.online.collect import RunExistsError, collect_run
+    from sparq_replay.online.collect import CollectOptions, RunExistsError, collect_run
     from sparq_replay.online.runs import OnlineRun, finished
     from tests.conftest import short_config
 
@@ -120,7 +120,7 @@ def test_a_run_of_other_numerics_is_not_resumed_nor_taken(short_run, tmp_path, s
         run = _elsewhere(short_run, tmp_path / name / short_run.name, status, platform)
         before = sorted((p.name, p.stat().st_size) for p in run.rglob("*"))
         with pytest.raises(RunExistsError, match="other numerics") as err:
-            collect_run(run.parent, short_config(), "random", 0, resume=True)
+            collect_run(run.parent, short_config(), "random", 0, CollectOptions(resume=True))
         assert ("mkl_branch AUTO, not COMPATIBLE" in str(err.value)) if platform is None else ("unrecorded" in str(err.value))
         assert sorted((p.name, p.stat().st_size) for p in run.rglob("*")) == before
         assert not finished(OnlineRun("log", "random", 30.0, 0, run.parent, short_config()))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sparq_replay.log.reader import LogError, open_run
-from sparq_replay.online.collect import RunExistsError, collect_run
+from sparq_replay.online.collect import CollectOptions, RunExistsError, collect_run
 from sparq_replay.replay.stream import load_replay_log
 from sparq_replay.sim.env import PickCubeEnv, as_executed
 
@@ -81,4 +81,4 @@ def test_a_version_1_log_is_read_with_its_missing_state_as_nulls(tmp_path):
     cfg = tiny_config(**{"steps": manifest["steps_target"]})
     cfg = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, episodes=2))
     with pytest.raises(RunExistsError, match="schema version 1"):
-        collect_run(tmp_path / "runs", cfg, "no_oracle", 0, resume=True)
+        collect_run(tmp_path / "runs", cfg, "no_oracle", 0, CollectOptions(resume=True))

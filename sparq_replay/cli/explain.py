@@ -70,20 +70,15 @@ def explain(log: LogOption = None, runs_root: RunsOption = RUNS, results: Result
             eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES, interventions: InterventionsOption = 0,
             intervention_budget: InterventionBudgetOption = 10.0, online_counterparts: CounterpartsOption = 0) -> None:
     """Measure why Random does so well on this task, and where it stops; writes an offline HTML/Markdown report."""
+    from sparq_replay.explain.run import ExplainRequest, online_cost, plan_explain
     from sparq_replay.explain.run import explain as run_explain
-    from sparq_replay.explain.run import online_cost, plan_explain
     from sparq_replay.replay.runner import PoolRunner
 
-    if window < 1 or grid_points < 2 or headroom_points < 1 or eval_episodes < 1 or min(interventions,
-                                                                                       online_counterparts) < 0:
-        fail("--window, --headroom-points and --eval-episodes must be >= 1, --grid-points >= 2, --interventions "
-             "and --online-counterparts >= 0")
     requested = parse_list(budgets, float, "--budgets") if budgets else None
-    opts, replay_log = guarded(lambda: plan_explain(
-        log, runs_root, results, frontier_dir, out, requested, seeds_or_count(seeds, n_seeds, 3), scenarios=scenarios,
-        sweep=sweep, grid_points=grid_points, headroom_points=headroom_points, window=window,
-        eval_episodes=eval_episodes, interventions=interventions, intervention_budget=intervention_budget,
-        online_counterparts=online_counterparts))
+    request = ExplainRequest(log, runs_root, results, frontier_dir, out, requested, seeds_or_count(seeds, n_seeds, 3),
+                             scenarios, sweep, interventions, intervention_budget, online_counterparts, window,
+                             grid_points, headroom_points, eval_episodes)
+    opts, replay_log = guarded(lambda: plan_explain(request))
     if opts.intervention_seeds or opts.counterpart_seeds:
         err_console().print(online_cost(opts, replay_log), highlight=False)
     with (interruptible("finished cells are kept; run the same command to resume"),

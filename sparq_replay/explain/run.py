@@ -110,29 +110,58 @@ def resolve_options(log_dir: Path, log: ReplayLog, frontier: Path | None, out: P
                           seeds=resolve_seeds(log.run.manifest.seed, seeds), requested=budgets, **settings)
 
 
-def plan_explain(log: Path | None, runs_root: Path, results: Path, frontier: Path | None, out: Path | None,
-                 budgets: tuple[float, ...] | None, seeds: int | tuple[int, ...], scenarios: str = "",
-                 sweep: str = "", interventions: int = 0, intervention_budget: float = 10.0,
-                 online_counterparts: int = 0, **settings: Any) -> tuple[ExplainOptions, ReplayLog]:
-    """What ``sparq-replay explain`` asks, checked: the log, the scenarios (comma-separated keys) and sweep axes
-    (comma-separated, or 'all'), and the options with their defaults resolved."""
-    keys = tuple(k for k in scenarios.split(",") if k)
+@dataclass(frozen=True)
+class ExplainRequest:
+    """What ``sparq-replay explain`` asks, as given: the log (or the runs folder's one), the folders, and the
+    settings (``scenarios`` comma-separated keys, ``sweep`` comma-separated axes or 'all')."""
+
+    log: Path | None
+    runs_root: Path
+    results: Path
+    frontier: Path | None = None
+    out: Path | None = None
+    budgets: tuple[float, ...] | None = None
+    seeds: int | tuple[int, ...] = 3
+    scenarios: str = ""
+    sweep: str = ""
+    interventions: int = 0
+    """Online interventions, this many seeds a cell (0: none)."""
+    intervention_budget: float = 10.0
+    online_counterparts: int = 0
+    """The replay findings' online counterparts, this many seeds a cell (0: none)."""
+    window: int = 100
+    grid_points: int = 7
+    headroom_points: int = 2
+    eval_episodes: int = DEFAULT_EVAL_EPISODES
+
+
+def plan_explain(request: ExplainRequest) -> tuple[ExplainOptions, ReplayLog]:
+    """An explain request checked: the log, the scenarios and sweep axes, and the options with their defaults
+    resolved. Everything the explainer would refuse is refused here, in one line."""
+    r = request
+    if r.window < 1 or r.grid_points < 2 or r.headroom_points < 1 or r.eval_episodes < 1 or min(
+            r.interventions, r.online_counterparts) < 0:
+        raise InputError("`window`, `headroom_points` and `eval_episodes` must be >= 1, `grid_points` >= 2, "
+                         "`interventions` and `online_counterparts` >= 0")
+    keys = tuple(k for k in r.scenarios.split(",") if k)
     unknown = [k for k in keys if k not in SCENARIOS and k not in ONLINE_SCENARIOS]
     if unknown:
         raise InputError(f"unknown scenario {unknown[0]!r} (known: {', '.join([*SCENARIOS, *ONLINE_SCENARIOS])})")
-    axes = tuple(AXES) if sweep == "all" else tuple(a for a in sweep.split(",") if a)
+    axes = tuple(AXES) if r.sweep == "all" else tuple(a for a in r.sweep.split(",") if a)
     unknown = [a for a in axes if a not in AXES]
     if unknown:
         raise InputError(f"unknown sweep axis {unknown[0]!r} (known: {', '.join(AXES)}, or all)")
-    if budgets is not None:
-        validate_budgets(budgets)
-    validate_budgets((intervention_budget,))
-    log_dir, replay_log = resolve_log(log, runs_root)
+    if r.budgets is not None:
+        validate_budgets(r.budgets)
+    validate_budgets((r.intervention_budget,))
+    log_dir, replay_log = resolve_log(r.log, r.runs_root)
     first = replay_log.run.manifest.seed + 1  # as validate's and the online frontier's runs, so they are shared
-    opts = resolve_options(log_dir, replay_log, frontier, out, budgets, seeds, results, scenarios=keys, sweep=axes,
-                           intervention_seeds=tuple(range(first, first + interventions)),
-                           intervention_budget=intervention_budget,
-                           counterpart_seeds=tuple(range(first, first + online_counterparts)), **settings)
+    opts = resolve_options(log_dir, replay_log, r.frontier, r.out, r.budgets, r.seeds, r.results, scenarios=keys,
+                           sweep=axes, intervention_seeds=tuple(range(first, first + r.interventions)),
+                           intervention_budget=r.intervention_budget,
+                           counterpart_seeds=tuple(range(first, first + r.online_counterparts)),
+                           grid_points=r.grid_points, headroom_points=r.headroom_points, window=r.window,
+                           eval_episodes=r.eval_episodes)
     return opts, replay_log
 
 

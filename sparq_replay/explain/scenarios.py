@@ -7,6 +7,7 @@ replay random, sparq and hindsight at a small budget, and say whether Random's p
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -16,7 +17,7 @@ import polars as pl
 
 from sparq_replay.config import load_campaign
 from sparq_replay.explain.verdicts import parity_broken
-from sparq_replay.online.collect import collect_run
+from sparq_replay.online.collect import CollectOptions, collect_run
 from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_unfinished
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
@@ -40,27 +41,39 @@ def campaigns_dir() -> Path:
     return Path(str(resources.files("sparq_replay") / "campaigns"))
 
 
-def variant_cells(config: Any, out: Path, key: str, log_seed: int, budget_pct: float, policies: tuple[str, ...],
-                  seeds: tuple[int, ...], runner: CellRunner, eval_episodes: int, label: str,
-                  progress: Any = None) -> tuple[Path, ReplayLog, dict[str, dict[int, float]]]:
-    """A task variant's ``no_oracle`` log (collected under ``out/runs``, or reused) and its cells at one budget (in
-    ``out/cells-<key>``, resumable): the log's folder, the log, and each policy's held-out success by seed."""
-    manifest = collect_run(out / "runs", config, "no_oracle", log_seed, resume=True)
+@dataclass(frozen=True)
+class Variant:
+    """A variant of the task: its campaign, the key its folders are named by, its log's seed and the budget its
+    cells replay."""
+
+    config: Any
+    key: str
+    log_seed: int
+    budget_pct: float
+
+
+def variant_cells(variant: Variant, out: Path, seeds: tuple[int, ...], runner: CellRunner, eval_episodes: int,
+                  label: str, progress: Any = None) -> tuple[Path, ReplayLog, dict[str, dict[int, float]]]:
+    """A task variant's ``no_oracle`` log (collected under ``out/runs``, or reused) and the cells of
+    :data:`POLICIES` at its budget (in ``out/cells-<key>``, resumable): the log's folder, the log, and each
+    policy's held-out success by seed."""
+    v = variant
+    manifest = collect_run(out / "runs", v.config, "no_oracle", v.log_seed, CollectOptions(resume=True))
     log_dir = out / "runs" / manifest.run_id
     log = load_replay_log(log_dir)
-    plan = FrontierPlan(str(log_dir.resolve()), (budget_pct,), policies, seeds, 1, eval_episodes)
-    store = FrontierStore(out / f"cells-{key}", plan, log, record=True)
+    plan = FrontierPlan(str(log_dir.resolve()), (v.budget_pct,), POLICIES, seeds, 1, eval_episodes)
+    store = FrontierStore(out / f"cells-{v.key}", plan, log, record=True)
     run_unfinished(store, runner, lambda d, t, s: progress(label, d, t) if progress else None)
     rows = store.load("frontier").to_pylist()
-    return log_dir, log, {p: {r["seed"]: r["success_rate"] for r in rows if r["policy"] == p} for p in policies}
+    return log_dir, log, {p: {r["seed"]: r["success_rate"] for r in rows if r["policy"] == p} for p in POLICIES}
 
 
 def run_scenario(key: str, out: Path, seeds: tuple[int, ...], budget_pct: float, runner: CellRunner,
                  eval_episodes: int, progress: Any = None) -> dict[str, Any]:
     """Collect (or reuse) the scenario's log and its cells; per policy, the seed-mean held-out success."""
     name, file = SCENARIOS[key]
-    _, log, by = variant_cells(load_campaign(campaigns_dir() / file), out, key, seeds[0], budget_pct, POLICIES, seeds,
-                               runner, eval_episodes, f"scenario {key}", progress)
+    variant = Variant(load_campaign(campaigns_dir() / file), key, seeds[0], budget_pct)
+    _, log, by = variant_cells(variant, out, seeds, runner, eval_episodes, f"scenario {key}", progress)
     diff = lambda p: mean_ci([by[p][s] - by["random"][s] for s in by["random"] if s in by[p]])  # noqa: E731
     return {"key": key, "name": name, "steps": log.steps, "budget": budget_pct,
             "success": {p: mean_ci(list(v.values())) for p, v in by.items()},

@@ -27,7 +27,7 @@ import polars as pl
 
 from sparq_replay.config import load_campaign
 from sparq_replay.explain.ceiling import CeilingPlan, search
-from sparq_replay.explain.scenarios import campaigns_dir, variant_cells
+from sparq_replay.explain.scenarios import Variant, campaigns_dir, variant_cells
 from sparq_replay.explain.verdicts import parity_broken
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.report.writer import Finding
@@ -81,8 +81,8 @@ def point_config(point: SweepPoint) -> Any:
 def run_point(point: SweepPoint, out: Path, seeds: tuple[int, ...], runner: CellRunner, eval_episodes: int,
               ceiling: dict[str, int], progress: Any = None) -> dict[str, Any]:
     """Collect (or reuse) the point's log, replay the policies and search its ceiling; the paired differences."""
-    log_dir, log, by = variant_cells(point_config(point), out, point.key, 0, point.budget_pct, POLICIES, seeds, runner,
-                                     eval_episodes, f"sweep {point.key}", progress)
+    variant = Variant(point_config(point), point.key, 0, point.budget_pct)
+    log_dir, log, by = variant_cells(variant, out, seeds, runner, eval_episodes, f"sweep {point.key}", progress)
     diffs = {p: mean_ci([by[p][s] - by["random"][s] for s in seeds]) for p in POLICIES if p != "random"}
     found = search(CeilingPlan(str(log_dir.resolve()), point.budget_pct, 1000, seeds, eval_episodes=eval_episodes,
                                **ceiling), log, runner, out / f"ceiling-{point.key}")

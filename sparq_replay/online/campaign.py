@@ -16,7 +16,7 @@ from sparq_replay.cluster.pool import LocalPool, TaskPool, drain
 from sparq_replay.config import CampaignConfig, load_campaign
 from sparq_replay.errors import InputError
 from sparq_replay.log.manifest import Manifest
-from sparq_replay.online.collect import RunProgress, collect_run, prepare_run_dir, run_id_for
+from sparq_replay.online.collect import CollectOptions, RunProgress, collect_run, prepare_run_dir, run_id_for
 from sparq_replay.querying.registry import require_online
 from sparq_replay.querying.tuning import query_config_for
 
@@ -67,8 +67,8 @@ def _worker(out: Path, config: CampaignConfig, policy: str, seed: int, resume: b
         if p.steps_done % every == 0 or p.steps_done == p.steps_target:
             q.put(p)
 
-    return collect_run(out, config, policy, seed, resume=resume, force=force, on_progress=report, threads=threads,
-                       branch_worker=branch_worker)
+    return collect_run(out, config, policy, seed, CollectOptions(resume=resume, force=force, on_progress=report,
+                                                                 threads=threads, branch_worker=branch_worker))
 
 
 def planned_runs(config: CampaignConfig) -> list[tuple[str, int, str]]:
@@ -96,7 +96,8 @@ def run_campaign(config: CampaignConfig, out: Path, resume: bool = False, force:
     out = Path(out).resolve()  # a task's working folder may differ from ours
     report = on_progress or (lambda _p: None)
     if pool.slots == 1 and not pool.remote:
-        return [collect_run(out, config, p, s, resume=resume, force=force, branch_worker=worker, on_progress=report)
+        options = CollectOptions(resume=resume, force=force, branch_worker=worker, on_progress=report)
+        return [collect_run(out, config, p, s, options)
                 for p, s, _ in runs]
     results: dict[int, Manifest] = {}
     with pool.progress_queue() as q:

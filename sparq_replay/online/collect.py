@@ -320,30 +320,43 @@ def prepare_run_dir(out: Path, run_id: str, resume: bool, force: bool) -> tuple[
     return run_dir, "resume"
 
 
-def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int, resume: bool = False,
-                force: bool = False, on_progress: Callable[[RunProgress], None] | None = None,
-                threads: int = 1, branch_worker: bool = False, stop_at: int | None = None) -> Manifest:
-    """Collect one run (policy, seed) under ``out`` with ``threads`` torch threads; the library entry point behind
-    ``sparq-replay collect``. With ``branch_worker`` a dense log's counterfactual branch is simulated by a second
-    process, off the critical path (the same log, bit for bit; worth it with a core to spare). One writer per run:
-    a second process on the same run is refused (:class:`~sparq_replay.log.lock.FolderLockedError`). With
-    ``stop_at`` the run stops at its first checkpoint at or past that step, status 'paused' (its evaluations so far
-    are on disk; ``resume`` continues it exactly as if it had not stopped)."""
+@dataclass(frozen=True)
+class CollectOptions:
+    """How one run is collected, beside what it is (the folder, the campaign, the policy, the seed)."""
+
+    resume: bool = False
+    """Continue a run that stopped, exactly as if it had not."""
+    force: bool = False
+    """Replace a run of other settings (never without it)."""
+    on_progress: Callable[[RunProgress], None] | None = None
+    threads: int = 1
+    """Torch threads of this process."""
+    branch_worker: bool = False
+    """A dense log's counterfactual branch simulated by a second process, off the critical path (the same log, bit
+    for bit; worth it with a core to spare)."""
+    stop_at: int | None = None
+    """Stop at the first checkpoint at or past this step, status 'paused' (its evaluations so far on disk)."""
+
+
+def collect_run(out: Path, config: CampaignConfig, policy: str, seed: int,
+                options: CollectOptions | None = None) -> Manifest:
+    """Collect one run (policy, seed) under ``out``; the library entry point behind ``sparq-replay collect``. One
+    writer per run: a second process on the same run is refused (:class:`~sparq_replay.log.lock.FolderLockedError`).
+    A run stopped by ``options.stop_at`` returns its manifest with status 'paused'."""
     require_online(policy)
+    o = options or CollectOptions()
     run_id = run_id_for(config.name, policy, seed)
     with locked(run_lock(out, run_id), f"run {Path(out) / run_id}"):
         try:
-            return _collect_locked(out, run_id, config, policy, seed, resume, force, on_progress, threads,
-                                   branch_worker, stop_at)
+            return _collect_locked(out, run_id, config, policy, seed, o)
         except RunPaused:
             return Manifest.load(Path(out) / run_id)
 
 
-def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str, seed: int, resume: bool,
-                    force: bool, on_progress: Callable[[RunProgress], None] | None, threads: int,
-                    branch_worker: bool, stop_at: int | None = None) -> Manifest:
-    run_dir, mode = prepare_run_dir(out, run_id, resume, force)
-    here = numerics.platform(threads)
+def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str, seed: int,
+                    o: CollectOptions) -> Manifest:
+    run_dir, mode = prepare_run_dir(out, run_id, o.resume, o.force)
+    here = numerics.platform(o.threads)
     if mode != "new":
         old = Manifest.load(run_dir)
         if mode == "resume" and old.schema_version != SCHEMA_VERSION:
@@ -357,10 +370,10 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
             raise RunExistsError(f"run {run_dir} was made with other numerics ({'; '.join(differ)}): the same command "
                                  "here makes another run; use another `runs` folder, or `force` to replace it")
         if mode == "complete":
-            if on_progress:
-                on_progress(RunProgress(old.run_id, old.steps_done, old.steps_target, 0, 0, 0))
+            if o.on_progress:
+                o.on_progress(RunProgress(old.run_id, old.steps_done, old.steps_target, 0, 0, 0))
             return old
-    session = OnlineSession(run_dir, config, policy, seed, on_progress, branch_worker, stop_at)
+    session = OnlineSession(run_dir, config, policy, seed, o.on_progress, o.branch_worker, o.stop_at)
     session.manifest.platform = here
     if mode == "resume":
         try:
@@ -368,4 +381,4 @@ def _collect_locked(out: Path, run_id: str, config: CampaignConfig, policy: str,
         except BaseException:
             session.branches.close()
             raise
-    return session.run(threads)
+    return session.run(o.threads)

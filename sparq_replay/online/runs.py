@@ -24,7 +24,7 @@ from sparq_replay.config import CampaignConfig
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.log.reader import open_run
 from sparq_replay.numerics import NumericsWarning, numerics_differences
-from sparq_replay.online.collect import collect_run, run_id_for, same_config
+from sparq_replay.online.collect import CollectOptions, collect_run, run_id_for, same_config
 from sparq_replay.querying.tuning import query_config_for, with_settings
 
 
@@ -73,7 +73,8 @@ def finished(run: OnlineRun, stop_at: int | None = None) -> bool:
 
 
 def _collect(run: OnlineRun, threads: int, stop_at: int | None = None) -> Manifest:
-    return collect_run(run.folder, run.config, run.policy, run.seed, resume=True, threads=threads, stop_at=stop_at)
+    options = CollectOptions(resume=True, threads=threads, stop_at=stop_at)
+    return collect_run(run.folder, run.config, run.policy, run.seed, options)
 
 
 def run_online(runs: Sequence[OnlineRun], pool: TaskPool,

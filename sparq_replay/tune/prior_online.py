@@ -8,6 +8,7 @@ study run again chooses the job it was playing and continues it.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,18 @@ from sparq_replay.tune.confirm import Arm, arm_value, references, rung_steps, ru
 from sparq_replay.tune.optuna_study import Study
 from sparq_replay.tune.plan import TunePlan
 from sparq_replay.tune.prior_halving import Job, PriorHalving
+
+
+@dataclass(frozen=True)
+class OnlineStudy:
+    """A study's online side: its plan and log, its folder, the Optuna study, where runs go and who is told."""
+
+    plan: TunePlan
+    log: ReplayLog
+    folder: Path
+    study: Study
+    pool: TaskPool
+    on_progress: Any = None
 
 
 def _tell(study: Study, trial: Any, job: Job, stop: int | None, value: float) -> None:
@@ -45,10 +58,12 @@ def _from_disk(plan: TunePlan, log: ReplayLog, folder: Path, arms: dict[int, Arm
             _tell(study, trials[n], Job(n, j), stop, value)
 
 
-def confirm_prior(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, trials: dict[int, Any],
-                  arms: dict[int, Arm], prior: dict[int, float], pool: TaskPool, on_progress: Any) -> dict[int, int]:
+def confirm_prior(online: OnlineStudy, trials: dict[int, Any], arms: dict[int, Arm],
+                  prior: dict[int, float]) -> dict[int, int]:
     """Play the schedule, then the references to the end; each candidate left short of the end is pruned at the
     last rung it reached. Returns the rung each pruned candidate stopped at, as ``study._side_by_side`` does."""
+    plan, log, folder, study, pool, on_progress = (online.plan, online.log, online.folder, online.study, online.pool,
+                                                   online.on_progress)
     stops = rung_steps(plan, log.steps)
     state = PriorHalving(prior, len(stops), plan.reduction)
     _from_disk(plan, log, folder, arms, state, stops, study, trials)

@@ -39,7 +39,7 @@ from sparq_replay.tune import optuna_study
 from sparq_replay.tune.confirm import Arm, arm_value, halve, references, rung_steps, runs_of
 from sparq_replay.tune.optuna_study import JOURNAL, Study  # noqa: F401 (JOURNAL re-exported)
 from sparq_replay.tune.plan import COMPARED, RECORD, Pruner, TunePlan
-from sparq_replay.tune.prior_online import confirm_prior
+from sparq_replay.tune.prior_online import OnlineStudy, confirm_prior
 from sparq_replay.tune.screen import CellCache, cells_of, link_finished_cells, reference_cells, replay_score, run_cells
 from sparq_replay.tune.space import Param, settings_of
 
@@ -126,7 +126,7 @@ def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, c
     arms = {c.number: Arm(c.number, plan.policy, c.settings) for c in chosen}
     if plan.pruner is Pruner.PRIOR:
         prior = {c.number: float(c.replay["replay"]) for c in chosen}
-        pruned_at = confirm_prior(plan, log, folder, study, trials, arms, prior, pool, on_progress)
+        pruned_at = confirm_prior(OnlineStudy(plan, log, folder, study, pool, on_progress), trials, arms, prior)
     else:
         pruned_at = _side_by_side(plan, log, folder, study, trials, arms, pool, on_progress)
     checked = check_pruned(plan, log, folder, arms, pruned_at, pool, on_progress)
@@ -186,8 +186,7 @@ def check_pruned(plan: TunePlan, log: ReplayLog, folder: Path, arms: dict[int, A
 
 
 def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: Path, pool: TaskPool,
-             force: bool = False, reuse: tuple[Path, ...] = (), on_progress: Progress | None = None,
-             learner: str = "batched") -> dict[str, Any]:
+             force: bool = False, reuse: tuple[Path, ...] = (), on_progress: Progress | None = None) -> dict[str, Any]:
     """Run (or continue) the study in ``folder``; returns what ``tune.measure.write_tables`` reads."""
     optuna_study.quiet()
     folder = Path(folder)
@@ -203,7 +202,7 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
     storage = optuna_study.storage(folder)
     cache = CellCache(folder)
     proposer = Study(storage, "replay" if screened else "online", optuna_study.sampler(plan.sampler, plan.seed))
-    runner = PoolRunner(pool, learner) if screened else None
+    runner = PoolRunner(pool) if screened else None
     candidates = propose_and_screen(plan, proposer, space, cache, runner, on_progress)
     online = proposer if not screened else Study(storage, "online")
     chosen = choose(plan, candidates)
