@@ -37,7 +37,7 @@ from sparq_replay.tune.plan import TunePlan
 from sparq_replay.tune.prior_halving import STAND_IN_LEVEL, simulate_prior_halving
 from sparq_replay.tune.screen import CellCache, cells_of, reference_cells, replay_score
 from sparq_replay.tune.space import Param
-from sparq_replay.tune.study import Candidate, run_tune
+from sparq_replay.tune.study import Candidate, Reached, run_tune
 
 SUMMARY = "tune-summary.json"
 REGRET_K = 4
@@ -69,11 +69,11 @@ def _steps_and_seconds(plan: TunePlan, log: ReplayLog, folder: Path, arm: Arm) -
     return steps, seconds
 
 
-def arm_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, Any],
+def arm_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached,
              candidates: list[Candidate]) -> list[dict[str, Any]]:
     """One row per candidate (and the two references): settings, replay score, online score and verdicts."""
     cache = CellCache(folder)
-    arms: dict[int, Arm] = {**reached["arms"], **{a.candidate: a for a in references(plan)}}
+    arms: dict[int, Arm] = {**reached.arms, **{a.candidate: a for a in references(plan)}}
     per_seed = {n: arm_value(runs_of(plan, log, folder, a), plan.outcome)[1] for n, a in arms.items()}
     random, paper = per_seed[-1], per_seed[-2]
     rows = []
@@ -85,8 +85,8 @@ def arm_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, An
         row: dict[str, Any] = {"candidate": number, "label": {-1: "random", -2: "paper"}.get(number, f"c{number}"),
                                "settings": json.dumps(params, sort_keys=True), **{f"p_{k}": v for k, v in params.items()},
                                "replay": math.nan, "replay_low": math.nan, "replay_high": math.nan, **replay,
-                               "confirmed": number in arms, "pruned_at": reached["pruned_at"].get(number, 0),
-                               "checked": number in reached["checked"]}
+                               "confirmed": number in arms, "pruned_at": reached.pruned_at.get(number, 0),
+                               "checked": number in reached.checked}
         if number in arms:
             steps, seconds = _steps_and_seconds(plan, log, folder, arms[number])
             done = _complete(plan, log, folder, arms[number])
@@ -112,18 +112,18 @@ def _curves(plan: TunePlan, log: ReplayLog, folder: Path, arm: Arm, stops: list[
     return out
 
 
-def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, Any],
+def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached,
                     rows: list[dict[str, Any]]) -> dict[str, Any]:
     """The measurement: rho, regret, costs, the best candidate and the pruner's savings (tune-summary.json)."""
     cands = [r for r in rows if r["candidate"] >= 0]
     scored = [r for r in cands if r.get("online_complete")]
     corr = rank_correlation([r["replay"] for r in scored], [r["online"] for r in scored])
     best = max(scored, key=lambda r: (r["online"], -r["candidate"])) if scored else None
-    out: dict[str, Any] = {"plan": plan.settings(), "candidates": len(cands), "confirmed": len(reached["arms"]),
+    out: dict[str, Any] = {"plan": plan.settings(), "candidates": len(cands), "confirmed": len(reached.arms),
                            "rho": corr.rho, "rho_low": corr.low, "rho_high": corr.high, "rho_points": corr.points,
                            "screen_ranks": screen_ranks(corr.low, corr.high)}
     if plan.screen.by_replay and scored and best:
-        out.update(_regret(cands, best, min(REGRET_K, len(reached["arms"]))))
+        out.update(_regret(cands, best, min(REGRET_K, len(reached.arms))))
     if best:
         out["best"] = {k: best.get(k) for k in ("candidate", "settings", "replay", "online", "online_low",
                                                   "online_high", "vs_random_diff", "vs_random_low", "vs_random_high",
@@ -138,7 +138,7 @@ def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[
     all_done = [r for r in cands if r.get("online_complete")]
     if len(all_done) == len(cands) and len(cands) > 1:
         stops = [*sorted({max(1, round(log.steps * f)) for f in plan.rungs}), log.steps]
-        curves = {r["candidate"]: _curves(plan, log, folder, reached["arms"][r["candidate"]], stops) for r in all_done}
+        curves = {r["candidate"]: _curves(plan, log, folder, reached.arms[r["candidate"]], stops) for r in all_done}
         pick, spent = simulate_halving(curves, plan.reduction, stops, plan.online_seeds)
         out["online_only_halving"] = {"pick": pick, "steps": spent, "pick_online": curves[pick][-1],
                                       "steps_all_to_the_end": len(cands) * plan.online_seeds * log.steps}
@@ -158,7 +158,7 @@ def _regret(cands: list[dict[str, Any]], best: dict[str, Any], k: int) -> dict[s
             "regret_k": k, "replay_pick": top1["candidate"]}
 
 
-def _cost(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, Any],
+def _cost(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached,
           rows: list[dict[str, Any]]) -> dict[str, Any]:
     """What the study spent: replay cells and their core-seconds, online runs, steps and core-seconds, and the
     steps the pruner saved."""
@@ -170,7 +170,7 @@ def _cost(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, Any],
     n_runs = len(online) * plan.online_seeds
     # Steps the pruned candidates' runs had left when pruned (the check of pruned candidates then runs some of
     # them anyway: that is the measurement's cost, not the search's, and is in online_steps).
-    pruned = reached.get("steps_at_prune", {})
+    pruned = reached.steps_at_prune
     return {"replay_cells": len(finished), "replay_core_seconds": float(sum(r["wall_time"] for r in finished)),
             "online_runs": n_runs, "online_steps": int(sum(r["online_steps"] for r in online)),
             "online_core_seconds": float(sum(r["online_seconds"] for r in online)),
@@ -248,9 +248,9 @@ def _settings(row: dict[str, Any]) -> tuple[tuple[str, Any], ...]:
     return tuple(sorted(json.loads(row["settings"]).items()))
 
 
-def run_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, Any]) -> list[dict[str, Any]]:
+def run_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached) -> list[dict[str, Any]]:
     """One row per online run: arm, seed, steps done, status and the outcome so far."""
-    arms = {**reached["arms"], **{a.candidate: a for a in references(plan)}}
+    arms = {**reached.arms, **{a.candidate: a for a in references(plan)}}
     out = []
     for n, arm in sorted(arms.items()):
         for r in runs_of(plan, log, folder, arm):
@@ -258,7 +258,7 @@ def run_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, An
             out.append({"candidate": n, "arm": arm.folder_name, "policy": arm.policy, "seed": r.seed,
                         "steps_done": st["steps_done"], "status": st["status"],
                         "outcome_so_far": outcome_of(st["evals"], plan.outcome),
-                        "pruned_at": reached["pruned_at"].get(n, 0)})
+                        "pruned_at": reached.pruned_at.get(n, 0)})
     return out
 
 
@@ -292,9 +292,9 @@ class StudyOutcome:
         return dict(self.summary)
 
 
-def write_tables(plan: TunePlan, log: ReplayLog, folder: Path, reached: dict[str, Any]) -> StudyOutcome:
+def write_tables(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached) -> StudyOutcome:
     """candidates.parquet, online-runs.parquet and tune-summary.json; returns the summary with the rows."""
-    rows = arm_rows(plan, log, folder, reached, reached["candidates"])
+    rows = arm_rows(plan, log, folder, reached, list(reached.candidates))
     records = FolderRecords(folder)
     records.write(folder / "candidates.parquet", pa.Table.from_pylist(rows))
     records.write(folder / "online-runs.parquet", pa.Table.from_pylist(run_rows(plan, log, folder, reached)))

@@ -21,6 +21,7 @@ Everything is written as it finishes; a killed study run again with the same com
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,6 +59,21 @@ class Candidate:
     @property
     def settings(self) -> tuple[tuple[str, Any], ...]:
         return settings_of(self.params)
+
+
+@dataclass(frozen=True)
+class Reached:
+    """What a study reached online: each confirmed candidate's arm, the rung each pruned one stopped at (1-based),
+    the pruned ones run to the end anyway, the rungs' steps (None: the end), the steps each pruned candidate's runs
+    had made when pruned; and, from the whole study, every candidate and those confirmed."""
+
+    arms: dict[int, Arm]
+    pruned_at: dict[int, int]
+    checked: tuple[int, ...]
+    rungs: tuple[int | None, ...]
+    steps_at_prune: dict[int, int]
+    candidates: tuple[Candidate, ...] = ()
+    chosen: tuple[Candidate, ...] = ()
 
 
 def _batch(plan: TunePlan) -> int:
@@ -118,7 +134,7 @@ def _online_trials(study: Study, chosen: list[Candidate]) -> dict[int, Any]:
 
 
 def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, chosen: list[Candidate],
-                   pool: TaskPool, on_progress: Progress | None) -> dict[str, Any]:
+                   pool: TaskPool, on_progress: Progress | None) -> Reached:
     """Online runs of the chosen candidates and the references: side by side with the synchronous halving, or
     one at a time in the replay's order (``--pruner prior``); then the check of pruned candidates. Returns what
     each arm reached."""
@@ -131,8 +147,7 @@ def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, c
         pruned_at = _side_by_side(plan, log, folder, study, trials, arms, pool, on_progress)
     checked = check_pruned(plan, log, folder, arms, pruned_at, pool, on_progress)
     at_prune = {t.user_attrs["candidate"]: t.user_attrs.get("steps_at_prune", 0) for t in study.pruned()}
-    return {"arms": arms, "pruned_at": pruned_at, "checked": checked, "rungs": rung_steps(plan, log.steps),
-            "steps_at_prune": at_prune}
+    return Reached(arms, pruned_at, tuple(checked), tuple(rung_steps(plan, log.steps)), at_prune)
 
 
 def _side_by_side(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, trials: dict[int, Any],
@@ -186,7 +201,7 @@ def check_pruned(plan: TunePlan, log: ReplayLog, folder: Path, arms: dict[int, A
 
 
 def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: Path, pool: TaskPool,
-             force: bool = False, reuse: tuple[Path, ...] = (), on_progress: Progress | None = None) -> dict[str, Any]:
+             force: bool = False, reuse: tuple[Path, ...] = (), on_progress: Progress | None = None) -> Reached:
     """Run (or continue) the study in ``folder``; returns what ``tune.measure.write_tables`` reads."""
     optuna_study.quiet()
     folder = Path(folder)
@@ -210,4 +225,4 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
         wanted = [Arm(c.number, plan.policy, c.settings) for c in chosen] + references(plan)
         link_finished_runs([r for a in wanted for r in runs_of(plan, log, folder, a)], folder, reuse)
     reached = confirm_online(plan, log, folder, online, chosen, pool, on_progress)
-    return {"candidates": candidates, "chosen": chosen, **reached}
+    return dataclasses.replace(reached, candidates=tuple(candidates), chosen=tuple(chosen))
