@@ -246,3 +246,15 @@ def test_many_runs_are_not_loaded_into_memory(runs_root):
     assert "READ_PARQUET" in plan.upper() or "PARQUET_SCAN" in plan.upper() or "TABLE_SCAN" in plan.upper()
     assert not math.isnan(con.execute("SELECT avg(learner_reward) FROM steps").fetchone()[0])
     assert duckdb.__version__ >= "2"
+
+
+@pytest.mark.parametrize("name", ["01_log_tour", "02_paper_table", "03_why_random"])
+def test_the_committed_notebooks_hold_the_outputs_of_one_clean_run(name):
+    """Committed with what ``notebooks/execute.py`` wrote: every code cell run, top to bottom in one kernel, none
+    failed (a notebook saved without outputs, or out of order, fails here)."""
+    nb = json.loads((ROOT / "notebooks" / f"{name}.ipynb").read_text())
+    code = [c for c in nb["cells"] if c["cell_type"] == "code"]
+    assert [c["execution_count"] for c in code] == list(range(1, len(code) + 1))
+    assert not [o for c in code for o in c["outputs"] if o["output_type"] == "error"]
+    assert sum(1 for c in code if c["outputs"]) >= len(code) - 2  # the set-up cells may print nothing
+
