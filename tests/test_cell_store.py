@@ -9,8 +9,9 @@ import pytest
 
 from sparq_replay.log.check import check_paths
 from sparq_replay.replay.cell import CellResult, CellSpec
+from sparq_replay.replay.cell_store import CellStoreError
 from sparq_replay.tune.plan import RECORD, TuneError
-from sparq_replay.tune.screen import CellCache
+from sparq_replay.tune.screen import cell_store
 
 
 def _flip(path, at: int = -20) -> None:
@@ -21,7 +22,7 @@ def _flip(path, at: int = -20) -> None:
 
 def test_a_flipped_byte_in_a_tune_cell_is_named_by_the_study_and_by_check(tmp_path):
     study = tmp_path / "tune-study"
-    cache = CellCache(study)
+    cache = cell_store(study)
     (study / RECORD).write_text(json.dumps({"log_run_id": "x"}))
     spec = CellSpec("random", 10.0, 3, str(tmp_path / "log"))
     # A result as a walk returns it (the row's values are arbitrary: the store keeps what it is given).
@@ -29,9 +30,17 @@ def test_a_flipped_byte_in_a_tune_cell_is_named_by_the_study_and_by_check(tmp_pa
     assert cache.finished(spec) and cache.row(spec)["success_rate"] == 0.7
     assert check_paths([study]).problems == []
 
-    (cell,) = (study / "replay").glob("*.parquet")
+    cell = cache.path(spec, "frontier")
     _flip(cell)
-    with pytest.raises(TuneError, match="delete"):
+    with pytest.raises(CellStoreError, match="delete"):
         cache.row(spec)
     problems = check_paths([study]).problems
     assert len(problems) == 1 and cell.name in problems[0]
+
+
+def test_a_study_of_the_old_layout_is_refused_not_screened_again(tmp_path):
+    study = tmp_path / "old-study"
+    (study / "replay").mkdir(parents=True)
+    (study / "replay" / "random-b10-s3-e50x1.parquet").write_bytes(b"a cell of 0.5")
+    with pytest.raises(TuneError, match=r"0\.5 or earlier"):
+        cell_store(study)

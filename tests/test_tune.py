@@ -135,28 +135,33 @@ def test_another_studys_cells_of_the_same_log_are_linked_and_no_other_logs(tiny_
 
     plan, log, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, candidates=3,
                              replay_seeds=2, online_seeds=2, screen="replay")
-    random_cell = f"{reference_cells(plan)[0].cell_id}.parquet"
-    mine = f"{reference_cells(plan)[-1].cell_id}-qabc.parquet"  # a candidate's cell: the paper's id, its digest
+    random_cell = reference_cells(plan)[0].cell_id
+    mine = f"{reference_cells(plan)[-1].cell_id}-qabc"  # a candidate's cell: the paper's id, its digest
+    tables = ("queries", "curves", "frontier")
     studies = {}
     mine_numerics = numerics.numerics_label(numerics.here())
     for name, run_id, made in (("same", plan.log_run_id, mine_numerics), ("other", "another-log-s0", mine_numerics),
                                ("elsewhere", plan.log_run_id, mine_numerics.replace("COMPATIBLE", "AUTO"))):
         source = tmp_path / name
-        (source / "replay").mkdir(parents=True)
+        (source / "cells").mkdir(parents=True)
         (source / RECORD).write_text(json.dumps({**plan.settings(), "log_run_id": run_id, "numerics": made}))
-        for cell in (random_cell, mine, "always-b20-s0-e50x4.parquet"):
-            (source / "replay" / cell).write_text(f"{name} {cell}")
+        for cell in (random_cell, mine, "always-b20-s0-e50x4"):
+            for t in tables:
+                (source / "cells" / f"{cell}.{t}.parquet").write_text(f"{name} {cell}")
         studies[name] = source
     here = tmp_path / "study"
     said = " ".join(cost_note(plan, log, here, (studies["same"], studies["other"])).split())
     assert "1 of the references' cells finished in --reuse" in said
-    (here / "replay").mkdir(parents=True)
-    (here / "replay" / mine).write_text("mine")
+    (here / "cells").mkdir(parents=True)
+    for t in tables:
+        (here / "cells" / f"{mine}.{t}.parquet").write_text("mine")
     assert link_finished_cells(studies["other"], here, plan) == 0
     assert link_finished_cells(studies["elsewhere"], here, plan) == 0
     assert link_finished_cells(studies["same"], here, plan) == 1  # always's cell is no cell of this study
-    assert (here / "replay" / random_cell).stat().st_ino == (studies["same"] / "replay" / random_cell).stat().st_ino
-    assert (here / "replay" / mine).read_text() == "mine"
+    for t in tables:
+        linked = f"{random_cell}.{t}.parquet"
+        assert (here / "cells" / linked).stat().st_ino == (studies["same"] / "cells" / linked).stat().st_ino
+        assert (here / "cells" / f"{mine}.{t}.parquet").read_text() == "mine"
     assert link_finished_cells(studies["same"], here, plan) == 0
 
 
@@ -255,7 +260,7 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_no_oracle_
                             env={**script_env(), ENV: "tune-rung:1"}, start_new_session=True)
     try:
         deadline = time.time() + 300
-        while time.time() < deadline and not list((out / "replay").glob("*.parquet")):
+        while time.time() < deadline and not list((out / "cells").glob("*.frontier.parquet")):
             time.sleep(0.2)
         # One writer a folder: a second study on it while the first runs (its screen) is refused, in one line. The
         # first is held (SIGSTOP) meanwhile: else it could reach its fail point, and free the folder, before the
@@ -272,7 +277,7 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_no_oracle_
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)  # its pool's workers too (they also end with their driver)
-    cells = {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")}
+    cells = {p.name: p.stat().st_mtime_ns for p in (out / "cells").glob("*.frontier.parquet")}
     assert len(cells) == 10, "the replay screen (3 candidates + 2 references, 2 seeds) was not done before the kill"
     assert not (out / "candidates.parquet").exists()
     paused = {m.parent: Manifest.load(m.parent) for m in (out / "online").rglob("manifest.json")}
@@ -285,7 +290,7 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_no_oracle_
     assert done.exit_code == 0, done.output[-2000:]
     # Resumed: the cells finished before the kill were read, not made again; each paused run went on from its
     # checkpoint at the rung, every step once.
-    assert {p.name: p.stat().st_mtime_ns for p in (out / "replay").glob("*.parquet")} == cells
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "cells").glob("*.frontier.parquet")} == cells
     for run_dir in paused:
         steps = open_run(run_dir).read("steps").column("step").to_pylist()
         assert sorted(steps) == list(range(80)), run_dir  # the pruned candidate's too: checked to the end
@@ -348,8 +353,8 @@ def test_a_tiny_study_killed_and_resumed_ends_with_nothing_lost(short_no_oracle_
                             "--pruner", "prior", "--check-pruned", "0", "--jobs", "1", "--reuse", str(out),
                             "--out", str(prior), "--format", "json"])
     assert r.exit_code == 0, r.output[-2000:]
-    assert not list((prior / "replay").glob("*.parquet")) or all(
-        p.stat().st_ino == (out / "replay" / p.name).stat().st_ino for p in (prior / "replay").glob("*.parquet"))
+    linked = list((prior / "cells").glob("*.parquet"))
+    assert len(linked) == 30 and all(p.stat().st_ino == (out / "cells" / p.name).stat().st_ino for p in linked)
     rows = {row["candidate"]: row for row in pq.read_table(prior / "candidates.parquet").to_pylist()}
     assert sorted(rows[c]["pruned_at"] for c in (0, 1, 2)) == [0, 0, 1]
     assert sum(rows[c]["online_complete"] for c in (0, 1, 2)) == 2

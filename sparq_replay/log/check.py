@@ -190,7 +190,7 @@ def check_results(folder: Path, report: CheckReport) -> None:
     if not records:
         report.unverified.append(str(folder))
     own = [*sorted(folder.glob("*.parquet")), *sorted((folder / "cells").glob("*.parquet")),
-           *sorted((folder / "replay").glob("*.parquet"))]  # a frontier's cells; a tuning study's
+           *sorted((folder / "replay").glob("*.parquet"))]  # the cell store; a tuning study of 0.5 or earlier
     for f in own:
         _check_file(f, records, str(f.relative_to(folder)), CHECKSUMS, report)
     for rel in records:

@@ -24,16 +24,16 @@ from typing import Any
 
 import pyarrow as pa
 
-from sparq_replay import faults, numerics
+from sparq_replay import numerics
 from sparq_replay.attempts.model import NEIGHBOURS as MIN_ATTEMPT_DRAWS
 from sparq_replay.config import DEFAULT_EVAL_EPISODES, budget_problem, settings_diff, to_dict
 from sparq_replay.log import lock
 from sparq_replay.log.atomic import write_json
-from sparq_replay.log.integrity import FolderRecords, IntegrityError
 from sparq_replay.log.manifest import now
 from sparq_replay.replay.cell import DEFAULT_ATTEMPT_DRAWS, REPLAY_VERSION, CellResult, CellSpec
+from sparq_replay.replay.cell_store import CELLS, CellStore, CellStoreError, run_unfinished_cells
 from sparq_replay.replay.runner import CellRunner
-from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
+from sparq_replay.replay.schema import RESULT_TABLES
 from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.replay.terms import BUDGET_FREE, DEFAULT_POLICIES, FrontierError, ReplayMode
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, WILSON, grouped, pareto_mask, summary_interval
@@ -248,8 +248,8 @@ class FrontierStore:
                 raise FrontierError(mismatch_message(self.folder, old, differ))
             if force:  # the folder replaced, whatever it held
                 self._clear()
-        (self.folder / "cells").mkdir(parents=True, exist_ok=True)
-        self.records = FolderRecords(self.folder)
+        self.cells = CellStore(self.folder)
+        self.records = self.cells.records
         if record or not meta.exists():  # a guest plan (the explainer's) adds cells, not its own record
             write_json(meta, {**record_data, "updated": now()})
 
@@ -257,32 +257,20 @@ class FrontierStore:
         """Remove what the folder holds of an earlier frontier (``--force``): its record, cells and tables."""
         for name in (RECORD, "checksums.json", *(f"{t}.parquet" for t in (*RESULT_TABLES, "summary"))):
             (self.folder / name).unlink(missing_ok=True)
-        shutil.rmtree(self.folder / "cells", ignore_errors=True)
-
-    def _path(self, spec: CellSpec, table: str) -> Path:
-        return self.folder / "cells" / f"{spec.cell_id}.{table}.parquet"
+        shutil.rmtree(self.folder / CELLS, ignore_errors=True)
 
     def finished(self, spec: CellSpec) -> bool:
-        return self._path(spec, "frontier").exists()
+        return self.cells.finished(spec)
 
     def save_cell(self, spec: CellSpec, result: CellResult) -> None:
-        """Write a cell atomically, its frontier row last (its presence marks the cell finished)."""
-        key = {"policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed}
-        reasons = result.reasons or [""] * len(result.queries)
-        queries = [{**key, "step": s, "reason": r} for s, r in zip(result.queries, reasons, strict=True)]
-        self.records.write(self._path(spec, "queries"), pa.Table.from_pylist(queries, schema=QUERIES))
-        self.records.write(self._path(spec, "curves"), pa.Table.from_pylist(result.curve, schema=CURVES))
-        faults.point("cell")
-        self.records.write(self._path(spec, "frontier"), pa.Table.from_pylist([result.row], schema=FRONTIER))
+        self.cells.save(spec, result)
 
     def load(self, table: str) -> pa.Table:
-        schema = RESULT_TABLES[table]
+        """One table of the plan's finished cells."""
         try:
-            parts = [self.records.read(self._path(spec, table), schema=schema) for spec in self.plan.cells()
-                     if self.finished(spec)]
-        except IntegrityError as err:
-            raise FrontierError(f"{err}; delete the cell's files to have it recomputed") from err
-        return pa.concat_tables(parts) if parts else schema.empty_table()
+            return self.cells.load(self.plan.cells(), table)
+        except CellStoreError as err:
+            raise FrontierError(str(err)) from err
 
     def assemble(self) -> tuple[pa.Table, pa.Table]:
         """Write frontier/queries/curves/summary tables of all finished planned cells; returns (frontier, summary)."""
@@ -332,20 +320,7 @@ def summarise(frontier: pa.Table, replay: ReplayMode | None = None) -> pa.Table:
 def run_unfinished(store: FrontierStore, runner: CellRunner,
                    on_progress: Callable[[int, int, CellSpec | None], None] | None = None) -> None:
     """Run every unfinished cell of the store's plan, saving each as it finishes."""
-    cells = store.plan.cells()
-    todo = [c for c in cells if not store.finished(c)]
-    done = len(cells) - len(todo)
-    if on_progress:
-        on_progress(done, len(cells), None)
-
-    def finished(spec: CellSpec, result: CellResult) -> None:
-        nonlocal done
-        store.save_cell(spec, result)
-        done += 1
-        if on_progress:
-            on_progress(done, len(cells), spec)
-
-    runner.run(todo, finished)
+    run_unfinished_cells(store.cells, runner, store.plan.cells(), on_progress)
 
 
 def run_frontier(store: FrontierStore, runner: CellRunner,

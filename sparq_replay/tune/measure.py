@@ -35,7 +35,7 @@ from sparq_replay.stats.intervals import Interval, judge, t_interval
 from sparq_replay.tune.confirm import Arm, arm_value, outcome_of, references, run_state, runs_of, simulate_halving
 from sparq_replay.tune.plan import TunePlan
 from sparq_replay.tune.prior_halving import STAND_IN_LEVEL, simulate_prior_halving
-from sparq_replay.tune.screen import CellCache, cells_of, reference_cells, replay_score
+from sparq_replay.tune.screen import cell_store, cells_of, reference_cells, replay_score
 from sparq_replay.tune.space import Param
 from sparq_replay.tune.study import Candidate, Reached, run_tune
 
@@ -72,7 +72,7 @@ def _steps_and_seconds(plan: TunePlan, log: ReplayLog, folder: Path, arm: Arm) -
 def arm_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached,
              candidates: list[Candidate]) -> list[dict[str, Any]]:
     """One row per candidate (and the two references): settings, replay score, online score and verdicts."""
-    cache = CellCache(folder)
+    cache = cell_store(folder)
     arms: dict[int, Arm] = {**reached.arms, **{a.candidate: a for a in references(plan)}}
     per_seed = {n: arm_value(runs_of(plan, log, folder, a), plan.outcome)[1] for n, a in arms.items()}
     random, paper = per_seed[-1], per_seed[-2]
@@ -163,7 +163,7 @@ def _cost(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached,
     """What the study spent: replay cells and their core-seconds, online runs, steps and core-seconds, and the
     steps the pruner saved."""
     cands = [r for r in rows if r["candidate"] >= 0]
-    cells = CellCache(folder)
+    cells = cell_store(folder)
     specs = reference_cells(plan) + [s for r in cands for s in cells_of(plan, plan.policy, _settings(r))]
     finished = [cells.row(s) for s in dict.fromkeys(specs) if cells.finished(s)]
     online = [r for r in rows if r["confirmed"]]

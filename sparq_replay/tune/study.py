@@ -7,7 +7,7 @@ Layout of a study's folder::
     study.journal         Optuna's own storage (its journal file): the 'replay' study (a trial a candidate, its
                           value the replay score) and the 'online' study (a trial a confirmed candidate, its
                           intermediate values at the rungs, pruned or complete with its online score)
-    replay/<cell>.parquet every finished replay cell
+    cells/<cell>.*.parquet every finished replay cell (the one cell store, ``replay/cell_store.py``)
     online/<arm>/b<budget>/<run>/  the online runs (resumable ``collect`` runs; random and the paper's
                           settings under 'log', the online frontier's layout, so ``--reuse`` links its runs in)
     candidates.parquet    one row a candidate: its settings, replay score, online score, verdicts
@@ -34,6 +34,7 @@ from sparq_replay.log.reader import open_run
 from sparq_replay.log.record import claim
 from sparq_replay.numerics import numerics_label
 from sparq_replay.online.runs import link_finished_runs, run_online
+from sparq_replay.replay.cell_store import CellStore
 from sparq_replay.replay.runner import PoolRunner
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.tune import optuna_study
@@ -41,7 +42,7 @@ from sparq_replay.tune.confirm import Arm, arm_value, halve, references, rung_st
 from sparq_replay.tune.optuna_study import JOURNAL, Study  # noqa: F401 (JOURNAL re-exported)
 from sparq_replay.tune.plan import COMPARED, RECORD, Pruner, TunePlan
 from sparq_replay.tune.prior_online import OnlineStudy, confirm_prior
-from sparq_replay.tune.screen import CellCache, cells_of, link_finished_cells, reference_cells, replay_score, run_cells
+from sparq_replay.tune.screen import cell_store, cells_of, link_finished_cells, reference_cells, replay_score, run_cells
 from sparq_replay.tune.space import Param, settings_of
 
 Progress = Callable[[str, int, int], None]
@@ -80,7 +81,7 @@ def _batch(plan: TunePlan) -> int:
     return 8 if plan.sampler == "tpe" else plan.candidates
 
 
-def propose_and_screen(plan: TunePlan, study: Study, space: tuple[Param, ...], cache: CellCache,
+def propose_and_screen(plan: TunePlan, study: Study, space: tuple[Param, ...], cache: CellStore,
                        runner: PoolRunner | None, on_progress: Progress | None) -> list[Candidate]:
     """Ask Optuna for the candidates (a batch at a time), score each by replay cells (``runner``; None: no screen,
     the candidates are only asked) and tell the study; a trial left running by a killed study is scored again."""
@@ -215,7 +216,7 @@ def run_tune(plan: TunePlan, log: ReplayLog, space: tuple[Param, ...], folder: P
     for source in reuse if screened else ():  # an unscreened study reads no cell
         link_finished_cells(Path(source), folder, plan)
     storage = optuna_study.storage(folder)
-    cache = CellCache(folder)
+    cache = cell_store(folder)
     proposer = Study(storage, "replay" if screened else "online", optuna_study.sampler(plan.sampler, plan.seed))
     runner = PoolRunner(pool) if screened else None
     candidates = propose_and_screen(plan, proposer, space, cache, runner, on_progress)

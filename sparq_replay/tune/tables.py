@@ -10,6 +10,7 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from sparq_replay.online.runs import finished, reusable_home
+from sparq_replay.replay.cell_store import CELLS, CellStore
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.report.tables import Block, Tables, clean_record
 from sparq_replay.stats.intervals import format_interval, format_number
@@ -105,14 +106,15 @@ def cost_note(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Path
     """What the study will run, before it starts: cells, runs, and times measured here where there are any."""
     cells = (plan.candidates + 2) * plan.replay_seeds if plan.screen.by_replay else 0
     runs = (plan.confirmed + 2) * plan.online_seeds
-    done = sorted(Path(folder, "replay").glob("*.parquet")) if Path(folder, "replay").exists() else []
-    here = {p.name for p in done}
-    wanted = {f"{s.cell_id}.parquet" for s in reference_cells(plan)} if cells else set()
-    linkable = (wanted & {p.name for r in reuse for p in same_log_cells(Path(r), plan)}) - here
+    store = CellStore(Path(folder)) if Path(folder, CELLS).is_dir() else None
+    here = set(store.finished_ids()) if store else set()
+    wanted = {s.cell_id for s in reference_cells(plan)} if cells else set()
+    linkable = (wanted & {c for r in reuse for c in same_log_cells(Path(r), plan)}) - here
     reused = f", {len(linkable)} of the references' cells finished in --reuse" if linkable else ""
-    per_cell = ""
-    if done:
-        seconds = [pq.read_table(p, columns=["wall_time"]).column(0)[0].as_py() for p in done[:50]]
+    per_cell, done = "", sorted(here)
+    if store and done:
+        seconds = [pq.read_table(store.path_of(c, "frontier"), columns=["wall_time"]).column(0)[0].as_py()
+                   for c in done[:50]]
         per_cell = f", {sum(seconds) / len(seconds):.0f} core-s a cell measured in this folder"
     online = log.wall_seconds
     ready = ready_runs(plan, log, folder, reuse)
