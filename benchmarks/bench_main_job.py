@@ -7,7 +7,8 @@ round clones the repository into a fresh folder, runs the README's first runnabl
 the frontier) exactly as written, one command at a time, and measures a one-thread fp32 matrix product (the same
 probe as ``bench_frontier.py``'s, under the library's own pinned numerics, since that is what the frontier's cells
 run on) before the install, between the commands and after the last. The probe runs only between commands, so it
-takes no time from them.
+takes no time from them. Each round has an attempt cache of its own, empty as a newcomer's is (the chain front
+fits its attempt model on 20,000 physics draws, once a machine).
 
     python benchmarks/bench_main_job.py [--rounds 2] [--out main-job.json] [--repo .]
 
@@ -63,11 +64,12 @@ def one_round(repo: Path, work: Path, probe_python: str) -> dict[str, object]:
     subprocess.run(["git", "clone", "-q", str(repo), str(clone)], check=True)
     commands = main_job(clone / "README.md")
     steps, speeds = [], [probe(probe_python)]
+    # A newcomer's attempt cache is empty: the chain front's attempt model draws its physics once, in this round.
+    env = {**{k: v for k, v in os.environ.items() if k != "VIRTUAL_ENV"}, "SPARQ_CACHE": str(work / "cache")}
     for i, command in enumerate(commands):
         t0 = time.perf_counter()
         with open(work / f"command-{i}.log", "w") as out:
-            done = subprocess.run(command, shell=True, cwd=clone, stdout=out, stderr=subprocess.STDOUT,
-                                  env={k: v for k, v in os.environ.items() if k != "VIRTUAL_ENV"})
+            done = subprocess.run(command, shell=True, cwd=clone, stdout=out, stderr=subprocess.STDOUT, env=env)
         if done.returncode != 0:
             tail = (work / f"command-{i}.log").read_text().splitlines()[-20:]
             raise SystemExit(f"`{command}` exited {done.returncode}; its last lines:\n" + "\n".join(tail))
