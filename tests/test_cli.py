@@ -254,3 +254,9 @@ def test_the_library_names_settings_and_the_command_line_its_flags():
     assert raised.value.worded(flag).startswith("--spending must be one of")
     err = InputError("must be >= 1, got 0", setting="max_seeds")
     assert str(err) == "max_seeds: must be >= 1, got 0" and err.worded(flag) == "--max-seeds: must be >= 1, got 0"
+
+
+def test_the_frontiers_replay_choices_are_the_modes_that_are_not_diagnostics():
+    from sparq_replay.replay.terms import FrontierReplay, ReplayMode
+
+    assert [m.value for m in FrontierReplay] == [m.value for m in ReplayMode if not m.diagnostic]

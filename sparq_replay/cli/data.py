@@ -17,16 +17,16 @@ from sparq_replay.cli.words import (
     FormatOption,
     FrontierOption,
     OldFromFrontierOption,
-    OutputFormat,
     ResultsOption,
     RunsOption,
-    SqlFormat,
     fail,
     guarded,
     out_console,
     print_tables,
     renamed,
 )
+from sparq_replay.report.export import SqlFormat
+from sparq_replay.report.tables import OutputFormat
 
 QueryArgument = Annotated[str, typer.Argument(help="SQL over the views runs, steps, episodes, evals, frontier, summary, "
                                               "queries, curves.")]
@@ -45,7 +45,7 @@ PathsArgument = Annotated[list[Path] | None, typer.Argument(help="Runs, results 
 
 @app.command()
 def sql(query: QueryArgument, runs_root: RunsOption = RUNS, results: ResultsOption = RESULTS,
-        fmt: SqlFormatOption = SqlFormat.table, output: OutputOption = None) -> None:
+        fmt: SqlFormatOption = SqlFormat.TABLE, output: OutputOption = None) -> None:
     """Run a DuckDB query with every view registered; print a table or write CSV, JSON or Parquet."""
     import duckdb
 
@@ -75,7 +75,7 @@ def sql(query: QueryArgument, runs_root: RunsOption = RUNS, results: ResultsOpti
 @app.command("table")
 def paper_table_command(runs_root: RunsOption = RUNS, frontier: FrontierOption = None,
                         campaign: CampaignOption = None, paper: PaperOption = None,
-                        fmt: FormatOption = OutputFormat.table, old_from_frontier: OldFromFrontierOption = None) -> None:
+                        fmt: FormatOption = OutputFormat.TABLE, old_from_frontier: OldFromFrontierOption = None) -> None:
     """The paper's Table 1 from online runs (mean and CI over seeds), beside the published numbers."""
     from sparq_replay.report.tables import frontier_table, online_table
 

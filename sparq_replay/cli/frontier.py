@@ -16,19 +16,15 @@ from sparq_replay.cli.words import (
     EvalEpisodesOption,
     ForceOption,
     FormatOption,
-    FrontierReplay,
     JobsOption,
-    LearnerKind,
     LogOption,
     NSeedsOption,
     OutOption,
-    OutputFormat,
     RayCpusOption,
     RayOption,
     ResultsOption,
     RunsOption,
     SeedsOption,
-    SparqTuning,
     TuningOption,
     cell_progress,
     deprecated,
@@ -47,7 +43,10 @@ from sparq_replay.cli.words import (
     task_pool,
 )
 from sparq_replay.config import DEFAULT_EVAL_EPISODES
-from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, DEFAULT_POLICIES, ReplayMode
+from sparq_replay.learners.base import LearnerKind
+from sparq_replay.querying.tuning import SparqTuning
+from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, DEFAULT_POLICIES, FrontierReplay, ReplayMode
+from sparq_replay.report.tables import OutputFormat
 
 if TYPE_CHECKING:
     from sparq_replay.replay.frontier import CellOptions
@@ -112,9 +111,9 @@ def frontier(ctx: typer.Context, budgets: BudgetsOption = "5,10,20", log: LogOpt
              n_seeds: NSeedsOption = None, out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None,
              ray_cpus: RayCpusOption = 1, curve_points: CurvePointsOption = 4,
              eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES,
-             sparq_tuning: TuningOption = SparqTuning.rate, force: ForceOption = False,
-             learner: LearnerOption = LearnerKind.batched, replay: ReplayOption = FrontierReplay.chain,
-             fmt: FormatOption = OutputFormat.table, validation: ValidationOption = None, online: OnlineOption = False,
+             sparq_tuning: TuningOption = SparqTuning.RATE, force: ForceOption = False,
+             learner: LearnerOption = LearnerKind.BATCHED, replay: ReplayOption = FrontierReplay.CHAIN,
+             fmt: FormatOption = OutputFormat.TABLE, validation: ValidationOption = None, online: OnlineOption = False,
              first_seeds: FirstSeedsOption = 3, round_seeds: RoundSeedsOption = 2, max_seeds: MaxSeedsOption = None,
              cubes: CubesOption = "log", screen: ScreenOption = None, design: DesignOption = "group",
              looks: LooksOption = None, spending: SpendingOption = "obf", outcome: OutcomeOption = "last4",
@@ -258,7 +257,7 @@ FreshBudgetsOption = Annotated[str | None, typer.Option("--fresh-budgets", help=
 def validate(log: LogOption = None, runs_root: RunsOption = RUNS, results: ResultsOption = RESULTS,
              budgets: BudgetsOption = "5,10", policy: ValidatePolicyOption = "random,always,sparq",
              seeds: SeedsOption = None, n_seeds: ValidateSeedsOption = None, cubes: ValidateCubesOption = "log,fresh",
-             replay: ValidateReplayOption = "chain,logged", sparq_tuning: TuningOption = SparqTuning.rate,
+             replay: ValidateReplayOption = "chain,logged", sparq_tuning: TuningOption = SparqTuning.RATE,
              last_k: LastKOption = 3, fresh_seeds: FreshSeedsOption = 0, fresh_budgets: FreshBudgetsOption = None,
              out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1,
              force: ForceOption = False, attempt_draws: AttemptDrawsOption = DEFAULT_ATTEMPT_DRAWS) -> None:

@@ -16,7 +16,6 @@ from sparq_replay.cli.words import (
     RayOption,
     RunsOption,
     SeedsOption,
-    SparqTuning,
     TuningOption,
     err_console,
     fail,
@@ -29,6 +28,7 @@ from sparq_replay.cli.words import (
     run_bars,
     task_pool,
 )
+from sparq_replay.querying.tuning import SparqTuning
 
 ConfigOption = Annotated[Path | None, typer.Option("--config", "-c", help="A campaign: a TOML file, or the name of a "
                                                   "shipped one (quick, paper, ...; sparq-replay campaigns).")]
@@ -72,7 +72,7 @@ def _run_progress(bar: Any, planned: list[tuple[Any, Any, str]], steps: int) -> 
 @app.command()
 def collect(config: ConfigOption = None, policy: CollectPolicyOption = None, steps: StepsOption = None,
             seed: SeedOption = None, seeds: SeedsOption = None, budget_pct: BudgetOption = None,
-            sparq_tuning: TuningOption = SparqTuning.rate, cube_seed: CubeSeedOption = None,
+            sparq_tuning: TuningOption = SparqTuning.RATE, cube_seed: CubeSeedOption = None,
             runs_root: RunsOption = RUNS, resume: ResumeOption = False, force: ReplaceOption = False,
             jobs: RunJobsOption = 1, branch_worker: BranchWorkerOption = None, ray: RayOption = None,
             ray_cpus: RayCpusOption = 1, old_out: OldOutRunsOption = None) -> None:

@@ -14,16 +14,13 @@ from sparq_replay.cli.words import (
     EvalEpisodesOption,
     ForceOption,
     FormatOption,
-    FrontierReplay,
     JobsOption,
     LogOption,
     OutOption,
-    OutputFormat,
     RayCpusOption,
     RayOption,
     ResultsOption,
     RunsOption,
-    SparqTuning,
     TuningOption,
     err_console,
     guarded,
@@ -36,6 +33,9 @@ from sparq_replay.cli.words import (
     task_pool,
 )
 from sparq_replay.config import DEFAULT_EVAL_EPISODES
+from sparq_replay.querying.tuning import SparqTuning
+from sparq_replay.replay.terms import FrontierReplay
+from sparq_replay.report.tables import OutputFormat
 
 TunePolicyOption = Annotated[str, typer.Option("--policy", "-p", help="The policy whose settings to tune (a registry "
                                                "name or module:Class).")]
@@ -81,13 +81,13 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
          policy: TunePolicyOption = "sparq", budget_pct: BudgetOption = 10.0, candidates: CandidatesOption = 32,
          replay_seeds: ReplaySeedsOption = 10, online_top: OnlineTopOption = 4, online_seeds: OnlineSeedsOption = 6,
          sampler: SamplerOption = "qmc", seed: SeedOption = 0, screen: ScreenOption = "none",
-         replay: TuneReplayOption = FrontierReplay.logged,
+         replay: TuneReplayOption = FrontierReplay.LOGGED,
          outcome: TuneOutcomeOption = "last4", rungs: RungsOption = "0.333,0.667", pruner: PrunerOption = "halving",
          reduction: ReductionOption = 2, check_pruned: CheckPrunedOption = 1,
          eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES,
-         sparq_tuning: TuningOption = SparqTuning.rate, reuse: ReuseOption = None, out: OutOption = None,
+         sparq_tuning: TuningOption = SparqTuning.RATE, reuse: ReuseOption = None, out: OutOption = None,
          jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1, force: ForceOption = False,
-         plan_only: PlanOption = False, fmt: FormatOption = OutputFormat.table) -> None:
+         plan_only: PlanOption = False, fmt: FormatOption = OutputFormat.TABLE) -> None:
     """Tune a query policy's settings: online runs with successive halving decide; --screen replay screens first."""
     from sparq_replay.tune.measure import tune_study
     from sparq_replay.tune.page import write_page

@@ -19,7 +19,6 @@ import errno
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
-from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any, NoReturn
 
@@ -27,11 +26,8 @@ import typer
 from rich.console import Console
 
 from sparq_replay.errors import SparqError, flag
-from sparq_replay.learners.base import LEARNERS
-from sparq_replay.querying.tuning import SPARQ_TUNINGS
-from sparq_replay.replay.terms import ReplayMode
-from sparq_replay.report.export import SQL_FORMATS
-from sparq_replay.report.tables import FORMATS
+from sparq_replay.querying.tuning import SparqTuning
+from sparq_replay.report.tables import OutputFormat
 
 
 def out_console() -> Console:
@@ -43,18 +39,6 @@ def out_console() -> Console:
 def err_console() -> Console:
     """Standard error: progress bars, errors and notices."""
     return Console(stderr=True)
-
-
-# -- choices, declared once: each from the library's own list, so that a new choice needs no CLI change ------
-def _choices(name: str, values: tuple[str, ...]) -> type[StrEnum]:
-    return StrEnum(name, {v: v for v in values})  # type: ignore[return-value]
-
-
-SparqTuning = _choices("SparqTuning", SPARQ_TUNINGS)
-LearnerKind = _choices("LearnerKind", LEARNERS)
-FrontierReplay = _choices("FrontierReplay", tuple(m.value for m in ReplayMode if not m.diagnostic))  # validate: all
-OutputFormat = _choices("OutputFormat", FORMATS)
-SqlFormat = _choices("SqlFormat", SQL_FORMATS)
 
 
 # -- shared options -----------------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ SAC (:class:`~sparq_replay.learners.batched.BatchedSAC`, all members in stacked 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from enum import StrEnum
 from typing import Protocol
 
 import gymnasium as gym
@@ -17,7 +18,15 @@ from sparq_replay.config import LearnerConfig
 from sparq_replay.errors import InputError
 from sparq_replay.querying.base import LearnerDiagnostics
 
-LEARNERS = ("batched", "sb3")
+
+class LearnerKind(StrEnum):
+    """The learner a replay cell trains: the batched SAC (bit-equal to SB3's) or SB3's own."""
+
+    BATCHED = "batched"
+    SB3 = "sb3"
+
+
+LEARNERS = tuple(k.value for k in LearnerKind)
 #: What every entry point trains with unless told otherwise (bit-equal to the reference, ``tests/test_batched.py``).
 DEFAULT_LEARNER = "batched"
 

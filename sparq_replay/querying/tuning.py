@@ -15,11 +15,20 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+from enum import StrEnum
 from typing import Any
 
 from sparq_replay.config import ConfigError, QueryConfig, budget_problem
 
-SPARQ_TUNINGS = ("rate", "fixed")
+
+class SparqTuning(StrEnum):
+    """How a budget sets SPARQ's cooldown: by the paper's rate rule, or left at the config's value."""
+
+    RATE = "rate"
+    FIXED = "fixed"
+
+
+SPARQ_TUNINGS = tuple(t.value for t in SparqTuning)
 
 
 COOLDOWN_CAP = 10**9

@@ -69,3 +69,11 @@ class ReplayMode(StrEnum):
             raise LogError(f"{log.run.path} is a schema version {log.run.manifest.schema_version} log without the "
                            f"pre-attempt state; `replay` {self.value} needs a log of schema 2: collect it again with "
                            "this version, or replay it logged")
+
+
+class FrontierReplay(StrEnum):
+    """The replay modes a frontier maps: every :class:`ReplayMode` that is not a diagnostic (tested)."""
+
+    LOGGED = "logged"
+    OWN = "own"
+    CHAIN = "chain"

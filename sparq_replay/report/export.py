@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+from enum import StrEnum
 from pathlib import Path
 
 import pyarrow as pa
@@ -35,7 +36,16 @@ def _flat(table: pa.Table) -> pa.Table:
 
 
 #: What ``sparq-replay sql`` writes: a terminal table, CSV, JSON, or Parquet (to a file only).
-SQL_FORMATS = ("table", "csv", "json", "parquet")
+class SqlFormat(StrEnum):
+    """What ``sparq-replay sql`` writes."""
+
+    TABLE = "table"
+    CSV = "csv"
+    JSON = "json"
+    PARQUET = "parquet"
+
+
+SQL_FORMATS = tuple(f.value for f in SqlFormat)
 
 
 def write_result(table: pa.Table, fmt: str, output: Path | None) -> object | None:

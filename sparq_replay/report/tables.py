@@ -9,6 +9,7 @@ import io
 import json
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any
 
 import pyarrow as pa
@@ -22,7 +23,17 @@ from sparq_replay.stats.designs import Design
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, format_interval, format_number
 from sparq_replay.stats.outcomes import Outcome
 
-FORMATS = ("table", "markdown", "csv", "json")
+
+class OutputFormat(StrEnum):
+    """How a command prints its tables."""
+
+    TABLE = "table"
+    MARKDOWN = "markdown"
+    CSV = "csv"
+    JSON = "json"
+
+
+FORMATS = tuple(f.value for f in OutputFormat)
 
 #: How a summary's success interval is made and how far it is measured to hold (``stats.proportion_interval``).
 SUCCESS_INTERVAL_NOTE = ("Success intervals: a Wilson score interval over seeds (quasi-binomial), measured to cover at "
