@@ -18,6 +18,7 @@ from rich.table import Table
 
 from sparq_replay.errors import InputError
 from sparq_replay.online.verdicts import PairVerdict
+from sparq_replay.report.resolution import resolution_note
 from sparq_replay.report.sources import Source
 from sparq_replay.stats.designs import Design
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, format_interval, format_number
@@ -208,6 +209,9 @@ def _frontier_note(rows: list[dict[str, Any]], source: Source, validated: bool) 
     note = (f"{seeds} seeds per cell: intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are wide."
             if seeds < MIN_SEEDS_FOR_CI else f"{seeds} seeds per cell.")
     note += f" {SUCCESS_INTERVAL_NOTE}"
+    resolved = resolution_note(rows)
+    if resolved:
+        note += f" {resolved}"
     if _diagnostic_column(rows)[1] == "boundary_share":
         measured = validated and any(r.get("validated_bias") is not None for r in rows)
         return note + (" Near boundary: the share of a point's attempts whose outcome the attempt model drew within "
