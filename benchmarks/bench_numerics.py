@@ -1,10 +1,12 @@
 """Benchmark (not a test): what the pinned numerics cost (``sparq_replay.numerics``: MKL_CBWR=COMPATIBLE, ATen AVX2),
-side by side with the libraries' own code paths (``SPARQ_REPLAY_NUMERICS=native``) and with MKL pinned alone.
+side by side with the libraries' own code paths (``SPARQ_REPLAY_NUMERICS=native``), with MKL pinned alone, and with
+the candidates for a faster reproducible path; and whether each setting makes the committed fingerprint (a faster
+path may become the default only if it does).
 
 Each measure runs in a fresh process per setting (MKL and ATen fix their path at their first use), the settings
 interleaved round by round, one torch thread: (1) SB3 SAC gradient steps (64x64, batch 256) on a filled buffer;
 (2) a lockstep walk of 16 batched replay cells on a no_oracle log; (3) a dense collect of the quick campaign's
-settings. Prints each setting's median seconds and its ratio to native.
+settings. Prints each setting's median seconds and its ratio to native, then each setting's fingerprint.
 
     python benchmarks/bench_numerics.py [--rounds 3] [--steps 600] [--sac-steps 300]
 """
@@ -26,7 +28,12 @@ SETTINGS = {
     "native": {"SPARQ_REPLAY_NUMERICS": "native"},
     "MKL pinned only": {"SPARQ_REPLAY_NUMERICS": "native", "MKL_CBWR": "COMPATIBLE"},
     "pinned (default)": {},
+    # Candidates for a faster reproducible path (issue 52): MKL's AVX2 branch of its conditional numerical
+    # reproducibility, and oneDNN capped at AVX2 beside the default pins.
+    "MKL CBWR=AVX2": {"MKL_CBWR": "AVX2"},
+    "pinned + oneDNN AVX2": {"ONEDNN_MAX_CPU_ISA": "AVX2"},
 }
+FINGERPRINT = Path(__file__).resolve().parents[1] / "tests" / "fingerprint.py"
 MEASURES = ("sac", "cells", "collect")
 
 
@@ -106,6 +113,7 @@ def main() -> None:
                                           str(args.sac_steps), "--worker", measure, log],
                                          env={**base_env, **env}, capture_output=True, text=True, check=True)
                     times.setdefault((measure, name), []).append(json.loads(out.stdout.strip().splitlines()[-1]))
+    made = {name: _fingerprint({**base_env, **env}) for name, env in SETTINGS.items()}
     what = {"sac": f"SB3 SAC, {args.sac_steps} gradient steps (batch 256)",
             "cells": f"16 batched cells on a {args.steps}-step log", "collect": f"a dense collect, {args.steps} steps"}
     print(f"median of {args.rounds} rounds, one process per measure and setting, one torch thread")
@@ -114,7 +122,18 @@ def main() -> None:
         print(f"{what[measure]}:")
         for name in SETTINGS:
             t = statistics.median(times[(measure, name)])
-            print(f"  {name:18s} {t:7.2f} s   {t / native:5.2f}x native")
+            print(f"  {name:22s} {t:7.2f} s   {t / native:5.2f}x native")
+    print("the committed fingerprint (tests/fingerprint.py), made under each setting:")
+    for name, (same, branch) in made.items():
+        print(f"  {name:22s} {'made' if same else 'NOT made':9s} (MKL ran its {branch} code path)")
+
+
+def _fingerprint(env: dict[str, str]) -> tuple[bool, str]:
+    """Whether a process with ``env`` makes the committed fingerprint, and the MKL code path it ran."""
+    out = subprocess.run([sys.executable, str(FINGERPRINT)], env=env, capture_output=True, text=True, check=True)
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    committed = json.loads(FINGERPRINT.with_name("data").joinpath("fingerprint.json").read_text())
+    return (got["log"], got["cell"]) == (committed["log"], committed["cell"]), str(got.get("mkl_branch"))
 
 
 if __name__ == "__main__":

@@ -97,7 +97,7 @@ def test_the_default_frontier_is_the_chain_with_its_trust_figure_and_its_sentenc
 def test_the_default_policy_list_under_the_chain_is_the_causal_one_and_says_what_it_left_out():
     from sparq_replay.replay.frontier import policies_for
     from sparq_replay.replay.terms import DEFAULT_POLICIES, ReplayMode
-    from sparq_replay.report.tables import left_out_note
+    from sparq_replay.report.notes import left_out_note
 
     kept, left = policies_for(ReplayMode.CHAIN, None)
     assert "hindsight" in left and "hindsight" not in kept and set(kept) | set(left) == set(DEFAULT_POLICIES)
@@ -114,7 +114,7 @@ def test_a_relabelled_logs_label_sources_survive_the_store(tiny_no_oracle_run, t
     from sparq_replay.replay.frontier import FrontierPlan, FrontierStore
     from sparq_replay.replay.stream import load_replay_log
     from sparq_replay.replay.terms import ReplayMode
-    from sparq_replay.report.tables import labels_note
+    from sparq_replay.report.notes import labels_note
 
     log = load_replay_log(tiny_no_oracle_run)
     plan = FrontierPlan(str(tiny_no_oracle_run), (10.0,), ("random",), (1,), 1, 2, replay=ReplayMode.CHAIN)

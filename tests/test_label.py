@@ -189,7 +189,7 @@ def test_a_chain_on_a_relabelled_log_asks_the_person_where_they_saw_its_state_an
     assert row["labels_from_teacher_model"] > row["labels_from_person"] >= 0
     import pyarrow as pa
 
-    from sparq_replay.report.tables import labels_note
+    from sparq_replay.report.notes import labels_note
 
     said = labels_note(pa.Table.from_pylist([row, row]))  # what `frontier` prints under its tables
     assert said is not None and f"{2 * row['labels_from_teacher_model']:,} the teacher model's" in said

@@ -12,7 +12,8 @@ The cache is trusted as a log is: each file is written atomically with a checksu
 (``<file>.json``: its size and BLAKE2b digest), under a lock, so that two commands drawing the same set at once
 draw it once (the second waits, then reads). A file that does not match its record, has none, or does not load
 is moved aside (``<file>.corrupt-<time>``) with a one-line :class:`AttemptCacheWarning` and drawn again;
-:func:`check_cache` is what ``sparq-replay check`` runs over it.
+:func:`check_cache` is what ``sparq-replay check`` runs over it. Draws the package ships (``shipped/``) are taken into
+the cache only once this machine has made a sample of them again, bit for bit (:func:`take_shipped`).
 
 Where the draws fall (a choice, with its reason): the cube uniform over the spawn box widened by 2 cm (a knocked
 cube rests outside it), its yaw 0 in 40 % of draws (every first attempt) and uniform in [−45°, 45°) otherwise
@@ -31,6 +32,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import time
 import warnings
 import zipfile
@@ -229,7 +231,8 @@ def _simulate_part(env_config: EnvConfig, cube: np.ndarray, action: np.ndarray) 
 
 def physics_draws(env_config: EnvConfig, n: int, seed: int = 0, pool: TaskPool | None = None,
                   folder: Path | None = None) -> Draws:
-    """``n`` physics draws for ``env_config``'s physics from ``seed``: read from the cache, or simulated (on
+    """``n`` physics draws for ``env_config``'s physics from ``seed``: read from the cache, or taken from the
+    package's shipped draws once a sample of them is made here again (:func:`take_shipped`), or simulated (on
     ``pool``'s slots, default here) and cached. The same arguments give the same draws on any machine of the same
     numerics, however many slots made them."""
     folder = Path(folder) if folder is not None else cache_root()
@@ -238,6 +241,8 @@ def physics_draws(env_config: EnvConfig, n: int, seed: int = 0, pool: TaskPool |
     with lock.waiting(folder / f".{path.name}.lock"):  # a second command drawing the same set waits, then reads
         if (got := _cached(path)) is not None:
             return got
+        if take_shipped(path, env_config, n, seed):  # the package's, once a sample of them is made here again
+            return Draws.load(path)
         cube, action = draw_inputs(n, seed)
         pool = pool or LocalPool(1)
         parts = np.array_split(np.arange(n), max(1, min(pool.slots * 4, n // 50)))
@@ -246,3 +251,53 @@ def physics_draws(env_config: EnvConfig, n: int, seed: int = 0, pool: TaskPool |
         draws = Draws.concat([done[i] for i in range(len(parts))])
         draws.save(path)
         return draws
+
+
+# -- the package's shipped draws ---------------------------------------------------------------------------------
+# A newcomer's first chain front would spend about 95 s (2 cores) drawing what every machine of the same physics draws
+# bit for bit. The package ships the shipped campaigns' draws under the cache's own names (so a file is looked for
+# only where PyBullet's and numpy's versions and the architecture are the ones it was drawn with); before one is
+# taken, this machine simulates SAMPLE of its draws again, spread over the set, and every value must be equal: a
+# floating-point difference in the physics shows in the resting pose of nearly every attempt.
+SHIPPED = Path(__file__).with_name("shipped")
+"""Where the package keeps its draws."""
+SAMPLE = 100
+"""The draws of a shipped set simulated again before it is taken."""
+
+
+def differing(draws: Draws, env_config: EnvConfig, n: int, seed: int, sample: int | None = None) -> int:
+    """How many of ``sample`` (default :data:`SAMPLE`) draws spread over ``draws`` this machine makes otherwise
+    (inputs or outcome)."""
+    sample = SAMPLE if sample is None else sample
+    cube, action = draw_inputs(n, seed)
+    index = np.unique(np.linspace(0, n - 1, min(sample, n)).round().astype(int))
+    here = simulate(env_config, cube[index], action[index])
+    ours = draws.subset(index)
+    same = np.ones(len(index), dtype=bool)
+    for name in ("cube", "action", "success", "tcp", "rest"):
+        a, b = getattr(ours, name), getattr(here, name)
+        same &= (a.reshape(len(index), -1) == b.reshape(len(index), -1)).all(axis=1)
+    return int((~same).sum())
+
+
+def take_shipped(path: Path, env_config: EnvConfig, n: int, seed: int, shipped: Path | None = None) -> bool:
+    """Copy the shipped draws of ``path``'s name (and their record) to ``path`` if the package has them whole and
+    this machine makes a sample of them again; returns whether it did. A sample that differs is said in one line."""
+    source = Path(SHIPPED if shipped is None else shipped) / path.name
+    if not source.exists():
+        return False
+    try:
+        draws = Draws.load(source)
+    except CacheFileError as err:
+        warnings.warn(f"the shipped attempt draws {source.name} are unusable ({err}); drawing them here",
+                      AttemptCacheWarning, stacklevel=3)
+        return False
+    off = differing(draws, env_config, n, seed)
+    if off:
+        warnings.warn(f"this machine's physics makes {off} of {min(SAMPLE, n)} sampled draws of the shipped set "
+                      f"{source.name} otherwise; drawing the whole set here", AttemptCacheWarning, stacklevel=3)
+        return False
+    for src, dst in ((source, path), (record_path(source), record_path(path))):  # the record last: then it is whole
+        with atomic_path(dst) as tmp:
+            shutil.copyfile(src, tmp)
+    return True

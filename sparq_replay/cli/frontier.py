@@ -148,7 +148,8 @@ def _replay_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.report.attempts import chain_model_note
     from sparq_replay.report.charts import frontier_chart, save_chart
-    from sparq_replay.report.tables import frontier_tables, labels_note, left_out_note
+    from sparq_replay.report.notes import labels_note, left_out_note
+    from sparq_replay.report.tables import frontier_tables
     from sparq_replay.validate.bias import attach_to_frontier, validation_of
 
     store = guarded(lambda: plan_frontier(FrontierRequest(

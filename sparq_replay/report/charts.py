@@ -71,7 +71,7 @@ def frontier_chart(summary: pa.Table, source: Source = Source.REPLAY) -> alt.Lay
 
 def _replay_subtitle(df: pl.DataFrame) -> str:
     """Which replay made a replayed front, and where its measured error is."""
-    from sparq_replay.report.tables import replay_sentence
+    from sparq_replay.report.notes import replay_sentence
 
     modes = df["replay"].drop_nulls().unique().to_list() if "replay" in df.columns else []
     return replay_sentence(modes[0]) if len(modes) == 1 else REPLAY_NOTE
