@@ -32,6 +32,8 @@ from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN, SACPolicy
 from torch import Tensor
 
 from sparq_replay.config import LearnerConfig
+from sparq_replay.learners.batched_layers import Layer, mlp, params, stack
+from sparq_replay.learners.replay_store import ReplayStore
 from sparq_replay.querying.base import LearnerDiagnostics
 
 #: SquashedDiagGaussianDistribution's epsilon in the tanh correction of the log-probability.
@@ -39,96 +41,6 @@ SQUASH_EPS = 1e-6
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 #: SB3 SAC's target_update_interval (its default; ``sac_kwargs`` does not set it).
 TARGET_UPDATE_INTERVAL = 1
-
-
-@dataclass
-class Layer:
-    """One stacked linear layer: ``weight`` [M, out, in], ``bias`` [M, 1, out]."""
-
-    weight: Tensor
-    bias: Tensor
-
-    def __call__(self, x: Tensor, detach: bool = False) -> Tensor:
-        w, b = (self.weight.detach(), self.bias.detach()) if detach else (self.weight, self.bias)
-        if w.shape[1] == 1:
-            return _OneOutput.apply(x, w) + b
-        return torch.bmm(x, w.transpose(1, 2)).add_(b)
-
-
-class _OneOutput(torch.autograd.Function):
-    """x @ w.T for a one-output layer ([M, B, in] x [M, 1, in] -> [M, B, 1]), bit-equal to ``nn.Linear``.
-
-    Measured with torch 2.13 on one thread: a batched product with a dimension of size 1 (forward N = 1, or the
-    weight gradient) takes a different kernel than ``mm`` for M >= 2 and differs from it in the last bits. The
-    forward as [M, 1, in] x [M, in, B] and the weight gradient as one ``mm`` per member are bit-equal to SB3's.
-    """
-
-    @staticmethod
-    def forward(ctx: torch.autograd.function.FunctionCtx, x: Tensor, w: Tensor) -> Tensor:
-        ctx.save_for_backward(x, w)
-        return torch.bmm(w, x.transpose(1, 2)).transpose(1, 2)
-
-    @staticmethod
-    def backward(ctx: torch.autograd.function.FunctionCtx, grad: Tensor) -> tuple[Tensor | None, Tensor | None]:
-        x, w = ctx.saved_tensors  # type: ignore[attr-defined]
-        # An outer product ([M, B, 1] x [M, 1, in]): one multiply an element, the same bits as any kernel's, and
-        # about 6x faster as a broadcast multiply than as a batched product under MKL's COMPATIBLE path (measured).
-        grad_x = grad * w if ctx.needs_input_grad[0] else None
-        grad_w = None
-        if ctx.needs_input_grad[1]:
-            grad_w = torch.stack([torch.mm(x[m].t(), grad[m]).t() for m in range(x.shape[0])])
-        return grad_x, grad_w
-
-
-class _LinearReLU(torch.autograd.Function):
-    """relu(x @ w.T + b) for a stacked layer, with the backward autograd would run, fused.
-
-    The same products and the same threshold as autograd's (so the same bits), minus its two extra passes over
-    the activations: the ReLU is applied in place and its backward masks the incoming gradient in place (that
-    gradient is the fresh output of the next layer's product, used by nothing else), and the weight gradient is
-    made in its own layout, not transposed and copied.
-    """
-
-    @staticmethod
-    def forward(ctx: torch.autograd.function.FunctionCtx, x: Tensor, w: Tensor, b: Tensor) -> Tensor:
-        # bmm then an in-place bias add: the bits of addmm (which adds the bias to the finished dot product),
-        # without baddbmm's copy of the broadcast bias into the output first.
-        y = torch.bmm(x, w.transpose(1, 2)).add_(b).relu_()
-        ctx.save_for_backward(x, w, y)
-        return y
-
-    @staticmethod
-    def backward(ctx: torch.autograd.function.FunctionCtx, grad: Tensor) -> tuple[Tensor | None, ...]:
-        x, w, y = ctx.saved_tensors  # type: ignore[attr-defined]
-        if grad.is_contiguous():
-            grad = torch.ops.aten.threshold_backward.grad_input(grad, y, 0, grad_input=grad)
-        else:
-            grad = torch.ops.aten.threshold_backward(grad, y, 0)
-        need = ctx.needs_input_grad
-        return (torch.bmm(grad, w) if need[0] else None, torch.bmm(grad.transpose(1, 2), x) if need[1] else None,
-                grad.sum(1, keepdim=True) if need[2] else None)
-
-
-def _mlp(layers: Sequence[Layer], x: Tensor, relu_last: bool, detach: bool = False) -> Tensor:
-    for j, layer in enumerate(layers):
-        if relu_last or j < len(layers) - 1:
-            w, b = (layer.weight.detach(), layer.bias.detach()) if detach else (layer.weight, layer.bias)
-            x = _LinearReLU.apply(x, w, b)
-        else:
-            x = layer(x, detach)
-    return x
-
-
-def _stack(modules: Sequence[torch.nn.Sequential]) -> list[Layer]:
-    """Stack the Linear layers of M equally shaped SB3 MLPs into M-member layers."""
-    linears = [[m for m in seq if isinstance(m, torch.nn.Linear)] for seq in modules]
-    return [Layer(torch.stack([ls[j].weight.detach() for ls in linears]).clone().requires_grad_(True),
-                  torch.stack([ls[j].bias.detach()[None, :] for ls in linears]).clone().requires_grad_(True))
-            for j in range(len(linears[0]))]
-
-
-def _params(layers: Sequence[Layer]) -> list[Tensor]:
-    return [t for layer in layers for t in (layer.weight, layer.bias)]
 
 
 @dataclass(frozen=True)
@@ -140,57 +52,6 @@ class TrainInfo:
     critic_loss: np.ndarray
     ent_coef_loss: np.ndarray
     ent_coef: np.ndarray
-
-
-class ReplayStore:
-    """K replay buffers in one stacked storage, with SB3 ``ReplayBuffer`` semantics per member
-    (ring of ``capacity``, ``done`` masked by the timeout flag when sampled)."""
-
-    def __init__(self, k: int, capacity: int, obs_dim: int, act_dim: int, buffer_size: int) -> None:
-        if capacity > buffer_size:
-            raise ValueError(f"capacity {capacity} exceeds the buffer size {buffer_size}")
-        self.k, self.capacity, self.buffer_size = k, capacity, buffer_size
-        self.obs = torch.zeros(k, capacity, obs_dim)
-        self.next_obs = torch.zeros(k, capacity, obs_dim)
-        self.actions = torch.zeros(k, capacity, act_dim)
-        self.rewards = torch.zeros(k, capacity, 1)
-        self.dones = torch.zeros(k, capacity, 1)
-        self.timeouts = torch.zeros(k, capacity, 1)
-        self.pos = np.zeros(k, dtype=np.int64)
-        self.full = np.zeros(k, dtype=bool)
-
-    def add(self, members: np.ndarray, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray,
-            reward: np.ndarray, done: np.ndarray, timeout: np.ndarray) -> None:
-        """Append one transition to each member in ``members`` (rows of the arrays follow ``members``)."""
-        if len(members) == 0:
-            return
-        members = np.asarray(members, dtype=np.int64)
-        slot = self.pos[members]
-        if np.any(slot >= self.capacity):  # only reachable if capacity < buffer_size was planned wrongly
-            raise ValueError("replay store overflow: capacity was sized below the transitions added")
-        m, s = torch.from_numpy(members), torch.from_numpy(slot)
-        # SB3 stores float32 numpy arrays; the same float32 values are stored here.
-        self.obs[m, s] = torch.from_numpy(np.asarray(obs, dtype=np.float32).reshape(len(members), -1))
-        self.next_obs[m, s] = torch.from_numpy(np.asarray(next_obs, dtype=np.float32).reshape(len(members), -1))
-        self.actions[m, s] = torch.from_numpy(np.asarray(action, dtype=np.float32).reshape(len(members), -1))
-        self.rewards[m, s] = torch.from_numpy(np.asarray(reward, dtype=np.float32).reshape(-1, 1))
-        self.dones[m, s] = torch.from_numpy(np.asarray(done, dtype=np.float32).reshape(-1, 1))
-        self.timeouts[m, s] = torch.from_numpy(np.asarray(timeout, dtype=np.float32).reshape(-1, 1))
-        self.pos[members] += 1
-        wrapped = self.pos[members] == self.buffer_size
-        self.full[members[wrapped]] = True
-        self.pos[members[wrapped]] = 0
-
-    def upper_bounds(self) -> np.ndarray:
-        """SB3: ``buffer_size if full else pos``, per member."""
-        return np.where(self.full, self.buffer_size, self.pos)
-
-    def gather(self, idx: np.ndarray) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
-        """(obs, actions, next_obs, dones, rewards), each [K, B, ·], for per-member indices ``idx`` [K, B]."""
-        rows = torch.arange(self.k)[:, None]
-        i = torch.from_numpy(idx)
-        dones = self.dones[rows, i] * (1 - self.timeouts[rows, i])  # SB3: only dones not due to timeouts
-        return self.obs[rows, i], self.actions[rows, i], self.next_obs[rows, i], dones, self.rewards[rows, i]
 
 
 class BatchedSAC:
@@ -232,13 +93,13 @@ class BatchedSAC:
             random.setstate(saved[0])
             np.random.set_state(saved[1])
             torch.set_rng_state(saved[2])
-        self.actor_body = _stack([p.actor.latent_pi for p in policies])
-        self.actor_mu = _stack([torch.nn.Sequential(p.actor.mu) for p in policies])[0]
-        self.actor_log_std = _stack([torch.nn.Sequential(p.actor.log_std) for p in policies])[0]
+        self.actor_body = stack([p.actor.latent_pi for p in policies])
+        self.actor_mu = stack([torch.nn.Sequential(p.actor.mu) for p in policies])[0]
+        self.actor_log_std = stack([torch.nn.Sequential(p.actor.log_std) for p in policies])[0]
         # Twin critics as one stack of 2K members: [critic 0 of every member, then critic 1 of every member].
-        self.critic = _stack([p.critic.q_networks[i] for i in (0, 1) for p in policies])
-        self.critic_target = _stack([p.critic_target.q_networks[i] for i in (0, 1) for p in policies])
-        for t in _params(self.critic_target):
+        self.critic = stack([p.critic.q_networks[i] for i in (0, 1) for p in policies])
+        self.critic_target = stack([p.critic_target.q_networks[i] for i in (0, 1) for p in policies])
+        for t in params(self.critic_target):
             t.requires_grad_(False)
         self.tune_alpha = alpha0 is None
         if self.tune_alpha:
@@ -248,16 +109,16 @@ class BatchedSAC:
         else:
             self.ent_coef_tensor = torch.full((self.k, 1, 1), float(alpha0))
         self.target_entropy = float(-np.prod(action_space.shape).astype(np.float32))  # SB3's "auto"
-        self.actor_optimizer = torch.optim.Adam([*_params(self.actor_body), *_params([self.actor_mu, self.actor_log_std])],
+        self.actor_optimizer = torch.optim.Adam([*params(self.actor_body), *params([self.actor_mu, self.actor_log_std])],
                                                 lr=config.learning_rate)
-        self.critic_optimizer = torch.optim.Adam(_params(self.critic), lr=config.learning_rate)
-        self._polyak_pairs = list(zip(_params(self.critic), _params(self.critic_target), strict=True))
+        self.critic_optimizer = torch.optim.Adam(params(self.critic), lr=config.learning_rate)
+        self._polyak_pairs = list(zip(params(self.critic), params(self.critic_target), strict=True))
         cap = config.buffer_size if capacity is None else min(config.buffer_size, max(1, capacity))
         self.buffer = ReplayStore(self.k, cap, obs_dim, self.act_dim, config.buffer_size)
 
     # -- networks -------------------------------------------------------------------------------------------
     def _dist_params(self, obs: Tensor) -> tuple[Tensor, Tensor]:
-        latent = _mlp(self.actor_body, obs, relu_last=True)
+        latent = mlp(self.actor_body, obs, relu_last=True)
         mean = self.actor_mu(latent)
         log_std = torch.clamp(self.actor_log_std(latent), LOG_STD_MIN, LOG_STD_MAX)
         return mean, log_std
@@ -275,7 +136,7 @@ class BatchedSAC:
     def _q(self, layers: Sequence[Layer], obs: Tensor, actions: Tensor, detach: bool = False) -> Tensor:
         """Both critics of every member: [2, K, B, 1]."""
         x = torch.cat([obs, actions], dim=2).repeat(2, 1, 1)
-        return _mlp(layers, x, relu_last=False, detach=detach).view(2, self.k, -1, 1)
+        return mlp(layers, x, relu_last=False, detach=detach).view(2, self.k, -1, 1)
 
     @staticmethod
     def _min_q(q: Tensor) -> Tensor:
