@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib.util
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -19,6 +20,9 @@ from pathlib import Path
 
 import duckdb
 import pytest
+from typer.testing import CliRunner
+
+from sparq_replay.cli import app
 
 from .conftest import TINY_TOML, console_script, script_env
 
@@ -149,8 +153,24 @@ def after_main_job(tmp_path_factory) -> Path:
     return folder
 
 
-def _run(line: str, cwd: Path) -> None:
-    done = subprocess.run(shell_command(line), shell=True, cwd=cwd, capture_output=True, text=True,
+SHELL = re.compile(r"&&|\||;|>|<|\$|`|^\w+=")
+"""What makes a line the shell's to run rather than one command's."""
+
+
+def _run(line: str, cwd: Path, in_process: bool = False) -> None:
+    """One line run as the page shows it. With ``in_process``, a line that is one ``sparq-replay`` command and no
+    more is given to the same command-line app in this process (the same parsing, code and files; it saves the
+    3-4 s a fresh process spends importing torch, about a minute of the suite); anything else, and the main job
+    itself, through the shell with the installed console script."""
+    command = shell_command(line)
+    script = console_script()[0]
+    if in_process and command.startswith(f"{script} ") and not SHELL.search(command):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.chdir(cwd)
+            result = CliRunner().invoke(app, shlex.split(command)[1:], env={"COLUMNS": "200"})
+        assert result.exit_code == 0, f"README command failed: {line}\n{result.output[-2000:]}\n{result.exception!r}"
+        return
+    done = subprocess.run(command, shell=True, cwd=cwd, capture_output=True, text=True,
                           env={**script_env(), "COLUMNS": "200"}, timeout=600)
     assert done.returncode == 0, f"README command failed: {line}\n{done.stderr[-2000:]}"
 
@@ -209,4 +229,4 @@ def test_a_readme_block_runs_after_the_main_job(index, after_main_job, tmp_path)
     assert lang == "bash"
     for line in lines:
         if line.strip() and not line.startswith("#"):
-            _run(line, folder)
+            _run(line, folder, in_process=True)
