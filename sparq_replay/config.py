@@ -196,7 +196,10 @@ class CampaignConfig:
     """Log layout."""
 
     def validate(self) -> CampaignConfig:
-        """Check value ranges; raises :class:`ConfigError` naming the first bad value."""
+        """Check value ranges; raises :class:`ConfigError` naming the first bad value.
+
+        Long because it is one table, a row per checked field: split, one config's rules would be read in several
+        places."""
         checks = [
             (self.steps > 0, f"steps must be > 0, got {self.steps}"),
             (budget_problem(self.query.budget_pct) is None, budget_problem(self.query.budget_pct)),

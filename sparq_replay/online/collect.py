@@ -129,7 +129,11 @@ class OnlineSession:
         self.chunk_first, self.wall_offset = state.steps_done, state.wall_offset
 
     def run(self, threads: int = 1) -> Manifest:
-        """Train to ``steps`` steps, logging densely; marks the run complete, or interrupted on Ctrl-C."""
+        """Train to ``steps`` steps, logging densely; marks the run complete, or interrupted on Ctrl-C.
+
+        Long because what a crash leaves is decided by the order of its handlers (release the half-written
+        checkpoint, keep the branch worker's rows, flush what is before the checkpoint, then the manifest):
+        ``tests/test_faults.py`` kills it at each point, and the order is easier to check in one place."""
         torch.set_num_threads(threads)
         self.model.hook = self
         self._t0 = time.perf_counter() - self.wall_offset

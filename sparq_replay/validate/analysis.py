@@ -118,6 +118,8 @@ def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[ReplayMode], cub
     * ``total``: logged - online on the log's cubes (the parts add up to it, seed by seed);
     * ``cube sequence``: online on the log's cubes - online on fresh cubes: not an error of the replay, the
       difference between this log's cubes and another sequence (what a user wants predicted).
+
+    Long mostly by this definition of the parts, which the code below follows part by part.
     """
     src = lambda kind, v: source_name(kind, v)  # noqa: E731
     out = []
