@@ -55,7 +55,22 @@ def tune_tables(outcome: StudyOutcome) -> Tables:
     columns = ("candidate", "settings", "replay (estimate)", "online", "online − random", "online − paper")
     cells = [[r["label"], _settings(r["settings"]), format_interval(r["replay"], r["replay_low"], r["replay_high"]),
               _online_cell(r), _versus(r, "vs_random"), _versus(r, "vs_paper")] for r in order]
-    cost, plan, rho = outcome.cost, found["plan"], outcome.rho
+    plan = found["plan"]
+    measured = _measured(outcome)
+    best = outcome.best
+    note = (f"{plan['policy']} at {plan['budget_pct']:g} %, outcome {plan['outcome']}, {plan['online_seeds']} online "
+            f"seeds a candidate, replay {plan['replay_seeds']} seeds. " + "; ".join(measured) + ".")
+    if best:
+        note += (f" Best online: c{best['candidate']} ({_settings(best['settings'])}), chosen after looking (its verdict is "
+                 "exploratory until new seeds confirm it).")
+    return Tables([Block("tuning study: candidates", columns, cells, [clean_record(r) for r in order])], note)
+
+
+def _measured(outcome: StudyOutcome) -> list[str]:
+    """What the study measured, a clause each: the replay's rank correlation and what it says, the regrets, the
+    halvings, the cost, the pruned candidates run to the end."""
+    found = outcome.summary
+    cost, rho = outcome.cost, outcome.rho
     measured = [f"Spearman rho (replay vs online) over {rho.n} candidates: " + format_interval(*rho, 2, True)]
     ranks = {"yes": "the replay ranks these candidates (the interval lies above 0)",
              "no": "the interval holds 0: on this log the replay's ranking is not told apart from none, so the screen "
@@ -86,13 +101,7 @@ def tune_tables(outcome: StudyOutcome) -> Tables:
         measured.append(f"pruned c{c['candidate']} (rung {c['pruned_at']}) run to the end: "
                         f"{format_number(c['online'], 3)}, {'would' if c['would_have_won'] else 'would not'} "
                         "have won")
-    best = outcome.best
-    note = (f"{plan['policy']} at {plan['budget_pct']:g} %, outcome {plan['outcome']}, {plan['online_seeds']} online "
-            f"seeds a candidate, replay {plan['replay_seeds']} seeds. " + "; ".join(measured) + ".")
-    if best:
-        note += (f" Best online: c{best['candidate']} ({_settings(best['settings'])}), chosen after looking (its verdict is "
-                 "exploratory until new seeds confirm it).")
-    return Tables([Block("tuning study: candidates", columns, cells, [clean_record(r) for r in order])], note)
+    return measured
 
 
 def ready_runs(plan: TunePlan, log: ReplayLog, folder: Path, reuse: Sequence[Path] = ()) -> int:
