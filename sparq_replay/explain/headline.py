@@ -67,18 +67,9 @@ def _counterpart_gaps(numbers: dict[str, Any]) -> list[str]:
     return out
 
 
-def headline(findings: list[Finding]) -> Finding | None:
-    """The headline from the interventions (and the online counterparts, if they ran); None without them."""
-    iv = _by(findings, "interventions")
-    if iv is None:
-        return None
-    supported, open_, replay_only = _links(iv.numbers)
-    arms = iv.numbers["arms"]
-    parts = ["The held-out test starts every episode with a first attempt."]
-    if supported:
-        parts.append("Online, " + "; ".join(supported) + ".")
-    else:
-        parts.append("Online, no intervention decided where labels are worth most at these seeds.")
+def _placements(arms: dict[str, Any], supported: list[str]) -> list[str]:
+    """Where SPARQ and random put their labels (attempt and position in training), and always beside them."""
+    parts: list[str] = []
     if "sparq" in arms and BASELINE in arms:
         where = (": later in the episode, where the interventions say labels count least"
                  if any(w.startswith("labels on first") for w in supported) else "")
@@ -93,6 +84,22 @@ def headline(findings: list[Finding]) -> Finding | None:
                      f"training on average), ends at {a['final'][0]:.2f} against {BASELINE}'s "
                      f"{arms[BASELINE]['final'][0]:.2f} and SPARQ's {arms['sparq']['final'][0]:.2f}." if
                      "sparq" in arms and BASELINE in arms else "")
+    return parts
+
+
+def headline(findings: list[Finding]) -> Finding | None:
+    """The headline from the interventions (and the online counterparts, if they ran); None without them."""
+    iv = _by(findings, "interventions")
+    if iv is None:
+        return None
+    supported, open_, replay_only = _links(iv.numbers)
+    arms = iv.numbers["arms"]
+    parts = ["The held-out test starts every episode with a first attempt."]
+    if supported:
+        parts.append("Online, " + "; ".join(supported) + ".")
+    else:
+        parts.append("Online, no intervention decided where labels are worth most at these seeds.")
+    parts += _placements(arms, supported)
     control = next((c for c in iv.numbers["comparisons"] if (c["arm"], c["against"]) == ("any-attempt", BASELINE)),
                    None)
     if control is not None:
