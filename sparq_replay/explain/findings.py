@@ -26,6 +26,23 @@ def _by_seed(rows: list[dict[str, Any]], policy: str, budget_pct: float) -> dict
     return by_seed(rows, "success_rate", policy=policy, budget_pct=budget_pct)
 
 
+def _efficiency_chart(seeds: list[int], ns: list[int], matrix: np.ndarray, n95: float) -> Any:
+    """Success by labels placed at random (seed mean, band from min to max), n95 dashed."""
+    data = pl.DataFrame([{"labels": n, "seed": s, "success": float(matrix[i, j])}
+                         for i, s in enumerate(seeds) for j, n in enumerate(ns)])
+    agg = data.group_by("labels").agg(pl.col("success").mean().alias("mean"), pl.col("success").min().alias("lo"),
+                                      pl.col("success").max().alias("hi")).sort("labels")
+    x = alt.X("labels:Q", scale=alt.Scale(type="symlog"), title="oracle labels placed at random (symlog)")
+    base = alt.Chart(agg).encode(x=x)
+    layers: list[Any] = [base.mark_area(opacity=0.2).encode(y="lo:Q", y2="hi:Q"),
+                         base.mark_line(point=True).encode(y=alt.Y("mean:Q", title="held-out success",
+                                                                   scale=alt.Scale(domain=[0, 1])))]
+    if not math.isnan(n95):
+        layers.append(alt.Chart(pl.DataFrame({"n95": [n95]})).mark_rule(color="black", strokeDash=[4, 3])
+                      .encode(x="n95:Q"))
+    return alt.layer(*layers).properties(width=520, height=260, title="Label efficiency (dashed: n95)")
+
+
 def label_efficiency(rows: list[dict[str, Any]], steps: int, grid_pcts: list[float],
                      requested: tuple[float, ...]) -> tuple[Finding, float]:
     """Success after n labels placed at random, n on a log grid; n95 with a seed-bootstrap CI."""
@@ -50,19 +67,7 @@ def label_efficiency(rows: list[dict[str, Any]], steps: int, grid_pcts: list[flo
                 f"labels ({100 * sat.n95 / steps:.1f} % of this {steps}-step log; {len(seeds)} seeds)"
                 f"{'' if flat.reached else ', a lower bound while the curve still rises'}. Requested budgets: "
                 f"{req}.{tail}")
-    data = pl.DataFrame([{"labels": n, "seed": s, "success": float(matrix[i, j])}
-                         for i, s in enumerate(seeds) for j, n in enumerate(ns)])
-    agg = data.group_by("labels").agg(pl.col("success").mean().alias("mean"), pl.col("success").min().alias("lo"),
-                                      pl.col("success").max().alias("hi")).sort("labels")
-    x = alt.X("labels:Q", scale=alt.Scale(type="symlog"), title="oracle labels placed at random (symlog)")
-    base = alt.Chart(agg).encode(x=x)
-    layers: list[Any] = [base.mark_area(opacity=0.2).encode(y="lo:Q", y2="hi:Q"),
-                         base.mark_line(point=True).encode(y=alt.Y("mean:Q", title="held-out success",
-                                                                   scale=alt.Scale(domain=[0, 1])))]
-    if not math.isnan(sat.n95):
-        layers.append(alt.Chart(pl.DataFrame({"n95": [sat.n95]})).mark_rule(color="black", strokeDash=[4, 3])
-                      .encode(x="n95:Q"))
-    chart = alt.layer(*layers).properties(width=520, height=260, title="Label efficiency (dashed: n95)")
+    chart = _efficiency_chart(seeds, ns, matrix, sat.n95)
     numbers = {"plateau": sat.plateau, "plateau_reached": flat.reached,
                "last_rise": [flat.rise.mean, flat.rise.low, flat.rise.high], "n95": sat.n95,
                "n95_ci": [sat.n95_ci_low, sat.n95_ci_high], "labels": ns, "seeds": len(seeds)}
