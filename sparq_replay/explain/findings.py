@@ -212,10 +212,9 @@ def drops_by_seed(curves: list[dict[str, Any]], budget_pct: float) -> dict[str, 
     return out
 
 
-def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], steps: int, budget_pct: float) -> Finding:
-    """Held-out success after the labels stop: per cell, the drop from its best evaluation to its last, and the
-    steps between its last label and its last evaluation; per policy, the seed means with intervals, and the
-    paired difference of each policy's drop from random's (by the verdict rule)."""
+def _cells_at(curves: list[dict[str, Any]], queries: list[dict[str, Any]],
+              budget_pct: float) -> dict[tuple[str, int], dict[str, Any]]:
+    """Each cell at the budget, by (policy, seed): its curve as (step, success) and its queried steps."""
     per_cell: dict[tuple[str, int], dict[str, Any]] = {}
     for c in curves:
         if c["budget_pct"] == budget_pct:
@@ -224,6 +223,14 @@ def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], step
     for q in queries:
         if q["budget_pct"] == budget_pct and (q["policy"], q["seed"]) in per_cell:
             per_cell[(q["policy"], q["seed"])]["queries"].append(q["step"])
+    return per_cell
+
+
+def forgetting(curves: list[dict[str, Any]], queries: list[dict[str, Any]], steps: int, budget_pct: float) -> Finding:
+    """Held-out success after the labels stop: per cell, the drop from its best evaluation to its last, and the
+    steps between its last label and its last evaluation; per policy, the seed means with intervals, and the
+    paired difference of each policy's drop from random's (by the verdict rule)."""
+    per_cell = _cells_at(curves, queries, budget_pct)
     points, drops, since = [], drops_by_seed(curves, budget_pct), {}
     for (policy, seed), cell in per_cell.items():
         curve = sorted(cell["curve"])
