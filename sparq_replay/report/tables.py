@@ -155,6 +155,29 @@ def _same_in_every_seed(r: dict[str, Any], metric: str) -> bool:
     return r.get("seeds", 0) > 1 and lo is not None and lo == hi
 
 
+def _paper_note(paper: bool, source: Source, seeds: int, rliable: bool) -> str:
+    """What Table 1's numbers are: the paper's setting beside ours, where a replay's columns come from, the seeds,
+    and rliable's columns."""
+    from sparq_replay.stats.intervals import BASELINE
+
+    note = (f"{OURS_NOTE}; Budget % = queries per episode / 5; Cost-Adj. Return per 100 training episodes (scale "
+            "differs from the paper's).")
+    if paper:
+        note = "Paper: 50,000 steps, one seed, mean ± std. " + note
+    if source is Source.REPLAY:
+        note += (" Replay cells: success is each cell's own learner on held-out cubes (a replay estimate, not an "
+                 "online run); Budget %, Cost-Adj. Return and Queries / Success come from the logged stream with the "
+                 "cell's queried steps, so they vary by seed only through the queries ('every seed': the same in "
+                 "all).")
+    if seeds < MIN_SEEDS_FOR_CI:
+        note += f" {seeds} seed(s): intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are wide."
+    if rliable:
+        note += (f" IQM: rliable's interquartile mean of final success; P(> {BASELINE}): rliable's probability that "
+                 f"a run of the policy ends above a run of {BASELINE} (ties half); both with stratified-bootstrap "
+                 "95 % intervals over the same seeds.")
+    return note
+
+
 def paper_table(summary: pa.Table, title: str, paper: bool = True, source: Source = Source.ONLINE) -> Tables:
     """Our Table 1 (mean [95 % CI] over seeds) beside the paper's published numbers (``paper``). ``source``:
     'online' (runs) or 'replay' (a frontier's cells, whose training-stream columns come from the log)."""
@@ -182,23 +205,10 @@ def paper_table(summary: pa.Table, title: str, paper: bool = True, source: Sourc
         records.append(clean_record({"label": label, **r, **{f"paper_{c}": (pub[i] if pub else None)
                                                        for i, c in enumerate(COLUMNS)}}))
     seeds = min((r["seeds"] for r in summary.to_pylist()), default=0)
-    note = (f"{OURS_NOTE}; Budget % = queries per episode / 5; Cost-Adj. Return per 100 training episodes (scale "
-            "differs from the paper's).")
-    if paper:
-        note = "Paper: 50,000 steps, one seed, mean ± std. " + note
-    if Source(source) is Source.REPLAY:
-        note += (" Replay cells: success is each cell's own learner on held-out cubes (a replay estimate, not an "
-                 "online run); Budget %, Cost-Adj. Return and Queries / Success come from the logged stream with the "
-                 "cell's queried steps, so they vary by seed only through the queries ('every seed': the same in "
-                 "all).")
-    if seeds < MIN_SEEDS_FOR_CI:
-        note += f" {seeds} seed(s): intervals are rough or absent."
+    note = _paper_note(paper, Source(source), seeds, rliable)
     columns = PAPER_COLUMNS if paper else tuple(PAPER_COLUMNS[i] for i in OURS)
     if rliable:
         columns = (*columns, "IQM (rliable)", f"P(> {BASELINE})")
-        note += (f" IQM: rliable's interquartile mean of final success; P(> {BASELINE}): rliable's probability that "
-                 f"a run of the policy ends above a run of {BASELINE} (ties half); both with stratified-bootstrap "
-                 "95 % intervals over the same seeds.")
     return Tables([Block(title, columns, cells, records)], note)
 
 
