@@ -241,8 +241,8 @@ def physics_draws(env_config: EnvConfig, n: int, seed: int = 0, pool: TaskPool |
     with lock.waiting(folder / f".{path.name}.lock"):  # a second command drawing the same set waits, then reads
         if (got := _cached(path)) is not None:
             return got
-        if take_shipped(path, env_config, n, seed):  # the package's, once a sample of them is made here again
-            return Draws.load(path)
+        if (got := take_shipped(path, env_config, n, seed)) is not None:  # the package's, once a sample is remade
+            return got
         cube, action = draw_inputs(n, seed)
         pool = pool or LocalPool(1)
         parts = np.array_split(np.arange(n), max(1, min(pool.slots * 4, n // 50)))
@@ -280,24 +280,25 @@ def differing(draws: Draws, env_config: EnvConfig, n: int, seed: int, sample: in
     return int((~same).sum())
 
 
-def take_shipped(path: Path, env_config: EnvConfig, n: int, seed: int, shipped: Path | None = None) -> bool:
+def take_shipped(path: Path, env_config: EnvConfig, n: int, seed: int, shipped: Path | None = None) -> Draws | None:
     """Copy the shipped draws of ``path``'s name (and their record) to ``path`` if the package has them whole and
-    this machine makes a sample of them again; returns whether it did. A sample that differs is said in one line."""
+    this machine makes a sample of them again, and return them; None otherwise (a sample that differs is said in
+    one line)."""
     source = Path(SHIPPED if shipped is None else shipped) / path.name
     if not source.exists():
-        return False
+        return None
     try:
         draws = Draws.load(source)
     except CacheFileError as err:
         warnings.warn(f"the shipped attempt draws {source.name} are unusable ({err}); drawing them here",
                       AttemptCacheWarning, stacklevel=3)
-        return False
+        return None
     off = differing(draws, env_config, n, seed)
     if off:
         warnings.warn(f"this machine's physics makes {off} of {min(SAMPLE, n)} sampled draws of the shipped set "
                       f"{source.name} otherwise; drawing the whole set here", AttemptCacheWarning, stacklevel=3)
-        return False
+        return None
     for src, dst in ((source, path), (record_path(source), record_path(path))):  # the record last: then it is whole
         with atomic_path(dst) as tmp:
             shutil.copyfile(src, tmp)
-    return True
+    return draws

@@ -12,7 +12,6 @@ when read, so a killed command loses at most the cells in flight and a corrupted
 from __future__ import annotations
 
 import os
-import shutil
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -82,11 +81,6 @@ class CellStore:
         """One table of every finished cell of ``specs``, in their order."""
         parts = [self.read(spec, table) for spec in specs if self.finished(spec)]
         return pa.concat_tables(parts) if parts else RESULT_TABLES[table].empty_table()
-
-    def clear(self) -> None:
-        """Remove every cell (``--force``)."""
-        shutil.rmtree(self.folder / CELLS, ignore_errors=True)
-        (self.folder / CELLS).mkdir(parents=True)
 
     def link_from(self, other: CellStore, cell_id: str) -> bool:
         """Hard-link another store's finished cell into this one, its checksums with it (never over a cell here);

@@ -19,7 +19,7 @@ from typing import Any
 from sparq_replay import numerics
 from sparq_replay.numerics import numerics_label
 from sparq_replay.replay.cell import CellSpec
-from sparq_replay.replay.cell_store import CELLS, CellStore, CellStoreError, run_unfinished_cells
+from sparq_replay.replay.cell_store import CELLS, CellStore, run_unfinished_cells
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.stats.intervals import BASELINE, t_interval
 from sparq_replay.tune.plan import RECORD, TuneError, TunePlan
@@ -87,17 +87,10 @@ def run_cells(cache: CellStore, runner: CellRunner, specs: Sequence[CellSpec],
 def replay_score(cache: CellStore, specs: Sequence[CellSpec], plan: TunePlan) -> dict[str, Any]:
     """A candidate's replay score: mean held-out success over its cells with the t interval over seeds, and its
     paired difference with random's cells of the same seeds (an estimate of a replay)."""
-    own = {s.seed: _row(cache, s)["success_rate"] for s in specs}
-    random = {s.seed: _row(cache, s)["success_rate"] for s in cells_of(plan, BASELINE, ())}
+    own = {s.seed: cache.row(s)["success_rate"] for s in specs}
+    random = {s.seed: cache.row(s)["success_rate"] for s in cells_of(plan, BASELINE, ())}
     seeds = sorted(own)
     mean, low, high = t_interval([own[s] for s in seeds])
     diff, dlow, dhigh = t_interval([own[s] - random[s] for s in seeds])
     return {"replay": mean, "replay_low": low, "replay_high": high, "replay_diff": diff, "replay_diff_low": dlow,
             "replay_diff_high": dhigh, "replay_seeds": len(seeds)}
-
-
-def _row(cache: CellStore, spec: CellSpec) -> dict[str, Any]:
-    try:
-        return cache.row(spec)
-    except CellStoreError as err:
-        raise TuneError(str(err)) from err
