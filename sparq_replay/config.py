@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from sparq_replay.errors import SparqError
+from sparq_replay.rows import JsonObject
 
 
 class ConfigError(SparqError):
@@ -305,7 +306,7 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config") -> Any:
     return cls(**{k: _coerce(hints[k], v, f"{where}.{k}") for k, v in data.items()})
 
 
-def to_dict(config: Any) -> dict[str, Any]:
+def to_dict(config: Any) -> JsonObject:
     """A JSON-ready dict of a config dataclass: nested dataclasses become dicts and tuples become lists
     (``dataclasses.asdict`` keeps tuples), so it compares equal to the same config read back from JSON."""
     return _json_ready(dataclasses.asdict(config))

@@ -31,6 +31,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from sparq_replay.rows import JsonObject
+
 #: The opt-out: ``native`` leaves MKL and ATen to choose their code paths (this machine's numbers only).
 OPT_OUT = "SPARQ_REPLAY_NUMERICS"
 #: MKL's one code path on every x86-64 processor (its conditional numerical reproducibility).
@@ -124,7 +126,7 @@ def _version(name: str) -> str:
         return "not installed"
 
 
-def platform(threads: int) -> dict[str, Any]:
+def platform(threads: int) -> JsonObject:
     """What decides this process's numbers, as in force now, for work run with ``threads`` torch threads: the CPU,
     its instruction sets, MKL's version and branch, ATen's vector width, the variables that choose them, the thread
     count and the deciding packages' versions. Imports torch. Warns (:class:`NumericsWarning`) when the pins asked
@@ -162,7 +164,7 @@ def pin_problem(record: dict[str, Any]) -> str | None:
             "Python starts)")
 
 
-def numerics_key(record: dict[str, Any] | None) -> dict[str, Any]:
+def numerics_key(record: dict[str, Any] | None) -> JsonObject:
     """What of a platform record decides the numbers: MKL's branch and ATen's vector width and the deciding
     versions; the CPU too where MKL's branch is not the one every x86-64 CPU takes. The thread count is recorded,
     not compared: one and two torch threads gave the same bits (a tiny run and four batched cells, measured)."""
@@ -198,7 +200,7 @@ def numerics_label(record: dict[str, Any] | None) -> str:
 
 
 @cache
-def here(threads: int = 1) -> dict[str, Any]:
+def here(threads: int = 1) -> JsonObject:
     """This process's :func:`platform` for work with ``threads`` torch threads, read once (MKL's branch and ATen's
     width are fixed at their first use, so they cannot change after)."""
     return platform(threads)

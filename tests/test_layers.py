@@ -4,6 +4,7 @@ imports another's private name. Walks the source with ``ast``, so a lazy import 
 from __future__ import annotations
 
 import ast
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -17,7 +18,7 @@ ROOT = Path(sparq_replay.__file__).parent
 #: its own wing; never a floor above, and never a sibling on the same floor (explain and validate share nothing but
 #: what sits below them). ``docs/architecture.md`` draws the same floors for a newcomer.
 FLOORS: dict[str, int] = {
-    "errors": 0,
+    "errors": 0, "rows": 0,
     "config": 1, "faults": 1, "numerics": 1,
     "stats": 2, "log": 2, "querying": 2, "sim": 2, "cluster": 2,
     "learners": 3, "attempts": 3,
@@ -32,7 +33,7 @@ FLOORS: dict[str, int] = {
 WINGS = {"stats", "log", "querying", "sim", "cluster", "learners", "attempts", "replay", "online", "report", "validate",
          "explain", "label", "tune", "cli"}
 #: Loose modules at the top of the package, each with a reason to stand alone.
-LOOSE = {"errors", "config", "faults", "numerics", "db", "__init__", "__main__"}
+LOOSE = {"errors", "rows", "config", "faults", "numerics", "db", "__init__", "__main__"}
 
 
 def _unit(module: str) -> str:
@@ -188,50 +189,65 @@ def test_no_module_over_450_lines_without_a_reason():
     assert not long, "modules over 450 lines without a reason: " + ", ".join(long)
 
 
-#: Functions that return a dict across a wing because a dict is what they are: a row or record at the Arrow or
-#: JSON boundary, or keyword arguments for a library. Any other result that crosses a wing is a frozen dataclass.
-BOUNDARY_DICTS = {
-    "sparq_replay.config.to_dict": "a config as its TOML/JSON table",
-    "sparq_replay.learners.gated_sac.sac_kwargs": "keyword arguments of stable-baselines3's SAC",
-    "sparq_replay.online.step_log.branch_columns": "Arrow columns of the steps table",
-    "sparq_replay.online.runs.online_evals": "an online run's evals table, as its rows",
-    "sparq_replay.stats.intervals.grouped": "table rows grouped by key columns (rows in, rows out)",
-    "sparq_replay.replay.frontier.read_record": "a frontier folder's JSON record, as read from disk",
-    "sparq_replay.report.tables.clean_record": "a row cleaned for JSON (NaN as null)",
+#: The only public functions that return ``dict[str, Any]``: what they hold is another library's objects. A row
+#: of a table is a ``Row`` and a JSON record a ``JsonObject`` (``sparq_replay/rows.py``); a result read field by
+#: field is a frozen dataclass or a ``TypedDict``.
+ANY_DICTS = {
+    "sparq_replay.learners.gated_sac.sac_kwargs": "keyword arguments of stable-baselines3's SAC (classes, callables)",
+    "sparq_replay.online.checkpoint.capture_rng": "numpy's, torch's and Python's RNG states, as each library gives them",
 }
 
+#: Rows and JSON records that leave their wing, each with why a record is what it is there.
+BOUNDARY_RECORDS = {
+    "sparq_replay.config.to_dict": "a config as its TOML/JSON table",
+    "sparq_replay.online.step_log.branch_columns": "Arrow columns of the steps table",
+    "sparq_replay.online.runs.online_evals": "an online run's evals table, as its rows",
+    "sparq_replay.replay.frontier.read_record": "a frontier folder's JSON record, as read from disk",
+}
+RECORD_TYPES = ("dict[str, Any]", "Row", "JsonObject", "dict[str, Scalar]")
 
-def _dict_returns() -> dict[str, str]:
-    """'module.function' -> its return annotation, for every function that returns a dict of strings to Any (or
-    a list or mapping of them)."""
+
+def _record_returns() -> dict[str, str]:
+    """'module.function' -> its return annotation, for every function that returns a dict of strings (to Any, or
+    a row or a JSON record; or a list or mapping of them)."""
     out = {}
     for path in SOURCES:
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.returns is not None:
                 annotation = ast.unparse(node.returns)
-                if "dict[str, Any]" in annotation:
+                if any(re.search(rf"\b{re.escape(t)}(?![\w\[])", annotation) for t in RECORD_TYPES):
                     out[f"{_module_of(path)}.{node.name}"] = annotation
     return out
 
 
-def test_no_dict_is_returned_across_a_wing():
+def test_no_record_is_returned_across_a_wing():
     """A result that leaves its wing is a type a reader can follow (issue 42: verdicts read as ``v["decided"]``);
-    dicts stay at the Arrow/JSON boundary (:data:`BOUNDARY_DICTS`, each with its reason)."""
-    returns = _dict_returns()
+    rows and records stay at the Arrow/JSON boundary (:data:`BOUNDARY_RECORDS`, each with its reason)."""
+    returns = _record_returns()
     crossing = set()
     for path in SOURCES:
         here = _unit(_module_of(path))
         for module, name, line in _imports(path):
             key = f"{module}.{name}"
-            if key in returns and _unit(module) != here and key not in BOUNDARY_DICTS:
+            if key in returns and _unit(module) != here and key not in {*BOUNDARY_RECORDS, *ANY_DICTS}:
                 crossing.add(f"{key} -> {returns[key]} (imported by {path.relative_to(ROOT)}:{line})")
-    assert not crossing, "dicts returned across a wing: " + "; ".join(sorted(crossing))
-    assert set(BOUNDARY_DICTS) <= set(returns), "a boundary that no longer returns a dict: drop it from the list"
+    assert not crossing, "records returned across a wing: " + "; ".join(sorted(crossing))
+    assert set(BOUNDARY_RECORDS) <= set(returns), "a boundary that no longer returns a record: drop it from the list"
 
 
-def test_the_dict_scan_finds_the_functions_that_return_dicts():
-    assert "sparq_replay.config.to_dict" in _dict_returns()
-    assert "sparq_replay.tune.measure.tune_study" not in _dict_returns()  # a StudyOutcome now
+def test_dict_of_any_is_returned_only_where_it_holds_another_librarys_objects():
+    """Issue 50: at most five public functions return ``dict[str, Any]``; these are the ones, each with why."""
+    public = {k: v for k, v in _record_returns().items() if "dict[str, Any]" in v and not k.split(".")[-1].startswith("_")}
+    assert set(public) == set(ANY_DICTS), f"dict[str, Any] returned by {sorted(set(public) - set(ANY_DICTS))}"
+    assert len(ANY_DICTS) <= 5
+
+
+def test_the_record_scan_finds_the_functions_that_return_records():
+    returns = _record_returns()
+    assert returns["sparq_replay.config.to_dict"] == "JsonObject"
+    assert returns["sparq_replay.online.step_log.step_row"] == "Row"
+    assert "sparq_replay.tune.measure.tune_study" not in returns  # a StudyOutcome now
+    assert "sparq_replay.validate.analysis.compare" not in returns  # its rows are ComparisonRow
 
 
 FUNCTION_LINES = 50

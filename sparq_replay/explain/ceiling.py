@@ -38,6 +38,7 @@ from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.frontier import validate_budgets
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, resolve_log
+from sparq_replay.rows import JsonObject
 from sparq_replay.stats.intervals import judge, mean_ci
 
 TIME_BINS = 10
@@ -105,7 +106,7 @@ class _Cells:
         self.folder = folder / "cells"
         self.folder.mkdir(parents=True, exist_ok=True)
 
-    def run(self, specs: list[CellSpec], runner: CellRunner) -> list[dict[str, Any]]:
+    def run(self, specs: list[CellSpec], runner: CellRunner) -> list[JsonObject]:
         todo = [s for s in specs if not (self.folder / f"{s.cell_id}.json").exists()]
 
         def done(spec: CellSpec, result: CellResult) -> None:

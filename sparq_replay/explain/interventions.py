@@ -30,6 +30,7 @@ from sparq_replay.log.reader import open_run
 from sparq_replay.online.runs import OnlineRun, online_config, run_online
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.report.writer import Finding
+from sparq_replay.rows import JsonObject
 from sparq_replay.stats.intervals import judge, mean_ci, paired
 
 LAST_K = 3
@@ -58,13 +59,13 @@ def plan_runs(log: ReplayLog, folder: Path, budget_pct: float, seeds: tuple[int,
             for arm in arms for s in seeds]
 
 
-def run_measures(run: OnlineRun) -> dict[str, Any]:
+def run_measures(run: OnlineRun) -> JsonObject:
     """A finished run's outcome and where its labels went: final and steadier success, label count, the labels'
     mean attempt index (0-based) and their mean position in training (0 to 1)."""
     return label_measures(run.run_dir, run.policy, run.seed)
 
 
-def label_measures(run_dir: Path, arm: str, seed: int) -> dict[str, Any]:
+def label_measures(run_dir: Path, arm: str, seed: int) -> JsonObject:
     """:func:`run_measures` of the complete run in ``run_dir`` (any study's online run: ``tune`` reads its
     candidates' label placement with it)."""
     handle = open_run(run_dir, require_complete=True)
@@ -81,7 +82,7 @@ def label_measures(run_dir: Path, arm: str, seed: int) -> dict[str, Any]:
             "label_position": float(when.mean()) if len(when) else float("nan")}
 
 
-def measure(runs: list[OnlineRun]) -> dict[str, Any]:
+def measure(runs: list[OnlineRun]) -> JsonObject:
     """The finding's numbers from finished runs: per arm its outcome and label placement, per comparison the
     paired difference and its verdict on both outcomes."""
     by = {(m["arm"], m["seed"]): m for m in map(run_measures, runs)}
@@ -107,7 +108,7 @@ def measure(runs: list[OnlineRun]) -> dict[str, Any]:
     return out
 
 
-def replay_view(numbers: dict[str, Any], cells: list[dict[str, Any]]) -> dict[str, Any]:
+def replay_view(numbers: dict[str, Any], cells: list[dict[str, Any]]) -> JsonObject:
     """The same comparisons in the replay (``cells``: frontier rows of the arms at the budget, final held-out
     success), labelled as replay estimates: per arm its mean, per comparison the paired difference and verdict."""
     by = {(c["policy"], c["seed"]): c["success_rate"] for c in cells}

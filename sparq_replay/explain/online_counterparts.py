@@ -40,6 +40,7 @@ from sparq_replay.replay.frontier import FrontierStore, run_unfinished
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.report.writer import Finding
+from sparq_replay.rows import JsonObject, Row
 from sparq_replay.stats.intervals import BASELINE, by_seed, format_interval, format_number, judge, paired, replay_verdict
 
 HEADROOM_POLICIES = ("sparq", "uncertainty")
@@ -64,7 +65,7 @@ def replay_groups(requested: Sequence[float]) -> list[tuple[tuple[str, ...], tup
 
 
 def replay_side(stores: Iterable[FrontierStore], runner: CellRunner,
-                progress: Callable[[int, int], None] | None = None) -> dict[str, list[dict[str, Any]]]:
+                progress: Callable[[int, int], None] | None = None) -> dict[str, list[Row]]:
     """The replay's side: each store's missing cells run, then their ``rows`` (frontier rows), ``curves`` and
     ``queries``, each cell once however many stores hold it."""
     out: dict[str, list[dict[str, Any]]] = {"rows": [], "curves": [], "queries": []}
@@ -97,7 +98,7 @@ def plan_runs(log: ReplayLog, folder: Path, requested: Sequence[float], seeds: t
             for policy, budget in designs(requested) for s in seeds]
 
 
-def online_side(runs: Sequence[OnlineRun]) -> dict[str, list[dict[str, Any]]]:
+def online_side(runs: Sequence[OnlineRun]) -> dict[str, list[Row]]:
     """Finished runs as the replay's tables are: ``rows`` (policy, budget, seed, final success), ``curves`` (every
     evaluation) and ``queries`` (every queried step)."""
     curves = online_evals(runs)
@@ -128,7 +129,7 @@ class Gap:
     def verdict(self) -> str:
         return replay_verdict(self.low, self.high)
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> JsonObject:
         return {"replay": self.replay, "online": self.online, "diff": self.diff, "low": self.low,
                 "high": self.high, "replay_seeds": self.replay_seeds, "online_seeds": self.online_seeds,
                 "verdict": self.verdict}
@@ -157,7 +158,7 @@ def _values(rows: list[dict[str, Any]], policy: str, budget_pct: float) -> list[
 
 
 def compare(online: dict[str, list[dict[str, Any]]], replay: dict[str, list[dict[str, Any]]], steps: int,
-            requested: Sequence[float]) -> dict[str, Any]:
+            requested: Sequence[float]) -> JsonObject:
     """Every number both sides have: success on the label grid, the headroom differences, the forgetting drops."""
     grid = online_grid(requested)
     low = min(requested)

@@ -22,6 +22,7 @@ from sparq_replay.replay.frontier import FrontierPlan, FrontierStore, run_unfini
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
 from sparq_replay.report.writer import Finding
+from sparq_replay.rows import JsonObject
 from sparq_replay.stats.intervals import judge, mean_ci
 
 SCENARIOS = {
@@ -69,7 +70,7 @@ def variant_cells(variant: Variant, out: Path, seeds: tuple[int, ...], runner: C
 
 
 def run_scenario(key: str, out: Path, seeds: tuple[int, ...], budget_pct: float, runner: CellRunner,
-                 eval_episodes: int, progress: Any = None) -> dict[str, Any]:
+                 eval_episodes: int, progress: Any = None) -> JsonObject:
     """Collect (or reuse) the scenario's log and its cells; per policy, the seed-mean held-out success."""
     name, file = SCENARIOS[key]
     variant = Variant(load_campaign(campaigns_dir() / file), key, seeds[0], budget_pct)

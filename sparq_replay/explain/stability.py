@@ -31,6 +31,7 @@ from sparq_replay.log.reader import open_run
 from sparq_replay.online.runs import OnlineRun, run_online
 from sparq_replay.querying.tuning import query_config_for
 from sparq_replay.report.writer import Finding
+from sparq_replay.rows import JsonObject
 from sparq_replay.stats.intervals import MARGIN, Verdict, judge, mean_ci, paired
 
 CAMPAIGN = "scenario_e_aim_observed.toml"
@@ -57,7 +58,7 @@ def plan_runs(base: CampaignConfig, folder: Path, budget_pct: float, seeds: tupl
             for arm in ARMS for p in policies for s in seeds]
 
 
-def run_measures(run: OnlineRun) -> dict[str, Any]:
+def run_measures(run: OnlineRun) -> JsonObject:
     """A finished run's evaluations, its last label's step, its drop (best minus last evaluation) and its steadier
     final success."""
     handle = open_run(run.run_dir, require_complete=True)
@@ -79,7 +80,7 @@ def _paired(by: dict[tuple[str, str, int], dict[str, Any]], key: str, a: tuple[s
     return judge(*paired(side(a), side(b)).interval)
 
 
-def measure(runs: list[OnlineRun], seeds: tuple[int, ...]) -> dict[str, Any]:
+def measure(runs: list[OnlineRun], seeds: tuple[int, ...]) -> JsonObject:
     """The finding's numbers from finished runs."""
     by = {(m["arm"], m["policy"], m["seed"]): m for m in map(run_measures, runs)}
     policies = sorted({p for _, p, _ in by}, key=lambda p: POLICIES.index(p) if p in POLICIES else 99)

@@ -31,6 +31,7 @@ from sparq_replay.explain.scenarios import Variant, campaigns_dir, variant_cells
 from sparq_replay.explain.verdicts import parity_broken
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.report.writer import Finding
+from sparq_replay.rows import JsonObject
 from sparq_replay.stats.intervals import MARGIN, Verdict, judge, mean_ci
 
 POLICIES = ("random", "sparq", "uncertainty", "hindsight")
@@ -79,7 +80,7 @@ def point_config(point: SweepPoint) -> Any:
 
 
 def run_point(point: SweepPoint, out: Path, seeds: tuple[int, ...], runner: CellRunner, eval_episodes: int,
-              ceiling: dict[str, int], progress: Any = None) -> dict[str, Any]:
+              ceiling: dict[str, int], progress: Any = None) -> JsonObject:
     """Collect (or reuse) the point's log, replay the policies and search its ceiling; the paired differences."""
     variant = Variant(point_config(point), point.key, 0, point.budget_pct)
     log_dir, log, by = variant_cells(variant, out, seeds, runner, eval_episodes, f"sweep {point.key}", progress)

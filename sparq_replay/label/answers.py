@@ -23,6 +23,7 @@ from sparq_replay.errors import SparqError
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.check import ANSWERS, HUMAN
 from sparq_replay.log.integrity import CHECKSUMS, FolderRecords
+from sparq_replay.rows import JsonObject, Row
 
 SESSION = "session.json"
 
@@ -83,7 +84,7 @@ class AnswerTable:
     def _read(self) -> list[dict[str, Any]]:
         return _rows(self.folder, self.records)
 
-    def append(self, row: dict[str, Any]) -> dict[str, Any]:
+    def append(self, row: dict[str, Any]) -> Row:
         """Write one row (``seq`` is given here) as its own chunk, record first; returns the row written."""
         if row.get("kind") not in KINDS:
             raise AnswerError(f"unknown answer kind {row.get('kind')!r}")
@@ -143,7 +144,7 @@ def answers_digest(run_dir: Path) -> str:
     return hashlib.blake2b(joined.encode(), digest_size=16).hexdigest()
 
 
-def save_session(run_dir: Path, session: dict[str, Any]) -> dict[str, Any]:
+def save_session(run_dir: Path, session: dict[str, Any]) -> JsonObject:
     """Fix the session's asked steps at its start; a later session must ask the same (else :class:`AnswerError`)."""
     path = Path(run_dir) / HUMAN / SESSION
     if path.exists():

@@ -22,6 +22,7 @@ from sparq_replay.label.answers import AnswerTable, save_session
 from sparq_replay.label.picture import Picture, Renderer
 from sparq_replay.log.reader import LogError
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
+from sparq_replay.rows import JsonObject, Row
 from sparq_replay.sim.task import X_MAX, X_MIN, Y_MAX, Y_MIN, to_normalised
 
 
@@ -58,7 +59,7 @@ class Progress:
     undone: int = 0
     """Undos so far (each reopened a question)."""
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> JsonObject:
         return self.__dict__.copy()
 
 
@@ -97,7 +98,7 @@ class LabelSession:
         done = self.table.effective()
         return next((s for s in self.asked if s not in done), None)
 
-    def question(self) -> dict[str, Any]:
+    def question(self) -> JsonObject:
         """The next question and the progress line's numbers (``step`` None: every asked step is answered)."""
         step = self.next_step()
         body: dict[str, Any] = {"step": step, "size": self.picture.size, **self.progress().as_dict()}
@@ -112,7 +113,7 @@ class LabelSession:
             return self.renderer.png(self.log.state(step))
 
     # -- what the page answers -----------------------------------------------------------------------------
-    def answer(self, step: int, col: float, row: float, seconds: float) -> dict[str, Any]:
+    def answer(self, step: int, col: float, row: float, seconds: float) -> Row:
         """A click at (col, row) of the picture of ``step``: stored in normalised units and metres."""
         self._check_open(step)
         if not (self.picture.inside(col, row)):
@@ -124,12 +125,12 @@ class LabelSession:
         return self._append({"step": step, "kind": "answer", "abstained": False, "ax": float(a[0]),
                              "ay": float(a[1]), "x_m": x, "y_m": y, "col": col, "row": row, "seconds": seconds})
 
-    def abstain(self, step: int, seconds: float) -> dict[str, Any]:
+    def abstain(self, step: int, seconds: float) -> Row:
         """"I cannot tell": an abstention, which the replay's gate reads as a teacher that gave no answer."""
         self._check_open(step)
         return self._append({"step": step, "kind": "abstain", "abstained": True, "seconds": seconds})
 
-    def undo(self) -> dict[str, Any]:
+    def undo(self) -> JsonObject:
         """Withdraw the latest answer that counts; its step is asked again next."""
         step = self.table.last_answered()
         if step is None:

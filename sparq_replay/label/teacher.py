@@ -19,7 +19,6 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -28,6 +27,7 @@ from sparq_replay.label.answers import Answer, read_answers
 from sparq_replay.log.atomic import write_text
 from sparq_replay.log.reader import LogError
 from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.rows import JsonObject
 from sparq_replay.sim.task import CUBE_SIZE, X_MAX, X_MIN, to_world
 
 MISTAKE_M = CUBE_SIZE
@@ -64,7 +64,7 @@ class TeacherMeasures:
     drift: tuple[DriftPart, ...]
     oracle: OracleConfig
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         """As ``sparq-replay teacher`` prints it (JSON)."""
         out = dataclasses.asdict(self)
         out["offset_mean_m"], out["offset_sd_m"] = list(self.offset_mean_m), list(self.offset_sd_m)

@@ -20,6 +20,7 @@ import pyarrow.parquet as pq
 
 from sparq_replay.errors import SparqError
 from sparq_replay.log.atomic import atomic_path, write_json
+from sparq_replay.rows import JsonObject
 
 CHECKSUMS = "checksums.json"
 
@@ -49,7 +50,7 @@ class FileRecord:
     def of(cls, data: bytes, rows: int) -> FileRecord:
         return cls(len(data), rows, digest(data))
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"bytes": self.bytes, "rows": self.rows, "blake2b": self.blake2b}
 
 
@@ -105,7 +106,7 @@ class FolderRecords:
     def save(self) -> None:
         write_json(self.path, self.records)
 
-    def get(self, path: Path) -> dict[str, Any] | None:
+    def get(self, path: Path) -> JsonObject | None:
         return self.records.get(self.key(path))
 
     def write(self, path: Path, table: pa.Table) -> None:

@@ -26,6 +26,7 @@ from sparq_replay.log.reader import open_run
 from sparq_replay.numerics import NumericsWarning, numerics_differences
 from sparq_replay.online.collect import CollectOptions, collect_run, run_id_for, same_config
 from sparq_replay.querying.tuning import query_config_for, with_settings
+from sparq_replay.rows import Row
 
 
 def online_config(base: CampaignConfig, steps: int, cube_seed: int, budget_pct: float, policy: str, seed: int,
@@ -100,7 +101,7 @@ def run_online(runs: Sequence[OnlineRun], pool: TaskPool,
     pool.map(_collect, [(run, pool.cpus_per_task, stop_at) for run in todo], report)
 
 
-def online_evals(runs: Sequence[OnlineRun]) -> list[dict[str, Any]]:
+def online_evals(runs: Sequence[OnlineRun]) -> list[Row]:
     """Every evaluation of every finished run, keyed by (arm, policy, budget, seed)."""
     rows = []
     for run in runs:

@@ -14,6 +14,7 @@ import numpy as np
 
 from sparq_replay.learners.gated_sac import StepRewards
 from sparq_replay.querying.base import Decision, StepContext
+from sparq_replay.rows import Row
 from sparq_replay.sim.env import AttemptOutcome, AttemptState
 from sparq_replay.sim.oracle import GroundTruth
 
@@ -52,7 +53,7 @@ class StepChoice:
         return ("learner", self.proposal) if self.oracle_executes else ("oracle", self.answer)
 
 
-def branch_columns(prefix: Branch, action: np.ndarray | None, out: AttemptOutcome | None) -> dict[str, Any]:
+def branch_columns(prefix: Branch, action: np.ndarray | None, out: AttemptOutcome | None) -> Row:
     """One branch's columns (``learner_*`` or ``oracle_*``); NaN and nulls where it has no outcome (an abstaining
     teacher, or the unsimulated branch of a sparse log)."""
     nan = math.nan
@@ -68,7 +69,7 @@ def branch_columns(prefix: Branch, action: np.ndarray | None, out: AttemptOutcom
 
 
 def step_row(run: tuple[str, str, int], choice: StepChoice, executed: AttemptOutcome, rewards: StepRewards,
-             budget_remaining: int, wall_time: float) -> dict[str, Any]:
+             budget_remaining: int, wall_time: float) -> Row:
     """The ``steps`` row of one step, the executed branch filled in; the other branch's columns are added when its
     simulation comes back (:func:`branch_columns`). ``run``: (run id, policy, seed)."""
     ctx, decision, state = choice.ctx, choice.decision, choice.state
@@ -120,7 +121,7 @@ class EpisodeAccumulator:
         self.ret_eff += row["reward_eff"]
         self.queries += int(row["queried"])
 
-    def episode_row(self, last: dict[str, Any], success: bool) -> dict[str, Any]:
+    def episode_row(self, last: dict[str, Any], success: bool) -> Row:
         """The ``episodes`` row of the episode whose last step's row is ``last``."""
         return {
             "run_id": last["run_id"], "policy": last["policy"], "seed": last["seed"], "episode": last["episode"],

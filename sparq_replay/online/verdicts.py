@@ -7,8 +7,8 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
 
+from sparq_replay.rows import Row
 from sparq_replay.stats.designs import Design
 from sparq_replay.stats.outcomes import Outcome
 
@@ -77,7 +77,7 @@ class PairVerdict:
     def label(self) -> str:
         return f"{self.policy} @ {self.budget_pct:g} %"
 
-    def to_row(self) -> dict[str, Any]:
+    def to_row(self) -> Row:
         """The row of ``verdicts.parquet``: the judged columns, the screen's (when there was one), the rounds."""
         row = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("screen", "rounds")}
         row["design"], row["outcome"] = self.design.value, self.outcome.value

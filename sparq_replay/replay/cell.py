@@ -38,6 +38,7 @@ from sparq_replay.querying.registry import is_causal, prepare, reads_diagnostics
 from sparq_replay.querying.tuning import query_config_for, query_digest, with_settings
 from sparq_replay.replay.stream import Branch, ReplayLog, load_replay_log
 from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, ReplayMode
+from sparq_replay.rows import Row
 from sparq_replay.sim.env import AttemptOutcome
 from sparq_replay.sim.evaluate import EvalResult, Evaluator
 from sparq_replay.stats.metrics import budget_metrics
@@ -262,7 +263,7 @@ def cell_result(member: Member, log: ReplayLog, final: EvalResult, wall_time: fl
     return CellResult(row, member.queries, member.curve, member.reasons)
 
 
-def curve_row(spec: CellSpec, step: int, result: EvalResult) -> dict[str, Any]:
+def curve_row(spec: CellSpec, step: int, result: EvalResult) -> Row:
     return {"policy": spec.policy, "budget_pct": spec.budget_pct, "seed": spec.seed, "step": step,
             **dataclasses.asdict(result)}
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
 import pyarrow as pa
 
@@ -24,6 +23,7 @@ from sparq_replay.log.integrity import FolderRecords, IntegrityError
 from sparq_replay.replay.cell import CellResult, CellSpec
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import CURVES, FRONTIER, QUERIES, RESULT_TABLES
+from sparq_replay.rows import Row
 
 CELLS = "cells"
 """The store's sub-folder of its folder."""
@@ -73,7 +73,7 @@ class CellStore:
             raise CellStoreError(f"{err}; delete {path.with_name(spec.cell_id)}.*.parquet to have the cell made "
                                  "again") from err
 
-    def row(self, spec: CellSpec) -> dict[str, Any]:
+    def row(self, spec: CellSpec) -> Row:
         """A finished cell's frontier row."""
         return self.read(spec, "frontier").to_pylist()[0]
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -47,6 +46,7 @@ from sparq_replay.replay.chain_teacher import ChainTeachers
 from sparq_replay.replay.stream import ReplayLog, logged_attempts
 from sparq_replay.replay.terms import FrontierError, ReplayMode
 from sparq_replay.replay.world import Attempted
+from sparq_replay.rows import Row
 from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
 from sparq_replay.sim.task import attempt_reward, spawn_position
 
@@ -166,7 +166,7 @@ class ChainWorld:
     def drawn_against(self, step: int) -> np.ndarray | None:
         return None  # no logged action at a chain's own state: its cells have no action gap
 
-    def row_fields(self, k: int) -> dict[str, Any]:
+    def row_fields(self, k: int) -> Row:
         return {**self.teachers.row_fields(k), **({} if self.physics else self.trust[k].row_fields())}
 
     def __enter__(self) -> ChainWorld:

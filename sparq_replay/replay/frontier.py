@@ -36,6 +36,7 @@ from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.schema import RESULT_TABLES
 from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.replay.terms import BUDGET_FREE, DEFAULT_POLICIES, FrontierError, ReplayMode
+from sparq_replay.rows import JsonObject
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, WILSON, grouped, pareto_mask, summary_interval
 
 RECORD = "frontier.json"
@@ -91,7 +92,7 @@ class FrontierPlan:
                                         self.sparq_tuning, self.replay, attempt_draws=self.attempt_draws))
         return out
 
-    def settings(self) -> dict[str, Any]:
+    def settings(self) -> JsonObject:
         d = to_dict(self)
         d.pop("log")
         if self.replay is not ReplayMode.CHAIN:
@@ -153,7 +154,7 @@ def policies_for(replay: ReplayMode, asked: tuple[str, ...] | None) -> tuple[tup
     return asked, ()
 
 
-def read_record(folder: Path) -> dict[str, Any]:
+def read_record(folder: Path) -> JsonObject:
     """The ``frontier.json`` of a results folder; :class:`FrontierError` if there is none or it is unreadable."""
     meta = Path(folder) / RECORD
     if not meta.is_file():

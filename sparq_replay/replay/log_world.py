@@ -4,14 +4,13 @@ again from the logged pre-attempt state (the own modes). A queried step executes
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from sparq_replay.replay.cell import StepOutcome
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.replay.terms import ReplayMode
 from sparq_replay.replay.world import Attempted
+from sparq_replay.rows import Row
 from sparq_replay.sim.env import PickCubeEnv, as_executed
 
 
@@ -57,7 +56,7 @@ class LogWorld:
     def drawn_against(self, step: int) -> np.ndarray | None:
         return self.log.learner.action[step]
 
-    def row_fields(self, k: int) -> dict[str, Any]:
+    def row_fields(self, k: int) -> Row:
         return {}
 
     def __enter__(self) -> LogWorld:

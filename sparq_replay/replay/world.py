@@ -16,11 +16,12 @@ function the env calls, so that a world in physics is the online run by construc
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from sparq_replay.replay.cell import StepOutcome
+from sparq_replay.rows import Row
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,7 @@ class World(Protocol):
         """The action a cell's own draw is measured against for its action gap (the log's learner's), or None."""
         ...
 
-    def row_fields(self, k: int) -> dict[str, Any]:
+    def row_fields(self, k: int) -> Row:
         """What cell ``k``'s frontier row adds from its world (the chain's trust figure, its labels' sources)."""
         ...
 

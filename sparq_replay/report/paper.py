@@ -12,6 +12,7 @@ import pyarrow.parquet as pq
 
 from sparq_replay.db import read_sql
 from sparq_replay.errors import InputError
+from sparq_replay.rows import Row
 from sparq_replay.stats.intervals import BASELINE, WILSON, grouped, summary_interval
 from sparq_replay.stats.metrics import budget_metrics
 
@@ -25,7 +26,7 @@ PUBLISHED: dict[str, tuple[float, float, float, float, float]] = {
 COLUMNS = ("success_rate", "budget_pct_episode", "cost_adj_return", "queries_per_success", "final_dist_median")
 
 
-def online_runs(con: duckdb.DuckDBPyConnection, run_ids: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
+def online_runs(con: duckdb.DuckDBPyConnection, run_ids: tuple[str, ...] | None = None) -> list[Row]:
     """One row per complete online run with Table 1's metrics (``analysis/table1.sql`` + :mod:`metrics`); only
     ``run_ids`` if given (one :class:`~sparq_replay.report.cohorts.Cohort`)."""
     rel = con.execute(read_sql("table1"))

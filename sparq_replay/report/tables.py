@@ -8,9 +8,10 @@ import csv
 import io
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any
+from typing import Any, TypeVar
 
 import pyarrow as pa
 from rich.console import Group
@@ -23,6 +24,8 @@ from sparq_replay.report.sources import Source
 from sparq_replay.stats.designs import Design
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI, format_interval, format_number
 from sparq_replay.stats.outcomes import Outcome
+
+V = TypeVar("V")
 
 
 class OutputFormat(StrEnum):
@@ -96,7 +99,7 @@ def _json_number(v: Any) -> Any:
     return str(v)
 
 
-def clean_record(r: dict[str, Any]) -> dict[str, Any]:
+def clean_record(r: Mapping[str, V]) -> dict[str, V | None]:
     """A record for CSV/JSON: NaN as null."""
     return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in r.items()}
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 
@@ -23,6 +23,9 @@ MARGIN = 0.1
 BASELINE = "random"
 #: The method names an :class:`Interval` carries.
 BOOTSTRAP = "percentile bootstrap"
+
+R = TypeVar("R", bound=Mapping[str, Any])
+"""A table row of any shape (a dict, a TypedDict)."""
 
 
 class Interval(tuple):
@@ -295,16 +298,10 @@ def replay_verdict(low: float, high: float) -> ReplayVerdict:
     return "optimistic" if low > 0 else "pessimistic" if high < 0 else "agrees"
 
 
-def grouped(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> list[tuple[tuple[Any, ...], list[dict[str, Any]]]]:
-    """The rows grouped by ``keys`` (polars), groups in key order, rows in their order within each group."""
-    if not rows:
-        return []
-    import polars as pl
-
-    frame = pl.DataFrame([dict(r) for r in rows], infer_schema_length=None).with_row_index("_order")
-    parts = frame.partition_by(list(keys), as_dict=True, maintain_order=True)
-    out = []
-    for key, part in parts.items():
-        records = part.sort("_order").drop("_order").to_dicts()
-        out.append((tuple(key), records))
-    return sorted(out, key=lambda kv: kv[0])
+def grouped(rows: Sequence[R], keys: Sequence[str]) -> list[tuple[tuple[Any, ...], list[R]]]:
+    """The rows grouped by the values of their ``keys`` columns, groups in key order, rows in their order within
+    each group (the rows themselves, not copies)."""
+    groups: dict[tuple[Any, ...], list[R]] = {}
+    for r in rows:
+        groups.setdefault(tuple(r[k] for k in keys), []).append(r)
+    return sorted(groups.items(), key=lambda kv: kv[0])

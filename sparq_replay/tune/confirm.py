@@ -21,7 +21,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -30,6 +30,7 @@ from sparq_replay.log.reader import open_run
 from sparq_replay.online.runs import OnlineRun, online_config
 from sparq_replay.querying.tuning import query_digest
 from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.rows import Row
 from sparq_replay.stats.intervals import BASELINE
 from sparq_replay.stats.outcomes import Outcome
 from sparq_replay.tune.plan import TunePlan
@@ -83,11 +84,20 @@ def outcome_of(evals: Sequence[dict[str, Any]], outcome: Outcome) -> float:
     return Outcome(outcome).of([e["success_rate"] for e in ordered])
 
 
-def run_state(run: OnlineRun) -> dict[str, Any]:
+class RunState(TypedDict):
+    """What an online run has done so far (:func:`run_state`)."""
+
+    steps_done: int
+    status: str
+    evals: list[Row]
+    """Its ``evals`` rows so far."""
+
+
+def run_state(run: OnlineRun) -> RunState:
     """What a run has done so far: its steps, status and evaluations."""
     handle = open_run(run.run_dir)
-    return {"steps_done": handle.manifest.steps_done, "status": handle.manifest.status,
-            "evals": handle.read("evals").to_pylist()}
+    return RunState(steps_done=handle.manifest.steps_done, status=handle.manifest.status,
+                    evals=handle.read("evals").to_pylist())
 
 
 def arm_value(runs: Sequence[OnlineRun], outcome: str, until: int | None = None) -> tuple[float, dict[int, float]]:

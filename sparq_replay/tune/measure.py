@@ -30,6 +30,7 @@ from sparq_replay.log.atomic import write_text
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.reader import open_run
 from sparq_replay.replay.stream import ReplayLog
+from sparq_replay.rows import JsonObject, Row
 from sparq_replay.stats.correlation import rank_correlation
 from sparq_replay.stats.intervals import Interval, judge, t_interval
 from sparq_replay.tune.confirm import Arm, arm_value, outcome_of, references, run_state, runs_of, simulate_halving
@@ -70,7 +71,7 @@ def _steps_and_seconds(plan: TunePlan, log: ReplayLog, folder: Path, arm: Arm) -
 
 
 def arm_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached,
-             candidates: list[Candidate]) -> list[dict[str, Any]]:
+             candidates: list[Candidate]) -> list[Row]:
     """One row per candidate (and the two references): settings, replay score, online score and verdicts."""
     cache = cell_store(folder)
     arms: dict[int, Arm] = {**reached.arms, **{a.candidate: a for a in references(plan)}}
@@ -79,12 +80,12 @@ def arm_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached,
     rows = []
     screened = plan.screen.by_replay
     entries = [(c.number, c.params, c.replay) for c in candidates]
-    entries += [(a.candidate, {}, replay_score(cache, cells_of(plan, a.policy, ()), plan) if screened else {})
+    entries += [(a.candidate, {}, replay_score(cache, cells_of(plan, a.policy, ()), plan) if screened else None)
                 for a in references(plan)]
     for number, params, replay in entries:
         row: dict[str, Any] = {"candidate": number, "label": {-1: "random", -2: "paper"}.get(number, f"c{number}"),
                                "settings": json.dumps(params, sort_keys=True), **{f"p_{k}": v for k, v in params.items()},
-                               "replay": math.nan, "replay_low": math.nan, "replay_high": math.nan, **replay,
+                               "replay": math.nan, "replay_low": math.nan, "replay_high": math.nan, **(replay or {}),
                                "confirmed": number in arms, "pruned_at": reached.pruned_at.get(number, 0),
                                "checked": number in reached.checked}
         if number in arms:
@@ -113,7 +114,7 @@ def _curves(plan: TunePlan, log: ReplayLog, folder: Path, arm: Arm, stops: list[
 
 
 def summarise_study(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached,
-                    rows: list[dict[str, Any]]) -> dict[str, Any]:
+                    rows: list[dict[str, Any]]) -> JsonObject:
     """The measurement: rho, regret, costs, the best candidate and the pruner's savings (tune-summary.json)."""
     cands = [r for r in rows if r["candidate"] >= 0]
     scored = [r for r in cands if r.get("online_complete")]
@@ -189,7 +190,7 @@ def screen_ranks(low: float, high: float) -> str:
 
 
 def screened_halving(cands: list[dict[str, Any]], curves: dict[int, list[float]], plan: TunePlan,
-                     stops: list[int], found: dict[str, Any]) -> dict[str, Any]:
+                     stops: list[int], found: dict[str, Any]) -> JsonObject:
     """The default pipeline replayed on complete curves: the replay's top ``REGRET_K`` go online and successive
     halving picks among them. Its online steps against the online-only halving's over every candidate (the runs
     the screen saves, or loses when negative), and both in core-hours at this study's measured online pace, the
@@ -214,7 +215,7 @@ SHUFFLED_PRIORS = 200
 
 
 def prior_halving(cands: list[dict[str, Any]], curves: dict[int, list[float]], plan: TunePlan,
-                  stops: list[int]) -> dict[str, Any]:
+                  stops: list[int]) -> JsonObject:
     """The fallback replayed on complete curves (``tune.prior_halving``): the replay as the order of play, against
     the same schedule with no prior (the synchronous halving's steps, in its order) and with the replay's scores
     shuffled over the candidates (a prior of no information); each with the stand-ins ``--pruner prior`` uses (the
@@ -223,12 +224,12 @@ def prior_halving(cands: list[dict[str, Any]], curves: dict[int, list[float]], p
     best = max(c[-1] for c in curves.values())
     replay = {r["candidate"]: float(r["replay"]) for r in cands}
 
-    def run(prior: dict[int, float], level: float) -> dict[str, Any]:
+    def run(prior: dict[int, float], level: float) -> JsonObject:
         got = simulate_prior_halving(curves, prior, plan.reduction, stops, plan.online_seeds, level)
         return {"pick": got.pick, "regret": best - curves[got.pick][-1], "steps": got.steps,
                 "steps_to_pick": got.steps_to_pick, "finished": len(got.finished)}
 
-    def shuffled(level: float) -> dict[str, Any]:
+    def shuffled(level: float) -> JsonObject:
         rng = np.random.default_rng(0)
         names, scores = list(replay), list(replay.values())
         got = [run(dict(zip(names, rng.permutation(scores), strict=True)), level) for _ in range(SHUFFLED_PRIORS)]
@@ -248,7 +249,7 @@ def _settings(row: dict[str, Any]) -> tuple[tuple[str, Any], ...]:
     return tuple(sorted(json.loads(row["settings"]).items()))
 
 
-def run_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached) -> list[dict[str, Any]]:
+def run_rows(plan: TunePlan, log: ReplayLog, folder: Path, reached: Reached) -> list[Row]:
     """One row per online run: arm, seed, steps done, status and the outcome so far."""
     arms = {**reached.arms, **{a.candidate: a for a in references(plan)}}
     out = []
@@ -287,7 +288,7 @@ class StudyOutcome:
     def cost(self) -> Mapping[str, Any]:
         return self.summary["cost"]
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         """The summary, as written to ``tune-summary.json``."""
         return dict(self.summary)
 

@@ -14,6 +14,7 @@ from typing import Any
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
+from sparq_replay.rows import Scalar
 from sparq_replay.tune.space import Param, ParamKind
 
 JOURNAL = "study.journal"
@@ -89,7 +90,7 @@ class Study:
         self.study.enqueue_trial(params, user_attrs=attrs)
         self.study.ask()
 
-    def params(self, number: int) -> dict[str, Any]:
+    def params(self, number: int) -> dict[str, Scalar]:
         return dict(self.trial(number).params)
 
     def tell(self, number: int, value: float) -> None:

@@ -16,6 +16,7 @@ from sparq_replay.querying.tuning import SPARQ_TUNINGS
 from sparq_replay.replay.frontier import BUDGET_FREE, RESULTS_ROOT, validate_budgets
 from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.replay.terms import ReplayMode
+from sparq_replay.rows import JsonObject
 from sparq_replay.stats.intervals import BASELINE
 from sparq_replay.stats.outcomes import Outcome
 from sparq_replay.tune.space import Param, parse_space
@@ -152,7 +153,7 @@ class TunePlan:
     def online_seed_list(self) -> tuple[int, ...]:
         return tuple(self.log_seed + 1 + k for k in range(self.online_seeds))
 
-    def settings(self) -> dict[str, Any]:
+    def settings(self) -> JsonObject:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 from sparq_replay import numerics
 from sparq_replay.numerics import numerics_label
@@ -84,7 +84,19 @@ def run_cells(cache: CellStore, runner: CellRunner, specs: Sequence[CellSpec],
     run_unfinished_cells(cache, runner, specs, (lambda d, t, _s: on_progress(d, t)) if on_progress else None)
 
 
-def replay_score(cache: CellStore, specs: Sequence[CellSpec], plan: TunePlan) -> dict[str, Any]:
+class ReplayScore(TypedDict):
+    """A candidate's replay score (:func:`replay_score`), as its row's columns."""
+
+    replay: float
+    replay_low: float
+    replay_high: float
+    replay_diff: float
+    replay_diff_low: float
+    replay_diff_high: float
+    replay_seeds: int
+
+
+def replay_score(cache: CellStore, specs: Sequence[CellSpec], plan: TunePlan) -> ReplayScore:
     """A candidate's replay score: mean held-out success over its cells with the t interval over seeds, and its
     paired difference with random's cells of the same seeds (an estimate of a replay)."""
     own = {s.seed: cache.row(s)["success_rate"] for s in specs}
@@ -92,5 +104,5 @@ def replay_score(cache: CellStore, specs: Sequence[CellSpec], plan: TunePlan) ->
     seeds = sorted(own)
     mean, low, high = t_interval([own[s] for s in seeds])
     diff, dlow, dhigh = t_interval([own[s] - random[s] for s in seeds])
-    return {"replay": mean, "replay_low": low, "replay_high": high, "replay_diff": diff, "replay_diff_low": dlow,
-            "replay_diff_high": dhigh, "replay_seeds": len(seeds)}
+    return ReplayScore(replay=mean, replay_low=low, replay_high=high, replay_diff=diff, replay_diff_low=dlow,
+                       replay_diff_high=dhigh, replay_seeds=len(seeds))

@@ -42,7 +42,15 @@ from sparq_replay.tune.confirm import Arm, arm_value, halve, references, rung_st
 from sparq_replay.tune.optuna_study import JOURNAL, Study  # noqa: F401 (JOURNAL re-exported)
 from sparq_replay.tune.plan import COMPARED, RECORD, Pruner, TunePlan
 from sparq_replay.tune.prior_online import OnlineStudy, confirm_prior
-from sparq_replay.tune.screen import cell_store, cells_of, link_finished_cells, reference_cells, replay_score, run_cells
+from sparq_replay.tune.screen import (
+    ReplayScore,
+    cell_store,
+    cells_of,
+    link_finished_cells,
+    reference_cells,
+    replay_score,
+    run_cells,
+)
 from sparq_replay.tune.space import Param, settings_of
 
 Progress = Callable[[str, int, int], None]
@@ -55,11 +63,18 @@ class Candidate:
 
     number: int
     params: dict[str, Any]
-    replay: dict[str, Any]
+    replay: ReplayScore | None
+    """Its replay score; None when the study screens by nothing."""
 
     @property
     def settings(self) -> tuple[tuple[str, Any], ...]:
         return settings_of(self.params)
+
+    @property
+    def replay_mean(self) -> float:
+        """Its replay score's mean (every candidate of a study that screens by the replay has one)."""
+        assert self.replay is not None, f"candidate {self.number} has no replay score"
+        return float(self.replay["replay"])
 
 
 @dataclass(frozen=True)
@@ -109,7 +124,7 @@ def propose_and_screen(plan: TunePlan, study: Study, space: tuple[Param, ...], c
             on_progress(f"best so far, replay: c{best.number} {best.value:.3f}", 1, 1)
     out = []
     for t in sorted(study.trials(), key=lambda t: t.number)[:wanted]:
-        score = replay_score(cache, cells_of(plan, plan.policy, settings_of(t.params)), plan) if runner else {}
+        score = replay_score(cache, cells_of(plan, plan.policy, settings_of(t.params)), plan) if runner else None
         out.append(Candidate(t.number, dict(t.params), score))
     return out
 
@@ -119,7 +134,7 @@ def choose(plan: TunePlan, candidates: list[Candidate]) -> list[Candidate]:
     the first ones asked."""
     if not plan.screen.by_replay:
         return candidates[: plan.confirmed]
-    ranked = sorted(candidates, key=lambda c: (-c.replay["replay"], c.number))
+    ranked = sorted(candidates, key=lambda c: (-c.replay_mean, c.number))
     return ranked[: plan.confirmed]
 
 
@@ -142,7 +157,7 @@ def confirm_online(plan: TunePlan, log: ReplayLog, folder: Path, study: Study, c
     trials = _online_trials(study, chosen)
     arms = {c.number: Arm(c.number, plan.policy, c.settings) for c in chosen}
     if plan.pruner is Pruner.PRIOR:
-        prior = {c.number: float(c.replay["replay"]) for c in chosen}
+        prior = {c.number: c.replay_mean for c in chosen}
         pruned_at = confirm_prior(OnlineStudy(plan, log, folder, study, pool, on_progress), trials, arms, prior)
     else:
         pruned_at = _side_by_side(plan, log, folder, study, trials, arms, pool, on_progress)

@@ -13,8 +13,8 @@ Every comparison pairs a replay cell and an online run by their learner seed; a 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Mapping, Sequence
+from typing import Any, TypedDict
 
 import numpy as np
 from scipy.stats import kendalltau
@@ -26,39 +26,108 @@ from sparq_replay.stats.intervals import paired as paired_by_seed
 OUTCOMES = ("final", "steady")
 
 
+class OutcomeRow(TypedDict):
+    """One run's or cell's outcomes (:func:`outcomes`)."""
+
+    source: str
+    policy: str
+    budget_pct: float
+    seed: int
+    final: float
+    steady: float
+    steady_evals: int
+    final_step: int
+
+
+class PairedColumns(TypedDict):
+    """A paired difference as a table's columns (:func:`paired`)."""
+
+    diff: float
+    diff_ci_low: float
+    diff_ci_high: float
+    paired_seeds: int
+
+
+class ComparisonRow(PairedColumns):
+    """One (replay mode, cubes, policy, budget, outcome) of validate's summary (:func:`compare`)."""
+
+    replay: str
+    cubes: str
+    policy: str
+    budget_pct: float
+    outcome: str
+    online: float
+    online_ci_low: float
+    online_ci_high: float
+    online_seeds: int
+    online_sd: float
+    replay_mean: float
+    replay_ci_low: float
+    replay_ci_high: float
+    replay_seeds: int
+    replay_sd: float
+    verdict: str
+
+
+class RankRow(TypedDict):
+    """The policies' order in the replay and online at one (replay mode, cubes, budget, outcome) (:func:`ranks`)."""
+
+    replay: str
+    cubes: str
+    budget_pct: float
+    outcome: str
+    policies: int
+    kendall_tau: float
+    best_online: str
+    best_replay: str
+    same_best: bool
+    order_online: str
+    order_replay: str
+
+
+class PartRow(PairedColumns):
+    """One source of the logged replay's error at one (policy, budget, outcome) (:func:`decompose`)."""
+
+    policy: str
+    budget_pct: float
+    outcome: str
+    part: str
+    minuend: str
+    subtrahend: str
+
+
 def source_name(kind: str, variant: str) -> str:
     """'online:log', 'online:fresh', 'replay:logged', 'replay:own', ..."""
     return f"{kind}:{variant}"
 
 
-def outcomes(curves: Sequence[dict[str, Any]], last_k: int) -> list[dict[str, Any]]:
+def outcomes(curves: Sequence[Mapping[str, Any]], last_k: int) -> list[OutcomeRow]:
     """One row per (source, policy, budget, seed) from its evaluation rows (``source``, ``step``,
     ``success_rate``): the final and the steady outcome, and how many evaluations the steady one averages."""
-    rows = []
+    rows: list[OutcomeRow] = []
     for (source, policy, budget, seed), group in grouped(curves, ("source", "policy", "budget_pct", "seed")):
         evals = sorted((r["step"], r["success_rate"]) for r in group)
         tail = [v for _, v in evals[-last_k:]]
-        rows.append({"source": source, "policy": policy, "budget_pct": budget, "seed": seed,
-                     "final": evals[-1][1], "steady": float(np.mean(tail)), "steady_evals": len(tail),
-                     "final_step": evals[-1][0]})
+        rows.append(OutcomeRow(source=source, policy=policy, budget_pct=budget, seed=seed, final=evals[-1][1],
+                               steady=float(np.mean(tail)), steady_evals=len(tail), final_step=evals[-1][0]))
     return rows
 
 
-def _by_seed(rows: Sequence[dict[str, Any]], source: str, policy: str, budget_pct: float, outcome: str) -> dict[int, float]:
+def _by_seed(rows: Sequence[Mapping[str, Any]], source: str, policy: str, budget_pct: float, outcome: str) -> dict[int, float]:
     return by_seed(rows, outcome, source=source, policy=policy, budget_pct=budget_pct)
 
 
-def paired(a: dict[int, float], b: dict[int, float]) -> dict[str, Any]:
+def paired(a: dict[int, float], b: dict[int, float]) -> PairedColumns:
     """:func:`sparq_replay.stats.intervals.paired` as a table's columns: diff, its interval, the seeds it rests on."""
     d = paired_by_seed(a, b)
-    return {"diff": d.mean, "diff_ci_low": d.low, "diff_ci_high": d.high, "paired_seeds": d.seeds}
+    return PairedColumns(diff=d.mean, diff_ci_low=d.low, diff_ci_high=d.high, paired_seeds=d.seeds)
 
 
-def compare(rows: Sequence[dict[str, Any]], replays: Sequence[ReplayMode], cubes: Sequence[str],
-            policies: Sequence[str], budgets: Sequence[float]) -> list[dict[str, Any]]:
+def compare(rows: Sequence[OutcomeRow], replays: Sequence[ReplayMode], cubes: Sequence[str],
+            policies: Sequence[str], budgets: Sequence[float]) -> list[ComparisonRow]:
     """Per (replay mode, cubes, policy, budget, outcome): online and replay means with intervals, the paired
     difference replay - online with its interval, the verdict, and each side's spread over seeds."""
-    out = []
+    out: list[ComparisonRow] = []
     for replay in replays:
         for c in cubes:
             for b in budgets:
@@ -71,13 +140,13 @@ def compare(rows: Sequence[dict[str, Any]], replays: Sequence[ReplayMode], cubes
                         mo, lo_o, hi_o = mean_ci(list(on.values()))
                         mr, lo_r, hi_r = mean_ci(list(re.values()))
                         d = paired(re, on)
-                        out.append({
-                            "replay": replay, "cubes": c, "policy": p, "budget_pct": b, "outcome": o,
-                            "online": mo, "online_ci_low": lo_o, "online_ci_high": hi_o, "online_seeds": len(on),
-                            "online_sd": _sd(on.values()), "replay_mean": mr, "replay_ci_low": lo_r,
-                            "replay_ci_high": hi_r, "replay_seeds": len(re), "replay_sd": _sd(re.values()),
-                            **d, "verdict": replay_verdict(d["diff_ci_low"], d["diff_ci_high"]),
-                        })
+                        out.append(ComparisonRow(
+                            replay=replay, cubes=c, policy=p, budget_pct=b, outcome=o,
+                            online=mo, online_ci_low=lo_o, online_ci_high=hi_o, online_seeds=len(on),
+                            online_sd=_sd(on.values()), replay_mean=mr, replay_ci_low=lo_r,
+                            replay_ci_high=hi_r, replay_seeds=len(re), replay_sd=_sd(re.values()),
+                            **d, verdict=replay_verdict(d["diff_ci_low"], d["diff_ci_high"]),
+                        ))
     return out
 
 
@@ -86,26 +155,26 @@ def _sd(values: Any) -> float:
     return float(np.std(x, ddof=1)) if len(x) > 1 else math.nan
 
 
-def ranks(comparison: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+def ranks(comparison: Sequence[ComparisonRow]) -> list[RankRow]:
     """Per (replay mode, cubes, budget, outcome): Kendall's tau between the policies' replay and online means,
     and whether both name the same best policy."""
-    out = []
+    out: list[RankRow] = []
     for (replay, c, b, o), rs in grouped(comparison, ("replay", "cubes", "budget_pct", "outcome")):
         on, re = [r["online"] for r in rs], [r["replay_mean"] for r in rs]
         tau = math.nan
         if len(rs) >= 2 and np.ptp(on) > 0 and np.ptp(re) > 0:
             tau = float(kendalltau(re, on).statistic)
         best_on, best_re = rs[int(np.argmax(on))]["policy"], rs[int(np.argmax(re))]["policy"]
-        out.append({"replay": replay, "cubes": c, "budget_pct": b, "outcome": o, "policies": len(rs),
-                    "kendall_tau": tau, "best_online": best_on, "best_replay": best_re,
-                    "same_best": best_on == best_re,
-                    "order_online": " > ".join(r["policy"] for r in sorted(rs, key=lambda r: -r["online"])),
-                    "order_replay": " > ".join(r["policy"] for r in sorted(rs, key=lambda r: -r["replay_mean"]))})
+        out.append(RankRow(
+            replay=replay, cubes=c, budget_pct=b, outcome=o, policies=len(rs), kendall_tau=tau,
+            best_online=best_on, best_replay=best_re, same_best=best_on == best_re,
+            order_online=" > ".join(r["policy"] for r in sorted(rs, key=lambda r: -r["online"])),
+            order_replay=" > ".join(r["policy"] for r in sorted(rs, key=lambda r: -r["replay_mean"]))))
     return out
 
 
-def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[ReplayMode], cubes: Sequence[str],
-              policies: Sequence[str], budgets: Sequence[float]) -> list[dict[str, Any]]:
+def decompose(rows: Sequence[OutcomeRow], replays: Sequence[ReplayMode], cubes: Sequence[str],
+              policies: Sequence[str], budgets: Sequence[float]) -> list[PartRow]:
     """The logged replay's error against online runs on the log's cubes, split by source, per (policy, budget,
     outcome); each part a paired mean difference with its interval:
 
@@ -122,7 +191,7 @@ def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[ReplayMode], cub
     Long mostly by this definition of the parts, which the code below follows part by part.
     """
     src = lambda kind, v: source_name(kind, v)  # noqa: E731
-    out = []
+    out: list[PartRow] = []
     for b in budgets:
         for p in policies:
             for o in OUTCOMES:
@@ -146,6 +215,6 @@ def decompose(rows: Sequence[dict[str, Any]], replays: Sequence[ReplayMode], cub
                 for name, a, bb in parts:
                     d = paired(get(a), get(bb))
                     if d["paired_seeds"]:  # skipped where a side was not run (e.g. fresh cubes at one budget)
-                        out.append({"policy": p, "budget_pct": b, "outcome": o, "part": name, "minuend": a,
-                                    "subtrahend": bb, **d})
+                        out.append(PartRow(policy=p, budget_pct=b, outcome=o, part=name, minuend=a, subtrahend=bb,
+                                           **d))
     return out

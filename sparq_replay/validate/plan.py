@@ -34,6 +34,7 @@ from sparq_replay.querying.registry import reads_progress, require_online
 from sparq_replay.replay.frontier import MIN_ATTEMPT_DRAWS, RESULTS_ROOT, FrontierPlan, resolve_seeds
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, ReplayMode
+from sparq_replay.rows import JsonObject
 
 CUBES = ("log", "fresh")
 DEFAULT_POLICIES = ("random", "always", "sparq")
@@ -104,7 +105,7 @@ class ValidationPlan:
             mode.check(log)
         return self
 
-    def settings(self) -> dict[str, Any]:
+    def settings(self) -> JsonObject:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
     def eval_points(self, log: ReplayLog) -> int:

@@ -18,7 +18,16 @@ from sparq_replay.online.runs import online_evals, run_online
 from sparq_replay.replay.frontier import FrontierStore, run_frontier, validate_budgets
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, resolve_log
-from sparq_replay.validate.analysis import compare, decompose, outcomes, ranks, source_name
+from sparq_replay.validate.analysis import (
+    ComparisonRow,
+    PartRow,
+    RankRow,
+    compare,
+    decompose,
+    outcomes,
+    ranks,
+    source_name,
+)
 from sparq_replay.validate.plan import ValidationPlan, default_folder
 from sparq_replay.validate.report import write_validation_report
 
@@ -33,9 +42,9 @@ class ValidationResult:
     """What a validation wrote and found."""
 
     folder: Path
-    comparison: list[dict[str, Any]]
-    ranks: list[dict[str, Any]]
-    decomposition: list[dict[str, Any]]
+    comparison: list[ComparisonRow]
+    ranks: list[RankRow]
+    decomposition: list[PartRow]
     paths: dict[str, Path]
 
 

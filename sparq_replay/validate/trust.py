@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from sparq_replay.rows import Row
 from sparq_replay.stats.correlation import Correlation, rank_correlation
 
 __all__ = ["BAND", "Correlation", "rank_correlation", "trust_points"]
@@ -25,7 +26,7 @@ BAND = 0.05
 
 
 def trust_points(comparison: Sequence[dict[str, Any]], cells: Sequence[dict[str, Any]], label: dict[str, Any],
-                 outcome: str = "final", replay: str = "logged", cubes: str = "log") -> list[dict[str, Any]]:
+                 outcome: str = "final", replay: str = "logged", cubes: str = "log") -> list[Row]:
     """One point per (policy, budget) of a validation: its measured replay error (``comparison``: validate's
     summary rows) beside the mean action gap of its replay cells (``cells``: the replay folder's frontier rows,
     over the seeds the comparison paired), tagged with ``label`` (e.g. the reward and the base log)."""
