@@ -19,6 +19,8 @@ from sparq_replay.explain.measures import allocation, crossing, n95, uniformity_
 from sparq_replay.replay.stream import load_replay_log
 
 runner = CliRunner()
+#: The chain's attempt model on few physics draws: the explainer's default replay, at a test's cost.
+CHAIN = ["--attempt-draws", "300"]
 
 
 def test_uniformity_index_known_answers():
@@ -85,7 +87,7 @@ def report(tiny_no_oracle_run, tiny_frontier, tmp_path_factory):
     out = tmp_path_factory.mktemp("explain")
     result = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(store.folder),
                                  "--out", str(out), "--seeds", "1", "--grid-points", "3", "--headroom-points", "1",
-                                 "--jobs", "2", "--window", "20"], env={"COLUMNS": "200"})
+                                 "--jobs", "2", "--window", "20", *CHAIN], env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     return out, result.output
 
@@ -103,13 +105,42 @@ def test_explain_writes_every_finding(report):
     assert "n95 =" in output
 
 
+def test_under_the_chain_each_sentence_names_its_replay_and_the_log_reading_cells_stay_logged(report, tiny_frontier):
+    """Issue 49: the causal cells are chain replays (in the report's own cells-chain folder, as no chain frontier
+    is given); hindsight and SPARQ's anatomy read the log's steps, so theirs are logged, in the logged frontier."""
+    import pyarrow.parquet as pq
+
+    out, _ = report
+    _, store = tiny_frontier
+    findings = {f["key"]: f for f in json.loads((out / "findings.json").read_text())}
+    assert findings["label_efficiency"]["sentence"].endswith("[chain replay]")
+    assert findings["placement_headroom"]["numbers"]["made_by"].startswith("chain replay; hindsight against random: "
+                                                                           "logged replay")
+    assert findings["sparq_anatomy"]["numbers"]["made_by"].startswith("logged replay")
+    assert "made_by" not in findings["query_value"]["numbers"]  # from the log itself, no replay
+    chain = {(r["policy"], r["model_attempts"] is not None)  # a chain cell's trust figure: null elsewhere
+             for f in (out / "cells-chain" / "cells").glob("*.frontier.parquet") for r in pq.read_table(f).to_pylist()}
+    assert {p for p, _ in chain} == {"no_oracle", "random", "sparq", "uncertainty", "always"}
+    assert {m for _, m in chain} == {True}
+    logged = {r["policy"] for f in (store.folder / "cells").glob("*.frontier.parquet")
+              for r in pq.read_table(f).to_pylist()}
+    assert "hindsight" in logged
+    assert "The replay cells are chain replays." in (out / "report.md").read_text()
+
+
+def test_explain_refuses_attempt_draws_without_the_chain(tiny_no_oracle_run, tmp_path):
+    r = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--out", str(tmp_path), "--replay", "logged",
+                            *CHAIN])
+    assert r.exit_code == 2 and "attempt_draws" in r.output.replace("-", "_")
+
+
 def test_explain_reuses_finished_cells(report, tiny_no_oracle_run, tiny_frontier):
     out, _ = report
     _, store = tiny_frontier
     before = {p.name: p.stat().st_mtime_ns for p in (store.folder / "cells").glob("*.frontier.parquet")}
     result = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(store.folder),
                                  "--out", str(out), "--seeds", "1", "--grid-points", "3", "--headroom-points", "1",
-                                 "--jobs", "1", "--window", "20"])
+                                 "--jobs", "1", "--window", "20", *CHAIN])
     assert result.exit_code == 0, result.output
     after = {p.name: p.stat().st_mtime_ns for p in (store.folder / "cells").glob("*.frontier.parquet")}
     assert after == before  # nothing recomputed, nothing added
@@ -133,7 +164,7 @@ def test_scenario_e_joins_the_report_with_the_explainers_pool_budget_and_seeds(r
     monkeypatch.setattr(run_mod, "stability_finding", recorder)
     result = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(store.folder),
                                  "--out", str(out), "--seeds", "1", "--grid-points", "3", "--headroom-points", "1",
-                                 "--jobs", "2", "--window", "20", "--scenarios", "e", "--budgets", "5,20"])
+                                 "--jobs", "2", "--window", "20", *CHAIN, "--scenarios", "e", "--budgets", "5,20"])
     assert result.exit_code == 0, result.output
     assert seen == {"name": "scen-e", "folder": out / "scenarios" / "e", "budget": 5.0, "seeds": (0,), "slots": 2}
     keys = [f["key"] for f in json.loads((out / "findings.json").read_text())]
@@ -398,7 +429,7 @@ def test_online_counterparts_open_the_report_and_say_their_cost_first(report, ti
     monkeypatch.setattr(run_mod, "counterparts_finding", recorder)
     result = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(store.folder),
                                  "--out", str(out), "--seeds", "1", "--grid-points", "3", "--headroom-points", "1",
-                                 "--jobs", "2", "--window", "20", "--budgets", "5,20", "--online-counterparts", "2"],
+                                 "--jobs", "2", "--window", "20", *CHAIN, "--budgets", "5,20", "--online-counterparts", "2"],
                            env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     n = 2 * len(designs((5.0, 20.0)))  # no_oracle, random at 1, 2.5, 5, 20, two policies at 5 and 20, always at 5

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from sparq_replay.cli.app import app
+from sparq_replay.cli.frontier import AttemptDrawsOption
 from sparq_replay.cli.words import (
     RESULTS,
     RUNS,
@@ -35,6 +36,7 @@ from sparq_replay.cli.words import (
     task_pool,
 )
 from sparq_replay.config import DEFAULT_EVAL_EPISODES
+from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, FrontierReplay
 
 ReusedFrontierOption = Annotated[Path | None, typer.Option("--frontier", help="A frontier results folder whose cells "
                                                            "are reused (default: the log's frontier under --results, "
@@ -56,6 +58,11 @@ InterventionsOption = Annotated[int, typer.Option("--interventions", help="Onlin
                                                   "(9 arms; use 10); 0: not run.")]
 InterventionBudgetOption = Annotated[float, typer.Option("--intervention-budget", help="The interventions' budget, "
                                                          "% of steps.")]
+ExplainReplayOption = Annotated[FrontierReplay, typer.Option("--replay", help="The replay of the causal cells: "
+                                                           "'chain' (each cell lives its own episodes: the faithful "
+                                                           "replay), 'logged' or 'own'. Hindsight's headroom and "
+                                                           "SPARQ's anatomy read the log's steps and stay logged under "
+                                                           "the chain; each sentence names its replay.")]
 CounterpartsOption = Annotated[int, typer.Option("--online-counterparts", help="Label efficiency, placement headroom "
                                                  "and forgetting measured again by online runs, N seeds a cell (use "
                                                  "10), beside the replay's; 0: not run.")]
@@ -68,7 +75,9 @@ def explain(log: LogOption = None, runs_root: RunsOption = RUNS, results: Result
             sweep: SweepOption = "", jobs: JobsOption = 0, ray: RayOption = None, ray_cpus: RayCpusOption = 1,
             window: WindowOption = 100, grid_points: GridPointsOption = 7, headroom_points: HeadroomPointsOption = 2,
             eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES, interventions: InterventionsOption = 0,
-            intervention_budget: InterventionBudgetOption = 10.0, online_counterparts: CounterpartsOption = 0) -> None:
+            intervention_budget: InterventionBudgetOption = 10.0, online_counterparts: CounterpartsOption = 0,
+            replay: ExplainReplayOption = FrontierReplay.CHAIN,
+            attempt_draws: AttemptDrawsOption = DEFAULT_ATTEMPT_DRAWS) -> None:
     """Measure why Random does so well on this task, and where it stops; writes an offline HTML/Markdown report."""
     from sparq_replay.explain.run import ExplainRequest, online_cost, plan_explain
     from sparq_replay.explain.run import explain as run_explain
@@ -77,7 +86,7 @@ def explain(log: LogOption = None, runs_root: RunsOption = RUNS, results: Result
     requested = parse_list(budgets, float, "--budgets") if budgets else None
     request = ExplainRequest(log, runs_root, results, frontier_dir, out, requested, seeds_or_count(seeds, n_seeds, 3),
                              scenarios, sweep, interventions, intervention_budget, online_counterparts, window,
-                             grid_points, headroom_points, eval_episodes)
+                             grid_points, headroom_points, eval_episodes, replay, attempt_draws)
     opts, replay_log = guarded(lambda: plan_explain(request))
     if opts.intervention_seeds or opts.counterpart_seeds:
         err_console().print(online_cost(opts, replay_log), highlight=False)

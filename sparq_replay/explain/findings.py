@@ -74,17 +74,23 @@ def label_efficiency(rows: list[dict[str, Any]], steps: int, grid_pcts: list[flo
     return Finding("label_efficiency", "1. Label efficiency", sentence, chart, numbers), sat.n95
 
 
-def placement_headroom(rows: list[dict[str, Any]], budgets: list[float], steps: int) -> Finding:
-    """hindsight vs random vs sparq vs uncertainty at small budgets; headroom = hindsight - random."""
+def placement_headroom(rows: list[dict[str, Any]], budgets: list[float], steps: int,
+                       ceiling_rows: list[dict[str, Any]] | None = None) -> Finding:
+    """hindsight vs random vs sparq vs uncertainty at small budgets; headroom = hindsight - random. ``ceiling_rows``
+    (default ``rows``): the cells hindsight and the random it is paired with come from (a logged replay when
+    ``rows`` are a chain's, which cannot replay hindsight)."""
+    ceiling_rows = rows if ceiling_rows is None else ceiling_rows
     records, parts, numbers = [], [], {}
     for b in budgets:
-        r = _by_seed(rows, "random", b)
         for policy in ("hindsight", "random", "sparq", "uncertainty"):
-            p = _by_seed(rows, policy, b)
+            p = _by_seed(ceiling_rows if policy == "hindsight" else rows, policy, b)
             for s, v in p.items():
                 records.append({"labels": budget_queries(b, steps), "policy": policy, "seed": s, "success": v})
-        diffs = {pol: [(_by_seed(rows, pol, b)[s] - r[s]) for s in r if s in _by_seed(rows, pol, b)]
-                 for pol in ("hindsight", "sparq", "uncertainty")}
+        diffs = {}
+        for pol in ("hindsight", "sparq", "uncertainty"):
+            source = ceiling_rows if pol == "hindsight" else rows
+            r, p = _by_seed(source, "random", b), _by_seed(source, pol, b)
+            diffs[pol] = [p[s] - r[s] for s in r if s in p]
         ci = {pol: mean_ci(d) for pol, d in diffs.items()}
         verdicts = {pol: judge(*v) for pol, v in ci.items()}
         numbers[f"{b:g}"] = {pol: list(v) for pol, v in ci.items()}

@@ -1,7 +1,13 @@
 """The explainer's pipeline: plan the cells each finding needs, reuse every finished one, compute, report.
 
-Cells live in a frontier results folder: the one given with ``--frontier`` (its finished cells are reused,
-new ones are added beside them) or ``<out>/cells``. Nothing a results folder already holds is recomputed.
+The cells are replays in the explainer's mode (``--replay``, the chain by default: each cell lives its own episodes,
+as an online run does), except where a finding needs the log's own steps: hindsight (it places its labels on them)
+and SPARQ's anatomy (it reads the log's gain at the steps SPARQ queried) are logged replays, and each says so. The
+scenarios and the sweep replay logs of their own, logged (their ceiling search is non-causal).
+
+Cells live in a frontier results folder of their mode: the one given with ``--frontier`` (its finished cells are
+reused, new ones are added beside them), else the log's default frontier folder of that mode if it exists, else
+``<out>/cells`` (logged) or ``<out>/cells-<mode>``. Nothing a results folder already holds is recomputed.
 """
 
 from __future__ import annotations
@@ -37,6 +43,8 @@ from sparq_replay.explain.stability import load_base, stability_finding
 from sparq_replay.explain.sweep import AXES, sweep_finding
 from sparq_replay.online.runs import finished, link_complete_runs
 from sparq_replay.replay.frontier import (
+    DEFAULT_REPLAY,
+    MIN_ATTEMPT_DRAWS,
     RECORD,
     RESULTS_ROOT,
     FrontierPlan,
@@ -49,7 +57,7 @@ from sparq_replay.replay.frontier import (
 )
 from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, resolve_log
-from sparq_replay.replay.terms import ReplayMode
+from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, ReplayMode
 from sparq_replay.report.writer import Finding, write_report
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI
 
@@ -83,6 +91,17 @@ class ExplainOptions:
     counterpart_seeds: tuple[int, ...] = ()
     """Learner seeds of the replay findings' online counterparts (``explain/online_counterparts.py``); none: not
     run."""
+    replay: ReplayMode = DEFAULT_REPLAY
+    """The causal cells' replay; the non-causal ones and those a finding reads the log's steps for are logged."""
+    attempt_draws: int = DEFAULT_ATTEMPT_DRAWS
+    """The chain's attempt model: the physics draws it is fitted on."""
+    frontiers: tuple[Path, ...] = ()
+    """Frontier folders whose cells are reused, at most one a mode (``frontier``, and the log's default ones)."""
+
+    @property
+    def ceiling_mode(self) -> ReplayMode:
+        """The mode of the cells that need the log's steps: the explainer's own if it replays them, else logged."""
+        return ReplayMode.LOGGED if self.replay.walks_chain else self.replay
 
 
 def default_out(run_id: str, root: Path = RESULTS_ROOT) -> Path:
@@ -93,21 +112,29 @@ def default_out(run_id: str, root: Path = RESULTS_ROOT) -> Path:
 def resolve_options(log_dir: Path, log: ReplayLog, frontier: Path | None, out: Path | None,
                     budgets: tuple[float, ...] | None, seeds: int | tuple[int, ...], results: Path = RESULTS_ROOT,
                     **settings: Any) -> ExplainOptions:
-    """The explainer's options with every default resolved: the frontier folder (the log's default one under
-    ``results`` if it exists), the report folder, the budgets (the frontier's, else 5, 10, 20) and the seeds (the
-    ones given, or that many from the log's)."""
+    """The explainer's options with every default resolved: the frontier folders (the one given, and the log's
+    default ones under ``results`` of the modes the explainer replays in, where they exist), the report folder, the
+    budgets (the given frontier's, else 5, 10, 20) and the seeds (the ones given, or that many from the log's)."""
     run_id = log.run.manifest.run_id
-    logged = default_folder(run_id, results, ReplayMode.LOGGED)  # the explainer's cells are logged replays
-    if frontier is None and (logged / RECORD).exists():
-        frontier = logged
+    replay = ReplayMode(settings.pop("replay", DEFAULT_REPLAY))
+    replay.check(log)
+    modes = tuple(dict.fromkeys((replay, ReplayMode.LOGGED if replay.walks_chain else replay)))
     record = read_record(frontier) if frontier is not None else None
-    if record is not None and record.get("replay", "logged") != ReplayMode.LOGGED:
-        raise InputError(f"{frontier} holds a {record['replay']!r} replay; the explainer adds 'logged' cells: give "
-                         f"it a logged frontier folder (`sparq-replay frontier --replay logged` makes {logged})")
+    if record is not None and record.get("replay", "logged") not in modes:
+        raise InputError(f"{frontier} holds a {record['replay']!r} replay; the explainer adds "
+                         f"{' and '.join(repr(m.value) for m in modes)} cells: give it a frontier folder of one of "
+                         f"them (`sparq-replay frontier --replay {replay.value}` makes "
+                         f"{default_folder(run_id, results, replay)})")
+    found = [frontier] if frontier is not None else []
+    for mode in modes:
+        folder = default_folder(run_id, results, mode)
+        if frontier is None and (folder / RECORD).exists():
+            found.append(folder)
     if budgets is None:
         budgets = tuple(float(b) for b in record["budgets"]) if record else (5.0, 10.0, 20.0)
     return ExplainOptions(log=Path(log_dir), out=out or default_out(run_id, results), frontier=frontier,
-                          seeds=resolve_seeds(log.run.manifest.seed, seeds), requested=budgets, **settings)
+                          seeds=resolve_seeds(log.run.manifest.seed, seeds), requested=budgets, replay=replay,
+                          frontiers=tuple(found), **settings)
 
 
 @dataclass(frozen=True)
@@ -133,6 +160,8 @@ class ExplainRequest:
     grid_points: int = 7
     headroom_points: int = 2
     eval_episodes: int = DEFAULT_EVAL_EPISODES
+    replay: str = DEFAULT_REPLAY
+    attempt_draws: int = DEFAULT_ATTEMPT_DRAWS
 
 
 def plan_explain(request: ExplainRequest) -> tuple[ExplainOptions, ReplayLog]:
@@ -151,6 +180,11 @@ def plan_explain(request: ExplainRequest) -> tuple[ExplainOptions, ReplayLog]:
     unknown = [a for a in axes if a not in AXES]
     if unknown:
         raise InputError(f"unknown sweep axis {unknown[0]!r} (known: {', '.join(AXES)}, or all)")
+    if r.attempt_draws < MIN_ATTEMPT_DRAWS:
+        raise InputError(f"`attempt_draws` must be at least {MIN_ATTEMPT_DRAWS}, got {r.attempt_draws}")
+    if r.attempt_draws != DEFAULT_ATTEMPT_DRAWS and not ReplayMode(r.replay).walks_chain:
+        raise InputError("`attempt_draws` is the chain's attempt model's: leave it out with `replay` "
+                         f"{ReplayMode(r.replay).value}")
     if r.budgets is not None:
         validate_budgets(r.budgets)
     validate_budgets((r.intervention_budget,))
@@ -161,7 +195,7 @@ def plan_explain(request: ExplainRequest) -> tuple[ExplainOptions, ReplayLog]:
                            intervention_budget=r.intervention_budget,
                            counterpart_seeds=tuple(range(first, first + r.online_counterparts)),
                            grid_points=r.grid_points, headroom_points=r.headroom_points, window=r.window,
-                           eval_episodes=r.eval_episodes)
+                           eval_episodes=r.eval_episodes, replay=r.replay, attempt_draws=r.attempt_draws)
     return opts, replay_log
 
 
@@ -195,15 +229,22 @@ def online_cost(opts: ExplainOptions, log: ReplayLog) -> str:
             "they resume if interrupted")
 
 
-def _store(opts: ExplainOptions, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...]) -> FrontierStore:
-    if opts.frontier is not None:
-        meta = read_record(opts.frontier)
-        plan = FrontierPlan(meta["log"], budgets, policies, opts.seeds, meta["curve_points"], meta["eval_episodes"],
-                            meta["sparq_tuning"])
-        return FrontierStore(opts.frontier, plan, log, record=False)
+def _store(opts: ExplainOptions, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...],
+           mode: ReplayMode | None = None) -> FrontierStore:
+    """The cells of ``policies`` at ``budgets`` in ``mode`` (default: the explainer's), in the frontier folder of
+    that mode if one is reused, else under ``opts.out``."""
+    mode = opts.replay if mode is None else mode
+    draws = opts.attempt_draws if mode.walks_chain else DEFAULT_ATTEMPT_DRAWS
+    for folder in opts.frontiers:
+        meta = read_record(folder)
+        if ReplayMode(meta.get("replay", "logged")) is mode:
+            plan = FrontierPlan(meta["log"], budgets, policies, opts.seeds, meta["curve_points"], meta["eval_episodes"],
+                                meta["sparq_tuning"], mode, meta.get("attempt_draws", draws))
+            return FrontierStore(folder, plan, log, record=False)
     plan = FrontierPlan(str(Path(opts.log).resolve()), budgets, policies, opts.seeds, opts.curve_points,
-                        opts.eval_episodes)
-    return FrontierStore(opts.out / "cells", plan, log, record=False)
+                        opts.eval_episodes, replay=mode, attempt_draws=draws)
+    return FrontierStore(opts.out / ("cells" if mode is ReplayMode.LOGGED else f"cells-{mode.value}"), plan, log,
+                         record=False)
 
 
 def _cells(store: FrontierStore, runner: CellRunner, label: str, progress: ProgressCallback | None) -> tuple[list, list]:
@@ -242,7 +283,8 @@ def _online_counterparts(opts: ExplainOptions, log: ReplayLog, runner: CellRunne
     folder = opts.out / "online"
     if (opts.out / "interventions").exists():
         link_complete_runs(opts.out / "interventions", folder)
-    return counterparts_finding(log, folder, opts.requested, opts.counterpart_seeds, replay, pool, progress)
+    return made_by(counterparts_finding(log, folder, opts.requested, opts.counterpart_seeds, replay, pool, progress),
+                   f"online runs beside the {opts.replay.value} replay")
 
 
 def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
@@ -256,36 +298,63 @@ def explain(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
     head = headline(findings)
     if head is not None:
         findings.insert(0, head)
+    ceiling = "" if opts.ceiling_mode is opts.replay else (
+        f" Hindsight's headroom and SPARQ's anatomy read the log's own steps, so their cells are "
+        f"{opts.ceiling_mode.value} replays.")
     preamble = (f"Log {log.run.manifest.run_id}: {log.steps} steps, {log.episodes} episodes. Seeds per cell: "
                 f"{len(opts.seeds)} (bootstrap intervals over fewer than {MIN_SEEDS_FOR_CI} seeds are rough). Each "
                 "sentence is measured from replay cells (SAC retrained per cell, evaluated in PyBullet on the "
                 "held-out cubes), from the log itself, or, for scenario (e), the interventions and the online "
-                "counterparts, from online runs (their sentences give the seeds). Replay numbers are estimates of "
-                "online runs, not online runs: sparq-replay validate measures their error for this log "
-                "(docs/fidelity.md). 'hindsight' knows the whole log: not achievable online.")
+                "counterparts, from online runs (their sentences give the seeds); the replay that made a sentence "
+                f"is named at its end in brackets. The replay cells are {opts.replay.value} replays.{ceiling} "
+                "Replay numbers are estimates of online runs, not online runs: their measured error is on "
+                "docs/results/chain.md (chain) and docs/results/fidelity.md (logged), and sparq-replay validate "
+                "measures it for this log. 'hindsight' knows the whole log: not achievable online.")
     opts.out.mkdir(parents=True, exist_ok=True)
     return ExplainReport(write_report(findings, opts.out, "Why does Random do so well here?", preamble), findings)
+
+
+def made_by(finding: Finding, replay: str) -> Finding:
+    """``finding`` with the replay that made its cells named at the end of its sentence and in its numbers."""
+    return dataclasses.replace(finding, sentence=f"{finding.sentence} [{replay}]",
+                               numbers={**finding.numbers, "made_by": replay})
 
 
 def _log_findings(opts: ExplainOptions, log: ReplayLog, runner: CellRunner,
                   progress: ProgressCallback | None) -> list[Finding]:
     """The findings every report has, from the log and its replay cells: label efficiency, placement headroom,
-    query value, SPARQ's anatomy, temporal allocation, forgetting."""
-    n = log.steps
+    query value, SPARQ's anatomy, temporal allocation, forgetting. Hindsight's headroom and SPARQ's anatomy read
+    the log's steps, so their cells are the ceiling mode's (logged, when the explainer walks a chain)."""
+    n, mode, ceiling = log.steps, opts.replay, opts.ceiling_mode
+    own, logged = f"{mode.value} replay", f"{ceiling.value} replay"
     grid = label_grid(n, max(opts.requested), opts.grid_points)
     rows, _ = _cells(_store(opts, log, ("no_oracle", "random"), tuple(grid)), runner, "label efficiency", progress)
     eff, n95_labels = label_efficiency(rows, n, grid, opts.requested)
     anchor = 8.0 if math.isnan(n95_labels) or n95_labels < 2 else n95_labels
     heads = sorted({max(2, round(anchor / 2 ** k)) for k in range(opts.headroom_points)})
     head_pcts = tuple(100.0 * h / n for h in heads)
-    rows_h, _ = _cells(_store(opts, log, ("random", "hindsight", "sparq", "uncertainty"), head_pcts), runner,
-                       "placement headroom", progress)
+    causal = ("random", "sparq", "uncertainty") + (("hindsight",) if ceiling is mode else ())
+    rows_h, _ = _cells(_store(opts, log, causal, head_pcts), runner, "placement headroom", progress)
+    rows_c = rows_h
+    if ceiling is not mode:
+        rows_c, _ = _cells(_store(opts, log, ("random", "hindsight"), head_pcts, ceiling), runner,
+                           f"placement headroom (hindsight, {logged})", progress)
     low = min(opts.requested)
     store_a = _store(opts, log, ("random", "sparq", "uncertainty", "always"), (low,))
     _rows_a, queries_a = _cells(store_a, runner, "allocation", progress)
-    return [eff, placement_headroom(rows_h, list(head_pcts), n), query_value(log),
-            sparq_anatomy(queries_a, log, low), temporal_allocation(queries_a, n, low, opts.window),
-            forgetting(store_a.load("curves").to_pylist(), queries_a, n, low)]
+    queries_s = queries_a
+    if ceiling is not mode:
+        _, queries_s = _cells(_store(opts, log, ("sparq",), (low,), ceiling), runner, f"SPARQ's anatomy ({logged})",
+                              progress)
+    headroom = placement_headroom(rows_h, list(head_pcts), n, ceiling_rows=rows_c)
+    return [made_by(eff, own),
+            made_by(headroom, own if ceiling is mode else f"{own}; hindsight against random: {logged}, as "
+                    "hindsight places its labels on the log's steps"),
+            query_value(log),
+            made_by(sparq_anatomy(queries_s, log, low), logged if ceiling is mode else
+                    f"{logged}: the gain it reads is the log's at the steps SPARQ queried"),
+            made_by(temporal_allocation(queries_a, n, low, opts.window), own),
+            made_by(forgetting(store_a.load("curves").to_pylist(), queries_a, n, low), own)]
 
 
 def _chosen_findings(opts: ExplainOptions, log: ReplayLog, runner: CellRunner, pool: TaskPool,
@@ -295,20 +364,23 @@ def _chosen_findings(opts: ExplainOptions, log: ReplayLog, runner: CellRunner, p
     findings = []
     replayed = tuple(k for k in opts.scenarios if k in SCENARIOS)
     if replayed:
-        findings.append(scenario_finding(dataclasses.replace(opts, scenarios=replayed), runner, progress))
+        findings.append(made_by(scenario_finding(dataclasses.replace(opts, scenarios=replayed), runner, progress),
+                                "logged replay of each scenario's own log"))
     if "e" in opts.scenarios:
         findings.append(stability_finding(load_base(campaigns_dir()), opts.out / "scenarios" / "e", low,
                                           tuple(opts.seeds), pool, progress))
     if opts.intervention_seeds:
         replayed_arms, _ = _cells(_store(opts, log, INTERVENTION_ARMS, (opts.intervention_budget,)), runner,
                                   "interventions (replay)", progress)
-        findings.append(interventions_finding(log, opts.out / "interventions", opts.intervention_budget,
-                                              opts.intervention_seeds, pool, progress, replayed_arms))
+        findings.append(made_by(interventions_finding(log, opts.out / "interventions", opts.intervention_budget,
+                                                      opts.intervention_seeds, pool, progress, replayed_arms),
+                                f"online runs; the replay's view beside them: {opts.replay.value} replay"))
     if opts.sweep:
         population, elite, generations = opts.sweep_ceiling
-        findings.append(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds), runner,
-                                      opts.eval_episodes, {"population": population, "elite": elite,
-                                                           "generations": generations}, progress))
+        findings.append(made_by(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds), runner,
+                                              opts.eval_episodes, {"population": population, "elite": elite,
+                                                                   "generations": generations}, progress),
+                                "logged replay of each point's own log (its ceiling search is non-causal)"))
     return findings
 
 
