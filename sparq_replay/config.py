@@ -306,6 +306,12 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config") -> Any:
     return cls(**{k: _coerce(hints[k], v, f"{where}.{k}") for k, v in data.items()})
 
 
+def fields_of(settings: Any) -> dict[str, Any]:
+    """A dataclass's fields by name, values as they are (not copied or converted: ``dataclasses.asdict`` would
+    turn nested dataclasses into dicts): what a plan that extends its settings class is built from."""
+    return {f.name: getattr(settings, f.name) for f in dataclasses.fields(settings)}
+
+
 def to_dict(config: Any) -> JsonObject:
     """A JSON-ready dict of a config dataclass: nested dataclasses become dicts and tuples become lists
     (``dataclasses.asdict`` keeps tuples), so it compares equal to the same config read back from JSON."""

@@ -8,7 +8,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from sparq_replay.explain.ceiling import TIME_BINS, CeilingPlan, bins, draw, search
+from sparq_replay.explain.ceiling import TIME_BINS, CeilingPlan, CeilingSettings, bins, draw, search
 from sparq_replay.querying.gate import budget_queries
 from sparq_replay.replay.runner import LocalRunner
 from sparq_replay.replay.stream import load_replay_log
@@ -29,15 +29,15 @@ def test_draws_follow_the_weights_and_only_answered_steps(tiny_no_oracle_run):
 
 def test_bad_plans_are_refused():
     with pytest.raises(ValueError, match="elite"):
-        CeilingPlan("log", 5.0, 100, (0,), population=4, elite=4)
+        CeilingPlan(log="log", budget_pct=5.0, search_seed=100, check_seeds=(0,), population=4, elite=4)
     with pytest.raises(ValueError, match="apart from the search seed"):
-        CeilingPlan("log", 5.0, 0, (0, 1))
+        CeilingPlan(log="log", budget_pct=5.0, search_seed=0, check_seeds=(0, 1))
 
 
 def test_search_runs_its_cells_remeasures_and_resumes(tiny_no_oracle_run, tmp_path):
     log = load_replay_log(tiny_no_oracle_run)
-    plan = CeilingPlan.for_log(tiny_no_oracle_run, log, 10.0, check_seeds=2, population=4, elite=2, generations=2,
-                               eval_episodes=3)
+    plan = CeilingPlan.for_log(tiny_no_oracle_run, log, 10.0, check_seeds=2,
+                               settings=CeilingSettings(population=4, elite=2, generations=2, eval_episodes=3))
     result = search(plan, log, LocalRunner(2), tmp_path)
     cells = sorted((tmp_path / "cells").iterdir())
     assert result.cells == len(cells) == 4 * 2 + 3 * 2  # 8 candidates, then best, mean and random on 2 seeds

@@ -14,6 +14,7 @@ import pytest
 from typer.testing import CliRunner
 
 from sparq_replay.cli import app
+from sparq_replay.explain.ceiling import CeilingSettings
 from sparq_replay.explain.findings import query_value, sparq_anatomy
 from sparq_replay.explain.measures import allocation, crossing, n95, uniformity_index
 from sparq_replay.replay.stream import load_replay_log
@@ -281,13 +282,13 @@ def test_sweep_verdicts_follow_the_rule(monkeypatch, tmp_path):
                           "ceiling": (0.3, 0.2, 0.4)}}
 
     monkeypatch.setattr(sweep, "run_point", fake_point)
-    f = sweep.sweep_finding(("rarity",), tmp_path, (0, 1, 2), None, 3, {})
+    f = sweep.sweep_finding(("rarity",), tmp_path, (0, 1, 2), None, 3, CeilingSettings())
     assert f.sentence.startswith("Random's parity breaks at: rarity 2 % of cubes (sparq).")
     kinds = {(r["label"], k): v for r in f.numbers["points"] for k, v in r["verdicts"].items()}
     assert kinds[("15 % of cubes", "sparq")] == "equivalent"
     assert kinds[("15 % of cubes", "uncertainty")] == "worse by more than the margin"
     assert kinds[("2 % of cubes", "ceiling")] == "better by more than the margin"
-    f = sweep.sweep_finding(("shift",), tmp_path, (0, 1, 2), None, 3, {})
+    f = sweep.sweep_finding(("shift",), tmp_path, (0, 1, 2), None, 3, CeilingSettings())
     assert f.sentence.startswith("No point breaks Random's parity")
 
 

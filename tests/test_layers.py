@@ -195,6 +195,7 @@ def test_no_module_over_450_lines_without_a_reason():
 ANY_DICTS = {
     "sparq_replay.learners.gated_sac.sac_kwargs": "keyword arguments of stable-baselines3's SAC (classes, callables)",
     "sparq_replay.online.checkpoint.capture_rng": "numpy's, torch's and Python's RNG states, as each library gives them",
+    "sparq_replay.config.fields_of": "a settings dataclass's fields as keyword arguments of the plan that extends it",
 }
 
 #: Rows and JSON records that leave their wing, each with why a record is what it is there.

@@ -16,7 +16,8 @@ runner = CliRunner()
 
 
 def _plan(**changes) -> OnlinePlan:
-    return OnlinePlan("log", "tiny", (5.0,), ("no_oracle", "random", "always"), 1, first_seeds=3, round_seeds=2,
+    return OnlinePlan(log="log", log_run_id="tiny", budgets=(5.0,), policies=("no_oracle", "random", "always"),
+                      first_seed=1, first_seeds=3, round_seeds=2,
                       max_seeds=12, **{"design": "anytime", **changes}).check()
 
 
@@ -80,9 +81,10 @@ def test_the_plan_refuses_what_it_cannot_answer():
     from sparq_replay.replay.frontier import FrontierError
 
     with pytest.raises(FrontierError, match="include it"):
-        OnlinePlan("log", "tiny", (5.0,), ("always",), 1).check()
+        OnlinePlan(log="log", log_run_id="tiny", budgets=(5.0,), policies=("always",), first_seed=1).check()
     with pytest.raises(FrontierError, match="first seeds"):
-        OnlinePlan("log", "tiny", (5.0,), ("random",), 1, first_seeds=5, max_seeds=3).check()
+        OnlinePlan(log="log", log_run_id="tiny", budgets=(5.0,), policies=("random",), first_seed=1, first_seeds=5,
+                   max_seeds=3).check()
 
 
 def test_online_frontier_end_to_end_and_resumed(tmp_path):

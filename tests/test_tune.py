@@ -113,9 +113,10 @@ def test_a_study_folder_is_not_resumed_with_another_screen(tiny_no_oracle_run, t
     """A screened study and an unscreened one keep their candidates in different Optuna studies: resuming one with
     the other --screen (the default changed from 'replay' to 'none') is refused, naming the setting."""
     from sparq_replay.log.record import RecordError, claim
-    from sparq_replay.tune.plan import COMPARED, RECORD, plan_tune
+    from sparq_replay.tune.plan import COMPARED, RECORD, TuneSettings, plan_tune
 
-    screened, _, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, screen="replay")
+    screened, _, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE,
+                               TuneSettings(screen="replay"))
     unscreened, _, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE)
     assert unscreened.screen == "none"
     claim(tmp_path, RECORD, screened.settings(), COMPARED, False, "a tuning study")
@@ -129,12 +130,12 @@ def test_another_studys_cells_of_the_same_log_are_linked_and_no_other_logs(tiny_
     them: the plan counts them), never over a cell here; a study of another log gives none (a cell's id carries
     every setting but the log), and neither does one made with other numerics (another machine's MKL path). Cell files
     stand in for finished cells: only their names and links are read."""
-    from sparq_replay.tune.plan import RECORD, plan_tune
+    from sparq_replay.tune.plan import RECORD, TuneSettings, plan_tune
     from sparq_replay.tune.screen import link_finished_cells, reference_cells
     from sparq_replay.tune.tables import cost_note
 
-    plan, log, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, candidates=3,
-                             replay_seeds=2, online_seeds=2, screen="replay")
+    plan, log, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE,
+                             TuneSettings(candidates=3, replay_seeds=2, online_seeds=2, screen="replay"))
     random_cell = reference_cells(plan)[0].cell_id
     mine = f"{reference_cells(plan)[-1].cell_id}-qabc"  # a candidate's cell: the paper's id, its digest
     tables = ("queries", "curves", "frontier")
@@ -176,11 +177,11 @@ def test_reused_online_runs_are_linked_only_where_their_settings_are_the_studys(
     from sparq_replay.config import to_dict
     from sparq_replay.online.runs import link_finished_runs
     from sparq_replay.tune.confirm import references, runs_of
-    from sparq_replay.tune.plan import plan_tune
+    from sparq_replay.tune.plan import TuneSettings, plan_tune
     from sparq_replay.tune.tables import ready_runs
 
-    plan, log, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, candidates=3,
-                             replay_seeds=2, online_seeds=2)
+    plan, log, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE,
+                             TuneSettings(candidates=3, replay_seeds=2, online_seeds=2))
     here = tmp_path / "study"
     wanted = [r for a in references(plan) for r in runs_of(plan, log, here, a)]
     assert len(wanted) == 4  # random and the paper's settings at 2 seeds
@@ -422,11 +423,12 @@ def test_no_verdict_is_read_from_two_paired_seeds():
 
 def test_the_screen_replays_in_the_mode_asked(tiny_no_oracle_run):
     from sparq_replay.replay.terms import ReplayMode
-    from sparq_replay.tune.plan import TuneError, plan_tune
+    from sparq_replay.tune.plan import TuneError, TuneSettings, plan_tune
     from sparq_replay.tune.screen import cells_of
 
-    plan, _, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, screen="replay",
-                           replay="chain")
+    plan, _, _ = plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE,
+                           TuneSettings(screen="replay", replay="chain"))
     assert {c.replay for c in cells_of(plan, "sparq", ())} == {ReplayMode.CHAIN} and "replay" in plan.settings()
     with pytest.raises(TuneError, match="replay"):
-        plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE, replay="chain-physics")
+        plan_tune(tiny_no_oracle_run, tiny_no_oracle_run.parent, "sparq", 20.0, SPACE,
+                  TuneSettings(replay="chain-physics"))

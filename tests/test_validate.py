@@ -18,7 +18,7 @@ from sparq_replay.replay.stream import load_replay_log
 from sparq_replay.replay.terms import ReplayMode
 from sparq_replay.stats.intervals import replay_verdict as verdict
 from sparq_replay.validate.analysis import decompose, outcomes, paired, ranks
-from sparq_replay.validate.plan import ValidationError, ValidationPlan
+from sparq_replay.validate.plan import ValidationError, ValidationPlan, ValidationSettings
 from sparq_replay.validate.run import validate
 
 from .test_state import V1_LOG
@@ -30,7 +30,7 @@ def validation(short_no_oracle_run, tmp_path_factory):
     log = load_replay_log(short_no_oracle_run)
     # The decomposition's modes (logged, own): the chain's validation is tests/test_chain_product.py's.
     plan = ValidationPlan.for_log(short_no_oracle_run, log, ("random",), (20.0,), 2,
-                                  replays=(ReplayMode.LOGGED, ReplayMode.OWN))
+                                  ValidationSettings(replays=(ReplayMode.LOGGED, ReplayMode.OWN)))
     folder = tmp_path_factory.mktemp("validate")
     pool = LocalPool(2)  # one pool of workers for the replay cells and the online runs
     result = validate(plan, log, folder, PoolRunner(pool), pool)
@@ -106,14 +106,17 @@ def test_paired_difference_verdict_and_rank_agreement():
 def test_bad_requests_are_one_line_errors(tiny_no_oracle_run, tmp_path):
     log = load_replay_log(tiny_no_oracle_run)
     with pytest.raises(ValidationError, match="unknown cubes"):
-        ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, cubes=("moon",))
+        ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, ValidationSettings(cubes=("moon",)))
     with pytest.raises(ValidationError, match="cube seed"):
-        ValidationPlan(str(tiny_no_oracle_run), "x", 0, ("random",), (5.0,), (0, 1)).check(log)
+        ValidationPlan(log=str(tiny_no_oracle_run), log_run_id="x", log_cube_seed=0, policies=("random",),
+                       budgets=(5.0,), seeds=(0, 1)).check(log)
     with pytest.raises(ValidationError, match="chain's attempt model"):  # an option with no effect is refused
-        ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, replays=("logged",), attempt_draws=300)
+        ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2,
+                               ValidationSettings(replays=("logged",), attempt_draws=300))
     with pytest.raises(ValidationError, match="at least"):
-        ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, attempt_draws=3)
-    chain = ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, attempt_draws=300)
+        ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2, ValidationSettings(attempt_draws=3))
+    chain = ValidationPlan.for_log(tiny_no_oracle_run, log, ("random",), (5.0,), 2,
+                                   ValidationSettings(attempt_draws=300))
     assert [chain.frontier_plan(log, m).attempt_draws for m in chain.replays] == [300, 20_000]
     # The command in this process (its errors are the same; a process of its own costs ~7 s of imports a call).
     r = CliRunner().invoke(app, ["validate", "--log", str(V1_LOG), "--replay", "logged,own", "--out", str(tmp_path / "v")])

@@ -45,10 +45,11 @@ def _have(source: str) -> set[tuple[str, float, int]]:
 def _plan() -> tuple[Any, Any]:
     from sparq_replay.replay.stream import load_replay_log
     from sparq_replay.replay.terms import ReplayMode
-    from sparq_replay.validate.plan import ValidationPlan
+    from sparq_replay.validate.plan import ValidationPlan, ValidationSettings
 
     log = load_replay_log(LOG)
-    plan = ValidationPlan.for_log(LOG, log, POLICIES, BUDGETS, SEEDS, cubes=("log",), replays=(ReplayMode.CHAIN,))
+    plan = ValidationPlan.for_log(LOG, log, POLICIES, BUDGETS, SEEDS,
+                                  ValidationSettings(cubes=("log",), replays=(ReplayMode.CHAIN,)))
     return log, plan
 
 

@@ -40,7 +40,8 @@ def pairs(rows: list[dict], outcome: str) -> dict[tuple[str, float], np.ndarray]
 
 def main() -> None:
     rows = pq.read_table(ROOT / "tests" / "data" / "quick-online-outcomes.parquet").to_pylist()
-    plan = OnlinePlan("log", "quick-no_oracle-s0", (5.0, 10.0), ("random", "always", "sparq"), 1, max_seeds=40,
+    plan = OnlinePlan(log="log", log_run_id="quick-no_oracle-s0", budgets=(5.0, 10.0),
+                      policies=("random", "always", "sparq"), first_seed=1, max_seeds=40,
                       looks=(10, 20, 30, 40)).check()
     report = []
     for outcome in OUTCOMES:

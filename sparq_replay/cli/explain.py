@@ -113,15 +113,15 @@ def ceiling(log: LogOption = None, runs_root: RunsOption = RUNS, results: Result
             eval_episodes: EvalEpisodesOption = DEFAULT_EVAL_EPISODES, out: OutOption = None, jobs: JobsOption = 0,
             ray: RayOption = None, ray_cpus: RayCpusOption = 1) -> None:
     """Search which steps should get the labels for the best held-out success (a measured, non-causal ceiling)."""
-    from sparq_replay.explain.ceiling import plan_ceilings, search
+    from sparq_replay.explain.ceiling import CeilingSettings, plan_ceilings, search
     from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.report.tables import ceiling_tables
 
     if min(population, elite, generations, check_seeds, eval_episodes) < 1:
         fail("--population, --elite, --generations, --check-seeds and --eval-episodes must be >= 1")
     plans, replay_log = guarded(lambda: plan_ceilings(
-        log, runs_root, results, out, parse_list(budgets, float, "--budgets"), check_seeds, population=population,
-        elite=elite, generations=generations, eval_episodes=eval_episodes))
+        log, runs_root, results, out, parse_list(budgets, float, "--budgets"), check_seeds,
+        CeilingSettings(population=population, elite=elite, generations=generations, eval_episodes=eval_episodes)))
     with (interruptible("finished cells are kept; run the same command to resume"),
           task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
         found = [guarded(lambda p=plan, f=folder: search(p, replay_log, PoolRunner(pool), f, labelled(bar)))

@@ -49,6 +49,7 @@ from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, DEFAULT_POLICIES, F
 from sparq_replay.report.tables import OutputFormat
 
 if TYPE_CHECKING:
+    from sparq_replay.online.frontier import OnlineSettings
     from sparq_replay.replay.frontier import CellOptions
 
 CurvePointsOption = Annotated[int, typer.Option("--curve-points", help="Evaluations per cell (the last is final).")]
@@ -125,11 +126,15 @@ def frontier(ctx: typer.Context, budgets: BudgetsOption = "5,10,20", log: LogOpt
         fail(f"{', '.join(ignored)} {'is' if len(ignored) == 1 else 'are'} "
              + ("for a replayed frontier: --online runs every cell online" if online else "for --online only"))
     if online:
+        from sparq_replay.online.frontier import OnlineSettings
+
         chosen_max, planned = _looks(looks, max_seeds, design)
         return _online_frontier(log, runs_root, results, budgets, policy, out, where, force, fmt, (plan, expect_sd),
-                                first_seeds=first_seeds, round_seeds=round_seeds, max_seeds=chosen_max, cubes=cubes,
-                                sparq_tuning=str(sparq_tuning), screen=str(screen.resolve()) if screen else "",
-                                design=_design(design), looks=planned, spending=spending, outcome=outcome)
+                                OnlineSettings(first_seeds=first_seeds, round_seeds=round_seeds, max_seeds=chosen_max,
+                                               cubes=cubes, sparq_tuning=str(sparq_tuning),
+                                               screen=str(screen.resolve()) if screen else "",
+                                               design=_design(design), looks=planned, spending=spending,
+                                               outcome=outcome))
     chosen = seeds_or_count(seeds, n_seeds, 10)
     from sparq_replay.replay.frontier import CellOptions
 
@@ -207,7 +212,7 @@ def _design(design: str) -> str:
 def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: str, policy: str | None,
                      out: Path | None,
                      where: tuple[int, str | None, int], force: bool, fmt: OutputFormat, planning: tuple[bool, float],
-                     **settings: object) -> None:
+                     settings: OnlineSettings) -> None:
     """``frontier --online``: the forecast, then online cells look by look until decided."""
     from sparq_replay.online.frontier import default_folder, plan_online_frontier, run_online_frontier
     from sparq_replay.online.planner import follow_ups, plan_forecasts
@@ -219,7 +224,7 @@ def _online_frontier(log: Path | None, runs_root: Path, results: Path, budgets: 
     names = (parse_list(policy, str, "--policy") if policy else
              tuple(p for p in DEFAULT_POLICIES if is_causal(p)))  # the replay's default set less what cannot run online
     plan, replay_log = guarded(lambda: plan_online_frontier(log, runs_root, parse_list(budgets, float, "--budgets"),
-                                                            names, **settings))
+                                                            names, settings))
     folder = out or default_folder(plan.log_run_id, results)
     if plan.design.forecastable:
         forecasts = guarded(lambda: plan_forecasts(plan, folder, replay_log.wall_seconds, planning[1]))
@@ -267,6 +272,7 @@ def validate(log: LogOption = None, runs_root: RunsOption = RUNS, results: Resul
     from sparq_replay.replay.runner import PoolRunner
     from sparq_replay.report.attempts import chain_model_note
     from sparq_replay.report.tables import validation_tables
+    from sparq_replay.validate.plan import ValidationSettings
     from sparq_replay.validate.run import plan_validation
     from sparq_replay.validate.run import validate as run_validate
 
@@ -275,9 +281,10 @@ def validate(log: LogOption = None, runs_root: RunsOption = RUNS, results: Resul
     chosen = seeds_or_count(seeds, n_seeds, 5)
     plan, replay_log, folder = guarded(lambda: plan_validation(
         log, runs_root, results, out, parse_list(policy, str, "--policy"), parse_list(budgets, float, "--budgets"),
-        chosen, cubes=parse_list(cubes, str, "--cubes"), replays=parse_list(replay, str, "--replay"),
-        sparq_tuning=str(sparq_tuning), last_k=last_k, fresh_seeds=fresh_seeds, attempt_draws=attempt_draws,
-        fresh_budgets=parse_list(fresh_budgets, float, "--fresh-budgets") if fresh_budgets else ()))
+        chosen, ValidationSettings(
+            cubes=parse_list(cubes, str, "--cubes"), replays=parse_list(replay, str, "--replay"),
+            sparq_tuning=str(sparq_tuning), last_k=last_k, fresh_seeds=fresh_seeds, attempt_draws=attempt_draws,
+            fresh_budgets=parse_list(fresh_budgets, float, "--fresh-budgets") if fresh_budgets else ())))
     with (interruptible(f"finished cells and runs are kept in {folder}; run the same command to resume"),
           task_pool(jobs, ray, ray_cpus) as pool, progress_bar(err_console()) as bar):
         result = guarded(lambda: run_validate(plan, replay_log, folder, PoolRunner(pool), pool, labelled(bar), force))

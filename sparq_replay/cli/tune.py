@@ -91,14 +91,15 @@ def tune(space: SpaceOption, log: LogOption = None, runs_root: RunsOption = RUNS
     """Tune a query policy's settings: online runs with successive halving decide; --screen replay screens first."""
     from sparq_replay.tune.measure import tune_study
     from sparq_replay.tune.page import write_page
-    from sparq_replay.tune.plan import default_folder, plan_tune
+    from sparq_replay.tune.plan import TuneSettings, default_folder, plan_tune
     from sparq_replay.tune.tables import cost_note, tune_tables
 
     plan, replay_log, parsed = guarded(lambda: plan_tune(
-        log, runs_root, policy, budget_pct, space, candidates=candidates, replay_seeds=replay_seeds,
-        online_top=online_top, online_seeds=online_seeds, sampler=sampler, seed=seed, screen=screen, replay=str(replay),
-        outcome=outcome, rungs=parse_list(rungs, float, "--rungs"), pruner=pruner, reduction=reduction,
-        check_pruned=check_pruned, eval_episodes=eval_episodes, sparq_tuning=str(sparq_tuning)))
+        log, runs_root, policy, budget_pct, space, TuneSettings(
+            candidates=candidates, replay_seeds=replay_seeds, online_top=online_top, online_seeds=online_seeds,
+            sampler=sampler, seed=seed, screen=screen, replay=str(replay), outcome=outcome,
+            rungs=parse_list(rungs, float, "--rungs"), pruner=pruner, reduction=reduction, check_pruned=check_pruned,
+            eval_episodes=eval_episodes, sparq_tuning=str(sparq_tuning))))
     folder = out or default_folder(plan.log_run_id, plan.policy, plan.budget_pct, results)
     err_console().print(cost_note(plan, replay_log, folder, tuple(reuse or ())), highlight=False, markup=False)
     if plan_only:

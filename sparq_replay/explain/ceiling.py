@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from sparq_replay.config import DEFAULT_EVAL_EPISODES
+from sparq_replay.config import DEFAULT_EVAL_EPISODES, fields_of
 from sparq_replay.errors import InputError
 from sparq_replay.log.atomic import write_json
 from sparq_replay.log.integrity import FolderRecords
@@ -46,15 +46,9 @@ SPACE_BINS = 3
 
 
 @dataclass(frozen=True)
-class CeilingPlan:
-    """Everything that decides a search's result."""
+class CeilingSettings:
+    """How a search searches (every field has its default)."""
 
-    log: str
-    budget_pct: float
-    search_seed: int
-    """The SAC seed every search candidate trains with."""
-    check_seeds: tuple[int, ...]
-    """Fresh SAC seeds on which the winner, the final mean and random are measured again."""
     population: int = 16
     elite: int = 4
     generations: int = 5
@@ -63,14 +57,26 @@ class CeilingPlan:
     """Weight of the elites in each refit of θ's mean and spread (the rest stays from the previous one)."""
     init_sd: float = 1.0
 
+
+@dataclass(frozen=True, kw_only=True)
+class CeilingPlan(CeilingSettings):
+    """Everything that decides a search's result: its settings on one log and budget (keywords only)."""
+
+    log: str
+    budget_pct: float
+    search_seed: int
+    """The SAC seed every search candidate trains with."""
+    check_seeds: tuple[int, ...]
+    """Fresh SAC seeds on which the winner, the final mean and random are measured again."""
+
     @classmethod
     def for_log(cls, log_dir: Path, log: ReplayLog, budget_pct: float, check_seeds: int = 5,
-                **settings: Any) -> CeilingPlan:
+                settings: CeilingSettings | None = None) -> CeilingPlan:
         """The search of a log at one budget: check seeds as a frontier's (the log's seed on), the search seed
         apart from them (the log's seed + 1000)."""
         first = log.run.manifest.seed
-        return cls(str(Path(log_dir).resolve()), budget_pct, first + 1000,
-                   tuple(first + k for k in range(check_seeds)), **settings)
+        return cls(log=str(Path(log_dir).resolve()), budget_pct=budget_pct, search_seed=first + 1000,
+                   check_seeds=tuple(first + k for k in range(check_seeds)), **fields_of(settings or CeilingSettings()))
 
     def __post_init__(self) -> None:
         if not 0 < self.elite < self.population:
@@ -244,12 +250,13 @@ def default_folder(run_id: str, budget_pct: float, root: Path = Path("results"))
 
 
 def plan_ceilings(log: Path | None, runs_root: Path, results: Path, out: Path | None, budgets: tuple[float, ...],
-                  check_seeds: int, **settings: Any) -> tuple[list[tuple[CeilingPlan, Path]], ReplayLog]:
+                  check_seeds: int, settings: CeilingSettings | None = None
+                  ) -> tuple[list[tuple[CeilingPlan, Path]], ReplayLog]:
     """What ``sparq-replay ceiling`` asks, checked: one search per budget and its folder (``out/b<budget>``, or
     ``ceiling-<log run>/b<budget>`` under ``results``), and the log."""
     validate_budgets(budgets)
     log_dir, replay_log = resolve_log(log, runs_root)
     run_id = replay_log.run.manifest.run_id
-    plans = [CeilingPlan.for_log(log_dir, replay_log, b, check_seeds, **settings) for b in budgets]
+    plans = [CeilingPlan.for_log(log_dir, replay_log, b, check_seeds, settings) for b in budgets]
     return [(p, Path(out) / f"b{p.budget_pct:g}" if out else default_folder(run_id, p.budget_pct, results))
             for p in plans], replay_log

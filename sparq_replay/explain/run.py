@@ -17,13 +17,13 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from sparq_replay.cluster.pool import LocalPool, TaskPool
 from sparq_replay.config import DEFAULT_EVAL_EPISODES
 from sparq_replay.errors import InputError
+from sparq_replay.explain.ceiling import CeilingSettings
 from sparq_replay.explain.findings import (
     forgetting,
     label_efficiency,
@@ -65,6 +65,10 @@ ProgressCallback = Callable[[str, int, int], None]
 """(label, done, total) for each group of cells."""
 
 
+SWEEP_CEILING = CeilingSettings(population=8, elite=2, generations=2)
+"""The sweep's ceiling search at each point: a small one (16 cells and 3 a seed), as a sweep has many points."""
+
+
 @dataclass(frozen=True)
 class ExplainOptions:
     """What the explainer measures and where."""
@@ -83,8 +87,8 @@ class ExplainOptions:
     scenario_budget: float = 2.0
     sweep: tuple[str, ...] = ()
     """Axes of the boundary sweep (``sweep.AXES``)."""
-    sweep_ceiling: tuple[int, int, int] = (8, 2, 2)
-    """The sweep's ceiling search at each point: population, elite, generations."""
+    sweep_ceiling: CeilingSettings = SWEEP_CEILING
+    """The sweep's ceiling search at each point (its cells' evaluation episodes are the explainer's)."""
     intervention_seeds: tuple[int, ...] = ()
     """Learner seeds of the online interventions (``explain/interventions.py``); none: not run."""
     intervention_budget: float = 10.0
@@ -107,34 +111,6 @@ class ExplainOptions:
 def default_out(run_id: str, root: Path = RESULTS_ROOT) -> Path:
     """Where the report over run ``run_id`` goes unless told otherwise."""
     return Path(root) / f"explain-{run_id}"
-
-
-def resolve_options(log_dir: Path, log: ReplayLog, frontier: Path | None, out: Path | None,
-                    budgets: tuple[float, ...] | None, seeds: int | tuple[int, ...], results: Path = RESULTS_ROOT,
-                    **settings: Any) -> ExplainOptions:
-    """The explainer's options with every default resolved: the frontier folders (the one given, and the log's
-    default ones under ``results`` of the modes the explainer replays in, where they exist), the report folder, the
-    budgets (the given frontier's, else 5, 10, 20) and the seeds (the ones given, or that many from the log's)."""
-    run_id = log.run.manifest.run_id
-    replay = ReplayMode(settings.pop("replay", DEFAULT_REPLAY))
-    replay.check(log)
-    modes = tuple(dict.fromkeys((replay, ReplayMode.LOGGED if replay.walks_chain else replay)))
-    record = read_record(frontier) if frontier is not None else None
-    if record is not None and record.get("replay", "logged") not in modes:
-        raise InputError(f"{frontier} holds a {record['replay']!r} replay; the explainer adds "
-                         f"{' and '.join(repr(m.value) for m in modes)} cells: give it a frontier folder of one of "
-                         f"them (`sparq-replay frontier --replay {replay.value}` makes "
-                         f"{default_folder(run_id, results, replay)})")
-    found = [frontier] if frontier is not None else []
-    for mode in modes:
-        folder = default_folder(run_id, results, mode)
-        if frontier is None and (folder / RECORD).exists():
-            found.append(folder)
-    if budgets is None:
-        budgets = tuple(float(b) for b in record["budgets"]) if record else (5.0, 10.0, 20.0)
-    return ExplainOptions(log=Path(log_dir), out=out or default_out(run_id, results), frontier=frontier,
-                          seeds=resolve_seeds(log.run.manifest.seed, seeds), requested=budgets, replay=replay,
-                          frontiers=tuple(found), **settings)
 
 
 @dataclass(frozen=True)
@@ -164,6 +140,39 @@ class ExplainRequest:
     attempt_draws: int = DEFAULT_ATTEMPT_DRAWS
 
 
+def resolve_options(r: ExplainRequest, log_dir: Path, log: ReplayLog, scenarios: tuple[str, ...],
+                    sweep: tuple[str, ...]) -> ExplainOptions:
+    """The explainer's options with every default resolved: the frontier folders (the one given, and the log's
+    default ones under ``results`` of the modes the explainer replays in, where they exist), the report folder, the
+    budgets (the given frontier's, else 5, 10, 20), the seeds (the ones given, or that many from the log's) and the
+    online parts' seeds (from the log's seed + 1 on, as validate's and the online frontier's runs, so they are
+    shared)."""
+    run_id = log.run.manifest.run_id
+    replay = ReplayMode(r.replay)
+    replay.check(log)
+    modes = tuple(dict.fromkeys((replay, ReplayMode.LOGGED if replay.walks_chain else replay)))
+    record = read_record(r.frontier) if r.frontier is not None else None
+    if record is not None and record.get("replay", "logged") not in modes:
+        raise InputError(f"{r.frontier} holds a {record['replay']!r} replay; the explainer adds "
+                         f"{' and '.join(repr(m.value) for m in modes)} cells: give it a frontier folder of one of "
+                         f"them (`sparq-replay frontier --replay {replay.value}` makes "
+                         f"{default_folder(run_id, r.results, replay)})")
+    found = [r.frontier] if r.frontier is not None else []
+    for mode in modes:
+        folder = default_folder(run_id, r.results, mode)
+        if r.frontier is None and (folder / RECORD).exists():
+            found.append(folder)
+    budgets = r.budgets or (tuple(float(b) for b in record["budgets"]) if record else (5.0, 10.0, 20.0))
+    first = log.run.manifest.seed + 1
+    return ExplainOptions(
+        log=Path(log_dir), out=r.out or default_out(run_id, r.results), frontier=r.frontier,
+        seeds=resolve_seeds(log.run.manifest.seed, r.seeds), requested=budgets, grid_points=r.grid_points,
+        headroom_points=r.headroom_points, window=r.window, eval_episodes=r.eval_episodes, scenarios=scenarios,
+        sweep=sweep, intervention_seeds=tuple(range(first, first + r.interventions)),
+        intervention_budget=r.intervention_budget, counterpart_seeds=tuple(range(first, first + r.online_counterparts)),
+        replay=replay, attempt_draws=r.attempt_draws, frontiers=tuple(found))
+
+
 def plan_explain(request: ExplainRequest) -> tuple[ExplainOptions, ReplayLog]:
     """An explain request checked: the log, the scenarios and sweep axes, and the options with their defaults
     resolved. Everything the explainer would refuse is refused here, in one line."""
@@ -189,13 +198,7 @@ def plan_explain(request: ExplainRequest) -> tuple[ExplainOptions, ReplayLog]:
         validate_budgets(r.budgets)
     validate_budgets((r.intervention_budget,))
     log_dir, replay_log = resolve_log(r.log, r.runs_root)
-    first = replay_log.run.manifest.seed + 1  # as validate's and the online frontier's runs, so they are shared
-    opts = resolve_options(log_dir, replay_log, r.frontier, r.out, r.budgets, r.seeds, r.results, scenarios=keys,
-                           sweep=axes, intervention_seeds=tuple(range(first, first + r.interventions)),
-                           intervention_budget=r.intervention_budget,
-                           counterpart_seeds=tuple(range(first, first + r.online_counterparts)),
-                           grid_points=r.grid_points, headroom_points=r.headroom_points, window=r.window,
-                           eval_episodes=r.eval_episodes, replay=r.replay, attempt_draws=r.attempt_draws)
+    opts = resolve_options(r, log_dir, replay_log, keys, axes)
     return opts, replay_log
 
 
@@ -376,10 +379,8 @@ def _chosen_findings(opts: ExplainOptions, log: ReplayLog, runner: CellRunner, p
                                                       opts.intervention_seeds, pool, progress, replayed_arms),
                                 f"online runs; the replay's view beside them: {opts.replay.value} replay"))
     if opts.sweep:
-        population, elite, generations = opts.sweep_ceiling
         findings.append(made_by(sweep_finding(opts.sweep, opts.out / "sweep", tuple(opts.seeds), runner,
-                                              opts.eval_episodes, {"population": population, "elite": elite,
-                                                                   "generations": generations}, progress),
+                                              opts.eval_episodes, opts.sweep_ceiling, progress),
                                 "logged replay of each point's own log (its ceiling search is non-causal)"))
     return findings
 

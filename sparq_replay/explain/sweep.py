@@ -25,8 +25,8 @@ from typing import Any
 import altair as alt
 import polars as pl
 
-from sparq_replay.config import load_campaign
-from sparq_replay.explain.ceiling import CeilingPlan, search
+from sparq_replay.config import fields_of, load_campaign
+from sparq_replay.explain.ceiling import CeilingPlan, CeilingSettings, search
 from sparq_replay.explain.scenarios import Variant, campaigns_dir, variant_cells
 from sparq_replay.explain.verdicts import parity_broken
 from sparq_replay.replay.runner import CellRunner
@@ -80,13 +80,14 @@ def point_config(point: SweepPoint) -> Any:
 
 
 def run_point(point: SweepPoint, out: Path, seeds: tuple[int, ...], runner: CellRunner, eval_episodes: int,
-              ceiling: dict[str, int], progress: Any = None) -> JsonObject:
+              ceiling: CeilingSettings, progress: Any = None) -> JsonObject:
     """Collect (or reuse) the point's log, replay the policies and search its ceiling; the paired differences."""
     variant = Variant(point_config(point), point.key, 0, point.budget_pct)
     log_dir, log, by = variant_cells(variant, out, seeds, runner, eval_episodes, f"sweep {point.key}", progress)
     diffs = {p: mean_ci([by[p][s] - by["random"][s] for s in seeds]) for p in POLICIES if p != "random"}
-    found = search(CeilingPlan(str(log_dir.resolve()), point.budget_pct, 1000, seeds, eval_episodes=eval_episodes,
-                               **ceiling), log, runner, out / f"ceiling-{point.key}")
+    settings = dataclasses.replace(ceiling, eval_episodes=eval_episodes)
+    found = search(CeilingPlan(log=str(log_dir.resolve()), budget_pct=point.budget_pct, search_seed=1000,
+                               check_seeds=seeds, **fields_of(settings)), log, runner, out / f"ceiling-{point.key}")
     diffs["ceiling"] = found.best_minus_random
     return {"axis": point.axis, "label": point.label, "key": point.key, "budget": point.budget_pct,
             "steps": log.steps, "random": mean_ci(list(by["random"].values())), "diffs": diffs,
@@ -94,7 +95,7 @@ def run_point(point: SweepPoint, out: Path, seeds: tuple[int, ...], runner: Cell
 
 
 def sweep_finding(axes: tuple[str, ...], out: Path, seeds: tuple[int, ...], runner: CellRunner, eval_episodes: int,
-                  ceiling: dict[str, int], progress: Any = None) -> Finding:
+                  ceiling: CeilingSettings, progress: Any = None) -> Finding:
     """The phase diagram: at each point, each policy's (and the ceiling's) difference from random, judged."""
     results = [run_point(p, out, seeds, runner, eval_episodes, ceiling, progress) for a in axes for p in AXES[a]]
     cells, broken, parts = [], [], []

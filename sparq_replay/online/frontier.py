@@ -48,7 +48,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sparq_replay.cluster.pool import TaskPool
-from sparq_replay.config import cube_seed_of, safe_name
+from sparq_replay.config import cube_seed_of, fields_of, safe_name
 from sparq_replay.log import lock
 from sparq_replay.log.integrity import FolderRecords
 from sparq_replay.log.reader import open_run
@@ -72,14 +72,9 @@ OUTCOMES = tuple(Outcome)
 
 
 @dataclass(frozen=True)
-class OnlinePlan:
-    """What an online frontier asks."""
+class OnlineSettings:
+    """What an online frontier is asked beside its log, budgets and policies (every field has its default)."""
 
-    log: str
-    log_run_id: str
-    budgets: tuple[float, ...]
-    policies: tuple[str, ...]
-    first_seed: int
     first_seeds: int = 3
     round_seeds: int = 2
     max_seeds: int = 20
@@ -99,6 +94,17 @@ class OnlinePlan:
     The default, the mean of the last four, was chosen by measurement (docs/online-frontier.md): on the quick
     log's 60 runs at 10 seeds a pair its paired differences spread least in all four pairs (sd 0.061-0.129
     against 0.107-0.200 for the final evaluation), and the default design's forecast is 138 runs against 185."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class OnlinePlan(OnlineSettings):
+    """What an online frontier asks: its settings on one log's budgets and policies (keywords only)."""
+
+    log: str
+    log_run_id: str
+    budgets: tuple[float, ...]
+    policies: tuple[str, ...]
+    first_seed: int
 
     def __post_init__(self) -> None:
         if self.design in set(Design):  # a caller's or a record's string, as the design (check() refuses others)
@@ -154,11 +160,12 @@ class OnlinePlan:
 
 
 def plan_online_frontier(log: Path | None, runs_root: Path, budgets: tuple[float, ...], policies: tuple[str, ...],
-                         **settings: Any) -> tuple[OnlinePlan, ReplayLog]:
+                         settings: OnlineSettings | None = None) -> tuple[OnlinePlan, ReplayLog]:
     """What ``sparq-replay frontier --online`` asks, checked: the plan and the log whose config it runs."""
     log_dir, replay_log = resolve_log(log, runs_root)
     m = replay_log.run.manifest
-    plan = OnlinePlan(str(Path(log_dir).resolve()), m.run_id, budgets, policies, m.seed + 1, **settings).check()
+    plan = OnlinePlan(log=str(Path(log_dir).resolve()), log_run_id=m.run_id, budgets=budgets, policies=policies,
+                      first_seed=m.seed + 1, **fields_of(settings or OnlineSettings())).check()
     replay_screen(plan)  # a screen that cannot be read is refused before any run
     return plan, replay_log
 

@@ -7,9 +7,8 @@ import dataclasses
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
 
-from sparq_replay.config import DEFAULT_EVAL_EPISODES, CampaignConfig
+from sparq_replay.config import DEFAULT_EVAL_EPISODES, CampaignConfig, fields_of
 from sparq_replay.errors import SparqError
 from sparq_replay.querying.registry import require_online, resolve
 from sparq_replay.querying.tuning import SPARQ_TUNINGS
@@ -65,14 +64,9 @@ OUTCOMES = tuple(Outcome)
 
 
 @dataclass(frozen=True)
-class TunePlan:
-    """What ``sparq-replay tune`` asks."""
+class TuneSettings:
+    """What a tuning study is asked beside its log, policy, budget and space (every field has its default)."""
 
-    log: str
-    log_run_id: str
-    policy: str
-    budget_pct: float
-    space: str
     candidates: int = 32
     replay_seeds: int = 10
     online_top: int = 4
@@ -101,6 +95,17 @@ class TunePlan:
     check_pruned: int = 1
     """Pruned candidates (the best at their rung first) run to the end anyway, to measure whether the pruner
     dropped a winner."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class TunePlan(TuneSettings):
+    """What ``sparq-replay tune`` asks: its settings on one log, policy, budget and space (keywords only)."""
+
+    log: str
+    log_run_id: str
+    policy: str
+    budget_pct: float
+    space: str
     log_seed: int = 0
     """The log's own seed: replay cells take seeds from it on (as the replay frontier's), online runs from the
     next one on (as the online frontier's), so that both reuse those frontiers' cells and runs."""
@@ -158,11 +163,12 @@ class TunePlan:
 
 
 def plan_tune(log: Path | None, runs_root: Path, policy: str, budget_pct: float, space: str,
-              **settings: Any) -> tuple[TunePlan, ReplayLog, tuple[Param, ...]]:
+              settings: TuneSettings | None = None) -> tuple[TunePlan, ReplayLog, tuple[Param, ...]]:
     """What ``sparq-replay tune`` asks, checked before anything runs: the plan, its log and its space."""
     log_dir, replay_log = resolve_log(log, runs_root)
     m = replay_log.run.manifest
-    plan = TunePlan(str(Path(log_dir).resolve()), m.run_id, policy, budget_pct, space, log_seed=m.seed, **settings)
+    plan = TunePlan(log=str(Path(log_dir).resolve()), log_run_id=m.run_id, policy=policy, budget_pct=budget_pct,
+                    space=space, log_seed=m.seed, **fields_of(settings or TuneSettings()))
     return plan, replay_log, plan.check(replay_log.config)
 
 

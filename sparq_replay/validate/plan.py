@@ -25,9 +25,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-from sparq_replay.config import CampaignConfig, ConfigError, cube_seed_of, safe_name
+from sparq_replay.config import CampaignConfig, ConfigError, cube_seed_of, fields_of, safe_name
 from sparq_replay.errors import SparqError
 from sparq_replay.online.runs import OnlineRun, online_config
 from sparq_replay.querying.registry import reads_progress, require_online
@@ -45,15 +44,9 @@ class ValidationError(SparqError):
 
 
 @dataclass(frozen=True)
-class ValidationPlan:
-    """The online runs and replay cells of one validation."""
+class ValidationSettings:
+    """What a validation is asked beside its policies, budgets and seeds (every field has its default)."""
 
-    log: str
-    log_run_id: str
-    log_cube_seed: int
-    policies: tuple[str, ...]
-    budgets: tuple[float, ...]
-    seeds: tuple[int, ...]
     cubes: tuple[str, ...] = CUBES
     replays: tuple[ReplayMode, ...] = (ReplayMode.CHAIN, ReplayMode.LOGGED)
     sparq_tuning: str = "rate"
@@ -66,15 +59,27 @@ class ValidationPlan:
     attempt_draws: int = DEFAULT_ATTEMPT_DRAWS
     """The physics draws the chain's attempt model is fitted on (the chain's cells only)."""
 
+
+@dataclass(frozen=True, kw_only=True)
+class ValidationPlan(ValidationSettings):
+    """The online runs and replay cells of one validation: its settings on one log (keywords only)."""
+
+    log: str
+    log_run_id: str
+    log_cube_seed: int
+    policies: tuple[str, ...]
+    budgets: tuple[float, ...]
+    seeds: tuple[int, ...]
+
     @classmethod
     def for_log(cls, log_dir: Path, log: ReplayLog, policies: tuple[str, ...], budgets: tuple[float, ...],
-                seeds: int | tuple[int, ...], **settings: Any) -> ValidationPlan:
+                seeds: int | tuple[int, ...], settings: ValidationSettings = ValidationSettings()) -> ValidationPlan:
         """The seeds given, or that many: s0 + 1, ..., s0 + N from the log's seed s0, so that no fresh cube
         sequence is the log's."""
         manifest = log.run.manifest
-        cube_seed = cube_seed_of(log.config, manifest.seed)
-        plan = cls(str(Path(log_dir).resolve()), manifest.run_id, cube_seed, policies, budgets,
-                   resolve_seeds(manifest.seed + 1, seeds), **settings)
+        plan = cls(log=str(Path(log_dir).resolve()), log_run_id=manifest.run_id,
+                   log_cube_seed=cube_seed_of(log.config, manifest.seed), policies=policies, budgets=budgets,
+                   seeds=resolve_seeds(manifest.seed + 1, seeds), **fields_of(settings))
         return plan.check(log)
 
     def check(self, log: ReplayLog) -> ValidationPlan:

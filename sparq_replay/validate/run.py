@@ -28,7 +28,7 @@ from sparq_replay.validate.analysis import (
     ranks,
     source_name,
 )
-from sparq_replay.validate.plan import ValidationPlan, default_folder
+from sparq_replay.validate.plan import ValidationPlan, ValidationSettings, default_folder
 from sparq_replay.validate.report import write_validation_report
 
 RECORD = "validation.json"
@@ -50,12 +50,12 @@ class ValidationResult:
 
 def plan_validation(log: Path | None, runs_root: Path, results: Path, out: Path | None, policies: tuple[str, ...],
                     budgets: tuple[float, ...], seeds: int | tuple[int, ...],
-                    **settings: Any) -> tuple[ValidationPlan, ReplayLog, Path]:
+                    settings: ValidationSettings | None = None) -> tuple[ValidationPlan, ReplayLog, Path]:
     """What ``sparq-replay validate`` asks, checked: the plan, the log, and the folder (``out``, or
     ``validate-<log run>`` under ``results``)."""
     validate_budgets(budgets)
     log_dir, replay_log = resolve_log(log, runs_root)
-    plan = ValidationPlan.for_log(log_dir, replay_log, policies, budgets, seeds, **settings)
+    plan = ValidationPlan.for_log(log_dir, replay_log, policies, budgets, seeds, settings or ValidationSettings())
     return plan, replay_log, out or default_folder(replay_log.run.manifest.run_id, results)
 
 
