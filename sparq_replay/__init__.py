@@ -12,6 +12,10 @@ The public surface, what a user may import from ``sparq_replay`` (everything els
 * the paper's table and charts from online runs, as the notebooks use them: :func:`choose_cohort` (the runs of one
   campaign, else :class:`CohortError`), :func:`online_runs`, :func:`summarise_online`, :data:`PUBLISHED` (the
   paper's Table 1), :func:`learning_curves_chart`, :func:`query_usage_chart`;
+* a task of one's own: :class:`Task` (the Protocol a task implements), :class:`TaskEnv` (what its env offers),
+  :class:`PickCubeEnv` (the cube's env, to build on), :func:`resolve_task` (a name or ``module:Class`` to a
+  task, else :class:`TaskError`), :func:`tasks` (the ones a campaign can name) and :func:`make_env` (a task's env
+  from an env table);
 * the configuration: :class:`CampaignConfig` and its parts (:class:`EnvConfig`, :class:`OracleConfig`,
   :class:`LearnerConfig`, :class:`QueryConfig`, :class:`EvalConfig`, :class:`LogConfig`), :func:`load_campaign`.
 
@@ -54,6 +58,9 @@ _HOMES: dict[str, str] = {
     "CampaignConfig": "sparq_replay.config", "EnvConfig": "sparq_replay.config", "OracleConfig": "sparq_replay.config",
     "LearnerConfig": "sparq_replay.config", "QueryConfig": "sparq_replay.config", "EvalConfig": "sparq_replay.config",
     "LogConfig": "sparq_replay.config", "ConfigError": "sparq_replay.config", "load_campaign": "sparq_replay.config",
+    "Task": "sparq_replay.sim.tasks", "TaskEnv": "sparq_replay.sim.tasks", "resolve_task": "sparq_replay.sim.tasks",
+    "tasks": "sparq_replay.sim.tasks", "make_env": "sparq_replay.sim.tasks", "TaskError": "sparq_replay.sim.tasks",
+    "PickCubeEnv": "sparq_replay.sim.env",
 }
 
 #: The task's gymnasium id (``sparq_replay.sim.env.make_cube_pick`` builds it).

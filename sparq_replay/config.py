@@ -39,8 +39,11 @@ def budget_problem(budget_pct: float, mapped: bool = False) -> str | None:
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """The cube-picking task."""
+    """The task and its env: which task (``sparq-replay tasks`` lists them), and how its attempts and rewards go."""
 
+    task: str = "cube"
+    """The task: a built-in name ('cube', the paper's), an installed task's, or a ``module:Class`` path
+    (``sim/tasks.py``). The fields below are the cube's and every task's env reads those it has."""
     max_attempts: int = 5
     """Pick attempts per episode before truncation (the paper's budget arithmetic implies 5)."""
     shaping_scale: float = 10.0

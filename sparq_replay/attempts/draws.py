@@ -68,6 +68,8 @@ def physics_key(env: EnvConfig) -> str:
     from importlib.metadata import version
 
     fields = {name: getattr(env, name) for name in PHYSICS_FIELDS}
+    if env.task != "cube":  # another task's physics (the cube's key, and its shipped draws, stay as they were)
+        fields["task"] = env.task
     text = json.dumps({"fields": fields, "pybullet": version("pybullet"), "numpy": np.__version__,
                        "machine": platform.machine(), "draws": DRAWS_VERSION}, sort_keys=True)
     return hashlib.blake2b(text.encode(), digest_size=8).hexdigest()

@@ -43,6 +43,8 @@ BudgetOption = Annotated[float | None, typer.Option("--budget", "-b", help="Hard
                                                     "the run's id.")]
 CubeSeedOption = Annotated[int | None, typer.Option("--cube-seed", help="Seed of the cube sequence for every run "
                                                     "(default: each run's own seed).")]
+TaskOption = Annotated[str | None, typer.Option("--task", help="The task (default: the campaign's `task`, else "
+                                               "'cube'): a name `sparq-replay tasks` lists, or module:Class.")]
 ResumeOption = Annotated[bool, typer.Option("--resume", help="Continue interrupted runs from their last checkpoint.")]
 ReplaceOption = Annotated[bool, typer.Option("--force", help="Replace existing run folders.")]
 RunJobsOption = Annotated[int, typer.Option("--jobs", "-j", help="Runs in parallel (one process and torch thread "
@@ -75,7 +77,7 @@ def collect(config: ConfigOption = None, policy: CollectPolicyOption = None, ste
             sparq_tuning: TuningOption = SparqTuning.RATE, cube_seed: CubeSeedOption = None,
             runs_root: RunsOption = RUNS, resume: ResumeOption = False, force: ReplaceOption = False,
             jobs: RunJobsOption = 1, branch_worker: BranchWorkerOption = None, ray: RayOption = None,
-            ray_cpus: RayCpusOption = 1, old_out: OldOutRunsOption = None) -> None:
+            ray_cpus: RayCpusOption = 1, old_out: OldOutRunsOption = None, task: TaskOption = None) -> None:
     """Train SAC with a query policy, consulting the oracle at every step, and log both branches to Parquet."""
     from sparq_replay.online.campaign import campaign_from, planned_runs, run_campaign
     from sparq_replay.report.tables import runs_table
@@ -89,13 +91,23 @@ def collect(config: ConfigOption = None, policy: CollectPolicyOption = None, ste
         fail(f"--jobs must be >= 1, got {jobs}")
     seed_list = (seed,) if seed is not None else parse_seeds(seeds) if seeds is not None else None
     policies = parse_list(policy, str, "--policy") if policy is not None else None
-    campaign = guarded(lambda: campaign_from(config, policies, steps, seed_list, budget_pct, sparq_tuning, cube_seed))
+    campaign = guarded(lambda: campaign_from(config, policies, steps, seed_list, budget_pct, sparq_tuning, cube_seed,
+                                             task))
     with (interruptible("unfinished runs are marked 'interrupted'; continue them with --resume"),
           task_pool(jobs, ray, ray_cpus) as pool, run_bars(err_console()) as bar):
         progress = _run_progress(bar, planned_runs(campaign), campaign.steps)
         manifests = guarded(lambda: run_campaign(campaign, runs_root, resume=resume, force=force, pool=pool,
                                                  branch_worker=branch_worker, on_progress=progress))
     print_tables(runs_table(_summaries(runs_root, [m.run_id for m in manifests]), "collected runs"), "table")
+
+
+@app.command()
+def tasks() -> None:
+    """List the tasks a campaign can name: the built-in ones and those installed packages register."""
+    from sparq_replay.report.tables import tasks_table
+    from sparq_replay.sim.tasks import tasks as known_tasks
+
+    print_tables(tasks_table(known_tasks()), "table")
 
 
 @app.command()

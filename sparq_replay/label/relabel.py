@@ -29,12 +29,13 @@ from sparq_replay.log.reader import LogError
 from sparq_replay.log.schema import TABLES
 from sparq_replay.online.step_log import branch_columns
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
-from sparq_replay.sim.env import PickCubeEnv, as_executed
+from sparq_replay.sim.env import as_executed
+from sparq_replay.sim.tasks import TaskEnv, make_env
 
 ORACLE_COLUMNS = ("oracle_abstained", *branch_columns("oracle", None, None))
 
 
-def teacher_columns(env: PickCubeEnv, log: Any, answers: dict[int, Answer]) -> dict[str, list[Any]]:
+def teacher_columns(env: TaskEnv, log: Any, answers: dict[int, Answer]) -> dict[str, list[Any]]:
     """The teacher branch's columns at every step under ``answers`` (absent or abstained: no answer)."""
     out: dict[str, list[Any]] = {c: [] for c in ORACLE_COLUMNS}
     for i in range(log.steps):
@@ -65,7 +66,7 @@ def relabel(log_dir: Path, out_dir: Path, answers_from: Path | None = None) -> M
         raise LogError(f"{source} has no answers (sparq-replay label `log` {source} collects them)")
     if max(answers) >= log.steps:
         raise LogError(f"{source}'s answers reach step {max(answers)}, past the log's {log.steps} steps")
-    env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
+    env = make_env(log.config.env, log.config.learner.gamma)
     try:
         teacher = teacher_columns(env, log, answers)
     finally:

@@ -13,22 +13,24 @@ from pathlib import Path
 from typing import Any
 
 from sparq_replay.cluster.pool import LocalPool, TaskPool, drain
-from sparq_replay.config import CampaignConfig, load_campaign
+from sparq_replay.config import CampaignConfig, load_campaign, safe_name
 from sparq_replay.errors import InputError
 from sparq_replay.log.manifest import Manifest
 from sparq_replay.online.collect import CollectOptions, RunProgress, collect_run, prepare_run_dir, run_id_for
 from sparq_replay.querying.registry import require_online
 from sparq_replay.querying.tuning import query_config_for
+from sparq_replay.sim.tasks import resolve_task
 
 
 def campaign_from(config: Path | None, policies: tuple[str, ...] | None = None, steps: int | None = None,
                   seeds: tuple[int, ...] | None = None, budget_pct: float | None = None, sparq_tuning: str = "rate",
-                  cube_seed: int | None = None) -> CampaignConfig:
+                  cube_seed: int | None = None, task: str | None = None) -> CampaignConfig:
     """The campaign of a TOML file (or the defaults) with single fields overridden, validated, and every policy
     resolved and able to run online. A ``budget`` sets the policy at that budget exactly as a replay cell at it
     (:func:`~sparq_replay.querying.tuning.query_config_for`: random's p = b / 100, SPARQ's C by ``sparq_tuning``);
     without one, the campaign's own query table applies. Every override of a setting (steps, budget, cube
-    sequence) is named in the campaign's name, and so in each run's id (e.g. ``quick-b5-random-s1``)."""
+    sequence, task) is named in the campaign's name, and so in each run's id (e.g. ``quick-b5-random-s1``). The
+    task is resolved here (``sim/tasks.py``): an unknown one is refused before anything runs."""
     campaign = load_campaign(config) if config else CampaignConfig()
     changes: dict[str, Any] = {}
     suffix = ""  # a run's id names every setting the command line changed, so two experiments never share one
@@ -45,11 +47,15 @@ def campaign_from(config: Path | None, policies: tuple[str, ...] | None = None, 
     if cube_seed is not None:
         changes["cube_seed"] = cube_seed
         suffix += f"-cubes{cube_seed}"
+    if task is not None and task != campaign.env.task:
+        changes["env"] = dataclasses.replace(campaign.env, task=task)
+        suffix += f"-task-{safe_name(task)}"
     if suffix:
         changes["name"] = campaign.name + suffix
     campaign = dataclasses.replace(campaign, **changes).validate()
     for name in campaign.policies:
         require_online(name)
+    resolve_task(campaign.env.task)
     return campaign
 
 

@@ -39,9 +39,10 @@ from sparq_replay.querying import make_policy
 from sparq_replay.querying.gate import build_gate, oracle_executes
 from sparq_replay.querying.registry import require_online
 from sparq_replay.sim.branches import Branches, BranchWorker, InlineBranches
-from sparq_replay.sim.env import AttemptOutcome, PickCubeEnv, as_executed
+from sparq_replay.sim.env import AttemptOutcome, as_executed
 from sparq_replay.sim.evaluate import Evaluator
 from sparq_replay.sim.oracle import GroundTruth, build_oracle
+from sparq_replay.sim.tasks import make_env
 
 
 class RunExistsError(SparqError):
@@ -88,7 +89,7 @@ class OnlineSession:
         self.on_progress = on_progress
         lc = config.learner
         cubes = cube_seed_of(config, seed)
-        self.env = PickCubeEnv(config.env, gamma=lc.gamma, seed=cubes, cube_seed=cubes)
+        self.env = make_env(config.env, lc.gamma, seed=cubes, cube_seed=cubes)
         self.env.reset(seed=cubes)
         self.vec_env = DummyVecEnv([lambda: self.env])
         self.branches: Branches = worker or InlineBranches(self.env)

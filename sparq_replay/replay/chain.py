@@ -47,8 +47,9 @@ from sparq_replay.replay.stream import ReplayLog, logged_attempts
 from sparq_replay.replay.terms import FrontierError, ReplayMode
 from sparq_replay.replay.world import Attempted
 from sparq_replay.rows import Row
-from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
+from sparq_replay.sim.env import AttemptState, as_executed
 from sparq_replay.sim.task import attempt_reward, spawn_position
+from sparq_replay.sim.tasks import make_env
 
 CHAIN_STREAM = 0xC4A1
 """Mixed into a cell's seed for its attempt-model generator (apart from every generator its online run has)."""
@@ -100,7 +101,7 @@ class ChainWorld:
                                 "chain does not walk; replay them logged")
         self.log, self.physics = log, mode is ReplayMode.CHAIN_PHYSICS
         self.config = log.config
-        self.env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
+        self.env = make_env(log.config.env, log.config.learner.gamma)
         self.cube_seed = cube_seed_of(log.config, log.run.manifest.seed)
         draws = {s.attempt_draws for s in specs}
         if len(draws) != 1:

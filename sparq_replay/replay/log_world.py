@@ -11,7 +11,8 @@ from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.replay.terms import ReplayMode
 from sparq_replay.replay.world import Attempted
 from sparq_replay.rows import Row
-from sparq_replay.sim.env import PickCubeEnv, as_executed
+from sparq_replay.sim.env import as_executed
+from sparq_replay.sim.tasks import make_env
 
 
 class LogWorld:
@@ -22,7 +23,7 @@ class LogWorld:
         self.log, self.mode = log, mode
         self.own = mode is not ReplayMode.LOGGED
         """An unqueried step executes the cell's own proposal, simulated again from the logged state."""
-        self.env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma) if self.own else None
+        self.env = make_env(log.config.env, log.config.learner.gamma) if self.own else None
         self.episode_over = log.episode_over()
 
     def observe(self, step: int) -> np.ndarray:

@@ -17,7 +17,8 @@ import numpy as np
 from sparq_replay.attempts.draws import Draws
 from sparq_replay.config import CampaignConfig, from_dict
 from sparq_replay.log.reader import LogError, RunLog, list_runs, open_run
-from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
+from sparq_replay.sim.env import AttemptState, as_executed
+from sparq_replay.sim.tasks import make_env
 
 
 @dataclass(frozen=True)
@@ -137,7 +138,7 @@ def _with_aim_observed(log: ReplayLog) -> ReplayLog:
     if not log.has_state:
         raise LogError(f"{path}: its learner observed the aim point (env.observe_aim) but the log has no pre-attempt "
                        "state to rebuild that observation from (schema version 1)")
-    env = PickCubeEnv(log.config.env, gamma=log.config.learner.gamma)
+    env = make_env(log.config.env, log.config.learner.gamma)
     try:
         obs = np.stack([env.observe_state(log.state(i)) for i in range(log.steps)]).astype(np.float32)
         nexts = {}

@@ -69,6 +69,14 @@ class ReplayMode(StrEnum):
             raise LogError(f"{log.run.path} is a schema version {log.run.manifest.schema_version} log without the "
                            f"pre-attempt state; `replay` {self.value} needs a log of schema 2: collect it again with "
                            "this version, or replay it logged")
+        if self.walks_chain:
+            from sparq_replay.sim.tasks import resolve_task
+
+            task = resolve_task(log.config.env.task)
+            if not task.attempt_model:
+                raise LogError(f"{log.run.path} is a log of task {task.name!r}, which has no attempt model yet (the "
+                               f"chain's stands in for the cube's physics only); `replay` {self.value} cannot walk "
+                               "it: replay it logged (`--replay logged`)")
 
 
 class FrontierReplay(StrEnum):

@@ -256,6 +256,16 @@ def runs_table(summaries: list[Any], title: str) -> Tables:
     return Tables([Block(title, columns, cells, records)], "")
 
 
+def tasks_table(entries: list[Any]) -> Tables:
+    """One row per task a campaign can name (:class:`~sparq_replay.sim.tasks.TaskEntry`)."""
+    columns = ("task", "what it is", "from", "chain replay")
+    cells = [[e.name, e.summary, e.source, "yes" if e.attempt_model else "no (replay it logged)"] for e in entries]
+    return Tables([Block("tasks", columns, cells, [dict(vars(e)) for e in entries])],
+                  "A campaign names its task in its env table (`task = \"cube\"`), or collect takes --task; a task "
+                  "of your own is a module:Class path or an entry point of the group sparq_replay.tasks "
+                  "(docs/task.md).")
+
+
 def validation_tables(comparison: list[dict[str, Any]], ranks: list[dict[str, Any]]) -> Tables:
     """``validate``'s terminal table (final outcome; replay - online paired by seed) and its rank lines."""
     columns = ("replay", "cubes", "policy", "budget %", "online [95% CI]", "replay [95% CI]", "difference [95% CI]",

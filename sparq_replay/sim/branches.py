@@ -19,7 +19,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from sparq_replay.config import EnvConfig
-from sparq_replay.sim.env import AttemptOutcome, AttemptState, PickCubeEnv
+from sparq_replay.sim.env import AttemptOutcome, AttemptState
+from sparq_replay.sim.tasks import TaskEnv, make_env
 
 
 class Branches(Protocol):
@@ -45,7 +46,7 @@ class InlineBranches:
 
     lag = 0
 
-    def __init__(self, env: PickCubeEnv) -> None:
+    def __init__(self, env: TaskEnv) -> None:
         self.env = env
         self._done: deque[AttemptOutcome] = deque()
 
@@ -65,7 +66,7 @@ def _serve(conn: Any, config: EnvConfig, gamma: float) -> None:
     import torch
 
     torch.set_num_threads(1)
-    env = PickCubeEnv(config, gamma=gamma)
+    env = make_env(config, gamma)
     try:
         while True:
             try:

@@ -123,8 +123,7 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
             self.seed_value = seed if self.cube_seed is None else self.cube_seed
             self.episode = -1
         self.episode = int(options.get("episode", self.episode + 1))
-        x, y = options.get("cube_xy") or spawn_position(self.seed_value, self.episode, self.stream,
-                                                         self.config.hard_fraction)
+        x, y = options.get("cube_xy") or self.spawn(self.episode)
         self._cube_pose = (float(x), float(y), 0.0)
         self._begin_attempt()
         self.attempt = 0
@@ -142,6 +141,11 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def close(self) -> None:
         self.sim.close()
+
+    def spawn(self, episode: int) -> tuple[float, float]:
+        """Where the cube of ``episode`` appears (m): a function of the env's seed, the episode and the stream
+        only. A task of other placements overrides it (docs/task.md)."""
+        return spawn_position(self.seed_value, episode, self.stream, self.config.hard_fraction)
 
     # -- counterfactual branch -----------------------------------------------------------------------------
     def state(self) -> AttemptState:

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sparq_replay.config import EnvConfig, EvalConfig
-from sparq_replay.sim.env import PickCubeEnv
+from sparq_replay.sim.tasks import make_env
 
 #: Episodes of the held-out set come from spawn stream 1; training uses stream 0.
 EVAL_STREAM = 1
@@ -32,7 +32,7 @@ class Evaluator:
 
     def __init__(self, env_config: EnvConfig, eval_config: EvalConfig, gamma: float) -> None:
         self.n = eval_config.episodes
-        self.env = PickCubeEnv(env_config, gamma=gamma, seed=eval_config.seed, stream=EVAL_STREAM)
+        self.env = make_env(env_config, gamma, seed=eval_config.seed, stream=EVAL_STREAM)
 
     def evaluate(self, act: Callable[[np.ndarray], np.ndarray]) -> EvalResult:
         """Evaluate ``act`` (observation -> action, deterministic)."""
