@@ -76,6 +76,8 @@ class AttemptState:
     """The committed cube pose (x, y, yaw) the attempt starts from."""
     aim: tuple[float, float]
     """Where the tool centre point last closed (the shaping potential's reference)."""
+    target: int = -1
+    """Which object the episode picks, for a task of many (the objects task's id); -1: the cube."""
 
 
 class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -98,7 +100,7 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.sim = Simulator()
         self.sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
         self.robot = UR5Gripper(self.sim)
-        self.task = CubeTask(self.sim)
+        self.task = self._make_target()
         home = self.robot.tcp_position()
         self.home = (home[0], home[1])
         self.episode = -1
@@ -125,6 +127,7 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.episode = int(options.get("episode", self.episode + 1))
         x, y = options.get("cube_xy") or self.spawn(self.episode)
         self._cube_pose = (float(x), float(y), 0.0)
+        self._enter_episode()
         self._begin_attempt()
         self.attempt = 0
         self._aim = self.home
@@ -154,29 +157,45 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def attempt_from(self, state: AttemptState, action: np.ndarray) -> AttemptOutcome:
         """Simulate ``action`` from a given (e.g. logged) state; the env's own state is left as it was."""
-        saved = (self.episode, self.attempt, self._cube_pose, self._aim)
-        self.episode, self.attempt, self._cube_pose, self._aim = (state.episode, state.attempt, state.cube_pose,
-                                                                  state.aim)
+        saved = self._committed()
+        self._commit_state(state)
         try:
             return self._attempt(action)
         finally:
-            self.episode, self.attempt, self._cube_pose, self._aim = saved
+            self._commit(saved)
 
     def observe_state(self, state: AttemptState) -> np.ndarray:
         """What the learner sees before an attempt from ``state`` (as ``reset``/``step`` would return it)."""
-        saved = (self.episode, self.attempt, self._cube_pose, self._aim)
-        self.episode, self.attempt, self._cube_pose, self._aim = (state.episode, state.attempt, state.cube_pose,
-                                                                  state.aim)
+        saved = self._committed()
+        self._commit_state(state)
         try:
             return self._observe()
         finally:
-            self.episode, self.attempt, self._cube_pose, self._aim = saved
+            self._commit(saved)
 
     def cube_xy(self) -> tuple[float, float]:
         """Ground truth: the cube's committed (x, y) in metres (the oracle's privileged access)."""
         return (self._cube_pose[0], self._cube_pose[1])
 
     # -- internals -----------------------------------------------------------------------------------------
+    def _make_target(self) -> CubeTask:
+        """The body the task picks (a task of other targets returns its own, with the cube's methods)."""
+        return CubeTask(self.sim)
+
+    def _enter_episode(self) -> None:
+        """What a new episode sets beside the cube's place (nothing for the cube)."""
+
+    def _committed(self) -> tuple[Any, ...]:
+        """The committed state, as :meth:`_commit` takes it back."""
+        return (self.episode, self.attempt, self._cube_pose, self._aim)
+
+    def _commit(self, saved: tuple[Any, ...]) -> None:
+        self.episode, self.attempt, self._cube_pose, self._aim = saved
+
+    def _commit_state(self, state: AttemptState) -> None:
+        self.episode, self.attempt, self._cube_pose, self._aim = (state.episode, state.attempt, state.cube_pose,
+                                                                  state.aim)
+
     def _observe(self) -> np.ndarray:
         return self._observe_at(*self.cube_xy(), self._aim, self.attempt)
 

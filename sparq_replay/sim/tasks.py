@@ -71,6 +71,9 @@ class Task(Protocol):
     summary: ClassVar[str]
     attempt_model: ClassVar[bool]
     """Whether the chain replay's attempt model is fitted on this task's physics (else the chain is refused)."""
+    state_in_log: ClassVar[bool]
+    """Whether the log's pre-attempt columns (episode, attempt, the target's x, y, yaw, the aim point) are the
+    whole state an attempt starts from, so that the resimulated replays can simulate it again (else refused)."""
 
     def make_env(self, config: EnvConfig, gamma: float, seed: int = 0, stream: int = 0,
                  cube_seed: int | None = None) -> TaskEnv:
@@ -85,6 +88,7 @@ class CubePick:
     name: ClassVar[str] = "cube"
     summary: ClassVar[str] = "a UR5 picks one 5 cm cube per episode (the paper's task); the oracle is always right"
     attempt_model: ClassVar[bool] = True
+    state_in_log: ClassVar[bool] = True
 
     def make_env(self, config: EnvConfig, gamma: float, seed: int = 0, stream: int = 0,
                  cube_seed: int | None = None) -> TaskEnv:
@@ -93,7 +97,13 @@ class CubePick:
         return PickCubeEnv(config, gamma=gamma, seed=seed, stream=stream, cube_seed=cube_seed)
 
 
-BUILT_IN: dict[str, Callable[[], Task]] = {"cube": CubePick}
+def _objects() -> Task:
+    from sparq_replay.sim.objects import DiverseObjects
+
+    return DiverseObjects()
+
+
+BUILT_IN: dict[str, Callable[[], Task]] = {"cube": CubePick, "objects": _objects}
 
 
 @dataclass(frozen=True)
@@ -113,7 +123,7 @@ def _installed() -> dict[str, Any]:
 
 def _checked(obj: Any, name: str) -> Task:
     task = obj() if inspect.isclass(obj) else obj
-    missing = [a for a in ("name", "summary", "attempt_model", "make_env") if not hasattr(task, a)]
+    missing = [a for a in ("name", "summary", "attempt_model", "make_env") if not hasattr(task, a)]  # state_in_log: True
     if missing or not callable(getattr(task, "make_env", None)):
         raise TaskError(f"{name!r} is not a task: it lacks {', '.join(missing) or 'a callable make_env'} "
                         "(docs/task.md, a task of your own)")

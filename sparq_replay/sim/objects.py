@@ -1,0 +1,193 @@
+"""The diverse-objects task: the same UR5 and gripper pick one object per episode from PyBullet's 1,000
+procedurally generated objects (``pybullet_data/random_urdfs``, the set of ``pybullet_envs``' diverse-object
+grasping env and of Quillen et al. 2018).
+
+* **Objects.** Training episodes draw from the 900 whose id does not end in 0, held-out evaluation from the 100
+  that do (the benchmark's own split). Episode k's object and its yaw are a function of (seed, k, stream) only, as
+  the cube's position is; its (x, y) is the cube's spawn point. Each is loaded at :data:`SCALE` of its file's size:
+  at 1 the objects span 10-21 cm, wider than the gripper opens (9 cm); at 0.4 they span 4-8 cm.
+* **State.** As the cube's: the object's (x, y) and yaw where it rests, the aim point and the attempt index. The
+  (x, y) is the object's centroid (the mean of its mesh's vertices) and the yaw its turn about the vertical from
+  its resting orientation, the orientation it settles in from a drop (measured once per object, in a simulator of
+  its own, so it is a function of the object alone). Between attempts the object is set down in that orientation
+  at its (x, y, yaw), as the cube is set down flat: an attempt's outcome is a function of its state and action.
+* **Oracle.** Scripted from the geometry: it aims at the centroid (``cube_xy``). It does not turn the gripper
+  (the action is the cube's (x, y)), so an object long across the gripper's closing line, or one whose centroid
+  is not where it can be held, defeats it: the oracle is not always right, and its success rate is measured
+  (docs/results/task-objects.md).
+* **Success.** The physics test of the cube: the centroid raised by ``LIFT_HEIGHT`` and touching both fingers.
+
+The chain replay's attempt model is the cube's: this task has none yet (``attempt_model = False``), so its logs
+replay logged or resimulated.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from sparq_replay.config import EnvConfig
+from sparq_replay.sim.bullet import ASSETS, Simulator
+from sparq_replay.sim.task import LIFT_HEIGHT
+
+SCALE = 0.4
+"""The objects' scale (their files' meshes at 1 are wider than the gripper opens)."""
+SETTLE_STEPS = 480
+"""Physics steps (2 s) an object is given to settle from its drop, once per object."""
+DROP_Z = 0.1
+
+
+def objects_root() -> Path:
+    import pybullet_data
+
+    return Path(pybullet_data.getDataPath()) / "random_urdfs"
+
+
+def object_ids(stream: int) -> tuple[int, ...]:
+    """The objects of a stream: training (0) those whose id does not end in 0, held-out (1) those that do."""
+    return tuple(i for i in range(1000) if (i % 10 == 0) == (stream == 1))
+
+
+def object_for(seed: int, episode: int, stream: int) -> tuple[int, float]:
+    """Episode ``episode``'s object and yaw (rad) for a run seeded ``seed``: a function of (seed, episode, stream)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, episode, stream, 1000]))
+    ids = object_ids(stream)
+    return ids[int(rng.integers(len(ids)))], float(rng.uniform(-math.pi, math.pi))
+
+
+def _urdf(object_id: int) -> str:
+    return str(objects_root() / f"{object_id:03d}" / f"{object_id:03d}.urdf")
+
+
+@dataclass(frozen=True)
+class Rest:
+    """How an object rests: its base's height and orientation after settling, and its centroid in its own frame."""
+
+    z: float
+    orientation: tuple[float, float, float, float]
+    centroid: tuple[float, float, float]
+    """The mean of its mesh's vertices, in the base's frame (m)."""
+    height: float
+    """Its centroid's height when resting (m)."""
+
+
+@functools.cache
+def _settler() -> Simulator:
+    sim = Simulator()
+    sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
+    return sim
+
+
+@functools.cache
+def rest_of(object_id: int) -> Rest:
+    """How ``object_id`` rests, measured once per process in a simulator of its own (so: a function of the object)."""
+    obj = Path(_urdf(object_id)).with_suffix(".obj")
+    verts = np.array([[float(t) for t in line.split()[1:4]] for line in obj.read_text().splitlines()
+                      if line.startswith("v ")]) * 0.015 * SCALE
+    centroid = verts.mean(axis=0)
+    sim = _settler()
+    c = sim.client
+    state = sim.save_state()
+    body = c.loadURDF(_urdf(object_id), (0.5, 0.0, DROP_Z), globalScaling=SCALE)
+    sim.step(SETTLE_STEPS)
+    (_, _, z), orn = c.getBasePositionAndOrientation(body)
+    rot = np.array(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
+    c.removeBody(body)
+    sim.restore_state(state)
+    sim.discard_state(state)
+    return Rest(float(z), tuple(float(v) for v in orn), tuple(float(v) for v in centroid),  # type: ignore[arg-type]
+                float(z + (rot @ centroid)[2]))
+
+
+def _yaw_quaternion(yaw: float) -> np.ndarray:
+    return np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
+
+
+def _multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Quaternion product a * b (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz])
+
+
+class ObjectTarget:
+    """The object of the current episode in one simulator: loaded when its episode starts, placed, judged."""
+
+    def __init__(self, sim: Simulator) -> None:
+        self.sim = sim
+        self.object_id = -1
+        self.body = -1
+
+    def load(self, object_id: int) -> None:
+        """Put ``object_id`` in the scene in place of the one there (the caller restores its snapshot around it)."""
+        if self.body >= 0:
+            self.sim.client.removeBody(self.body)
+        self.body = self.sim.client.loadURDF(_urdf(object_id), (0.5, 0.0, DROP_Z), globalScaling=SCALE)
+        self.object_id = object_id
+
+    def forget_contacts(self) -> None:
+        """As the cube's: drop the object's cached contact manifolds before an attempt."""
+        c = self.sim.client
+        c.setCollisionFilterGroupMask(self.body, -1, 0, 0)
+        c.performCollisionDetection()
+        c.setCollisionFilterGroupMask(self.body, -1, 1, -1)
+
+    def place(self, x: float, y: float, yaw: float = 0.0) -> None:
+        """Set the object down in its resting orientation turned by ``yaw``, its centroid over (x, y)."""
+        rest = rest_of(self.object_id)
+        orn = _multiply(_yaw_quaternion(yaw), np.array(rest.orientation))
+        rot = np.array(self.sim.client.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        offset = rot @ np.array(rest.centroid)
+        c = self.sim.client
+        c.resetBasePositionAndOrientation(self.body, (x - offset[0], y - offset[1], rest.z), tuple(orn))
+        c.resetBaseVelocity(self.body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    def _centroid_and_orientation(self) -> tuple[np.ndarray, Any]:
+        pos, orn = self.sim.client.getBasePositionAndOrientation(self.body)
+        rot = np.array(self.sim.client.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return np.array(pos) + rot @ np.array(rest_of(self.object_id).centroid), orn
+
+    def resting_pose(self) -> tuple[float, float, float]:
+        """Where the object came to rest: its centroid's (x, y) and its turn about the vertical from its resting
+        orientation (the next attempt sets it down there)."""
+        centroid, orn = self._centroid_and_orientation()
+        rest = np.array(rest_of(self.object_id).orientation)
+        inverse = np.array([-rest[0], -rest[1], -rest[2], rest[3]])
+        turn = _multiply(np.array(orn), inverse)
+        yaw = math.atan2(2 * (turn[3] * turn[2] + turn[0] * turn[1]), 1 - 2 * (turn[1] ** 2 + turn[2] ** 2))
+        return (float(centroid[0]), float(centroid[1]), float(yaw))
+
+    def position(self) -> tuple[float, float, float]:
+        """The object's centroid (m)."""
+        return tuple(float(v) for v in self._centroid_and_orientation()[0])  # type: ignore[return-value]
+
+    def lifted_and_held(self, robot_body: int, finger_links: tuple[int, ...]) -> bool:
+        """The cube's physical test: the centroid raised by LIFT_HEIGHT and touching every finger."""
+        if self.position()[2] < rest_of(self.object_id).height + LIFT_HEIGHT:
+            return False
+        c = self.sim.client
+        return all(len(c.getContactPoints(robot_body, self.body, link, -1)) > 0 for link in finger_links)
+
+
+class DiverseObjects:
+    """The task: one of PyBullet's 1,000 random objects per episode, the oracle aiming at its centroid."""
+
+    name: ClassVar[str] = "objects"
+    summary: ClassVar[str] = ("a UR5 picks one of PyBullet's 1,000 random objects per episode (900 train, 100 "
+                              "held out); the oracle aims at the centroid and is not always right")
+    attempt_model: ClassVar[bool] = False
+    state_in_log: ClassVar[bool] = False
+    """The log holds the object's x, y and yaw, not which object it is (it follows from the seed and episode, but
+    the resimulated replays do not yet take it from there)."""
+
+    def make_env(self, config: EnvConfig, gamma: float, seed: int = 0, stream: int = 0,
+                 cube_seed: int | None = None) -> Any:
+        from sparq_replay.sim.objects_env import PickObjectEnv
+
+        return PickObjectEnv(config, gamma=gamma, seed=seed, stream=stream, cube_seed=cube_seed)
