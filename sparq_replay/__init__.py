@@ -63,7 +63,7 @@ _HOMES: dict[str, str] = {
     "PickCubeEnv": "sparq_replay.sim.env",
 }
 
-#: The task's gymnasium id (``sparq_replay.sim.env.make_cube_pick`` builds it).
+#: The tasks' gymnasium id (``sparq_replay.sim.tasks.make_task_env`` builds it; the env table's ``task`` picks one).
 ENV_ID = "sparq_replay/CubePick-v0"
 
 __all__ = ["ENV_ID", "__version__", *_HOMES]
@@ -73,7 +73,7 @@ def _register() -> None:
     import gymnasium
 
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="sparq_replay.sim.env:make_cube_pick")
+        gymnasium.register(id=ENV_ID, entry_point="sparq_replay.sim.tasks:make_task_env")
 
 
 _register()

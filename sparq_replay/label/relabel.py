@@ -60,6 +60,9 @@ def relabel(log_dir: Path, out_dir: Path, answers_from: Path | None = None) -> M
     if out_dir.exists():
         raise LogError(f"{out_dir} exists; relabel never writes over a folder (choose another `out`)")
     log = load_replay_log(log_dir)
+    if log.config.env.task != "cube":
+        raise LogError(f"{log_dir} is a log of task {log.config.env.task!r}; relabel's teacher models answer the "
+                       "cube's scene only, not yet this task's")
     steps = _relabelable_steps(log, log_dir)
     answers = read_answers(source)
     if not answers:

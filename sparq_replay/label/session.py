@@ -72,6 +72,9 @@ class LabelSession:
         self.log: ReplayLog = load_replay_log(self.run_dir)
         if not self.log.has_state:
             raise LogError(f"{run_dir} is a version-1 log without the pre-attempt state; no picture can be drawn")
+        if self.log.config.env.task != "cube":
+            raise LogError(f"{run_dir} is a log of task {self.log.config.env.task!r}; the labelling page draws the "
+                           "cube's scene only, not yet this task's")
         asked = asked_steps(self.log.steps, every, sample, seed)
         session = save_session(self.run_dir, {"every": every, "sample": sample, "seed": seed, "asked": asked,
                                               "log": self.log.run.manifest.run_id})

@@ -126,7 +126,7 @@ def export_minari(run_dir: Path, root: Path) -> Path:
         raise ExportError(f"{target} exists; choose another `out` (nothing is overwritten)")
     digest = hashlib.blake2b((Path(run_dir) / "manifest.json").read_bytes(), digest_size=16).hexdigest()
     env_table = to_dict(log.config.env)
-    spec = gymnasium.envs.registration.EnvSpec(ENV_ID, entry_point="sparq_replay.sim.env:make_cube_pick",
+    spec = gymnasium.envs.registration.EnvSpec(ENV_ID, entry_point="sparq_replay.sim.tasks:make_task_env",
                                                kwargs={"env": env_table, "gamma": log.config.learner.gamma})
     space = gymnasium.spaces.Box(-1.0, 1.0, shape=(log.obs.shape[1],), dtype=np.float32)
     with _datasets_root(root), _removed_unless_complete(target):

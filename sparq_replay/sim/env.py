@@ -243,9 +243,21 @@ ENV_ID = "sparq_replay/CubePick-v0"
 
 def make_cube_pick(campaign: str | None = None, env: dict[str, Any] | EnvConfig | None = None, seed: int = 0,
                    cube_seed: int | None = None, gamma: float | None = None) -> PickCubeEnv:
-    """The cube-picking env as ``gymnasium.make`` builds it: the env table of a campaign (a shipped name such as
-    'quick', or a TOML path) and/or an ``env`` table's fields over it (e.g. ``{"observe_aim": True}``); ``gamma``
-    is the learner's, which the distance shaping uses (default: the campaign's)."""
+    """The cube-picking env as ``gymnasium.make`` built it up to 0.5 (datasets exported then name it): the env
+    table of a campaign (a shipped name such as 'quick', or a TOML path) and/or an ``env`` table's fields over it
+    (e.g. ``{"observe_aim": True}``); ``gamma`` is the learner's, which the distance shaping uses (default: the
+    campaign's). Any task's env: :func:`sparq_replay.sim.tasks.make_task_env`, :data:`ENV_ID`'s entry point."""
+    config, discount = env_table(campaign, env, gamma)
+    if config.task != "cube":
+        raise ValueError(f"make_cube_pick builds the cube's env, not task {config.task!r}: use "
+                         "sparq_replay.sim.tasks.make_task_env")
+    return PickCubeEnv(config, discount, seed=seed, cube_seed=cube_seed)
+
+
+def env_table(campaign: str | None, env: dict[str, Any] | EnvConfig | None,
+              gamma: float | None) -> tuple[EnvConfig, float]:
+    """The env table of a campaign (a shipped name or a TOML path; default: the defaults) with ``env``'s fields
+    over it, checked as the campaign's, and the discount (``gamma``, else the campaign learner's)."""
     import dataclasses
 
     from sparq_replay.config import CampaignConfig, from_dict, load_campaign, to_dict
@@ -257,4 +269,4 @@ def make_cube_pick(campaign: str | None = None, env: dict[str, Any] | EnvConfig 
     elif env:
         config = from_dict(EnvConfig, {**to_dict(config), **env}, "env")
         dataclasses.replace(base, env=config).validate()  # the campaign's checks, on the new env table
-    return PickCubeEnv(config, base.learner.gamma if gamma is None else gamma, seed=seed, cube_seed=cube_seed)
+    return config, base.learner.gamma if gamma is None else gamma

@@ -27,11 +27,10 @@ import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
-from sparq_replay.config import EnvConfig
 from sparq_replay.sim.bullet import ASSETS, Simulator
 from sparq_replay.sim.task import LIFT_HEIGHT
 
@@ -173,21 +172,3 @@ class ObjectTarget:
             return False
         c = self.sim.client
         return all(len(c.getContactPoints(robot_body, self.body, link, -1)) > 0 for link in finger_links)
-
-
-class DiverseObjects:
-    """The task: one of PyBullet's 1,000 random objects per episode, the oracle aiming at its centroid."""
-
-    name: ClassVar[str] = "objects"
-    summary: ClassVar[str] = ("a UR5 picks one of PyBullet's 1,000 random objects per episode (900 train, 100 "
-                              "held out); the oracle aims at the centroid and is not always right")
-    attempt_model: ClassVar[bool] = False
-    state_in_log: ClassVar[bool] = False
-    """The log holds the object's x, y and yaw, not which object it is (it follows from the seed and episode, but
-    the resimulated replays do not yet take it from there)."""
-
-    def make_env(self, config: EnvConfig, gamma: float, seed: int = 0, stream: int = 0,
-                 cube_seed: int | None = None) -> Any:
-        from sparq_replay.sim.objects_env import PickObjectEnv
-
-        return PickObjectEnv(config, gamma=gamma, seed=seed, stream=stream, cube_seed=cube_seed)

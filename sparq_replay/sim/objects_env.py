@@ -7,7 +7,7 @@ state (the counterfactual branch, in this process or another) picks the state's 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, ClassVar
 
 from sparq_replay.config import EnvConfig
 from sparq_replay.sim.env import AttemptState, PickCubeEnv
@@ -64,3 +64,19 @@ class PickObjectEnv(PickCubeEnv):
                 self.sim.discard_state(self._pristine)
             self._pristine = self.sim.save_state()
         super()._begin_attempt()
+
+
+class DiverseObjects:
+    """The task: one of PyBullet's 1,000 random objects per episode, the oracle aiming at its centroid."""
+
+    name: ClassVar[str] = "objects"
+    summary: ClassVar[str] = ("a UR5 picks one of PyBullet's 1,000 random objects per episode (900 train, 100 "
+                              "held out); the oracle aims at the centroid and is not always right")
+    attempt_model: ClassVar[bool] = False
+    state_in_log: ClassVar[bool] = False
+    """The log holds the object's x, y and yaw, not which object it is (it follows from the seed and episode, but
+    the resimulated replays do not yet take it from there)."""
+
+    def make_env(self, config: EnvConfig, gamma: float, seed: int = 0, stream: int = 0,
+                 cube_seed: int | None = None) -> PickObjectEnv:
+        return PickObjectEnv(config, gamma=gamma, seed=seed, stream=stream, cube_seed=cube_seed)

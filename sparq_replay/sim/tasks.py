@@ -98,7 +98,7 @@ class CubePick:
 
 
 def _objects() -> Task:
-    from sparq_replay.sim.objects import DiverseObjects
+    from sparq_replay.sim.objects_env import DiverseObjects
 
     return DiverseObjects()
 
@@ -157,6 +157,17 @@ def resolve_task(name: str) -> Task:
 def make_env(config: EnvConfig, gamma: float, seed: int = 0, stream: int = 0, cube_seed: int | None = None) -> TaskEnv:
     """The env of ``config``'s task (``config.task``): the one way every command builds one."""
     return resolve_task(config.task).make_env(config, gamma, seed=seed, stream=stream, cube_seed=cube_seed)
+
+
+def make_task_env(campaign: str | None = None, env: dict[str, Any] | EnvConfig | None = None, seed: int = 0,
+                  cube_seed: int | None = None, gamma: float | None = None) -> TaskEnv:
+    """A task's env as ``gymnasium.make(ENV_ID, ...)`` builds it: the env table of a campaign (a shipped name such
+    as 'quick' or 'objects', or a TOML path) and/or an ``env`` table's fields over it (e.g. ``{"task":
+    "objects"}``); ``gamma`` is the learner's, which the distance shaping uses (default: the campaign's)."""
+    from sparq_replay.sim.env import env_table
+
+    config, discount = env_table(campaign, env, gamma)
+    return make_env(config, discount, seed=seed, cube_seed=cube_seed)
 
 
 def tasks() -> list[TaskEntry]:
