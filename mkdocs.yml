@@ -82,6 +82,7 @@ nav:
       - "Robustness": results/robustness.md
       - "Reproducibility": results/reproducibility.md
       - "The discount": results/task.md
+      - "The diverse-objects task": results/task-objects.md
       - "The designs against the cases": results/statistics.md
       - Paper scale: paper-results.md
       - "The quick log's validation tables": fidelity/quick-tables.md

@@ -76,3 +76,21 @@ def test_collect_and_the_logged_replay_on_the_objects_task(tmp_path):
     assert result.exit_code == 0, result.output
     (row,) = pq.read_table(out / "frontier.parquet").to_pylist()
     assert 0 < row["queries_used"] and 0 <= row["success_rate"] <= 1
+
+
+def test_past_its_measured_limit_the_env_refuses_in_one_line(monkeypatch):
+    """docs/results/task-objects.md: attempts went wrong after some 1,600 episodes in one process; the env stops
+    at SAFE_LOADS objects rather than write a wrong log."""
+    import pytest
+
+    from sparq_replay.errors import SparqError
+    from sparq_replay.sim import objects_env
+
+    monkeypatch.setattr(objects_env, "_LOADS", [objects_env.SAFE_LOADS - 1])
+    env = make_env(OBJECTS, 0.7, seed=1)
+    try:
+        env.reset()  # the last object it may load
+        with pytest.raises(SparqError, match="loaded 1500 objects in this process"):
+            env.reset()
+    finally:
+        env.close()

@@ -4,8 +4,9 @@ grasping env and of Quillen et al. 2018).
 
 * **Objects.** Training episodes draw from the 900 whose id does not end in 0, held-out evaluation from the 100
   that do (the benchmark's own split). Episode k's object and its yaw are a function of (seed, k, stream) only, as
-  the cube's position is; its (x, y) is the cube's spawn point. Each is loaded at :data:`SCALE` of its file's size:
-  at 1 the objects span 10-21 cm, wider than the gripper opens (9 cm); at 0.4 they span 4-8 cm.
+  the cube's position is; its (x, y) is the cube's spawn point. Each is built from its collision mesh at
+  :data:`SCALE` of its file's size (at 1 the objects span 10-21 cm, wider than the gripper opens, 9 cm; at 0.4 they
+  span 4-8 cm), with its file's mass (0.1 kg) and friction (1.0) and no visual shape (:class:`Bodies`).
 * **State.** As the cube's: the object's (x, y) and yaw where it rests, the aim point and the attempt index. The
   (x, y) is the object's centroid (the mean of its mesh's vertices) and the yaw its turn about the vertical from
   its resting orientation, the orientation it settles in from a drop (measured once per object, in a simulator of
@@ -59,8 +60,38 @@ def object_for(seed: int, episode: int, stream: int) -> tuple[int, float]:
     return ids[int(rng.integers(len(ids)))], float(rng.uniform(-math.pi, math.pi))
 
 
-def _urdf(object_id: int) -> str:
-    return str(objects_root() / f"{object_id:03d}" / f"{object_id:03d}.urdf")
+def _mesh(object_id: int) -> Path:
+    return objects_root() / f"{object_id:03d}" / f"{object_id:03d}.obj"
+
+
+MESH_SCALE = 0.015
+"""The meshes' scale in their URDF files (each object is built at MESH_SCALE * SCALE)."""
+MASS = 0.1
+"""Each object's mass in its URDF file (kg)."""
+
+
+class Bodies:
+    """Objects built in one simulator from their collision meshes, each mesh's collision shape made once and used
+    again (``removeBody`` frees no shape: made anew per episode, they would pile up). An object is its collision
+    shape only, with its file's mass and friction and no visual shape (nothing draws it), and, as every body in
+    the tool, sleeping switched off: left on, a resting object fell asleep and ignored the gripper after some 1,600
+    episodes in one env (measured here: the oracle's first-attempt success fell from 0.95 to 0)."""
+
+    def __init__(self, sim: Simulator) -> None:
+        self.sim = sim
+        self.shapes: dict[int, int] = {}
+
+    def build(self, object_id: int) -> int:
+        """A new body of ``object_id`` above the table, at rest orientation unknown (it is dropped there)."""
+        c = self.sim.client
+        if object_id not in self.shapes:
+            self.shapes[object_id] = c.createCollisionShape(c.GEOM_MESH, fileName=str(_mesh(object_id)),
+                                                            meshScale=[MESH_SCALE * SCALE] * 3)
+        body = c.createMultiBody(baseMass=MASS, baseCollisionShapeIndex=self.shapes[object_id],
+                                 basePosition=(0.5, 0.0, DROP_Z))
+        c.changeDynamics(body, -1, lateralFriction=1.0, rollingFriction=0.0,
+                         activationState=c.ACTIVATION_STATE_DISABLE_SLEEPING)  # as every body: restores stay exact
+        return body
 
 
 @dataclass(frozen=True)
@@ -76,23 +107,22 @@ class Rest:
 
 
 @functools.cache
-def _settler() -> Simulator:
+def _settler() -> Bodies:
     sim = Simulator()
     sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
-    return sim
+    return Bodies(sim)
 
 
 @functools.cache
 def rest_of(object_id: int) -> Rest:
     """How ``object_id`` rests, measured once per process in a simulator of its own (so: a function of the object)."""
-    obj = Path(_urdf(object_id)).with_suffix(".obj")
-    verts = np.array([[float(t) for t in line.split()[1:4]] for line in obj.read_text().splitlines()
-                      if line.startswith("v ")]) * 0.015 * SCALE
+    verts = np.array([[float(t) for t in line.split()[1:4]] for line in _mesh(object_id).read_text().splitlines()
+                      if line.startswith("v ")]) * MESH_SCALE * SCALE
     centroid = verts.mean(axis=0)
-    sim = _settler()
-    c = sim.client
+    bodies = _settler()
+    sim, c = bodies.sim, bodies.sim.client
     state = sim.save_state()
-    body = c.loadURDF(_urdf(object_id), (0.5, 0.0, DROP_Z), globalScaling=SCALE)
+    body = bodies.build(object_id)
     sim.step(SETTLE_STEPS)
     (_, _, z), orn = c.getBasePositionAndOrientation(body)
     rot = np.array(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
@@ -120,6 +150,7 @@ class ObjectTarget:
 
     def __init__(self, sim: Simulator) -> None:
         self.sim = sim
+        self.bodies = Bodies(sim)
         self.object_id = -1
         self.body = -1
 
@@ -127,7 +158,7 @@ class ObjectTarget:
         """Put ``object_id`` in the scene in place of the one there (the caller restores its snapshot around it)."""
         if self.body >= 0:
             self.sim.client.removeBody(self.body)
-        self.body = self.sim.client.loadURDF(_urdf(object_id), (0.5, 0.0, DROP_Z), globalScaling=SCALE)
+        self.body = self.bodies.build(object_id)
         self.object_id = object_id
 
     def forget_contacts(self) -> None:

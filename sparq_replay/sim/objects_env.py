@@ -10,8 +10,21 @@ import dataclasses
 from typing import Any, ClassVar
 
 from sparq_replay.config import EnvConfig
+from sparq_replay.errors import SparqError
 from sparq_replay.sim.env import AttemptState, PickCubeEnv
 from sparq_replay.sim.objects import ObjectTarget, object_for
+
+SAFE_LOADS = 1_500
+"""Objects one process may load before the env refuses to go on. Measured here (docs/results/task-objects.md): in
+one process the oracle's first attempts held at 0.92-0.96 for 1,600 episodes and then fell to 0.05 for the next
+200, though a new env given the same states picked them; the cause is not found (a new simulator every 200
+objects did not cure it). Until it is, the env stops before that point rather than write a log that is wrong."""
+_LOADS = [0]
+"""Objects loaded in this process so far, by every env of the task."""
+
+
+class ObjectsLimitError(SparqError):
+    """The objects task's measured limit was reached in this process."""
 
 
 class PickObjectEnv(PickCubeEnv):
@@ -55,6 +68,11 @@ class PickObjectEnv(PickCubeEnv):
 
     def _begin_attempt(self) -> None:
         if self.task.object_id != self._object:
+            if _LOADS[0] >= SAFE_LOADS:
+                raise ObjectsLimitError(f"the objects task has loaded {SAFE_LOADS} objects in this process, the most "
+                                        "it is measured to pick right (docs/results/task-objects.md); run shorter "
+                                        "or in more processes")
+            _LOADS[0] += 1
             if self.task.body >= 0:
                 self.sim.client.removeBody(self.task.body)
                 self.task.body = -1
@@ -70,8 +88,9 @@ class DiverseObjects:
     """The task: one of PyBullet's 1,000 random objects per episode, the oracle aiming at its centroid."""
 
     name: ClassVar[str] = "objects"
-    summary: ClassVar[str] = ("a UR5 picks one of PyBullet's 1,000 random objects per episode (900 train, 100 "
-                              "held out); the oracle aims at the centroid and is not always right")
+    summary: ClassVar[str] = ("experimental: a UR5 picks one of PyBullet's 1,000 random objects per episode (900 "
+                              "train, 100 held out); the oracle aims at the centroid and is not always right; at most "
+                              "1,500 objects a process")
     attempt_model: ClassVar[bool] = False
     state_in_log: ClassVar[bool] = False
     """The log holds the object's x, y and yaw, not which object it is (it follows from the seed and episode, but
