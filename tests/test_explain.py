@@ -22,6 +22,8 @@ from sparq_replay.replay.stream import load_replay_log
 runner = CliRunner()
 #: The chain's attempt model on few physics draws: the explainer's default replay, at a test's cost.
 CHAIN = ["--attempt-draws", "300"]
+#: The wiring tests replay logged: they test where a finding goes, not the replay, and reuse the frontier's cells.
+LOGGED = ["--replay", "logged"]
 
 
 def test_uniformity_index_known_answers():
@@ -165,7 +167,7 @@ def test_scenario_e_joins_the_report_with_the_explainers_pool_budget_and_seeds(r
     monkeypatch.setattr(run_mod, "stability_finding", recorder)
     result = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(store.folder),
                                  "--out", str(out), "--seeds", "1", "--grid-points", "3", "--headroom-points", "1",
-                                 "--jobs", "2", "--window", "20", *CHAIN, "--scenarios", "e", "--budgets", "5,20"])
+                                 "--jobs", "2", "--window", "20", *LOGGED, "--scenarios", "e", "--budgets", "5,20"])
     assert result.exit_code == 0, result.output
     assert seen == {"name": "scen-e", "folder": out / "scenarios" / "e", "budget": 5.0, "seeds": (0,), "slots": 2}
     keys = [f["key"] for f in json.loads((out / "findings.json").read_text())]
@@ -430,7 +432,7 @@ def test_online_counterparts_open_the_report_and_say_their_cost_first(report, ti
     monkeypatch.setattr(run_mod, "counterparts_finding", recorder)
     result = runner.invoke(app, ["explain", "--log", str(tiny_no_oracle_run), "--frontier", str(store.folder),
                                  "--out", str(out), "--seeds", "1", "--grid-points", "3", "--headroom-points", "1",
-                                 "--jobs", "2", "--window", "20", *CHAIN, "--budgets", "5,20", "--online-counterparts", "2"],
+                                 "--jobs", "2", "--window", "20", *LOGGED, "--budgets", "5,20", "--online-counterparts", "2"],
                            env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     n = 2 * len(designs((5.0, 20.0)))  # no_oracle, random at 1, 2.5, 5, 20, two policies at 5 and 20, always at 5
