@@ -136,3 +136,19 @@ def tiny_frontier(tiny_no_oracle_run: Path, tmp_path_factory: pytest.TempPathFac
     run_frontier(store, LocalRunner(2))  # every cell finished: the tables are assembled in the copy
     return results, store
 
+
+
+def one_logged_random_cell(run_dir: Path, out: Path) -> dict:
+    """``frontier --replay logged`` of random at 10 %, one seed and one small evaluation, on a log of any task:
+    the cell's frontier row (the command must succeed)."""
+    import pyarrow.parquet as pq
+    from typer.testing import CliRunner
+
+    from sparq_replay.cli import app
+
+    result = CliRunner().invoke(app, ["frontier", "--log", str(run_dir), "--budgets", "10", "--policy", "random",
+                                      "--n-seeds", "1", "--out", str(out), "--jobs", "1", "--curve-points", "1",
+                                      "--eval-episodes", "3", "--replay", "logged"], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    (row,) = pq.read_table(out / "frontier.parquet").to_pylist()
+    return row

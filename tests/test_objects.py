@@ -4,7 +4,6 @@ whatever objects were loaded before), and collect and the logged replay on it.""
 from __future__ import annotations
 
 import numpy as np
-import pyarrow.parquet as pq
 from typer.testing import CliRunner
 
 import sparq_replay
@@ -13,7 +12,7 @@ from sparq_replay.config import EnvConfig
 from sparq_replay.sim.objects import object_for, object_ids
 from sparq_replay.sim.tasks import make_env
 
-from .conftest import TINY_TOML
+from .conftest import TINY_TOML, one_logged_random_cell
 
 runner = CliRunner()
 OBJECTS = EnvConfig(task="objects")
@@ -69,13 +68,9 @@ def test_collect_and_the_logged_replay_on_the_objects_task(tmp_path):
     own = runner.invoke(app, ["frontier", "--log", str(run_dir), "--budgets", "10", "--n-seeds", "1", "--jobs", "1",
                               "--out", str(tmp_path / "own"), "--replay", "own"])
     assert own.exit_code == 2 and "cannot simulate it again" in own.output
-    out = tmp_path / "frontier"
-    result = runner.invoke(app, ["frontier", "--log", str(run_dir), "--budgets", "10", "--policy", "random",
-                                 "--n-seeds", "1", "--out", str(out), "--jobs", "1", "--curve-points", "1",
-                                 "--eval-episodes", "3", "--replay", "logged"], env={"COLUMNS": "200"})
-    assert result.exit_code == 0, result.output
-    (row,) = pq.read_table(out / "frontier.parquet").to_pylist()
+    row = one_logged_random_cell(run_dir, tmp_path / "frontier")
     assert 0 < row["queries_used"] and 0 <= row["success_rate"] <= 1
+
 
 
 def test_past_its_measured_limit_the_env_refuses_in_one_line(monkeypatch):

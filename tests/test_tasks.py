@@ -7,14 +7,13 @@ import sys
 import textwrap
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
 import sparq_replay
 from sparq_replay.cli import app
 
-from .conftest import TINY_TOML
+from .conftest import TINY_TOML, one_logged_random_cell
 
 runner = CliRunner()
 
@@ -92,10 +91,5 @@ def test_a_users_task_by_module_class_is_collected_and_replayed(user_task, tmp_p
     refused = runner.invoke(app, ["frontier", "--log", str(run_dir), "--budgets", "10", "--n-seeds", "1",
                                   "--out", str(tmp_path / "chain"), "--jobs", "1"])
     assert refused.exit_code == 2 and "no attempt model" in refused.output and "--replay logged" in refused.output
-    out = tmp_path / "frontier"
-    result = runner.invoke(app, ["frontier", "--log", str(run_dir), "--budgets", "10", "--policy", "random",
-                                 "--n-seeds", "1", "--out", str(out), "--jobs", "1", "--curve-points", "1",
-                                 "--eval-episodes", "3", "--replay", "logged"], env={"COLUMNS": "200"})
-    assert result.exit_code == 0, result.output
-    (row,) = pq.read_table(out / "frontier.parquet").to_pylist()
+    row = one_logged_random_cell(run_dir, tmp_path / "frontier")
     assert row["policy"] == "random" and 0 < row["queries_used"]
