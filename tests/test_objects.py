@@ -4,6 +4,7 @@ whatever objects were loaded before), and collect and the logged replay on it.""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 import sparq_replay
@@ -52,6 +53,7 @@ def test_an_attempt_is_a_function_of_its_state_and_action_whatever_was_loaded_be
         fresh.close()
 
 
+@pytest.mark.slow  # 25 s: the objects task is experimental; its state test above runs in every suite
 def test_collect_and_the_logged_replay_on_the_objects_task(tmp_path):
     runs = tmp_path / "runs"
     collected = runner.invoke(app, ["collect", "--config", str(TINY_TOML), "--task", "objects", "--steps", "120",
@@ -76,8 +78,6 @@ def test_collect_and_the_logged_replay_on_the_objects_task(tmp_path):
 def test_past_its_measured_limit_the_env_refuses_in_one_line(monkeypatch):
     """docs/results/task-objects.md: attempts went wrong after some 1,600 episodes in one process; the env stops
     at SAFE_LOADS objects rather than write a wrong log."""
-    import pytest
-
     from sparq_replay.errors import SparqError
     from sparq_replay.sim import objects_env
 
