@@ -76,11 +76,10 @@ class ReplayMode(StrEnum):
             raise LogError(f"{log.run.path} is a log of task {task.name!r}, whose log does not hold the whole state "
                            f"an attempt starts from; `replay` {self.value} cannot simulate it again: replay it "
                            "logged (`--replay logged`)")
-        if self.walks_chain:
-            if not task.attempt_model:
-                raise LogError(f"{log.run.path} is a log of task {task.name!r}, which has no attempt model yet (the "
-                               f"chain's stands in for the cube's physics only); `replay` {self.value} cannot walk "
-                               "it: replay it logged (`--replay logged`)")
+        if self.walks_chain and not task.attempt_model:
+            raise LogError(f"{log.run.path} is a log of task {task.name!r}, which has no attempt model yet (the "
+                           f"chain's stands in for the cube's physics only); `replay` {self.value} cannot walk it: "
+                           "replay it logged (`--replay logged`)")
 
 
 class FrontierReplay(StrEnum):

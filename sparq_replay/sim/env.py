@@ -97,7 +97,10 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(5 if self.config.observe_aim else 2,),
                                                 dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self._build_scene()
+        self.sim = Simulator()
+        self.sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
+        self.robot = UR5Gripper(self.sim)
+        self.task = self._make_target()
         home = self.robot.tcp_position()
         self.home = (home[0], home[1])
         self.episode = -1
@@ -175,13 +178,6 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         return (self._cube_pose[0], self._cube_pose[1])
 
     # -- internals -----------------------------------------------------------------------------------------
-    def _build_scene(self) -> None:
-        """A simulator with the table, the UR5 and the target in it."""
-        self.sim = Simulator()
-        self.sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
-        self.robot = UR5Gripper(self.sim)
-        self.task = self._make_target()
-
     def _make_target(self) -> CubeTask:
         """The body the task picks (a task of other targets returns its own, with the cube's methods)."""
         return CubeTask(self.sim)

@@ -74,8 +74,8 @@ class Bodies:
     """Objects built in one simulator from their collision meshes, each mesh's collision shape made once and used
     again (``removeBody`` frees no shape: made anew per episode, they would pile up). An object is its collision
     shape only, with its file's mass and friction and no visual shape (nothing draws it), and, as every body in
-    the tool, sleeping switched off: left on, a resting object fell asleep and ignored the gripper after some 1,600
-    episodes in one env (measured here: the oracle's first-attempt success fell from 0.95 to 0)."""
+    the tool, sleeping switched off so that restores stay exact. None of this cures the long-run defect measured
+    on docs/results/task-objects.md (the env's limit of objects a process guards against it)."""
 
     def __init__(self, sim: Simulator) -> None:
         self.sim = sim
@@ -154,10 +154,14 @@ class ObjectTarget:
         self.object_id = -1
         self.body = -1
 
-    def load(self, object_id: int) -> None:
-        """Put ``object_id`` in the scene in place of the one there (the caller restores its snapshot around it)."""
+    def unload(self) -> None:
+        """Take the current object out of the scene (if there is one)."""
         if self.body >= 0:
             self.sim.client.removeBody(self.body)
+            self.body = -1
+
+    def load(self, object_id: int) -> None:
+        """Put ``object_id`` in the scene, empty of objects (the caller restores its snapshot around it)."""
         self.body = self.bodies.build(object_id)
         self.object_id = object_id
 

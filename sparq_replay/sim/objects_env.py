@@ -16,8 +16,8 @@ from sparq_replay.sim.objects import ObjectTarget, object_for
 
 SAFE_LOADS = 1_500
 """Objects one process may load before the env refuses to go on. Measured here (docs/results/task-objects.md): in
-one process the oracle's first attempts held at 0.92-0.96 for 1,600 episodes and then fell to 0.05 for the next
-200, though a new env given the same states picked them; the cause is not found (a new simulator every 200
+one process the oracle's first attempts held at 0.92-0.96 for 1,600 episodes and then fell to 0.045 for the next
+200 and to 0 after, though a new env given the same states picked them; the cause is not found (a new simulator every 200
 objects did not cure it). Until it is, the env stops before that point rather than write a log that is wrong."""
 _LOADS = [0]
 """Objects loaded in this process so far, by every env of the task."""
@@ -73,9 +73,7 @@ class PickObjectEnv(PickCubeEnv):
                                         "it is measured to pick right (docs/results/task-objects.md); run shorter "
                                         "or in more processes")
             _LOADS[0] += 1
-            if self.task.body >= 0:
-                self.sim.client.removeBody(self.task.body)
-                self.task.body = -1
+            self.task.unload()
             self.sim.restore_state(self._base)
             self.task.load(self._object)
             if self._pristine != self._base:

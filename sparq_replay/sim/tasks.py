@@ -123,7 +123,7 @@ def _installed() -> dict[str, Any]:
 
 def _checked(obj: Any, name: str) -> Task:
     task = obj() if inspect.isclass(obj) else obj
-    missing = [a for a in ("name", "summary", "attempt_model", "make_env") if not hasattr(task, a)]  # state_in_log: True
+    missing = [a for a in ("name", "summary", "attempt_model", "make_env") if not hasattr(task, a)]  # state_in_log is optional
     if missing or not callable(getattr(task, "make_env", None)):
         raise TaskError(f"{name!r} is not a task: it lacks {', '.join(missing) or 'a callable make_env'} "
                         "(docs/task.md, a task of your own)")
