@@ -1,4 +1,7 @@
 site_name: sparq-replay
+# The address the site is served from: no public host exists yet, so by default the one `mkdocs serve` uses
+# (docs/install.md); a deployment sets SPARQ_REPLAY_SITE_URL.
+site_url: !ENV [SPARQ_REPLAY_SITE_URL, "http://127.0.0.1:8000/"]
 site_description: Dense human-in-the-loop RL logs for SPARQ cube picking, replayable under any query policy and budget.
 docs_dir: docs
 site_dir: site

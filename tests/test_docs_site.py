@@ -13,9 +13,14 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_the_site_builds_strict_with_the_api_reference(tmp_path):
     mkdocs = Path(sys.executable).with_name("mkdocs")
     site = tmp_path / "site"
+    address = "http://127.0.0.1:8123/sparq/"  # a deployment's address (a test value: the project has no host)
     done = subprocess.run([str(mkdocs), "build", "--strict", "--site-dir", str(site)], cwd=ROOT, capture_output=True,
-                          text=True, env={"NO_MKDOCS_2_WARNING": "1", "PATH": "/usr/bin:/bin"}, timeout=300)
+                          text=True, env={"NO_MKDOCS_2_WARNING": "1", "PATH": "/usr/bin:/bin",
+                                          "SPARQ_REPLAY_SITE_URL": address}, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
+    assert f'<link rel="canonical" href="{address}getting-started/"' in (site / "getting-started" / "index.html"
+                                                                         ).read_text()  # the site has its site_url
+    assert f"<loc>{address}tutorial/</loc>" in (site / "sitemap.xml").read_text()
     api = (site / "api" / "index.html").read_text()
     import re
 
