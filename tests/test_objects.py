@@ -3,6 +3,10 @@ whatever objects were loaded before), and collect and the logged replay on it.""
 
 from __future__ import annotations
 
+import dataclasses
+import math
+from pathlib import Path
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -10,10 +14,15 @@ from typer.testing import CliRunner
 import sparq_replay
 from sparq_replay.cli import app
 from sparq_replay.config import EnvConfig
+from sparq_replay.replay.cell import CellSpec
+from sparq_replay.replay.stream import load_replay_log
+from sparq_replay.replay.walk import run_cell
+from sparq_replay.sim.env import AttemptState, as_executed
 from sparq_replay.sim.objects import object_for, object_ids
+from sparq_replay.sim.task import to_normalised
 from sparq_replay.sim.tasks import make_env
 
-from .conftest import TINY_TOML, one_logged_random_cell
+from .conftest import TINY_TOML, one_logged_random_cell, tiny_config
 
 runner = CliRunner()
 OBJECTS = EnvConfig(task="objects")
@@ -64,9 +73,9 @@ def test_collect_and_the_logged_replay_on_the_objects_task(tmp_path):
     assert log.manifest.config["env"]["task"] == "objects"
     steps = log.read("steps").to_pydict()
     assert not any(np.isnan(steps["oracle_reward"]))  # the oracle's branch simulated at every step
-    refused = runner.invoke(app, ["frontier", "--log", str(run_dir), "--budgets", "10", "--n-seeds", "1",
-                                  "--out", str(tmp_path / "chain"), "--jobs", "1"])
-    assert refused.exit_code == 2 and "no attempt model" in refused.output
+    chain = runner.invoke(app, ["frontier", "--log", str(run_dir), "--budgets", "10", "--n-seeds", "1",
+                                "--out", str(tmp_path / "chain"), "--jobs", "1", "--attempt-draws", "300"])
+    assert chain.exit_code == 0, chain.output
     own = runner.invoke(app, ["frontier", "--log", str(run_dir), "--budgets", "10", "--n-seeds", "1", "--jobs", "1",
                               "--out", str(tmp_path / "own"), "--replay", "own"])
     assert own.exit_code == 2 and "cannot simulate it again" in own.output
@@ -75,17 +84,82 @@ def test_collect_and_the_logged_replay_on_the_objects_task(tmp_path):
 
 
 
-def test_past_its_measured_limit_the_env_refuses_in_one_line(monkeypatch):
-    """docs/results/task-objects.md: attempts went wrong after some 1,600 episodes in one process; the env stops
-    at SAFE_LOADS objects rather than write a wrong log."""
-    from sparq_replay.errors import SparqError
-    from sparq_replay.sim import objects_env
+BLOWN = AttemptState(1609, 0, (0.367336547192052, -0.086603708565728, -3.140652433409658),
+                     (0.349384605884552, 0.10926730185747147), 168)
+"""Episode 1,609 of seed 0's training objects: the oracle's attempt at it sends PyBullet's solver to NaN (found
+by docs/objects/long_run.py; docs/results/task-objects.md)."""
 
-    monkeypatch.setattr(objects_env, "_LOADS", [objects_env.SAFE_LOADS - 1])
-    env = make_env(OBJECTS, 0.7, seed=1)
+
+def test_an_attempt_whose_physics_goes_non_finite_fails_in_place_and_the_simulator_is_built_anew():
+    """The long-run defect: a NaN stays in a simulator past restoreState and every later attempt there went wrong.
+    The blown-up attempt is a failure that leaves the object where it was, and the env's next attempt is the one a
+    new env makes, bit for bit."""
+    env, fresh = make_env(OBJECTS, 0.7, seed=0), make_env(OBJECTS, 0.7, seed=0)
     try:
-        env.reset()  # the last object it may load
-        with pytest.raises(SparqError, match="loaded 1500 objects in this process"):
-            env.reset()
+        aim = to_normalised(*BLOWN.cube_pose[:2])
+        out = env.attempt_from(BLOWN, as_executed(aim))
+        assert env.rebuilt == 1 and not out.success and not out.terminated
+        assert out.cube_pose == BLOWN.cube_pose and all(map(math.isfinite, out.aim))
+        assert _outcome(env.attempt_from(BLOWN, as_executed(aim))) == _outcome(out)  # the same state and action: the same outcome
+        nxt = dataclasses.replace(BLOWN, episode=1610, cube_pose=(0.55, -0.09, -1.27), target=101)
+        assert _outcome(env.attempt_from(nxt, as_executed(aim))) == _outcome(fresh.attempt_from(nxt, as_executed(aim)))
+        assert fresh.rebuilt == 0
     finally:
         env.close()
+        fresh.close()
+
+
+@pytest.fixture(scope="module")
+def objects_chain(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A tiny no_oracle log of the objects task, and the online run of random at 30 % of another learner seed on
+    the log's objects, as ``frontier --online`` makes it."""
+    from sparq_replay.config import cube_seed_of
+    from sparq_replay.online.collect import collect_run
+    from sparq_replay.online.runs import online_config
+    from sparq_replay.querying.tuning import query_config_for
+
+    out = tmp_path_factory.mktemp("objects-chain")
+    tiny = tiny_config()
+    base = tiny_config(steps=120, env=dataclasses.replace(tiny.env, task="objects"),
+                       learner=dataclasses.replace(tiny.learner, learning_starts=40),
+                       eval=dataclasses.replace(tiny.eval, every=60, episodes=2))
+    config = dataclasses.replace(base, query=query_config_for(base.query, 0.0))
+    log_dir = out / collect_run(out, config, "no_oracle", 3).run_id
+    run = online_config(config, config.steps, cube_seed_of(config, 3), 30.0, "random", 5)
+    return log_dir, out / "online" / collect_run(out / "online", run, "random", 5).run_id
+
+
+def _objects_spec(log_dir: Path, replay: str) -> CellSpec:
+    log = load_replay_log(log_dir)
+    return CellSpec("random", 30.0, 5, str(log_dir), curve_points=log.steps // log.config.eval.every,
+                    eval_episodes=log.config.eval.episodes, replay=replay, attempt_draws=300)
+
+
+def test_a_physics_chain_is_the_online_run_on_the_objects_task(objects_chain):
+    """As for the cube (tests/test_chain.py): with PyBullet standing in for the attempt model, a chain cell walks
+    its own episodes on the log's objects and is the online run, every query and every evaluation."""
+    log_dir, online = objects_chain
+    result, _ = run_cell(_objects_spec(log_dir, "chain-physics"))
+    run = sparq_replay.open_run(online, require_complete=True)
+    steps = run.read("steps").sort_by("step").to_pydict()
+    queried = [i for i, q in enumerate(steps["queried"]) if q]
+    assert queried and result.queries == queried
+    evals = sorted(run.read("evals").to_pylist(), key=lambda e: e["step"])
+    assert [(c["step"], c["success_rate"], c["mean_return"], c["first_attempt_success"]) for c in result.curve] == [
+        (e["step"], e["success_rate"], e["mean_return"], e["first_attempt_success"]) for e in evals]
+    assert result.row["episodes"] == run.read("episodes").num_rows
+
+
+def test_a_chain_cell_on_the_objects_task_walks_on_its_own_attempt_model(objects_chain, tmp_path, monkeypatch):
+    """The model chain on the objects task: fitted on this task's draws (an object and its footprint each), its
+    cell trained and scored, its trust figure counted; the draws hold their objects."""
+    from sparq_replay.attempts.draws import physics_draws
+
+    monkeypatch.setenv("SPARQ_CACHE", str(tmp_path / "cache"))
+    log_dir, _ = objects_chain
+    draws = physics_draws(OBJECTS, 300)
+    assert draws.target is not None and draws.shape is not None and draws.shape.shape == (300, 5)
+    assert set(draws.target.tolist()) <= set(object_ids(0)) and len(set(draws.target.tolist())) > 200
+    assert 0.1 < draws.success.mean() < 0.9  # the design straddles the grasp boundary
+    result, _ = run_cell(_objects_spec(log_dir, "chain"))
+    assert result.row["model_attempts"] > 0 and 0 <= result.row["success_rate"] <= 1

@@ -31,9 +31,9 @@ def _count_simulated(monkeypatch) -> list[int]:
     calls: list[int] = []
     real = draws_module.simulate
 
-    def counted(env_config, cube, action):
+    def counted(env_config, cube, action, target=None):
         calls.append(len(cube))
-        return real(env_config, cube, action)
+        return real(env_config, cube, action, target)
 
     monkeypatch.setattr(draws_module, "simulate", counted)
     return calls

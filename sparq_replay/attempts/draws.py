@@ -93,26 +93,34 @@ class Draws:
     """[n, 2]: where the tool centre point closed (m): the next aim point."""
     rest: np.ndarray
     """[n, 3]: the cube's resting pose after the attempt (m, m, rad)."""
+    target: np.ndarray | None = None
+    """[n] int: which object, for a task of many (the objects task); None for the cube."""
+    shape: np.ndarray | None = None
+    """[n, 5]: the object's footprint where it rested before the attempt (``sim.objects.footprint``); None for the
+    cube."""
 
     def __len__(self) -> int:
         return len(self.success)
 
+    def _arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if getattr(self, f.name) is not None}
+
     def subset(self, index: np.ndarray) -> Draws:
-        return Draws(*(getattr(self, f.name)[index] for f in dataclasses.fields(self)))
+        return Draws(**{name: a[index] for name, a in self._arrays().items()})
 
     @classmethod
     def concat(cls, parts: list[Draws]) -> Draws:
-        return cls(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in dataclasses.fields(cls)))
+        return cls(**{name: np.concatenate([p._arrays()[name] for p in parts]) for name in parts[0]._arrays()})
 
     def to_bytes(self) -> bytes:
         sink = io.BytesIO()
-        np.savez(sink, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+        np.savez(sink, **self._arrays())  # a cube's draws hold the five arrays they always held
         return sink.getvalue()
 
     @classmethod
     def from_bytes(cls, data: bytes) -> Draws:
         with np.load(io.BytesIO(data)) as arrays:
-            return cls(*(arrays[f.name] for f in dataclasses.fields(cls)))
+            return cls(**{f.name: arrays[f.name] for f in dataclasses.fields(cls) if f.name in arrays.files})
 
     def save(self, path: Path) -> None:
         """Write the draws atomically, then their checksum record (its presence marks the file whole)."""
@@ -201,34 +209,69 @@ def draw_inputs(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     x = rng.uniform(SPAWN_X[0] - MARGIN_M, SPAWN_X[1] + MARGIN_M, n)
     y = rng.uniform(SPAWN_Y[0] - MARGIN_M, SPAWN_Y[1] + MARGIN_M, n)
     yaw = np.where(rng.random(n) < FLAT_YAW_SHARE, 0.0, rng.uniform(-math.pi / 4, math.pi / 4, n))
+    return np.stack([x, y, yaw], axis=1), _aimed_actions(rng, x, y)
+
+
+def _aimed_actions(rng: np.random.Generator, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    n = len(x)
     near = rng.random(n) < NEAR_SHARE
     offset = rng.normal(0.0, NEAR_SD_M, (n, 2))
     aimed = np.stack([to_normalised(cx + dx, cy + dy) for cx, cy, (dx, dy) in zip(x, y, offset, strict=True)])
     far = rng.uniform(-1.0, 1.0, (n, 2))
-    action = np.where(near[:, None], aimed, far).astype(np.float32)
-    return np.stack([x, y, yaw], axis=1), action
+    return np.where(near[:, None], aimed, far).astype(np.float32)
 
 
-def simulate(env_config: EnvConfig, cube: np.ndarray, action: np.ndarray) -> Draws:
-    """Each (cube, action) attempted in PyBullet from a first-attempt state (the outcome does not depend on it)."""
-    from sparq_replay.sim.env import AttemptState, PickCubeEnv, as_executed
+def task_inputs(env_config: EnvConfig, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The inputs of ``n`` draws of ``env_config``'s task: the cube's (:func:`draw_inputs`, no targets), or, for the
+    objects task, a training object each (uniform over the 900), its centroid where a cube may rest and its yaw
+    uniform over the turn (an episode's object is turned so), the actions as the cube's."""
+    if env_config.task == "cube":
+        return (*draw_inputs(n, seed), None)
+    if env_config.task != "objects":
+        raise ValueError(f"task {env_config.task!r} has no attempt draws")
+    from sparq_replay.sim.objects import object_ids
 
-    env = PickCubeEnv(env_config)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xA77E, 1000]))
+    target = np.array(object_ids(0))[rng.integers(0, 900, n)]
+    x = rng.uniform(SPAWN_X[0] - MARGIN_M, SPAWN_X[1] + MARGIN_M, n)
+    y = rng.uniform(SPAWN_Y[0] - MARGIN_M, SPAWN_Y[1] + MARGIN_M, n)
+    yaw = rng.uniform(-math.pi, math.pi, n)
+    return np.stack([x, y, yaw], axis=1), _aimed_actions(rng, x, y), target
+
+
+def simulate(env_config: EnvConfig, cube: np.ndarray, action: np.ndarray,
+             target: np.ndarray | None = None) -> Draws:
+    """Each (cube, action[, target]) attempted in PyBullet from a first-attempt state (the outcome does not depend
+    on it), the objects in order of their ids (each loaded once; an attempt's outcome is a function of its state
+    and action, whatever came before it)."""
+    from sparq_replay.sim.env import AttemptState, as_executed
+    from sparq_replay.sim.tasks import make_env
+
+    env = make_env(env_config, 0.7)
+    ids = np.full(len(cube), -1) if target is None else np.asarray(target)
+    order = np.argsort(ids, kind="stable")
+    outs, shapes = [None] * len(cube), [None] * len(cube)
     try:
-        outs = [env.attempt_from(AttemptState(0, 0, (float(c[0]), float(c[1]), float(c[2])), env.home),
-                                 as_executed(a)) for c, a in zip(cube, action, strict=True)]
+        for i in order:
+            state = AttemptState(0, 0, (float(cube[i, 0]), float(cube[i, 1]), float(cube[i, 2])), env.home,
+                                 int(ids[i]))
+            outs[i] = env.attempt_from(state, as_executed(action[i]))
+            shapes[i] = env.attempt_shape(state)
     finally:
         env.close()
     return Draws(cube.astype(np.float64), action.astype(np.float32), np.array([o.success for o in outs]),
                  np.array([o.aim for o in outs], dtype=np.float64),
-                 np.array([o.cube_pose for o in outs], dtype=np.float64))
+                 np.array([o.cube_pose for o in outs], dtype=np.float64),
+                 None if target is None else ids.astype(np.int64),
+                 None if target is None else np.array(shapes, dtype=np.float64))
 
 
-def _simulate_part(env_config: EnvConfig, cube: np.ndarray, action: np.ndarray) -> Draws:
+def _simulate_part(env_config: EnvConfig, cube: np.ndarray, action: np.ndarray,
+                   target: np.ndarray | None) -> Draws:
     import torch
 
     torch.set_num_threads(1)
-    return simulate(env_config, cube, action)
+    return simulate(env_config, cube, action, target)
 
 
 def physics_draws(env_config: EnvConfig, n: int, seed: int = 0, pool: TaskPool | None = None,
@@ -245,12 +288,15 @@ def physics_draws(env_config: EnvConfig, n: int, seed: int = 0, pool: TaskPool |
             return got
         if (got := take_shipped(path, env_config, n, seed)) is not None:  # the package's, once a sample is remade
             return got
-        cube, action = draw_inputs(n, seed)
+        cube, action, target = task_inputs(env_config, n, seed)
         pool = pool or LocalPool(1)
-        parts = np.array_split(np.arange(n), max(1, min(pool.slots * 4, n // 50)))
+        # the objects task's parts by object, so that each object is loaded in one process only
+        index = np.arange(n) if target is None else np.argsort(target, kind="stable")
+        parts = np.array_split(index, max(1, min(pool.slots * 4, n // 50)))
         done: dict[int, Draws] = {}
-        pool.map(_simulate_part, [(env_config, cube[p], action[p]) for p in parts], done.__setitem__)
-        draws = Draws.concat([done[i] for i in range(len(parts))])
+        pool.map(_simulate_part, [(env_config, cube[p], action[p], None if target is None else target[p])
+                                  for p in parts], done.__setitem__)
+        draws = Draws.concat([done[i] for i in range(len(parts))]).subset(np.argsort(index, kind="stable"))
         draws.save(path)
         return draws
 
@@ -271,9 +317,9 @@ def differing(draws: Draws, env_config: EnvConfig, n: int, seed: int, sample: in
     """How many of ``sample`` (default :data:`SAMPLE`) draws spread over ``draws`` this machine makes otherwise
     (inputs or outcome)."""
     sample = SAMPLE if sample is None else sample
-    cube, action = draw_inputs(n, seed)
+    cube, action, target = task_inputs(env_config, n, seed)
     index = np.unique(np.linspace(0, n - 1, min(sample, n)).round().astype(int))
-    here = simulate(env_config, cube[index], action[index])
+    here = simulate(env_config, cube[index], action[index], None if target is None else target[index])
     ours = draws.subset(index)
     same = np.ones(len(index), dtype=bool)
     for name in ("cube", "action", "success", "tcp", "rest"):

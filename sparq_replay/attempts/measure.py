@@ -74,7 +74,7 @@ def measure(model: AttemptModel, held_out: Draws, seed: int = 0) -> ModelAccurac
     closing point or resting pose physics did not record (NaN: a log's last attempt of an episode) count for
     success only."""
     rng = np.random.default_rng(seed)
-    got = model.sample(held_out.cube, held_out.action, rng)
+    got = model.sample(held_out.cube, held_out.action, rng, held_out.shape)
     truth = held_out.success
     known = np.isfinite(held_out.tcp).all(axis=1)
     offset = np.hypot(*(np.where(known[:, None], held_out.tcp, got.tcp) - held_out.cube[:, :2]).T)

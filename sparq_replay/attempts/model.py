@@ -14,6 +14,11 @@ Two parts, each chosen for what the physics showed (measured on 1,500 draws, ``d
   probability is the share of those neighbours that succeeded: calibrated as the draws grow dense.
 
 Batched: every call takes arrays of cubes and actions (one row per chain cell).
+
+A task of many shapes (the objects task) has each draw's footprint in its draws (``sim.objects.footprint``: the
+object's extents along x and y about its centroid where it rests, and its top): its neighbours are found by where
+those extents lie about the closing point (in cm), and the object's position at a tenth of their weight, in place of
+the cube's offset and turn.
 """
 
 from __future__ import annotations
@@ -46,10 +51,16 @@ def _poly(points: np.ndarray) -> np.ndarray:
     return np.stack([x ** i * y ** j for i in range(DEGREE + 1) for j in range(DEGREE + 1 - i)], axis=1)
 
 
-def _features(cube: np.ndarray, tcp: np.ndarray) -> np.ndarray:
-    offset = (tcp - cube[:, :2]) / OFFSET_UNIT_M
-    turn = 4.0 * cube[:, 2]  # quarter turns of the cube map onto one full circle
-    return np.column_stack([offset, np.cos(turn), np.sin(turn), cube[:, :2] / POSITION_UNIT_M])
+def _features(cube: np.ndarray, tcp: np.ndarray, shape: np.ndarray | None = None) -> np.ndarray:
+    if shape is None:  # the cube: one shape, symmetric under quarter turns
+        offset = (tcp - cube[:, :2]) / OFFSET_UNIT_M
+        turn = 4.0 * cube[:, 2]  # quarter turns of the cube map onto one full circle
+        return np.column_stack([offset, np.cos(turn), np.sin(turn), cube[:, :2] / POSITION_UNIT_M])
+    # many shapes: where the object's extents lie about the closing point (can the fingers straddle it there?)
+    centre = cube[:, :2] - tcp
+    extents = np.column_stack([shape[:, 0] + centre[:, 0], shape[:, 1] + centre[:, 0],
+                               shape[:, 2] + centre[:, 1], shape[:, 3] + centre[:, 1], shape[:, 4]])
+    return np.column_stack([extents / OFFSET_UNIT_M, cube[:, :2] / POSITION_UNIT_M])
 
 
 @dataclass(frozen=True)
@@ -73,7 +84,9 @@ class AttemptModel:
         self.neighbours = neighbours
         at = world(draws.action)
         self.tcp_coef, *_ = np.linalg.lstsq(_poly(at), draws.tcp - at, rcond=None)
-        self.tree = cKDTree(_features(draws.cube, draws.tcp))
+        self.shaped = draws.shape is not None
+        """Fitted on targets of many shapes (each draw's footprint among its features): its queries need theirs."""
+        self.tree = cKDTree(_features(draws.cube, draws.tcp, draws.shape))
         self.displacement = draws.rest - draws.cube
         self.displacement[:, 2] = np.arctan2(np.sin(self.displacement[:, 2]), np.cos(self.displacement[:, 2]))
 
@@ -82,23 +95,29 @@ class AttemptModel:
         at = world(action)
         return at + _poly(at) @ self.tcp_coef
 
-    def neighbours_of(self, cube: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The predicted closing points [n, 2] and the indices [n, k] of each attempt's nearest draws."""
+    def neighbours_of(self, cube: np.ndarray, action: np.ndarray,
+                      shape: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The predicted closing points [n, 2] and the indices [n, k] of each attempt's nearest draws (``shape``:
+        each target's footprint, [n, 5], for a model of many shapes)."""
         cube = np.atleast_2d(np.asarray(cube, dtype=np.float64))
+        if self.shaped != (shape is not None):
+            raise ValueError("a model of many shapes needs each query's footprint, and a cube's model none")
         tcp = self.tcp(np.atleast_2d(action))
-        _, index = self.tree.query(_features(cube, tcp), k=self.neighbours)
+        _, index = self.tree.query(_features(cube, tcp, None if shape is None else np.atleast_2d(shape)),
+                                   k=self.neighbours)
         return tcp, np.asarray(index).reshape(len(cube), self.neighbours)
 
-    def probability(self, cube: np.ndarray, action: np.ndarray) -> np.ndarray:
+    def probability(self, cube: np.ndarray, action: np.ndarray, shape: np.ndarray | None = None) -> np.ndarray:
         """Each attempt's success probability: the share of its neighbours that succeeded."""
-        _, index = self.neighbours_of(cube, action)
+        _, index = self.neighbours_of(cube, action, shape)
         return self.draws.success[index].mean(axis=1)
 
-    def sample(self, cube: np.ndarray, action: np.ndarray, rng: np.random.Generator) -> Predicted:
+    def sample(self, cube: np.ndarray, action: np.ndarray, rng: np.random.Generator,
+               shape: np.ndarray | None = None) -> Predicted:
         """One outcome per attempt: a neighbour drawn with ``rng`` (one draw per row, whatever the outcome) gives
         the success and the cube's displacement; a success leaves the cube where the neighbour's did."""
         cube = np.atleast_2d(np.asarray(cube, dtype=np.float64))
-        tcp, index = self.neighbours_of(cube, action)
+        tcp, index = self.neighbours_of(cube, action, shape)
         pick = index[np.arange(len(cube)), rng.integers(0, self.neighbours, len(cube))]
         rest = cube + self.displacement[pick]
         rest[:, 2] = np.arctan2(np.sin(rest[:, 2]), np.cos(rest[:, 2]))

@@ -13,6 +13,7 @@ from sparq_replay.cli.words import (
     RESULTS,
     RUNS,
     BudgetsOption,
+    CampaignLogOption,
     EvalEpisodesOption,
     ForceOption,
     FormatOption,
@@ -34,6 +35,7 @@ from sparq_replay.cli.words import (
     guarded,
     interruptible,
     labelled,
+    log_of,
     out_console,
     parse_list,
     print_tables,
@@ -107,7 +109,8 @@ ONLINE_ONLY = ("first_seeds", "round_seeds", "max_seeds", "cubes", "screen", "de
 
 
 @app.command()
-def frontier(ctx: typer.Context, budgets: BudgetsOption = "5,10,20", log: LogOption = None, runs_root: RunsOption = RUNS,
+def frontier(ctx: typer.Context, budgets: BudgetsOption = "5,10,20", log: LogOption = None,
+             config: CampaignLogOption = None, runs_root: RunsOption = RUNS,
              results: ResultsOption = RESULTS, policy: FrontierPolicyOption = None, seeds: SeedsOption = None,
              n_seeds: NSeedsOption = None, out: OutOption = None, jobs: JobsOption = 0, ray: RayOption = None,
              ray_cpus: RayCpusOption = 1, curve_points: CurvePointsOption = 4,
@@ -121,7 +124,7 @@ def frontier(ctx: typer.Context, budgets: BudgetsOption = "5,10,20", log: LogOpt
              plan: PlanOption = False, expect_sd: ExpectSdOption = 0.17,
              attempt_draws: AttemptDrawsOption = DEFAULT_ATTEMPT_DRAWS) -> None:
     """Replay a log under every policy and budget, retrain SAC per cell, and map the success-vs-budget front."""
-    where = (jobs, ray, ray_cpus)
+    where, log = (jobs, ray, ray_cpus), log_of(log, config, runs_root)
     if ignored := given(ctx, REPLAY_ONLY if online else ONLINE_ONLY):
         fail(f"{', '.join(ignored)} {'is' if len(ignored) == 1 else 'are'} "
              + ("for a replayed frontier: --online runs every cell online" if online else "for --online only"))

@@ -48,6 +48,9 @@ ResultsOption = Annotated[Path, typer.Option("--results", envvar="SPARQ_RESULTS"
                                              help="The folder of results folders (the default home of --out).")]
 LogOption = Annotated[Path | None, typer.Option("--log", help="The log: a run folder (default: the newest complete "
                                                "no_oracle run under --runs).")]
+CampaignLogOption = Annotated[str | None, typer.Option("--config", "-c", help="The log: the newest complete no_oracle "
+                                                      "run of this campaign under --runs (a shipped name or a TOML "
+                                                      "file; not with --log).")]
 FrontierOption = Annotated[Path | None, typer.Option("--frontier", help="A frontier results folder to read.")]
 SeedsOption = Annotated[str | None, typer.Option("--seeds", help="Seeds: a list or ranges, e.g. 0,1,2 or 0-9 "
                                                  "(a bare N still counts N seeds, deprecated: use --n-seeds).")]
@@ -156,6 +159,19 @@ def guarded(fn: Callable[[], Any]) -> Any:
     """``fn()`` under :func:`tool_errors`."""
     with tool_errors():
         return fn()
+
+
+def log_of(log: Path | None, campaign: str | None, runs_root: Path) -> Path | None:
+    """The log a command replays: ``--log``, or ``--config``'s newest complete no_oracle run under ``runs_root``
+    (None: neither given, the command's own default)."""
+    if campaign is None:
+        return log
+    if log is not None:
+        fail("--log and --config both name the log: give one")
+    from sparq_replay.config import load_campaign
+    from sparq_replay.replay.stream import default_log
+
+    return guarded(lambda: default_log(runs_root, load_campaign(campaign).name))
 
 
 # -- parsing ------------------------------------------------------------------------------------------------

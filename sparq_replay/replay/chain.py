@@ -48,7 +48,7 @@ from sparq_replay.replay.terms import FrontierError, ReplayMode
 from sparq_replay.replay.world import Attempted
 from sparq_replay.rows import Row
 from sparq_replay.sim.env import AttemptState, as_executed
-from sparq_replay.sim.task import attempt_reward, spawn_position
+from sparq_replay.sim.task import attempt_reward
 from sparq_replay.sim.tasks import make_env
 
 CHAIN_STREAM = 0xC4A1
@@ -63,9 +63,11 @@ class ChainState:
     attempt: int
     cube: tuple[float, float, float]
     aim: tuple[float, float]
+    target: int = -1
+    """The episode's object, for a task of many (``AttemptState.target``)."""
 
     def attempt_state(self) -> AttemptState:
-        return AttemptState(self.episode, self.attempt, self.cube, self.aim)
+        return AttemptState(self.episode, self.attempt, self.cube, self.aim, self.target)
 
 
 @dataclass
@@ -101,8 +103,8 @@ class ChainWorld:
                                 "chain does not walk; replay them logged")
         self.log, self.physics = log, mode is ReplayMode.CHAIN_PHYSICS
         self.config = log.config
-        self.env = make_env(log.config.env, log.config.learner.gamma)
-        self.cube_seed = cube_seed_of(log.config, log.run.manifest.seed)
+        self.env = make_env(log.config.env, log.config.learner.gamma,
+                            cube_seed=cube_seed_of(log.config, log.run.manifest.seed))
         draws = {s.attempt_draws for s in specs}
         if len(draws) != 1:
             raise ValueError(f"cells of one chain walk share their attempt model, got draws {sorted(draws)}")
@@ -115,8 +117,9 @@ class ChainWorld:
         self.rngs = [np.random.default_rng([s.seed, CHAIN_STREAM]) for s in specs]
 
     def _first(self, episode: int) -> ChainState:
-        x, y = spawn_position(self.cube_seed, episode, 0, self.config.env.hard_fraction)
-        return ChainState(episode, 0, (float(x), float(y), 0.0), self.env.home)
+        """Episode ``episode``'s first state on the log's targets (its cube, or its object and yaw)."""
+        s = self.env.episode_state(episode)
+        return ChainState(s.episode, 0, s.cube_pose, s.aim, s.target)
 
     def observe(self, step: int) -> np.ndarray:
         """Every cell's observation of its own state, [K, obs]."""
@@ -144,20 +147,22 @@ class ChainWorld:
             outcome, cube, aim = self._modelled(k, state, action)
         ended = outcome.terminated or outcome.truncated
         self.states[k] = self._first(state.episode + 1) if ended else ChainState(state.episode, state.attempt + 1,
-                                                                                 cube, aim)
+                                                                                 cube, aim, state.target)
         return Attempted(outcome, outcome, ended)
 
     def _modelled(self, k: int, state: ChainState,
                   action: np.ndarray) -> tuple[StepOutcome, tuple[float, float, float], tuple[float, float]]:
         assert self.model is not None
-        got = self.model.sample(np.array([state.cube]), as_executed(action)[None, :], self.rngs[k])
+        shape = self.env.attempt_shape(state.attempt_state())
+        got = self.model.sample(np.array([state.cube]), as_executed(action)[None, :], self.rngs[k],
+                                None if shape is None else shape[None, :])
         success, aim = bool(got.success[0]), (float(got.tcp[0, 0]), float(got.tcp[0, 1]))
         rest = (float(got.rest[0, 0]), float(got.rest[0, 1]), float(got.rest[0, 2]))
         env, before = self.config.env, state.cube[:2]
         self.trust[k].count(math.dist(aim, before), float(got.probability[0]), self.edge)
         reward, truncated = attempt_reward(success, (state.aim, before), (aim, rest[:2]), state.attempt,
                                            env.shaping_scale, self.env.gamma, env.max_attempts)
-        obs = self.env.observe_state(AttemptState(state.episode, state.attempt + 1, rest, aim))
+        obs = self.env.observe_state(AttemptState(state.episode, state.attempt + 1, rest, aim, state.target))
         return (StepOutcome(obs.astype(np.float32), float(np.float32(reward)), success, math.dist(aim, before),
                             success, truncated), rest, aim)
 

@@ -199,11 +199,15 @@ def resolve_log(log: Path | None, runs_root: Path) -> tuple[Path, ReplayLog]:
     return path, load_replay_log(path)
 
 
-def default_log(runs_root: Path) -> Path:
-    """The newest complete ``no_oracle`` run under ``runs_root``."""
+def default_log(runs_root: Path, campaign: str | None = None) -> Path:
+    """The newest complete ``no_oracle`` run under ``runs_root`` (of the campaign named ``campaign``, if given: a
+    shipped name or a TOML file's campaign ``name``)."""
     if not Path(runs_root).is_dir():
         raise LogError(f"no runs folder {runs_root}; collect a log first (sparq-replay collect)")
-    found = [r for r in list_runs(runs_root) if r.manifest.status == "complete" and r.manifest.policy == "no_oracle"]
+    found = [r for r in list_runs(runs_root) if r.manifest.status == "complete" and r.manifest.policy == "no_oracle"
+             and (campaign is None or r.manifest.config.get("name") == campaign)]
     if not found:
-        raise LogError(f"no complete no_oracle run in {runs_root}; collect one or pass `log`")
+        of = f" of campaign {campaign!r}" if campaign else ""
+        hint = f"sparq-replay collect --config {campaign}" if campaign else "collect one or pass `log`"
+        raise LogError(f"no complete no_oracle run{of} in {runs_root}; {hint}")
     return found[-1].path

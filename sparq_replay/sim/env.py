@@ -97,10 +97,7 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(5 if self.config.observe_aim else 2,),
                                                 dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.sim = Simulator()
-        self.sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
-        self.robot = UR5Gripper(self.sim)
-        self.task = self._make_target()
+        self._build()
         home = self.robot.tcp_position()
         self.home = (home[0], home[1])
         self.episode = -1
@@ -110,6 +107,15 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._aim = self.home
         self._cube_pose = (0.5, 0.0, 0.0)
         """The committed cube pose (x, y, yaw): at rest on the table between attempts."""
+        self.rebuilt = 0
+        """Attempts whose physics went non-finite, after each of which the simulator was built anew."""
+
+    def _build(self) -> None:
+        """A new simulator holding the scene: the table, the arm, the task's target."""
+        self.sim = Simulator()
+        self.sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
+        self.robot = UR5Gripper(self.sim)
+        self.task = self._make_target()
         # Every attempt starts from this snapshot (contact caches included) with the cube set at its committed
         # pose, so the state between attempts is (cube pose, aim point, attempt index): an attempt's outcome
         # depends on that state and its action only. Restoring is cheap; taking a snapshot per step is not
@@ -173,6 +179,22 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         finally:
             self._commit(saved)
 
+    def attempt_shape(self, state: AttemptState) -> np.ndarray | None:
+        """What the attempt model knows of the target's shape at ``state`` (None: one shape, the cube's)."""
+        return None
+
+    def episode_state(self, episode: int) -> AttemptState:
+        """The state episode ``episode`` starts from, without physics: its target where it spawns, what the task
+        draws with it (the objects task's object and yaw), the aim at the arm's home."""
+        saved = self._committed()
+        x, y = self.spawn(episode)
+        self.episode, self.attempt, self._cube_pose, self._aim = episode, 0, (float(x), float(y), 0.0), self.home
+        self._enter_episode()
+        try:
+            return self.state()
+        finally:
+            self._commit(saved)
+
     def cube_xy(self) -> tuple[float, float]:
         """Ground truth: the cube's committed (x, y) in metres (the oracle's privileged access)."""
         return (self._cube_pose[0], self._cube_pose[1])
@@ -226,6 +248,8 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
         aim = (grasp.tcp_at_grasp[0], grasp.tcp_at_grasp[1])
         success = self.task.lifted_and_held(self.robot.body, self.robot.finger_links)
         pose = self.task.resting_pose()
+        if not all(map(math.isfinite, (*aim, *pose))):
+            success, aim, pose = self._blown_up(aim, before)
         after = (pose[0], pose[1])
         reward, truncated = attempt_reward(success, (self._aim, before), (aim, after), self.attempt,
                                            self.config.shaping_scale, self.gamma, self.config.max_attempts)
@@ -234,6 +258,19 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
             dist=math.dist(aim, before),
             terminated=success, truncated=truncated, aim=aim, cube_pose=pose,
         )
+
+    def _blown_up(self, aim: tuple[float, float],
+                  before: tuple[float, float]) -> tuple[bool, tuple[float, float], tuple[float, float, float]]:
+        """An attempt whose physics went non-finite (PyBullet's solver diverged: seen on the objects task, once in
+        about 1,600 episodes, never on the cube): it failed and left the target where it was (its aim the tool's
+        if that is finite, else the state's), a function of the state and the action as every outcome is. Non-
+        finite values stay in a simulator past ``restoreState`` (every later attempt of that simulator went wrong:
+        docs/results/task-objects.md), so the simulator is built anew."""
+        self.sim.close()
+        self._build()
+        self.rebuilt += 1
+        aim = aim if all(map(math.isfinite, aim)) else self._aim
+        return False, aim, (*before, self._cube_pose[2])
 
 
 #: The task's gymnasium id: ``gymnasium.make(ENV_ID)`` after ``import sparq_replay`` (which registers it), or

@@ -18,8 +18,11 @@ grasping env and of Quillen et al. 2018).
   (docs/results/task-objects.md).
 * **Success.** The physics test of the cube: the centroid raised by ``LIFT_HEIGHT`` and touching both fingers.
 
-The chain replay's attempt model is the cube's: this task has none yet (``attempt_model = False``), so its logs
-replay logged or resimulated.
+* **Blow-ups.** About one attempt in a few hundred past episode 1,600 of seed 0 sends PyBullet's solver to NaN; the
+  env fails that attempt in place and builds its simulator anew (``PickCubeEnv._blown_up``).
+
+The chain replay's attempt model is fitted on this task's own physics draws (a training object each, its footprint
+among the model's inputs: :func:`footprint`).
 """
 
 from __future__ import annotations
@@ -107,34 +110,56 @@ class Rest:
 
 
 @functools.cache
-def _settler() -> Bodies:
-    sim = Simulator()
-    sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
-    return Bodies(sim)
-
-
-@functools.cache
 def rest_of(object_id: int) -> Rest:
-    """How ``object_id`` rests, measured once per process in a simulator of its own (so: a function of the object)."""
+    """How ``object_id`` rests, measured once per process in a new simulator of its own, closed after (so: a
+    function of the object alone, whatever else the process simulated)."""
     verts = np.array([[float(t) for t in line.split()[1:4]] for line in _mesh(object_id).read_text().splitlines()
                       if line.startswith("v ")]) * MESH_SCALE * SCALE
     centroid = verts.mean(axis=0)
-    bodies = _settler()
-    sim, c = bodies.sim, bodies.sim.client
-    state = sim.save_state()
-    body = bodies.build(object_id)
-    sim.step(SETTLE_STEPS)
-    (_, _, z), orn = c.getBasePositionAndOrientation(body)
-    rot = np.array(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
-    c.removeBody(body)
-    sim.restore_state(state)
-    sim.discard_state(state)
+    with Simulator() as sim:
+        sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
+        body = Bodies(sim).build(object_id)
+        sim.step(SETTLE_STEPS)
+        (_, _, z), orn = sim.client.getBasePositionAndOrientation(body)
+        rot = np.array(sim.client.getMatrixFromQuaternion(orn)).reshape(3, 3)
     return Rest(float(z), tuple(float(v) for v in orn), tuple(float(v) for v in centroid),  # type: ignore[arg-type]
                 float(z + (rot @ centroid)[2]))
 
 
+@functools.cache
+def _rested_vertices(object_id: int) -> np.ndarray:
+    """The object's mesh vertices resting (its rest orientation), about its centroid, [v, 3] (m)."""
+    rest = rest_of(object_id)
+    verts = np.array([[float(t) for t in line.split()[1:4]] for line in _mesh(object_id).read_text().splitlines()
+                      if line.startswith("v ")]) * MESH_SCALE * SCALE
+    rot = _matrix(np.array(rest.orientation))
+    return (verts - np.array(rest.centroid)) @ rot.T
+
+
+FOOTPRINT = ("x_min", "x_max", "y_min", "y_max", "top")
+"""The fields of :func:`footprint`."""
+
+
+def footprint(object_id: int, yaw: float) -> np.ndarray:
+    """What the attempt model knows of an object's shape where it rests turned by ``yaw``: its extents along the
+    world's x and y about its centroid and the height of its top over its centroid (m), [5]. The gripper closes
+    along y at a fixed height, so these say whether its fingers can straddle the object there."""
+    v = _rested_vertices(object_id)
+    c, s = math.cos(yaw), math.sin(yaw)
+    x, y = c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]
+    return np.array([x.min(), x.max(), y.min(), y.max(), v[:, 2].max()])
+
+
 def _yaw_quaternion(yaw: float) -> np.ndarray:
     return np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
+
+
+def _matrix(q: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a unit quaternion (x, y, z, w), as PyBullet's getMatrixFromQuaternion."""
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def _multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
