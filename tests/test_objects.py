@@ -78,7 +78,7 @@ def test_collect_and_the_logged_replay_on_the_objects_task(tmp_path):
     assert chain.exit_code == 0, chain.output
     own = runner.invoke(app, ["frontier", "--log", str(run_dir), "--budgets", "10", "--n-seeds", "1", "--jobs", "1",
                               "--out", str(tmp_path / "own"), "--replay", "own"])
-    assert own.exit_code == 2 and "cannot simulate it again" in own.output
+    assert own.exit_code == 0, own.output  # the logged state is whole: its object follows from seed and episode
     row = one_logged_random_cell(run_dir, tmp_path / "frontier")
     assert 0 < row["queries_used"] and 0 <= row["success_rate"] <= 1
 
@@ -163,3 +163,26 @@ def test_a_chain_cell_on_the_objects_task_walks_on_its_own_attempt_model(objects
     assert 0.1 < draws.success.mean() < 0.9  # the design straddles the grasp boundary
     result, _ = run_cell(_objects_spec(log_dir, "chain"))
     assert result.row["model_attempts"] > 0 and 0 <= result.row["success_rate"] <= 1
+
+
+def test_the_labelling_picture_draws_the_states_object_where_it_lies():
+    """The page's picture of an objects state: the state's object (its visual mesh), its pixels spanning the box
+    the picture maps the object's footprint onto (its extents about its centroid at the state's yaw), within a few
+    pixels (as tests/test_label.py checks the cube's place)."""
+    from sparq_replay.label.picture import Renderer
+    from sparq_replay.sim.objects import footprint
+
+    renderer = Renderer(task="objects")
+    try:
+        for target, pose in ((101, (0.50, 0.05, 0.3)), (7, (0.42, -0.12, -2.0))):
+            _, seg = renderer.render(AttemptState(0, 0, pose, (0.5, 0.0), target))
+            rows, cols = np.nonzero(renderer.cube_mask(seg))
+            assert renderer.task.object_id == target and len(rows) > 30
+            x_min, x_max, y_min, y_max, _ = footprint(target, pose[2])
+            corners = [renderer.picture.to_pixel(pose[0] + dx, pose[1] + dy) for dx in (x_min, x_max)
+                       for dy in (y_min, y_max)]
+            (c0, r0), (c1, r1) = np.min(corners, axis=0), np.max(corners, axis=0)
+            assert np.allclose([cols.min(), cols.max() + 1, rows.min(), rows.max() + 1], [c0, c1, r0, r1], atol=4)
+        assert len(renderer.png(AttemptState(0, 1, (0.5, 0.0, 0.0), (0.52, 0.01), 101))) > 1000
+    finally:
+        renderer.close()

@@ -1,6 +1,6 @@
-"""The objects task's long-run defect (docs/results/task-objects.md), reproduced: the oracle's first-attempt success
-in blocks of 200 episodes of one env, every episode played to its end. The env's limit of 1,500 objects a process
-is lifted here, to see past it.
+"""The objects task's long-run check (docs/results/task-objects.md): the oracle's first-attempt success in blocks of
+200 episodes of one env, every episode played to its end, and how many attempts went non-finite (after each the env
+built its simulator anew). Before that mending, every block after episode 1,609 failed.
 
     python docs/objects/long_run.py --episodes 2400
 """
@@ -12,7 +12,6 @@ import argparse
 import numpy as np
 
 from sparq_replay.config import EnvConfig
-from sparq_replay.sim import objects_env
 from sparq_replay.sim.task import to_normalised
 from sparq_replay.sim.tasks import make_env
 
@@ -21,7 +20,6 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=2400)
     args = parser.parse_args()
-    objects_env.SAFE_LOADS = 10**9  # a diagnostic: past the limit on purpose
     env = make_env(EnvConfig(task="objects"), 0.7, seed=0)
     first = []
     for k in range(args.episodes):
@@ -35,6 +33,7 @@ def main() -> None:
             done = terminated or truncated
     for i in range(0, len(first), 200):
         print(f"episodes {i}-{i + 199}: first-attempt success {np.mean(first[i:i + 200]):.3f}")
+    print(f"attempts gone non-finite (the simulator built anew after each): {env.rebuilt}")
 
 
 if __name__ == "__main__":

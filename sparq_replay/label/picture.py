@@ -21,6 +21,7 @@ from PIL import Image, ImageDraw
 
 from sparq_replay.sim.bullet import ASSETS, Simulator
 from sparq_replay.sim.env import AttemptState
+from sparq_replay.sim.objects import ObjectTarget
 from sparq_replay.sim.task import CUBE_SIZE, X_MAX, X_MIN, Y_MAX, Y_MIN, CubeTask
 
 CAMERA_Z = 3.0
@@ -71,17 +72,27 @@ class Picture:
         return 0 <= col < self.size and 0 <= row < self.size  # pixel 480 of a 480-pixel picture is past its edge
 
 
-class Renderer:
-    """A PyBullet world of the table and the cube only (the arm is not in the picture), rendered from a state."""
+PICTURED = ("cube", "objects")
+"""The tasks whose scene the picture draws."""
 
-    def __init__(self, picture: Picture | None = None) -> None:
+
+class Renderer:
+    """A PyBullet world of the table and the task's target only (the arm is not in the picture), rendered from a
+    state: the cube, or the objects task's object of the state (``AttemptState.target``)."""
+
+    def __init__(self, picture: Picture | None = None, task: str = "cube") -> None:
+        if task not in PICTURED:
+            raise ValueError(f"the picture draws the scenes of tasks {', '.join(PICTURED)}, not {task!r}")
         self.picture = picture or Picture()
         self.sim = Simulator()
         self.sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
-        self.task = CubeTask(self.sim)
+        self.task: CubeTask | ObjectTarget = CubeTask(self.sim) if task == "cube" else ObjectTarget(self.sim, True)
 
     def render(self, state: AttemptState) -> tuple[np.ndarray, np.ndarray]:
-        """RGB pixels [size, size, 3] and the segmentation mask (body ids) of the cube at the state's pose."""
+        """RGB pixels [size, size, 3] and the segmentation mask (body ids) of the target at the state's pose."""
+        if isinstance(self.task, ObjectTarget) and self.task.object_id != state.target:
+            self.task.unload()
+            self.task.load(state.target)
         self.task.place(*state.cube_pose)
         view, proj = self.picture.matrices
         n = self.picture.size

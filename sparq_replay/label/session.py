@@ -19,7 +19,7 @@ import numpy as np
 
 from sparq_replay.errors import InputError, SparqError
 from sparq_replay.label.answers import AnswerTable, save_session
-from sparq_replay.label.picture import Picture, Renderer
+from sparq_replay.label.picture import PICTURED, Picture, Renderer
 from sparq_replay.log.reader import LogError
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
 from sparq_replay.rows import JsonObject, Row
@@ -72,9 +72,9 @@ class LabelSession:
         self.log: ReplayLog = load_replay_log(self.run_dir)
         if not self.log.has_state:
             raise LogError(f"{run_dir} is a version-1 log without the pre-attempt state; no picture can be drawn")
-        if self.log.config.env.task != "cube":
+        if self.log.config.env.task not in PICTURED:
             raise LogError(f"{run_dir} is a log of task {self.log.config.env.task!r}; the labelling page draws the "
-                           "cube's scene only, not yet this task's")
+                           f"scenes of tasks {', '.join(PICTURED)} only, not yet this task's")
         asked = asked_steps(self.log.steps, every, sample, seed)
         session = save_session(self.run_dir, {"every": every, "sample": sample, "seed": seed, "asked": asked,
                                               "log": self.log.run.manifest.run_id})
@@ -82,7 +82,7 @@ class LabelSession:
         self._asked = set(self.asked)
         self.table = AnswerTable(self.run_dir)
         self.who = who
-        self.renderer = Renderer(picture)
+        self.renderer = Renderer(picture, self.log.config.env.task)
         self.picture = self.renderer.picture
         self._lock = threading.Lock()
 

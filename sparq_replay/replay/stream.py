@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from sparq_replay.attempts.draws import Draws
-from sparq_replay.config import CampaignConfig, from_dict
+from sparq_replay.config import CampaignConfig, cube_seed_of, from_dict
 from sparq_replay.log.reader import LogError, RunLog, list_runs, open_run
 from sparq_replay.sim.env import AttemptState, as_executed
-from sparq_replay.sim.tasks import make_env
+from sparq_replay.sim.tasks import episode_targets, make_env
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,9 @@ class ReplayLog:
     """[steps, 3]: the pre-attempt cube (x, y, yaw); NaN in a version-1 log, which did not record it."""
     aim: np.ndarray
     """[steps, 2]: the pre-attempt aim point (m); NaN in a version-1 log."""
+    target: np.ndarray | None = None
+    """[steps]: each step's object, for a task of many (a function of the log's cube seed and episode, so not a
+    column: ``sim.tasks.episode_targets``); None for the cube."""
 
     @property
     def has_state(self) -> bool:
@@ -61,7 +64,8 @@ class ReplayLog:
         """The pre-attempt state of step ``i``."""
         x, y, yaw = self.cube_pose[i]
         return AttemptState(int(self.episode[i]), int(self.t[i]), (float(x), float(y), float(yaw)),
-                            (float(self.aim[i, 0]), float(self.aim[i, 1])))
+                            (float(self.aim[i, 0]), float(self.aim[i, 1])),
+                            -1 if self.target is None else int(self.target[i]))
 
     @property
     def steps(self) -> int:
@@ -125,6 +129,7 @@ def load_replay_log(path: Path) -> ReplayLog:
         oracle=_branch(cols, "oracle"),
         cube_pose=np.stack([_floats(cols[c]) for c in ("cube_x", "cube_y", "cube_yaw")], axis=1),
         aim=np.stack([_floats(cols["aim_x"]), _floats(cols["aim_y"])], axis=1),
+        target=episode_targets(config.env, cube_seed_of(config, run.manifest.seed), cols["episode"]),
     )
     return _with_aim_observed(log) if config.env.observe_aim else log
 

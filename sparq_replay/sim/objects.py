@@ -71,6 +71,8 @@ MESH_SCALE = 0.015
 """The meshes' scale in their URDF files (each object is built at MESH_SCALE * SCALE)."""
 MASS = 0.1
 """Each object's mass in its URDF file (kg)."""
+OBJECT_COLOUR = (0.85, 0.45, 0.15, 1.0)
+"""The picture's colour of an object (its files' own visual meshes are not loaded)."""
 
 
 class Bodies:
@@ -80,17 +82,23 @@ class Bodies:
     the tool, sleeping switched off so that restores stay exact. None of this cures the long-run defect measured
     on docs/results/task-objects.md (the env's limit of objects a process guards against it)."""
 
-    def __init__(self, sim: Simulator) -> None:
+    def __init__(self, sim: Simulator, visual: bool = False) -> None:
         self.sim = sim
-        self.shapes: dict[int, int] = {}
+        self.visual = visual
+        """Give each body a visual shape too (the labelling page's picture draws it; physics never reads it)."""
+        self.shapes: dict[int, tuple[int, int]] = {}
 
     def build(self, object_id: int) -> int:
         """A new body of ``object_id`` above the table, at rest orientation unknown (it is dropped there)."""
         c = self.sim.client
         if object_id not in self.shapes:
-            self.shapes[object_id] = c.createCollisionShape(c.GEOM_MESH, fileName=str(_mesh(object_id)),
-                                                            meshScale=[MESH_SCALE * SCALE] * 3)
-        body = c.createMultiBody(baseMass=MASS, baseCollisionShapeIndex=self.shapes[object_id],
+            scale = [MESH_SCALE * SCALE] * 3
+            self.shapes[object_id] = (
+                c.createCollisionShape(c.GEOM_MESH, fileName=str(_mesh(object_id)), meshScale=scale),
+                c.createVisualShape(c.GEOM_MESH, fileName=str(_mesh(object_id)), meshScale=scale,
+                                    rgbaColor=OBJECT_COLOUR) if self.visual else -1)
+        collision, visual = self.shapes[object_id]
+        body = c.createMultiBody(baseMass=MASS, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
                                  basePosition=(0.5, 0.0, DROP_Z))
         c.changeDynamics(body, -1, lateralFriction=1.0, rollingFriction=0.0,
                          activationState=c.ACTIVATION_STATE_DISABLE_SLEEPING)  # as every body: restores stay exact
@@ -173,9 +181,9 @@ def _multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class ObjectTarget:
     """The object of the current episode in one simulator: loaded when its episode starts, placed, judged."""
 
-    def __init__(self, sim: Simulator) -> None:
+    def __init__(self, sim: Simulator, visual: bool = False) -> None:
         self.sim = sim
-        self.bodies = Bodies(sim)
+        self.bodies = Bodies(sim, visual)
         self.object_id = -1
         self.body = -1
 

@@ -80,9 +80,14 @@ class DiverseObjects:
                               "train, 100 held out); the oracle aims at the centroid and is not always right")
     attempt_model: ClassVar[bool] = True
     """Fitted on this task's physics draws, each object's footprint among its inputs (``attempts/model.py``)."""
-    state_in_log: ClassVar[bool] = False
-    """The log holds the object's x, y and yaw, not which object it is (it follows from the seed and episode, but
-    the resimulated replays do not yet take it from there)."""
+    state_in_log: ClassVar[bool] = True
+    """The log holds the object's x, y and yaw; which object it is follows from the seed and episode
+    (:meth:`targets`), so a logged state is whole and the resimulated replays simulate it again."""
+
+    def targets(self, seed: int, episodes: np.ndarray) -> np.ndarray:
+        """Each episode's object in a run whose objects are seeded ``seed`` (training stream)."""
+        ids = {int(e): object_for(seed, int(e), 0)[0] for e in np.unique(episodes)}
+        return np.array([ids[int(e)] for e in episodes], dtype=np.int64)
 
     def make_env(self, config: EnvConfig, gamma: float, seed: int = 0, stream: int = 0,
                  cube_seed: int | None = None) -> PickObjectEnv:

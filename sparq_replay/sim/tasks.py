@@ -159,6 +159,13 @@ def make_env(config: EnvConfig, gamma: float, seed: int = 0, stream: int = 0, cu
     return resolve_task(config.task).make_env(config, gamma, seed=seed, stream=stream, cube_seed=cube_seed)
 
 
+def episode_targets(config: EnvConfig, seed: int, episodes: np.ndarray) -> np.ndarray | None:
+    """Each episode's target for a task of many (its ``targets(seed, episodes)``, from the targets' seed), None
+    for a task of one (the cube, or a task without the method)."""
+    targets = getattr(resolve_task(config.task), "targets", None)
+    return None if targets is None else np.asarray(targets(seed, np.asarray(episodes)), dtype=np.int64)
+
+
 def make_task_env(campaign: str | None = None, env: dict[str, Any] | EnvConfig | None = None, seed: int = 0,
                   cube_seed: int | None = None, gamma: float | None = None) -> TaskEnv:
     """A task's env as ``gymnasium.make(ENV_ID, ...)`` builds it: the env table of a campaign (a shipped name such
