@@ -186,3 +186,29 @@ def test_the_labelling_picture_draws_the_states_object_where_it_lies():
         assert len(renderer.png(AttemptState(0, 1, (0.5, 0.0, 0.0), (0.52, 0.01), 101))) > 1000
     finally:
         renderer.close()
+
+
+def test_an_objects_log_exports_to_minari_and_its_env_is_recovered(objects_chain, tmp_path, monkeypatch):
+    """``export --minari`` on the objects task: its own dataset name, the log's steps read back, and
+    ``recover_environment`` building the objects env (the env spec carries the log's env table, task included)."""
+    import warnings
+
+    import minari
+
+    from sparq_replay.sim.objects_env import PickObjectEnv
+
+    log_dir, _ = objects_chain
+    done = runner.invoke(app, ["export", "--minari", str(log_dir), "--out", str(tmp_path)], env={"COLUMNS": "300"})
+    assert done.exit_code == 0, done.output
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = minari.load_dataset(f"sparq_replay/ObjectsPick/{log_dir.name}-v0")
+        assert ds.total_steps == sparq_replay.open_run(log_dir).manifest.steps_done
+        env = ds.recover_environment()
+    try:
+        assert isinstance(env.unwrapped, PickObjectEnv)
+        obs, _ = env.reset(seed=0)
+        assert obs.shape == (2,) and env.unwrapped.object_id() in object_ids(0)
+    finally:
+        env.close()

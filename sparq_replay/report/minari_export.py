@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shutil
 from contextlib import contextmanager
 from pathlib import Path
@@ -54,9 +55,11 @@ def _removed_unless_complete(target: Path) -> Any:
         raise
 
 
-def dataset_id(run_id: str) -> str:
-    """The Minari id of a log: ``sparq_replay/CubePick/<run id>-v0``."""
-    return f"sparq_replay/CubePick/{run_id.replace('.', '_')}-v0"
+def dataset_id(run_id: str, task: str = "cube") -> str:
+    """The Minari id of a log: ``sparq_replay/CubePick/<run id>-v0`` for the cube, ``sparq_replay/ObjectsPick/…``
+    for the objects task (another task: ``Task_<its name>``)."""
+    name = {"cube": "CubePick", "objects": "ObjectsPick"}.get(task) or "Task_" + re.sub(r"[^A-Za-z0-9_]+", "_", task)
+    return f"sparq_replay/{name}/{run_id.replace('.', '_')}-v0"
 
 
 def _episode_buffers(log: Any) -> list[Any]:
@@ -119,7 +122,7 @@ def export_minari(run_dir: Path, root: Path) -> Path:
 
     log = load_replay_log(Path(run_dir))
     manifest = log.run.manifest
-    ds_id = dataset_id(manifest.run_id)
+    ds_id = dataset_id(manifest.run_id, log.config.env.task)
     root = Path(root).resolve()
     target = root / ds_id
     if target.exists():
