@@ -9,6 +9,8 @@ lays them out, so that a validation of that folder reads them. Run from a data f
     python docs/chain/default_campaign_runs.py chain               # the chain cells, seeds 1-10 then 11-20
     python docs/chain/default_campaign_runs.py export              # docs/chain/default-campaign-curves.parquet
 
+``--seeds N`` takes the campaign to learner seeds 1-N (default 20; issue 49's half-width target wants about 36).
+
 Every run is seeded, so a run made on another AVX2 machine is the run made here (docs/reproducibility.md): a later
 session on a new machine runs only what the committed curves file lacks (``online`` and ``chain`` skip the
 (policy, budget, seed) it holds) and ``export`` merges the new ones into it.
@@ -79,7 +81,7 @@ def chain() -> None:
     log, plan = _plan()
     full, have = plan.frontier_plan(log, ReplayMode.CHAIN), {s for _, _, s in _have("replay:chain")}
     t0 = time.time()
-    for part in (full.seeds[:10], full.seeds[10:]):
+    for part in (full.seeds[i:i + 10] for i in range(0, len(full.seeds), 10)):
         part = tuple(s for s in part if s not in have)
         if part:
             store = FrontierStore(OUT / "replay-chain", dataclasses.replace(full, seeds=part), log)
@@ -124,14 +126,17 @@ def export() -> None:
     pq.write_table(pa.Table.from_pylist(rows, schema=schema), CURVES)
     done = {(r["source"], r["policy"], r["budget_pct"], r["seed"]) for r in rows}
     for source in ("online:log", "replay:chain"):
-        print(f"{source}: {sum(k[0] == source for k in done)} of {len(POLICIES) * len(BUDGETS) * SEEDS}")
+        print(f"{source}: {sum(k[0] == source for k in done)} (of {len(POLICIES) * len(BUDGETS) * SEEDS} at seeds 1-{SEEDS})")
 
 
 def main() -> None:
+    global SEEDS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=("online", "chain", "export"))
     parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--seeds", type=int, default=SEEDS, help="learner seeds 1-N (default 20)")
     args = parser.parse_args()
+    SEEDS = args.seeds
     import sparq_replay  # noqa: F401  (first: it pins the numerics before torch loads)
 
     torch = sys.modules.get("torch") or __import__("torch")
