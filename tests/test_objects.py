@@ -30,7 +30,7 @@ OBJECTS = EnvConfig(task="objects")
 
 def test_training_and_held_out_objects_are_the_benchmarks_split_and_fixed_by_the_seed():
     train, held_out = set(object_ids(0)), set(object_ids(1))
-    assert len(train) == 900 and len(held_out) == 100 and not train & held_out
+    assert len(train) == 899 and len(held_out) == 100 and not train & held_out and 168 not in train  # its mesh is NaN
     assert all(i % 10 == 0 for i in held_out)
     assert [object_for(3, k, 0) for k in range(5)] == [object_for(3, k, 0) for k in range(5)]
     assert len({object_for(3, k, 0)[0] for k in range(50)}) > 40  # many objects, not one
@@ -86,12 +86,14 @@ def test_collect_and_the_logged_replay_on_the_objects_task(tmp_path):
 
 BLOWN = AttemptState(1609, 0, (0.367336547192052, -0.086603708565728, -3.140652433409658),
                      (0.349384605884552, 0.10926730185747147), 168)
-"""Episode 1,609 of seed 0's training objects: the oracle's attempt at it sends PyBullet's solver to NaN (found
-by docs/objects/long_run.py; docs/results/task-objects.md)."""
+"""Episode 1,609 of seed 0's training objects as they were drawn before object 168 (its mesh all NaN) was left out:
+the oracle's attempt at it sends PyBullet's solver to NaN (docs/results/task-objects.md). The state is still a
+state an env takes, so it tests the guard every task has."""
 
 
 def test_an_attempt_whose_physics_goes_non_finite_fails_in_place_and_the_simulator_is_built_anew():
-    """The long-run defect: a NaN stays in a simulator past restoreState and every later attempt there went wrong.
+    """The long-run defect's mechanism: a NaN stays in a simulator past restoreState and every later attempt there
+    went wrong.
     The blown-up attempt is a failure that leaves the object where it was, and the env's next attempt is the one a
     new env makes, bit for bit."""
     env, fresh = make_env(OBJECTS, 0.7, seed=0), make_env(OBJECTS, 0.7, seed=0)

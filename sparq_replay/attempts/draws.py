@@ -70,6 +70,10 @@ def physics_key(env: EnvConfig) -> str:
     fields = {name: getattr(env, name) for name in PHYSICS_FIELDS}
     if env.task != "cube":  # another task's physics (the cube's key, and its shipped draws, stay as they were)
         fields["task"] = env.task
+    if env.task == "objects":  # the objects drawn from: the set without the broken ones
+        from sparq_replay.sim.objects import broken
+
+        fields["left_out"] = list(broken())
     text = json.dumps({"fields": fields, "pybullet": version("pybullet"), "numpy": np.__version__,
                        "machine": platform.machine(), "draws": DRAWS_VERSION}, sort_keys=True)
     return hashlib.blake2b(text.encode(), digest_size=8).hexdigest()
@@ -223,7 +227,7 @@ def _aimed_actions(rng: np.random.Generator, x: np.ndarray, y: np.ndarray) -> np
 
 def task_inputs(env_config: EnvConfig, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """The inputs of ``n`` draws of ``env_config``'s task: the cube's (:func:`draw_inputs`, no targets), or, for the
-    objects task, a training object each (uniform over the 900), its centroid where a cube may rest and its yaw
+    objects task, a training object each (uniform over them), its centroid where a cube may rest and its yaw
     uniform over the turn (an episode's object is turned so), the actions as the cube's."""
     if env_config.task == "cube":
         return (*draw_inputs(n, seed), None)
@@ -232,7 +236,8 @@ def task_inputs(env_config: EnvConfig, n: int, seed: int) -> tuple[np.ndarray, n
     from sparq_replay.sim.objects import object_ids
 
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0xA77E, 1000]))
-    target = np.array(object_ids(0))[rng.integers(0, 900, n)]
+    ids = np.array(object_ids(0))
+    target = ids[rng.integers(0, len(ids), n)]
     x = rng.uniform(SPAWN_X[0] - MARGIN_M, SPAWN_X[1] + MARGIN_M, n)
     y = rng.uniform(SPAWN_Y[0] - MARGIN_M, SPAWN_Y[1] + MARGIN_M, n)
     yaw = rng.uniform(-math.pi, math.pi, n)

@@ -261,8 +261,8 @@ class PickCubeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _blown_up(self, aim: tuple[float, float],
                   before: tuple[float, float]) -> tuple[bool, tuple[float, float], tuple[float, float, float]]:
-        """An attempt whose physics went non-finite (PyBullet's solver diverged: seen on the objects task, once in
-        about 1,600 episodes, never on the cube): it failed and left the target where it was (its aim the tool's
+        """An attempt whose physics went non-finite (seen on the objects task, from an object whose mesh file is
+        all NaN, now left out; never on the cube): it failed and left the target where it was (its aim the tool's
         if that is finite, else the state's), a function of the state and the action as every outcome is. Non-
         finite values stay in a simulator past ``restoreState`` (every later attempt of that simulator went wrong:
         docs/results/task-objects.md), so the simulator is built anew."""

@@ -3,8 +3,9 @@ procedurally generated objects (``pybullet_data/random_urdfs``, the set of ``pyb
 grasping env and of Quillen et al. 2018).
 
 * **Objects.** Training episodes draw from the 900 whose id does not end in 0, held-out evaluation from the 100
-  that do (the benchmark's own split). Episode k's object and its yaw are a function of (seed, k, stream) only, as
-  the cube's position is; its (x, y) is the cube's spawn point. Each is built from its collision mesh at
+  that do (the benchmark's own split), without the one whose mesh file is all NaN (168: :func:`broken`). Episode
+  k's object and its yaw are a function of (seed, k, stream) only, as the cube's position is; its (x, y) is the
+  cube's spawn point. Each is built from its collision mesh at
   :data:`SCALE` of its file's size (at 1 the objects span 10-21 cm, wider than the gripper opens, 9 cm; at 0.4 they
   span 4-8 cm), with its file's mass (0.1 kg) and friction (1.0) and no visual shape (:class:`Bodies`).
 * **State.** As the cube's: the object's (x, y) and yaw where it rests, the aim point and the attempt index. The
@@ -18,8 +19,8 @@ grasping env and of Quillen et al. 2018).
   (docs/results/task-objects.md).
 * **Success.** The physics test of the cube: the centroid raised by ``LIFT_HEIGHT`` and touching both fingers.
 
-* **Blow-ups.** About one attempt in a few hundred past episode 1,600 of seed 0 sends PyBullet's solver to NaN; the
-  env fails that attempt in place and builds its simulator anew (``PickCubeEnv._blown_up``).
+* **Blow-ups.** An attempt whose physics goes non-finite (object 168's NaN mesh did, before it was left out) fails
+  in place and the env builds its simulator anew (``PickCubeEnv._blown_up``): a NaN outlives ``restoreState``.
 
 The chain replay's attempt model is fitted on this task's own physics draws (a training object each, its footprint
 among the model's inputs: :func:`footprint`).
@@ -51,9 +52,18 @@ def objects_root() -> Path:
     return Path(pybullet_data.getDataPath()) / "random_urdfs"
 
 
+@functools.cache
+def broken() -> tuple[int, ...]:
+    """The objects whose mesh is not finite: in pybullet_data of PyBullet 3.2.7, object 168's 35 vertices are all
+    NaN (built, it falls through the table and sends the solver to NaN: docs/results/task-objects.md). Left out
+    of both streams."""
+    return tuple(i for i in range(1000) if not np.isfinite(_vertices(i)).all())
+
+
 def object_ids(stream: int) -> tuple[int, ...]:
-    """The objects of a stream: training (0) those whose id does not end in 0, held-out (1) those that do."""
-    return tuple(i for i in range(1000) if (i % 10 == 0) == (stream == 1))
+    """The objects of a stream: training (0) those whose id does not end in 0, held-out (1) those that do (the
+    benchmark's split), without the :func:`broken` ones (so 899 and 100 in PyBullet 3.2.7)."""
+    return tuple(i for i in range(1000) if (i % 10 == 0) == (stream == 1) and i not in broken())
 
 
 def object_for(seed: int, episode: int, stream: int) -> tuple[int, float]:
@@ -65,6 +75,12 @@ def object_for(seed: int, episode: int, stream: int) -> tuple[int, float]:
 
 def _mesh(object_id: int) -> Path:
     return objects_root() / f"{object_id:03d}" / f"{object_id:03d}.obj"
+
+
+def _vertices(object_id: int) -> np.ndarray:
+    """The object's mesh vertices as its file has them, [v, 3] (unscaled)."""
+    return np.array([[float(t) for t in line.split()[1:4]] for line in _mesh(object_id).read_text().splitlines()
+                     if line.startswith("v ")])
 
 
 MESH_SCALE = 0.015
@@ -121,9 +137,7 @@ class Rest:
 def rest_of(object_id: int) -> Rest:
     """How ``object_id`` rests, measured once per process in a new simulator of its own, closed after (so: a
     function of the object alone, whatever else the process simulated)."""
-    verts = np.array([[float(t) for t in line.split()[1:4]] for line in _mesh(object_id).read_text().splitlines()
-                      if line.startswith("v ")]) * MESH_SCALE * SCALE
-    centroid = verts.mean(axis=0)
+    centroid = (_vertices(object_id) * MESH_SCALE * SCALE).mean(axis=0)
     with Simulator() as sim:
         sim.load_urdf("table", ASSETS / "table.urdf", fixed=True)
         body = Bodies(sim).build(object_id)
@@ -138,8 +152,7 @@ def rest_of(object_id: int) -> Rest:
 def _rested_vertices(object_id: int) -> np.ndarray:
     """The object's mesh vertices resting (its rest orientation), about its centroid, [v, 3] (m)."""
     rest = rest_of(object_id)
-    verts = np.array([[float(t) for t in line.split()[1:4]] for line in _mesh(object_id).read_text().splitlines()
-                      if line.startswith("v ")]) * MESH_SCALE * SCALE
+    verts = _vertices(object_id) * MESH_SCALE * SCALE
     rot = _matrix(np.array(rest.orientation))
     return (verts - np.array(rest.centroid)) @ rot.T
 
