@@ -207,3 +207,21 @@ def test_a_chain_frontier_says_which_attempt_model_its_numbers_rest_on_and_how_g
     said = chain_model_note(measured)
     assert measured.key in said and f"fitted on {DRAWS:,} physics draws" in said and "On 200 held-out" in said
     assert f"{100 * measured.accuracy.sampled_accuracy:.1f} %" in said and "not online runs" in said
+
+
+def test_the_models_batched_rows_are_each_rows_own_sample_bit_for_bit(tmp_path):
+    """A chain walk asks the model once a step for all its cells (``sample_rows``): each row is what ``sample``
+    gives it alone with its own generator, to the last bit, whatever the batch (so a cell's result does not depend
+    on its walk)."""
+    from sparq_replay.attempts.draws import draw_inputs, physics_draws
+    from sparq_replay.attempts.model import AttemptModel
+
+    model = AttemptModel(physics_draws(EnvConfig(phase_steps=15), DRAWS, seed=0, folder=tmp_path))
+    cube, action = draw_inputs(2_000, seed=7)
+    for rows in (slice(0, 1), slice(0, 16), slice(0, 2_000)):
+        c, a = cube[rows], action[rows]
+        batch = model.sample_rows(c, a, [np.random.default_rng([i, 3]) for i in range(len(c))])
+        for i in range(len(c)):
+            one = model.sample(c[i:i + 1], a[i:i + 1], np.random.default_rng([i, 3]))
+            for name in ("success", "tcp", "rest", "probability"):
+                assert getattr(one, name)[0].tobytes() == getattr(batch, name)[i].tobytes(), (rows, i, name)

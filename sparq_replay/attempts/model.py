@@ -23,6 +23,7 @@ the cube's offset and turn.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,6 +120,24 @@ class AttemptModel:
         cube = np.atleast_2d(np.asarray(cube, dtype=np.float64))
         tcp, index = self.neighbours_of(cube, action, shape)
         pick = index[np.arange(len(cube)), rng.integers(0, self.neighbours, len(cube))]
+        rest = cube + self.displacement[pick]
+        rest[:, 2] = np.arctan2(np.sin(rest[:, 2]), np.cos(rest[:, 2]))
+        return Predicted(self.draws.success[pick].copy(), tcp, rest, self.draws.success[index].mean(axis=1))
+
+    def sample_rows(self, cube: np.ndarray, action: np.ndarray, rngs: Sequence[np.random.Generator],
+                    shape: np.ndarray | None = None) -> Predicted:
+        """One outcome per row as :meth:`sample` gives each row alone with its own generator (``rngs[i]``), bit
+        for bit, in one neighbour query: the closing points row by row (a product's bits may depend on its rows'
+        count), the features and the k-d tree's query (each row's own arithmetic) for all at once."""
+        cube = np.atleast_2d(np.asarray(cube, dtype=np.float64))
+        if self.shaped != (shape is not None):
+            raise ValueError("a model of many shapes needs each query's footprint, and a cube's model none")
+        at = world(np.atleast_2d(action))
+        poly = _poly(at)
+        tcp = at + np.concatenate([poly[i:i + 1] @ self.tcp_coef for i in range(len(at))])
+        _, index = self.tree.query(_features(cube, tcp, shape), k=self.neighbours)
+        index = np.asarray(index).reshape(len(cube), self.neighbours)
+        pick = index[np.arange(len(cube)), [int(r.integers(0, self.neighbours, 1)[0]) for r in rngs]]
         rest = cube + self.displacement[pick]
         rest[:, 2] = np.arctan2(np.sin(rest[:, 2]), np.cos(rest[:, 2]))
         return Predicted(self.draws.success[pick].copy(), tcp, rest, self.draws.success[index].mean(axis=1))

@@ -37,7 +37,7 @@ from sparq_replay.attempts.measure import (
     measure,
     measure_campaigns,
 )
-from sparq_replay.attempts.model import AttemptModel
+from sparq_replay.attempts.model import AttemptModel, Predicted
 from sparq_replay.cluster.pool import TaskPool
 from sparq_replay.config import cube_seed_of
 from sparq_replay.querying.registry import is_causal
@@ -145,6 +145,25 @@ class ChainWorld:
             outcome, cube, aim = StepOutcome.simulated(out), out.cube_pose, out.aim
         else:
             outcome, cube, aim = self._modelled(k, state, action)
+        return self._moved(k, outcome, cube, aim)
+
+    def attempt_all(self, step: int, moves: Sequence[tuple[np.ndarray, bool]]) -> list[Attempted]:
+        """Every cell's attempt; on the model, one query for all of them (each cell's row drawn with its own
+        generator: the outcome :meth:`attempt` gives it alone, bit for bit; ``tests/test_chain.py``)."""
+        if self.physics:
+            return [self.attempt(k, step, action, teacher) for k, (action, teacher) in enumerate(moves)]
+        assert self.model is not None
+        states = [s.attempt_state() for s in self.states]
+        shapes = [self.env.attempt_shape(s) for s in states]
+        got = self.model.sample_rows(np.array([s.cube for s in self.states]),
+                                     np.stack([as_executed(a) for a, _ in moves]), self.rngs,
+                                     None if shapes[0] is None else np.stack(shapes))
+        return [self._moved(k, *self._outcome(k, self.states[k], got, k)) for k in range(len(moves))]
+
+    def _moved(self, k: int, outcome: StepOutcome, cube: tuple[float, float, float],
+               aim: tuple[float, float]) -> Attempted:
+        """Cell ``k``'s state moves on after ``outcome``: the next attempt of its episode, or the next episode's."""
+        state = self.states[k]
         ended = outcome.terminated or outcome.truncated
         self.states[k] = self._first(state.episode + 1) if ended else ChainState(state.episode, state.attempt + 1,
                                                                                  cube, aim, state.target)
@@ -156,10 +175,15 @@ class ChainWorld:
         shape = self.env.attempt_shape(state.attempt_state())
         got = self.model.sample(np.array([state.cube]), as_executed(action)[None, :], self.rngs[k],
                                 None if shape is None else shape[None, :])
-        success, aim = bool(got.success[0]), (float(got.tcp[0, 0]), float(got.tcp[0, 1]))
-        rest = (float(got.rest[0, 0]), float(got.rest[0, 1]), float(got.rest[0, 2]))
+        return self._outcome(k, state, got, 0)
+
+    def _outcome(self, k: int, state: ChainState, got: Predicted,
+                 row: int) -> tuple[StepOutcome, tuple[float, float, float], tuple[float, float]]:
+        """Cell ``k``'s outcome from row ``row`` of the model's prediction: reward and observation exactly."""
+        success, aim = bool(got.success[row]), (float(got.tcp[row, 0]), float(got.tcp[row, 1]))
+        rest = (float(got.rest[row, 0]), float(got.rest[row, 1]), float(got.rest[row, 2]))
         env, before = self.config.env, state.cube[:2]
-        self.trust[k].count(math.dist(aim, before), float(got.probability[0]), self.edge)
+        self.trust[k].count(math.dist(aim, before), float(got.probability[row]), self.edge)
         reward, truncated = attempt_reward(success, (state.aim, before), (aim, rest[:2]), state.attempt,
                                            env.shaping_scale, self.env.gamma, env.max_attempts)
         obs = self.env.observe_state(AttemptState(state.episode, state.attempt + 1, rest, aim, state.target))

@@ -4,6 +4,8 @@ again from the logged pre-attempt state (the own modes). A queried step executes
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from sparq_replay.replay.cell import StepOutcome
@@ -50,6 +52,9 @@ class LogWorld:
         # The episode ends where the log's does or where the cell's own executed outcome ends it: a cell that queried
         # a step the log's learner failed sees the teacher's success end its episode, as online.
         return Attempted(outcome, seen, bool(self.episode_over[step]) or seen.terminated or seen.truncated)
+
+    def attempt_all(self, step: int, moves: Sequence[tuple[np.ndarray, bool]]) -> list[Attempted]:
+        return [self.attempt(k, step, action, teacher) for k, (action, teacher) in enumerate(moves)]
 
     def queried(self, k: int) -> None:
         pass

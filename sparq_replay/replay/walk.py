@@ -1,7 +1,8 @@
 """The walk of cells, written once for every replay mode: cells that share a log and a mode walk in lockstep, one
-learner member per cell, each step in the same four parts — every member's proposal (one learner call), each
-member's gate and the action its world executes (:func:`member_step`), the stored transitions, then training on
-the online schedule and the evaluations due. What an action *does* is the mode's world
+learner member per cell, each step in the same parts — every member's proposal (one learner call), each
+member's gate and the action it executes (:func:`member_decides`), the world's outcomes of every member's action
+(one call, which the chain's model answers at once), each member's rewards and statistics (:func:`member_step`), the
+stored transitions, then training on the online schedule and the evaluations due. What an action *does* is the mode's world
 (:mod:`~sparq_replay.replay.world`): the log's (:mod:`~sparq_replay.replay.log_world`) or the chain's
 (:mod:`~sparq_replay.replay.chain`)."""
 
@@ -23,7 +24,7 @@ from sparq_replay.replay.chain import ChainWorld
 from sparq_replay.replay.log_world import LogWorld
 from sparq_replay.replay.stream import ReplayLog
 from sparq_replay.replay.terms import ReplayMode
-from sparq_replay.replay.world import World
+from sparq_replay.replay.world import Attempted, World
 
 
 def world_for(mode: ReplayMode, specs: Sequence[CellSpec], log: ReplayLog) -> World:
@@ -49,10 +50,13 @@ def walk_cells(specs: Sequence[CellSpec], log: ReplayLog | None = None, learner:
             drawn = model.propose(obs if obs.ndim == 2 else np.tile(obs, (len(members), 1)), step)
             proposals = world.shown(step, drawn)
             diagnostics = member_diagnostics(model, members, obs, proposals)
-            done = [member_step(world, k, member, step,
-                                Proposed(obs if obs.ndim == 1 else obs[k], proposals[k], drawn[k], diagnostics[k]),
-                                walk.config)
-                    for k, member in enumerate(members)]
+            decided = [member_decides(world, k, member, step,
+                                      Proposed(obs if obs.ndim == 1 else obs[k], proposals[k], drawn[k],
+                                               diagnostics[k]))
+                       for k, member in enumerate(members)]
+            attempted = world.attempt_all(step, [(d.executed, d.teacher) for d in decided])
+            done = [member_step(world, k, member, step, d, got, walk.config)
+                    for k, (member, d, got) in enumerate(zip(members, decided, attempted, strict=True))]
             store(model, walk.everyone, obs, done)
             walk.after_step(step)
         results, trained = walk.results()
@@ -72,18 +76,35 @@ class Proposed:
     diagnostics: Any
 
 
-def member_step(world: World, k: int, member: Member, step: int, proposed: Proposed,
-                config: LearnerConfig) -> MemberStep:
-    """Cell ``k``'s step: its gate decides on its context; the teacher's answer (if asked and given) or its
-    proposal is executed in its world; Eq. 1's rewards, its action gap, its policy's progress statistics and its
-    stream statistics are updated."""
-    obs, proposal, drawn, diagnostics = proposed.obs, proposed.proposal, proposed.drawn, proposed.diagnostics
+@dataclass(frozen=True)
+class Decided:
+    """One member's decision at a step: what its gate saw and decided, the teacher's answer, what it executes."""
+
+    proposed: Proposed
+    answer: np.ndarray | None
+    decision: Any
+    teacher: bool
+    executed: np.ndarray
+
+
+def member_decides(world: World, k: int, member: Member, step: int, proposed: Proposed) -> Decided:
+    """Cell ``k``'s gate decides on its context; the teacher's answer (if asked and given) or its proposal is what
+    it executes."""
     episode, attempt = world.where(k, step)
     answer = world.answer(k, step)
-    decision = member.gate.decide(member.gate.context(step, episode, attempt, obs, proposal, diagnostics))
+    decision = member.gate.decide(member.gate.context(step, episode, attempt, proposed.obs, proposed.proposal,
+                                                      proposed.diagnostics))
     teacher = oracle_executes(decision, answer is not None)
-    executed = answer if teacher and answer is not None else proposal
-    got = world.attempt(k, step, executed, teacher)
+    return Decided(proposed, answer, decision, teacher, answer if teacher and answer is not None else
+                   proposed.proposal)
+
+
+def member_step(world: World, k: int, member: Member, step: int, decided: Decided, got: Attempted,
+                config: LearnerConfig) -> MemberStep:
+    """Cell ``k``'s step after its world executed its decision (``got``): Eq. 1's rewards, its action gap, its
+    policy's progress statistics and its stream statistics are updated."""
+    proposal, drawn, answer = decided.proposed.proposal, decided.proposed.drawn, decided.answer
+    decision, teacher, executed = decided.decision, decided.teacher, decided.executed
     if decision.query:
         world.queried(k)
         member.queries.append(step)

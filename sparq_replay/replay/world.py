@@ -15,6 +15,7 @@ function the env calls, so that a world in physics is the online run by construc
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -56,6 +57,11 @@ class World(Protocol):
 
     def attempt(self, k: int, step: int, action: np.ndarray, teacher: bool) -> Attempted:
         """Cell ``k`` executes ``action`` (the teacher's answer if ``teacher``, else its shown proposal)."""
+        ...
+
+    def attempt_all(self, step: int, moves: Sequence[tuple[np.ndarray, bool]]) -> list[Attempted]:
+        """Every cell's :meth:`attempt` at ``step`` (``moves[k]``: its action and whether the teacher's), in one
+        call: each cell's outcome is the one :meth:`attempt` gives it alone, bit for bit."""
         ...
 
     def queried(self, k: int) -> None:
