@@ -76,8 +76,9 @@ class DiverseObjects:
     """The task: one of PyBullet's 1,000 random objects per episode, the oracle aiming at its centroid."""
 
     name: ClassVar[str] = "objects"
-    summary: ClassVar[str] = ("experimental: a UR5 picks one of PyBullet's 1,000 random objects per episode (900 "
-                              "train, 100 held out); the oracle aims at the centroid and is not always right")
+    summary: ClassVar[str] = ("experimental: a UR5 picks one of PyBullet's 1,000 random objects per episode (899 "
+                              "train, 100 held out; one mesh is broken); the oracle aims at the centroid and is not "
+                              "always right")
     attempt_model: ClassVar[bool] = True
     """Fitted on this task's physics draws, each object's footprint among its inputs (``attempts/model.py``)."""
     state_in_log: ClassVar[bool] = True
