@@ -213,3 +213,29 @@ def test_an_objects_log_exports_to_minari_and_its_env_is_recovered(objects_chain
         assert obs.shape == (2,) and env.unwrapped.object_id() in object_ids(0)
     finally:
         env.close()
+
+
+def test_relabel_with_the_oracles_answers_reproduces_an_objects_logs_teacher_branch(objects_chain, tmp_path):
+    """A logged state of the objects task is whole (its object follows from the log's cube seed and episode): the
+    scripted oracle's logged answers, relabelled as a person's, simulate again to the log's teacher branch, bit
+    for bit."""
+    import shutil
+
+    from sparq_replay.label.answers import AnswerTable
+    from sparq_replay.label.relabel import relabel
+
+    log_dir = tmp_path / "log"
+    shutil.copytree(objects_chain[0], log_dir)
+    log = load_replay_log(log_dir)
+    table = AnswerTable(log_dir)
+    for i in range(log.steps):
+        table.append({"step": i, "kind": "answer", "abstained": False, "ax": float(log.oracle.action[i, 0]),
+                      "ay": float(log.oracle.action[i, 1]), "who": "oracle", "seconds": 0.0})
+    out = tmp_path / "relabelled"
+    relabel(log_dir, out)
+
+    def oracle(d: Path) -> dict:
+        steps = load_replay_log(d).run.read("steps").sort_by("step")
+        return {c: steps.column(c).to_pylist() for c in steps.column_names if c.startswith("oracle_")}
+
+    assert oracle(out) == oracle(log_dir)
