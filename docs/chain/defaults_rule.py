@@ -30,7 +30,9 @@ SPARQ's tuned settings, against 20 online runs on the log's cubes, the chain's m
 points was 0.02 and the logged replay's 0.06; the logged replay put c10 - random at a 20 % budget at +0.01 where
 online runs gave +0.11 and the chain +0.12. The second log's rho (+0.66) was short for the screen's seed noise
 (split-half reliability 0.55), not for the model's bias (0.97 corrected for attenuation): a reason to measure the
-screen again at more seeds, not to lower its bar.
+screen again at more seeds, not to lower its bar. Measured again at 20 replay seeds (2026-12-25): rho +0.83 and
++0.65, top-1 regret 0.000 on both: the second log's rho did not rise, target 2 is missed again and tune's screen
+stays off by default.
 """
 
 from __future__ import annotations
