@@ -101,12 +101,16 @@ class AttemptModel:
         """The predicted closing points [n, 2] and the indices [n, k] of each attempt's nearest draws (``shape``:
         each target's footprint, [n, 5], for a model of many shapes)."""
         cube = np.atleast_2d(np.asarray(cube, dtype=np.float64))
+        tcp = self.tcp(np.atleast_2d(action))
+        return tcp, self._nearest(cube, tcp, shape)
+
+    def _nearest(self, cube: np.ndarray, tcp: np.ndarray, shape: np.ndarray | None) -> np.ndarray:
+        """The indices [n, k] of the draws nearest each attempt closing at ``tcp`` (each row's own arithmetic)."""
         if self.shaped != (shape is not None):
             raise ValueError("a model of many shapes needs each query's footprint, and a cube's model none")
-        tcp = self.tcp(np.atleast_2d(action))
         _, index = self.tree.query(_features(cube, tcp, None if shape is None else np.atleast_2d(shape)),
                                    k=self.neighbours)
-        return tcp, np.asarray(index).reshape(len(cube), self.neighbours)
+        return np.asarray(index).reshape(len(cube), self.neighbours)
 
     def probability(self, cube: np.ndarray, action: np.ndarray, shape: np.ndarray | None = None) -> np.ndarray:
         """Each attempt's success probability: the share of its neighbours that succeeded."""
@@ -119,10 +123,7 @@ class AttemptModel:
         the success and the cube's displacement; a success leaves the cube where the neighbour's did."""
         cube = np.atleast_2d(np.asarray(cube, dtype=np.float64))
         tcp, index = self.neighbours_of(cube, action, shape)
-        pick = index[np.arange(len(cube)), rng.integers(0, self.neighbours, len(cube))]
-        rest = cube + self.displacement[pick]
-        rest[:, 2] = np.arctan2(np.sin(rest[:, 2]), np.cos(rest[:, 2]))
-        return Predicted(self.draws.success[pick].copy(), tcp, rest, self.draws.success[index].mean(axis=1))
+        return self._predicted(cube, tcp, index, rng.integers(0, self.neighbours, len(cube)))
 
     def sample_rows(self, cube: np.ndarray, action: np.ndarray, rngs: Sequence[np.random.Generator],
                     shape: np.ndarray | None = None) -> Predicted:
@@ -130,14 +131,15 @@ class AttemptModel:
         for bit, in one neighbour query: the closing points row by row (a product's bits may depend on its rows'
         count), the features and the k-d tree's query (each row's own arithmetic) for all at once."""
         cube = np.atleast_2d(np.asarray(cube, dtype=np.float64))
-        if self.shaped != (shape is not None):
-            raise ValueError("a model of many shapes needs each query's footprint, and a cube's model none")
         at = world(np.atleast_2d(action))
         poly = _poly(at)
         tcp = at + np.concatenate([poly[i:i + 1] @ self.tcp_coef for i in range(len(at))])
-        _, index = self.tree.query(_features(cube, tcp, shape), k=self.neighbours)
-        index = np.asarray(index).reshape(len(cube), self.neighbours)
-        pick = index[np.arange(len(cube)), [int(r.integers(0, self.neighbours, 1)[0]) for r in rngs]]
+        index = self._nearest(cube, tcp, shape)
+        return self._predicted(cube, tcp, index, [int(r.integers(0, self.neighbours, 1)[0]) for r in rngs])
+
+    def _predicted(self, cube: np.ndarray, tcp: np.ndarray, index: np.ndarray, chosen: object) -> Predicted:
+        """The outcomes of the neighbours ``chosen`` (one per row, among its ``index`` row)."""
+        pick = index[np.arange(len(cube)), chosen]
         rest = cube + self.displacement[pick]
         rest[:, 2] = np.arctan2(np.sin(rest[:, 2]), np.cos(rest[:, 2]))
         return Predicted(self.draws.success[pick].copy(), tcp, rest, self.draws.success[index].mean(axis=1))

@@ -30,7 +30,7 @@ from sparq_replay.log.schema import TABLES
 from sparq_replay.online.step_log import branch_columns
 from sparq_replay.replay.stream import ReplayLog, load_replay_log
 from sparq_replay.sim.env import as_executed
-from sparq_replay.sim.tasks import TaskEnv, make_env, resolve_task
+from sparq_replay.sim.tasks import TaskEnv, make_env, resolve_task, states_whole
 
 ORACLE_COLUMNS = ("oracle_abstained", *branch_columns("oracle", None, None))
 
@@ -60,7 +60,7 @@ def relabel(log_dir: Path, out_dir: Path, answers_from: Path | None = None) -> M
     if out_dir.exists():
         raise LogError(f"{out_dir} exists; relabel never writes over a folder (choose another `out`)")
     log = load_replay_log(log_dir)
-    if not getattr(resolve_task(log.config.env.task), "state_in_log", True):
+    if not states_whole(resolve_task(log.config.env.task)):
         raise LogError(f"{log_dir} is a log of task {log.config.env.task!r}, whose logged states are not whole: "
                        "relabel cannot simulate the person's answers from them")
     steps = _relabelable_steps(log, log_dir)

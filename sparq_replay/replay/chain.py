@@ -139,26 +139,27 @@ class ChainWorld:
     def attempt(self, k: int, step: int, action: np.ndarray, teacher: bool) -> Attempted:
         """Cell ``k``'s attempt at ``action`` (as stored) from its own state, PyBullet's or the model's outcome;
         its state moves on: the next attempt of the episode, or the next episode's cube."""
-        state = self.states[k]
         if self.physics:
-            out = self.env.attempt_from(state.attempt_state(), as_executed(action))
-            outcome, cube, aim = StepOutcome.simulated(out), out.cube_pose, out.aim
-        else:
-            outcome, cube, aim = self._modelled(k, state, action)
-        return self._moved(k, outcome, cube, aim)
+            out = self.env.attempt_from(self.states[k].attempt_state(), as_executed(action))
+            return self._moved(k, StepOutcome.simulated(out), out.cube_pose, out.aim)
+        return self._modelled([k], [action])[0]
 
     def attempt_all(self, step: int, moves: Sequence[tuple[np.ndarray, bool]]) -> list[Attempted]:
         """Every cell's attempt; on the model, one query for all of them (each cell's row drawn with its own
-        generator: the outcome :meth:`attempt` gives it alone, bit for bit; ``tests/test_chain.py``)."""
+        generator: the outcome it gets alone, bit for bit; ``tests/test_chain.py``)."""
         if self.physics:
             return [self.attempt(k, step, action, teacher) for k, (action, teacher) in enumerate(moves)]
+        return self._modelled(list(range(len(moves))), [action for action, _ in moves])
+
+    def _modelled(self, cells: list[int], actions: Sequence[np.ndarray]) -> list[Attempted]:
+        """The attempts of ``cells`` at ``actions`` on the attempt model, in one query."""
         assert self.model is not None
-        states = [s.attempt_state() for s in self.states]
-        shapes = [self.env.attempt_shape(s) for s in states]
-        got = self.model.sample_rows(np.array([s.cube for s in self.states]),
-                                     np.stack([as_executed(a) for a, _ in moves]), self.rngs,
-                                     None if shapes[0] is None else np.stack(shapes))
-        return [self._moved(k, *self._outcome(k, self.states[k], got, k)) for k in range(len(moves))]
+        states = [self.states[k] for k in cells]
+        shapes = [self.env.attempt_shape(s.attempt_state()) for s in states]
+        got = self.model.sample_rows(np.array([s.cube for s in states]), np.stack([as_executed(a) for a in actions]),
+                                     [self.rngs[k] for k in cells], None if shapes[0] is None else np.stack(shapes))
+        return [self._moved(k, *self._outcome(k, s, got, row)) for row, (k, s) in enumerate(zip(cells, states,
+                                                                                                strict=True))]
 
     def _moved(self, k: int, outcome: StepOutcome, cube: tuple[float, float, float],
                aim: tuple[float, float]) -> Attempted:
@@ -168,14 +169,6 @@ class ChainWorld:
         self.states[k] = self._first(state.episode + 1) if ended else ChainState(state.episode, state.attempt + 1,
                                                                                  cube, aim, state.target)
         return Attempted(outcome, outcome, ended)
-
-    def _modelled(self, k: int, state: ChainState,
-                  action: np.ndarray) -> tuple[StepOutcome, tuple[float, float, float], tuple[float, float]]:
-        assert self.model is not None
-        shape = self.env.attempt_shape(state.attempt_state())
-        got = self.model.sample(np.array([state.cube]), as_executed(action)[None, :], self.rngs[k],
-                                None if shape is None else shape[None, :])
-        return self._outcome(k, state, got, 0)
 
     def _outcome(self, k: int, state: ChainState, got: Predicted,
                  row: int) -> tuple[StepOutcome, tuple[float, float, float], tuple[float, float]]:

@@ -69,10 +69,10 @@ class ReplayMode(StrEnum):
             raise LogError(f"{log.run.path} is a schema version {log.run.manifest.schema_version} log without the "
                            f"pre-attempt state; `replay` {self.value} needs a log of schema 2: collect it again with "
                            "this version, or replay it logged")
-        from sparq_replay.sim.tasks import resolve_task
+        from sparq_replay.sim.tasks import resolve_task, states_whole
 
         task = resolve_task(log.config.env.task)
-        if self.needs_state and not getattr(task, "state_in_log", True):
+        if self.needs_state and not states_whole(task):
             raise LogError(f"{log.run.path} is a log of task {task.name!r}, whose log does not hold the whole state "
                            f"an attempt starts from; `replay` {self.value} cannot simulate it again: replay it "
                            "logged (`--replay logged`)")

@@ -159,6 +159,12 @@ def make_env(config: EnvConfig, gamma: float, seed: int = 0, stream: int = 0, cu
     return resolve_task(config.task).make_env(config, gamma, seed=seed, stream=stream, cube_seed=cube_seed)
 
 
+def states_whole(task: Task) -> bool:
+    """Whether a log of ``task`` holds the whole state an attempt starts from (:attr:`Task.state_in_log`; a task
+    without the attribute: yes), so that an attempt can be simulated again from a logged step."""
+    return bool(getattr(task, "state_in_log", True))
+
+
 def episode_targets(config: EnvConfig, seed: int, episodes: np.ndarray) -> np.ndarray | None:
     """Each episode's target for a task of many (its ``targets(seed, episodes)``, from the targets' seed), None
     for a task of one (the cube, or a task without the method)."""
