@@ -80,9 +80,12 @@ def main() -> None:
     print(f"\n{args.steps} steps, policy {args.policy} at 10 %, {args.rounds} rounds (median s, ratio to the online run):")
     for name, s in median.items():
         print(f"  {name:32s} {s:8.2f} s  {s / online_s:5.2f}x")
+    over_logged = median["chain cell in a walk of 16"] / median["logged cell in a walk of 16"]
+    print(f"a chain cell over a logged cell, both in a walk of 16: {over_logged:.2f}x")
     if args.json:
         args.json.write_text(json.dumps({"steps": args.steps, "policy": args.policy, "median_s": median,
-                                         "chain_over_online": median["chain cell in a walk of 16"] / online_s}, indent=1))
+                                         "chain_over_online": median["chain cell in a walk of 16"] / online_s,
+                                         "chain_over_logged": over_logged}, indent=1))
 
 
 if __name__ == "__main__":

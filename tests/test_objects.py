@@ -239,3 +239,11 @@ def test_relabel_with_the_oracles_answers_reproduces_an_objects_logs_teacher_bra
         return {c: steps.column(c).to_pylist() for c in steps.column_names if c.startswith("oracle_")}
 
     assert oracle(out) == oracle(log_dir)
+
+
+def test_explain_refuses_the_cubes_counter_scenarios_and_sweep_on_an_objects_log(objects_chain, tmp_path):
+    log_dir, _ = objects_chain
+    for option in (["--scenarios", "a"], ["--sweep", "rarity"]):
+        r = runner.invoke(app, ["explain", "--log", str(log_dir), *option, "--out", str(tmp_path / "out")])
+        assert r.exit_code == 2 and "variants of the cube task" in r.output and "'objects' log" in r.output
+    assert not (tmp_path / "out").exists()

@@ -59,6 +59,7 @@ from sparq_replay.replay.runner import CellRunner
 from sparq_replay.replay.stream import ReplayLog, resolve_log
 from sparq_replay.replay.terms import DEFAULT_ATTEMPT_DRAWS, ReplayMode
 from sparq_replay.report.writer import Finding, write_report
+from sparq_replay.sim.tasks import DEFAULT_TASK
 from sparq_replay.stats.intervals import MIN_SEEDS_FOR_CI
 
 ProgressCallback = Callable[[str, int, int], None]
@@ -198,6 +199,10 @@ def plan_explain(request: ExplainRequest) -> tuple[ExplainOptions, ReplayLog]:
         validate_budgets(r.budgets)
     validate_budgets((r.intervention_budget,))
     log_dir, replay_log = resolve_log(r.log, r.runs_root)
+    task = replay_log.config.env.task
+    if (keys or axes) and task != DEFAULT_TASK:
+        raise InputError(f"the counter-scenarios and the sweep are variants of the {DEFAULT_TASK} task, and this is "
+                         f"a {task!r} log: leave out --scenarios and --sweep")
     opts = resolve_options(r, log_dir, replay_log, keys, axes)
     return opts, replay_log
 
