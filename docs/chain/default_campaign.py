@@ -1,4 +1,4 @@
-"""The default campaign's chain error at 20 seeds a point (issue 49.3), from the committed curves.
+"""The default campaign's chain error at 20 or more seeds a point (issue 49.3; 36 committed), from the committed curves.
 
     python docs/chain/default_campaign.py [--json docs/chain/default-campaign.json]
 
