@@ -1,4 +1,4 @@
-"""The runs behind the default campaign's 20-seed chain error (issue 49.3), resumable across machines.
+"""The runs behind the default campaign's chain error at 20 or more seeds a point (issue 49.3; 36 committed), resumable.
 
 The online runs (random, always, SPARQ at 5, 10 and 20 %, learner seeds 1-20, the quick log's cubes) and the chain
 cells of the same policies, budgets and seeds, laid out as ``sparq-replay validate --cubes log --replay chain``
