@@ -152,6 +152,17 @@ def test_a_physics_chain_is_the_online_run_on_the_objects_task(objects_chain):
     assert result.row["episodes"] == run.read("episodes").num_rows
 
 
+def test_the_objects_draws_straddle_the_grasp_boundary_at_the_tasks_own_physics(tmp_path, monkeypatch):
+    """The attempt model's design (aimed with spread, and anywhere) gives successes and failures both, at the
+    task's own physics (the tiny campaign's shortened phases barely ever succeed, so this draws its own)."""
+    monkeypatch.setenv("SPARQ_CACHE", str(tmp_path / "cache"))
+    from sparq_replay.attempts.draws import physics_draws
+
+    draws = physics_draws(OBJECTS, 300)
+    assert draws.shape is not None and draws.shape.shape == (300, 5)
+    assert 0.1 < draws.success.mean() < 0.9
+
+
 def test_a_chain_cell_on_the_objects_task_walks_on_its_own_attempt_model(objects_chain, tmp_path, monkeypatch):
     """The model chain on the objects task: fitted on this task's draws (an object and its footprint each), its
     cell trained and scored, its trust figure counted; the draws hold their objects."""
